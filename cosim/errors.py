@@ -1,0 +1,38 @@
+"""Exception types whose message is meant for the user, not a traceback."""
+
+from __future__ import annotations
+
+
+class CosimError(Exception):
+    """A problem the user can fix (bad input, bad FMU, bad system file).
+
+    The CLI prints ``error: <message>`` on one line and exits with code 2.
+    """
+
+    exit_code = 2
+
+
+class ValidationError(CosimError):
+    """Several problems found at once (validation reports everything, not just the first)."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = list(problems)
+        super().__init__("; ".join(self.problems) if self.problems else "invalid input")
+
+    def __str__(self) -> str:  # one problem per line when printed
+        return "\n".join(self.problems)
+
+
+class SimulationError(CosimError):
+    """The run started but a component failed (error status, NaN output, crash, hang).
+
+    Results up to the failure are kept; the sidecar marks the run incomplete.
+    """
+
+    def __init__(self, message: str, *, component: str | None = None, time: float | None = None,
+                 step: int | None = None, result_path: str | None = None):
+        self.component = component
+        self.time = time
+        self.step = step
+        self.result_path = result_path
+        super().__init__(message)
