@@ -1,0 +1,221 @@
+"""Lenient reader for result CSVs written by other tools, returning a DataFrame with a ``time`` column.
+
+Our own recorder writes a strict format (one header row, ``time`` first, ``component.variable``
+names, round-trip floats). Other masters and exporters differ in small ways; this reader accepts:
+
+- ``time``, ``Time``, ``"time"`` or ``time [s]`` as the time column (moved to the front, named ``time``),
+- quoted names (``"plant.z"``) and surrounding whitespace,
+- type or unit suffixes separated by a space: ``x [REAL]``, ``n [Integer]``, ``z [m]``
+  (an array index such as ``r[1]`` is kept: it is part of the name),
+- ``,`` / ``", "`` / ``;`` / tab separators, trailing separators, ``#`` comment lines,
+- libcosim's ``Time, StepCount, x [Real]`` layout (``StepCount`` is dropped),
+- FMPy's ``write_csv`` layout (quoted names, ``"time"``, ``True``/``False`` booleans),
+- a name map for renamed signals.
+
+Every problem the user can fix (empty file, no header, no time column, a cell that is not a
+number, time running backwards) is a :class:`cosim.errors.CosimError` whose one-line message names
+the file, the line and the fix.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import re
+from collections.abc import Mapping
+from os import PathLike
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from cosim.errors import CosimError
+
+__all__ = ["read_csv", "normalize_name", "apply_name_map", "TIME"]
+
+TIME = "time"
+
+_TIME_ALIASES = ("time", "t")  # in order of preference
+_DROP_COLUMNS = {"stepcount", "step_count"}
+# a suffix separated by whitespace: "x [REAL]", "z [m]", "v (m/s)"; not "r[1]" (array index)
+_SUFFIX = re.compile(r"\s+[\[(]([^\])]*)[\])]\s*$")
+_ARRAY_INDEX = re.compile(r"^[\d,\s]*$")
+_TRUE = {"true", "t", "yes"}
+_FALSE = {"false", "f", "no"}
+
+
+def normalize_name(raw: str) -> str:
+    """Strip quotes, whitespace and a space-separated ``[TYPE]``/``[unit]`` suffix from a column name.
+
+    The suffix carries no identity (libcosim adds the FMI type, some tools the unit), so two files
+    naming the same signal ``x [REAL]`` and ``x`` must compare as the same column.
+    """
+    name = raw.strip().strip('"').strip("'").strip()
+    while True:
+        match = _SUFFIX.search(name)
+        if match is None or _ARRAY_INDEX.match(match.group(1)):
+            break
+        name = name[: match.start()].rstrip()
+    return name.strip('"').strip()
+
+
+def apply_name_map(frame: pd.DataFrame, name_map: Mapping[str, str] | None, *,
+                   source: str = "data") -> pd.DataFrame:
+    """Rename columns ``old -> new`` where present; refuse a rename that would duplicate a column."""
+    if not name_map:
+        return frame
+    renames = {old: new for old, new in name_map.items() if old in frame.columns and old != new}
+    for old, new in renames.items():
+        if new in frame.columns and new not in renames:
+            raise CosimError(
+                f"{source}: cannot rename column '{old}' to '{new}': a column '{new}' already exists; "
+                f"drop one of the two mappings or columns")
+    return frame.rename(columns=renames)
+
+
+def _sniff_separator(header: str) -> str:
+    counts = {sep: header.count(sep) for sep in (",", ";", "\t")}
+    best = max(counts, key=lambda sep: counts[sep])
+    if counts[best] == 0:
+        return "," if " " not in header.strip() else r"\s+"
+    return best
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _to_float(series: pd.Series, column: str, line_numbers: list[int], source: str) -> np.ndarray:
+    """Convert one text column to float64; booleans become 0/1; anything else is a clear error."""
+    text = series.astype(str).str.strip().str.strip('"')
+    lowered = text.str.lower()
+    text = text.mask(lowered.isin(_TRUE), "1").mask(lowered.isin(_FALSE), "0")
+    text = text.mask(lowered.isin({"", "nan"}), "nan")
+    try:  # numpy parses each cell with the exact (round-trip) decimal conversion
+        return text.to_numpy(dtype=str).astype(np.float64)
+    except ValueError:
+        pass
+    values = pd.to_numeric(text, errors="coerce").to_numpy(dtype=float)
+    bad = np.isnan(values) & ~text.str.lower().isin({"nan", "inf", "-inf", "+inf"}).to_numpy()
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        cell = series.iloc[row]
+        hint = ("array-valued cells are not supported; write one column per element"
+                if isinstance(cell, str) and len(cell.strip().split()) > 1 and
+                all(_is_number(part) for part in cell.strip().split())
+                else "every data cell must be a number (or true/false)")
+        raise CosimError(f"{source}:{line_numbers[row]}: column '{column}' has {cell!r}, "
+                         f"which is not a number; {hint}")
+    return values
+
+
+def read_csv(path: str | PathLike, name_map: Mapping[str, str] | None = None) -> pd.DataFrame:
+    """Read a result CSV from any common tool into a DataFrame whose first column is ``time``.
+
+    ``name_map`` renames signals after the names have been normalised (``{"old": "new"}``).
+    The returned frame's ``attrs`` hold ``source`` (the path) and ``suffixes`` (stripped type or unit
+    suffixes by column, for reporting).
+    """
+    source = str(path)
+    file = Path(path)
+    if not file.is_file():
+        raise CosimError(f"{source}: file not found; check the path")
+    try:
+        text = file.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError:
+        text = file.read_text(encoding="latin-1")
+
+    lines = text.splitlines()
+    numbered = [(number, line) for number, line in enumerate(lines, start=1)
+                if line.strip() and not line.lstrip().startswith("#")]
+    if not numbered:
+        raise CosimError(f"{source}: file is empty; expected a header row (time, names...) and data rows")
+
+    header_number, header = numbered[0]
+    separator = _sniff_separator(header)
+    if separator == r"\s+":
+        raw_names = header.split()
+    else:
+        raw_names = next(csv.reader([header], delimiter=separator, skipinitialspace=True))
+    if raw_names and all(_is_number(name) for name in raw_names if name.strip()):
+        raise CosimError(f"{source}:{header_number}: the first row is numbers, not column names; "
+                         f"add a header row such as 'time,component.variable,...'")
+
+    names = [normalize_name(name) for name in raw_names]
+    suffixes = {normalize_name(raw): raw.strip().strip('"')[len(normalize_name(raw)):].strip()
+                for raw in raw_names if raw.strip().strip('"') != normalize_name(raw)}
+
+    body = "\n".join(line for _, line in numbered[1:])
+    if not body.strip():
+        raise CosimError(f"{source}: has a header but no data rows; was the run aborted before the "
+                         f"first output?")
+    try:
+        table = pd.read_csv(io.StringIO(body), header=None, dtype=str, keep_default_na=False,
+                            sep=separator, skipinitialspace=True, quotechar='"',
+                            engine="python" if separator == r"\s+" else "c")
+    except pd.errors.ParserError as exc:
+        raise CosimError(f"{source}: rows do not match the header ({exc}); check the separator and "
+                         f"that every row has one value per column") from None
+
+    # trailing separators give unnamed, empty columns: drop them
+    if table.shape[1] > len(names):
+        extra = table.iloc[:, len(names):]
+        if (extra.apply(lambda col: col.str.strip()) == "").all().all():
+            table = table.iloc[:, :len(names)]
+        else:
+            raise CosimError(f"{source}: data rows have {table.shape[1]} values but the header names "
+                             f"{len(names)} columns; check the separator or the header")
+    while names and names[-1] == "" and table.shape[1] == len(names):
+        names.pop()
+        table = table.iloc[:, :len(names)]
+    if table.shape[1] < len(names):
+        raise CosimError(f"{source}: data rows have {table.shape[1]} values but the header names "
+                         f"{len(names)} columns; check the separator or the header")
+    if any(name == "" for name in names):
+        position = names.index("") + 1
+        raise CosimError(f"{source}:{header_number}: column {position} has no name; "
+                         f"name every column in the header row")
+
+    lowered = [name.lower() for name in names]
+    time_index = next((lowered.index(alias) for alias in _TIME_ALIASES if alias in lowered), None)
+    if time_index is None:
+        shown = ", ".join(names[:6]) + (", ..." if len(names) > 6 else "")
+        raise CosimError(f"{source}: no time column (found: {shown}); name the time column 'time'")
+
+    seen: dict[str, int] = {}
+    for name in names:
+        seen[name] = seen.get(name, 0) + 1
+    duplicates = [name for name, count in seen.items() if count > 1]
+    if duplicates:
+        raise CosimError(f"{source}: column name(s) {', '.join(map(repr, duplicates))} appear more than "
+                         f"once (after stripping quotes and type suffixes); make names unique")
+
+    line_numbers = [number for number, _ in numbered[1:]]
+    columns: dict[str, np.ndarray] = {}
+    order = [time_index] + [i for i in range(len(names)) if i != time_index]
+    for i in order:
+        name = names[i]
+        if i != time_index and name.lower() in _DROP_COLUMNS:
+            continue
+        key = TIME if i == time_index else name
+        columns[key] = _to_float(table.iloc[:, i], name, line_numbers, source)
+
+    frame = pd.DataFrame(columns)
+    time = frame[TIME].to_numpy()
+    if np.isnan(time).any():
+        row = int(np.flatnonzero(np.isnan(time))[0])
+        raise CosimError(f"{source}:{line_numbers[row]}: time is empty or NaN; every row needs a time")
+    backwards = np.flatnonzero(np.diff(time) < 0)
+    if backwards.size:
+        row = int(backwards[0]) + 1
+        raise CosimError(f"{source}:{line_numbers[row]}: time goes backwards "
+                         f"({time[row - 1]!r} -> {time[row]!r}); rows must be in time order")
+
+    frame = apply_name_map(frame, name_map, source=source)
+    frame.attrs["source"] = source
+    frame.attrs["suffixes"] = suffixes
+    return frame
