@@ -1,0 +1,242 @@
+"""Design of the modal cabin controller (Evers et al., ACC 2009): matrices, gains and closed-loop poles.
+
+Everything here is plain numpy on a frozen :class:`CabinParameters`. The controller FMU (``controller/fmu``)
+and the Python reference implementation (:mod:`controller.reference`) take their matrices from this module,
+so the design and the implementation cannot drift apart.
+
+Sign convention (DOMAIN.md §0): x forward, y left, z up; roll phi > 0 lifts the left side; pitch theta > 0
+puts the nose down. Corner order everywhere: fl, fr, rl, rr at (x, y) = (+l_f, +b_l), (+l_f, -b_r),
+(-l_r, +b_l), (-l_r, -b_r) from point S. Modal coordinates q = [z - z_v - h, phi_s - phi_v, theta_s - theta_v].
+
+Paper typos fixed here (DOMAIN.md §1.5), each also marked at the line where it matters:
+
+* eq. 7 / eq. 14, element (1,3): "2(l_r - l - f)" read as 2(l_r - l_f) (symmetry and G_s = sum r r^T).
+* eq. 18, roll stiffness: "2 c_s (l_l^2 + b_r^2)" read as 2 c_s (b_l^2 + b_r^2) (roll diagonal of c_s G_s).
+* eq. 15, pitch entry: w~_3 = -h m x^_v (not +h m x^_v), so that -w~ *cancels* the inertial pitch moment
+  M_y = -h m a_x (braking, a_x < 0, pitches the nose down, theta > 0).
+* Table I units: I_* in N/(m s) and N m/(rad s), c_phi/c_theta in N m/rad, d_phi/d_theta in N m s/rad.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+CORNERS = ("fl", "fr", "rl", "rr")
+MODES = ("heave", "roll", "pitch")
+
+
+@dataclass(frozen=True)
+class CabinParameters:
+    """Cabin geometry, passive suspension and controller gains (Table I of the paper, units corrected).
+
+    Lengths in m, masses in kg, inertias in kg m^2 (about the CG), stiffness per corner in N/m, damping
+    per corner in N s/m. Modal gains: heave in N/m, N s/m, N/(m s); roll/pitch in N m/rad, N m s/rad,
+    N m/(rad s).
+    """
+
+    # geometry: S to the front/rear mounts (DOMAIN §1.5-9: mounts, not cabin faces), S to left/right mounts
+    l_f: float = 0.94
+    l_r: float = 1.14
+    b_l: float = 0.56
+    b_r: float = 0.56
+    h: float = 0.97            # CG height above the mount plane (point S)
+    m: float = 1300.0
+    J_x: float = 1100.0
+    J_y: float = 1100.0
+    g: float = 9.81
+    # passive elements per corner
+    c_s: float = 60_000.0
+    d_s: float = 4000.0        # paper evaluates 0 and 4000; 4000 is the recommended configuration
+    # eq. 18 gains (Table I); "d_z, d_phi, d_theta" of Table I are the skyhook gains d_sky
+    I_z: float = 200_000.0
+    I_phi: float = 70_000.0
+    I_theta: float = 100_000.0
+    c_z: float = 240_000.0
+    c_phi: float = 200_000.0
+    c_theta: float = 200_000.0
+    d_z: float = 35_000.0
+    d_phi: float = 40_000.0
+    d_theta: float = 50_000.0
+    # implementation choices [assumption]
+    lowpass_cutoff_hz: float = 10.0   # feed-forward acceleration filter [paper: 10 Hz first order]
+    force_limit: float = 10_000.0     # actuator force limit per corner, N (<= 0 disables the limit)
+
+    def replace(self, **changes) -> "CabinParameters":
+        """A copy with some fields changed (the dataclass is frozen)."""
+        return dataclasses.replace(self, **changes)
+
+
+def corner_positions(p: CabinParameters) -> np.ndarray:
+    """(4, 2) array of corner (x, y) relative to S, order fl, fr, rl, rr."""
+    return np.array([[p.l_f, p.b_l], [p.l_f, -p.b_r], [-p.l_r, p.b_l], [-p.l_r, -p.b_r]], dtype=float)
+
+
+def corner_matrix(p: CabinParameters) -> np.ndarray:
+    """(4, 3) matrix R with rows r_i = [1, y_i, -x_i]: corner stroke = R @ q (small angles).
+
+    A positive pitch (nose down) shortens the front strokes, hence -x_i.
+    """
+    xy = corner_positions(p)
+    return np.column_stack([np.ones(4), xy[:, 1], -xy[:, 0]])
+
+
+def modal_matrix(p: CabinParameters, phi_s: float = 0.0, theta_s: float = 0.0) -> np.ndarray:
+    """(3, 4) matrix T of eq. 4 mapping vertical corner forces to [F_z, M_x, M_y] about the CG."""
+    T = corner_matrix(p).T.copy()
+    T[1, :] += p.h * phi_s
+    T[2, :] += p.h * theta_s
+    return T
+
+
+def spring_coupling_matrix(p: CabinParameters) -> np.ndarray:
+    """G_s of eq. 7 as sum over the corners of r_i r_i^T, so u^S = -c_s G_s q - d_s G_s qdot.
+
+    Typo fix eq. 7 (1,3): the paper prints 2(l_r - l - f); it is 2(l_r - l_f), as element (3,1).
+    """
+    R = corner_matrix(p)
+    return R.T @ R
+
+
+def spring_compensation_matrix(p: CabinParameters) -> np.ndarray:
+    """G~_s of eq. 14: G_s with a zero diagonal (only the off-diagonal spring terms are cancelled).
+
+    Typo fix eq. 14 (1,3): same as eq. 7, 2(l_r - l_f).
+    """
+    G = spring_coupling_matrix(p)
+    return G - np.diag(np.diag(G))
+
+
+def augmented_allocation_matrix(p: CabinParameters) -> np.ndarray:
+    """T~ of eq. 10: T at zero angles (Assumption 7) plus the anti-twist row of eq. 9."""
+    warp = np.array([-1.0, 1.0, 1.0, -1.0])   # F_fr + F_rl - F_rr - F_fl = 0
+    return np.vstack([modal_matrix(p), warp])
+
+
+def allocation_matrix(p: CabinParameters) -> np.ndarray:
+    """T~^-1 (4, 4): corner forces F = T~^-1 [u^A; 0]. Its first three columns equal pinv(T) (eq. 12)."""
+    return np.linalg.inv(augmented_allocation_matrix(p))
+
+
+def stroke_to_modal_matrix(p: CabinParameters) -> np.ndarray:
+    """(3, 4) least-squares map from the four corner strokes to q: pinv(R) = G_s^-1 T.
+
+    The four strokes over-determine q; the residual is the warp of the chassis/cabin (ignored).
+    """
+    return np.linalg.solve(spring_coupling_matrix(p), modal_matrix(p))
+
+
+def modal_mass(p: CabinParameters) -> np.ndarray:
+    """[m, J_x, J_y]."""
+    return np.array([p.m, p.J_x, p.J_y])
+
+
+def passive_modal_stiffness(p: CabinParameters) -> np.ndarray:
+    """diag(c_s G_s): the part of each modal stiffness the springs already provide."""
+    return p.c_s * np.diag(spring_coupling_matrix(p))
+
+
+def passive_modal_damping(p: CabinParameters, d_s: float | None = None) -> np.ndarray:
+    """diag(d_s G_s): passive damping per mode (the off-diagonal part is left uncompensated)."""
+    d = p.d_s if d_s is None else d_s
+    return d * np.diag(spring_coupling_matrix(p))
+
+
+def total_modal_stiffness(p: CabinParameters) -> np.ndarray:
+    """[c_z, c_phi, c_theta]: the closed-loop modal stiffness the design targets."""
+    return np.array([p.c_z, p.c_phi, p.c_theta])
+
+
+def integral_gains(p: CabinParameters) -> np.ndarray:
+    """[I_z, I_phi, I_theta] of eq. 18."""
+    return np.array([p.I_z, p.I_phi, p.I_theta])
+
+
+def skyhook_gains(p: CabinParameters) -> np.ndarray:
+    """[d_sky^z, d_sky^phi, d_sky^theta] (Table I's d_z, d_phi, d_theta)."""
+    return np.array([p.d_z, p.d_phi, p.d_theta])
+
+
+def active_stiffness(p: CabinParameters) -> np.ndarray:
+    """Stiffness each loop of eq. 18 adds: c_mode - c_s diag(G_s) = [0, +124736, -61984] for Table I.
+
+    Typo fix eq. 18 (roll): the paper prints 2 c_s (l_l^2 + b_r^2); it is 2 c_s (b_l^2 + b_r^2).
+    """
+    return total_modal_stiffness(p) - passive_modal_stiffness(p)
+
+
+def feedforward_disturbance(p: CabinParameters, accel_x: float, accel_y: float) -> np.ndarray:
+    """w~ of eq. 15 from (filtered) chassis accelerations; the controller applies -w~.
+
+    Typo fix eq. 15 (pitch): w~_3 = -h m a_x, matching w_3 = -h F_x of eq. 4, so -w~ cancels it.
+    """
+    return np.array([-p.m * p.g, p.h * p.m * accel_y, -p.h * p.m * accel_x])
+
+
+def static_actuator_forces(p: CabinParameters) -> np.ndarray:
+    """Corner actuator forces at rest under DOMAIN §1.4 option (a): T~^-1 [m g, 0, 0, 0]."""
+    uA = -feedforward_disturbance(p, 0.0, 0.0)
+    return allocation_matrix(p) @ np.r_[uA, 0.0]
+
+
+def natural_frequencies_hz(p: CabinParameters) -> np.ndarray:
+    """sqrt(c_mode / M) / 2 pi per mode (ignores the m g h pendulum term)."""
+    return np.sqrt(total_modal_stiffness(p) / modal_mass(p)) / (2.0 * np.pi)
+
+
+def skyhook_damping_ratios(p: CabinParameters) -> np.ndarray:
+    """d_sky / (2 sqrt(c M)) per mode."""
+    return skyhook_gains(p) / (2.0 * np.sqrt(total_modal_stiffness(p) * modal_mass(p)))
+
+
+def characteristic_polynomials(p: CabinParameters, d_s: float | None = None) -> np.ndarray:
+    """(3, 4) coefficients of M s^3 + (d_sky + d_pass) s^2 + c s + I per mode (chassis fixed)."""
+    return np.column_stack([modal_mass(p), skyhook_gains(p) + passive_modal_damping(p, d_s),
+                            total_modal_stiffness(p), integral_gains(p)])
+
+
+def closed_loop_poles(p: CabinParameters, d_s: float | None = None) -> dict[str, np.ndarray]:
+    """Closed-loop poles per mode with the chassis fixed, sorted by decreasing |real part| first.
+
+    Heave, Table I: d_s = 0 gives -15.96, -10.0, -0.964; d_s = 4000 gives -33.9, -4.24, -1.07.
+    """
+    out = {}
+    for mode, coeffs in zip(MODES, characteristic_polynomials(p, d_s)):
+        r = np.roots(coeffs)
+        out[mode] = r[np.argsort(r.real)]
+    return out
+
+
+def slowest_time_constants(p: CabinParameters, d_s: float | None = None) -> dict[str, float]:
+    """-1 / max(Re(pole)) per mode: the levelling time constant."""
+    return {k: float(-1.0 / np.max(v.real)) for k, v in closed_loop_poles(p, d_s).items()}
+
+
+def summary(p: CabinParameters | None = None) -> str:
+    """A human-readable design report (``python -m controller.design``)."""
+    p = p or CabinParameters()
+    np.set_printoptions(precision=5, suppress=True)
+    lines = [
+        "G_s =\n" + str(spring_coupling_matrix(p)),
+        "G~_s =\n" + str(spring_compensation_matrix(p)),
+        "T~^-1 =\n" + str(allocation_matrix(p)),
+        f"det(T~) = {np.linalg.det(augmented_allocation_matrix(p)):.4f}",
+        "stroke -> q (pinv R) =\n" + str(stroke_to_modal_matrix(p)),
+        f"passive modal stiffness = {passive_modal_stiffness(p)}",
+        f"active stiffness added  = {active_stiffness(p)}",
+        f"static actuator forces  = {static_actuator_forces(p)} N",
+        f"natural frequencies     = {natural_frequencies_hz(p)} Hz",
+        f"skyhook damping ratios  = {skyhook_damping_ratios(p)}",
+    ]
+    for d in (0.0, 4000.0):
+        for mode, poles in closed_loop_poles(p, d).items():
+            lines.append(f"poles d_s={d:6.0f} {mode:5s}: {np.array2string(poles, precision=4)}")
+        lines.append(f"slowest tau d_s={d:.0f}: " + ", ".join(
+            f"{k} {v:.2f} s" for k, v in slowest_time_constants(p, d).items()))
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(summary())
