@@ -1,0 +1,763 @@
+"""Do two results agree? Tube comparison of result signals against reference signals.
+
+The rule, in the spirit of the FMI cross-check rules and csv-compare: around the reference curve
+``R(t)`` (piecewise linear through its samples; a repeated time stamp is a vertical jump) we build a
+tube. At a result sample ``(t, y)`` the tube is
+
+    [ min R(s) - w ,  max R(s) + w ]   over   s in [t - dt, t + dt]
+
+- ``dt``, the **time margin**, is ``max(time_margin, rel_time_margin * reference time span)``; it
+  lets an event or a discontinuity happen slightly earlier or later without failing,
+- ``w``, the **value margin**, is ``max(value_margin * reference range, abs_margin)`` (the range is
+  ``max - min`` of the reference signal, or ``|value|`` for a constant one); it absorbs numerical
+  noise and solver differences.
+
+A signal passes when every result sample inside the reference's time span (widened by ``dt``) is
+inside the tube, and the result covers that span. The minimum and maximum over each window are
+exact for the piecewise-linear reference (the window's end points are interpolated, the reference
+samples inside it are reduced), so the result does not depend on resampling. Result and reference
+may use different time grids and lengths; only result samples are checked.
+
+Public API: :func:`compare_signals`, :func:`compare_results`, :func:`assert_results_match`,
+:func:`plot_signal`, :meth:`ComparisonReport.plot`, and :func:`register` / :func:`run` for the
+``cosim compare`` subcommand.
+"""
+
+from __future__ import annotations
+
+import argparse
+import difflib
+import fnmatch
+import json
+import math
+import re
+import sys
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field, fields
+from os import PathLike
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from cosim.csvread import TIME, apply_name_map, read_csv
+from cosim.errors import CosimError
+
+__all__ = [
+    "TubeOptions",
+    "SignalResult",
+    "ComparisonReport",
+    "compare_signals",
+    "compare_results",
+    "assert_results_match",
+    "plot_signal",
+    "register",
+    "run",
+]
+
+
+# --------------------------------------------------------------------------------------------------
+# tube options: one table for the Python API defaults and the CLI flags
+
+
+@dataclass(frozen=True)
+class TubeOptions:
+    """Size of the tolerance tube.
+
+    time_margin:      half width of the time window, in seconds (absolute).
+    rel_time_margin:  half width of the time window as a fraction of the reference's time span;
+                      the larger of the two margins is used.
+    value_margin:     tube half height as a fraction of the reference signal's range (max - min).
+    abs_margin:       lower bound of the tube half height, in the signal's unit (so constant or
+                      all-zero signals still tolerate round-off).
+    """
+
+    time_margin: float = 0.0
+    rel_time_margin: float = 0.002
+    value_margin: float = 0.01
+    abs_margin: float = 1e-9
+
+    def __post_init__(self) -> None:
+        for item in fields(self):
+            value = getattr(self, item.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+                raise CosimError(f"tube option {item.name}={value!r} is not a number; "
+                                 f"give a non-negative number")
+            if not math.isfinite(value) or value < 0:
+                raise CosimError(f"tube option {item.name}={value!r} must be a finite number >= 0")
+
+    def effective_time_margin(self, span: float) -> float:
+        """The time window half width in seconds for a reference spanning ``span`` seconds."""
+        return max(float(self.time_margin), float(self.rel_time_margin) * float(span))
+
+    def effective_value_margin(self, reference_values: np.ndarray) -> float:
+        """The tube half height for one reference signal (finite values only)."""
+        finite = reference_values[np.isfinite(reference_values)]
+        if finite.size == 0:
+            return float(self.abs_margin)
+        spread = float(finite.max() - finite.min())
+        scale = spread if spread > 0 else abs(float(finite[0]))
+        return max(float(self.value_margin) * scale, float(self.abs_margin))
+
+
+_TUBE_HELP = {
+    "time_margin": ("--time-margin", "S", "time window half width in seconds"),
+    "rel_time_margin": ("--rel-time-margin", "FRACTION",
+                        "time window half width as a fraction of the reference time span "
+                        "(the larger margin wins)"),
+    "value_margin": ("--value-margin", "FRACTION",
+                     "tube half height as a fraction of each reference signal's range"),
+    "abs_margin": ("--abs-margin", "X", "smallest tube half height, in the signal's unit"),
+}
+
+
+# --------------------------------------------------------------------------------------------------
+# results
+
+
+@dataclass
+class SignalResult:
+    """The verdict for one signal, with the numbers that explain it.
+
+    ``max_excess`` is how far the worst sample lies outside the tube (0 when all are inside);
+    ``tube_use`` is the largest fraction of the value margin any sample uses (<= 1 inside, > 1
+    outside, 0 when the result lies within the reference's window envelope everywhere);
+    ``worst_time`` is where the worst excess happens (or, for a passing signal, where the tube is
+    used most); ``max_abs_error`` is the plain pointwise ``max |y - R(t)|``, for information only
+    (a step shifted in time has a large pointwise error but may well be inside the tube).
+    """
+
+    name: str
+    passed: bool
+    n_samples: int
+    n_outside: int
+    fraction_outside: float
+    max_excess: float
+    worst_time: float | None
+    worst_value: float | None
+    worst_lower: float | None
+    worst_upper: float | None
+    tube_use: float
+    max_abs_error: float
+    time_margin: float
+    value_margin: float
+    n_ignored: int = 0
+    message: str = ""
+    # the checked samples and the tube at them, kept for plotting
+    time: np.ndarray = field(default=None, repr=False, compare=False)
+    value: np.ndarray = field(default=None, repr=False, compare=False)
+    lower: np.ndarray = field(default=None, repr=False, compare=False)
+    upper: np.ndarray = field(default=None, repr=False, compare=False)
+    outside: np.ndarray = field(default=None, repr=False, compare=False)
+    reference_time: np.ndarray = field(default=None, repr=False, compare=False)
+    reference_value: np.ndarray = field(default=None, repr=False, compare=False)
+
+    _ARRAYS = ("time", "value", "lower", "upper", "outside", "reference_time", "reference_value")
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (arrays left out; non-finite numbers become ``None``)."""
+        out = {}
+        for item in fields(self):
+            if item.name in self._ARRAYS:
+                continue
+            value = getattr(self, item.name)
+            if isinstance(value, (float, np.floating)):
+                value = float(value) if math.isfinite(value) else None
+            elif isinstance(value, np.integer):
+                value = int(value)
+            elif isinstance(value, np.bool_):
+                value = bool(value)
+            out[item.name] = value
+        return out
+
+    def describe(self) -> str:
+        """One line: why the signal failed (or how close it came)."""
+        if self.message:
+            return f"{self.name}: {self.message}"
+        share = f"{self.n_outside} of {self.n_samples} samples outside ({_percent(self.fraction_outside)})"
+        if self.passed:
+            where = "" if self.worst_time is None else f", closest at t={_num(self.worst_time)} s"
+            return f"{self.name}: inside the tube, tube use {_percent(self.tube_use)}{where}"
+        return (f"{self.name}: {share}, worst {_num(self.max_excess)} outside the tube at "
+                f"t={_num(self.worst_time)} s: result {_num(self.worst_value)}, tube "
+                f"[{_num(self.worst_lower)}, {_num(self.worst_upper)}]")
+
+
+@dataclass
+class ComparisonReport:
+    """All signal verdicts of one result-vs-reference comparison."""
+
+    signals: list[SignalResult]
+    result_name: str
+    reference_name: str
+    options: TubeOptions
+    warnings: list[str] = field(default_factory=list)
+    not_compared: list[str] = field(default_factory=list)
+    plots: list[str] = field(default_factory=list)
+
+    @property
+    def passed(self) -> bool:
+        return all(signal.passed for signal in self.signals)
+
+    @property
+    def failures(self) -> list[SignalResult]:
+        return [signal for signal in self.signals if not signal.passed]
+
+    def __getitem__(self, name: str) -> SignalResult:
+        for signal in self.signals:
+            if signal.name == name:
+                return signal
+        raise KeyError(name)
+
+    def __iter__(self):
+        return iter(self.signals)
+
+    def __len__(self) -> int:
+        return len(self.signals)
+
+    def tube_description(self) -> str:
+        o = self.options
+        dt = self.signals[0].time_margin if self.signals else o.effective_time_margin(0.0)
+        return (f"time margin {_num(dt)} s (max of {_num(o.time_margin)} s and "
+                f"{_num(o.rel_time_margin)} x span), value margin {_num(o.value_margin)} x range "
+                f"(floor {_num(o.abs_margin)})")
+
+    def summary(self) -> str:
+        """One line verdict."""
+        n_fail = len(self.failures)
+        verdict = "all signals inside the tube" if n_fail == 0 else \
+            f"{n_fail} of {len(self.signals)} signals outside the tube"
+        return f"{self.result_name} vs {self.reference_name}: {verdict}"
+
+    def format_table(self) -> str:
+        """A fixed-width table, one row per signal."""
+        header = ("signal", "result", "outside", "max excess", "at t [s]", "tube use", "margin")
+        rows = []
+        for s in self.signals:
+            rows.append((
+                s.name,
+                "pass" if s.passed else "FAIL",
+                _percent(s.fraction_outside),
+                _num(s.max_excess) if s.n_outside else "0",
+                "-" if s.worst_time is None else _num(s.worst_time),
+                _percent(s.tube_use) if math.isfinite(s.tube_use) else "inf",
+                _num(s.value_margin),
+            ))
+        widths = [max(len(str(row[i])) for row in [header] + rows) for i in range(len(header))]
+        lines = ["  ".join(str(cell).ljust(width) if i == 0 else str(cell).rjust(width)
+                           for i, (cell, width) in enumerate(zip(row, widths))).rstrip()
+                 for row in [header] + rows]
+        lines.insert(1, "  ".join("-" * width for width in widths))
+        notes = [s.describe() for s in self.signals if s.message]
+        text = "\n".join(lines)
+        if notes:
+            text += "\n\n" + "\n".join(notes)
+        return text
+
+    def failure_message(self) -> str:
+        """Readable multi-line text naming every failing signal, where and by how much."""
+        lines = [f"{self.summary()} ({self.tube_description()})"]
+        lines += [f"  {signal.describe()}" for signal in self.failures]
+        lines += [f"  warning: {warning}" for warning in self.warnings]
+        if self.plots:
+            lines.append(f"  plots: {', '.join(self.plots)}")
+        return "\n".join(lines)
+
+    def __str__(self) -> str:
+        text = f"{self.summary()}\n{self.tube_description()}\n\n{self.format_table()}"
+        if self.warnings:
+            text += "\n\n" + "\n".join(f"warning: {warning}" for warning in self.warnings)
+        return text
+
+    def to_dict(self) -> dict:
+        return {
+            "passed": self.passed,
+            "result": self.result_name,
+            "reference": self.reference_name,
+            "tube": asdict(self.options),
+            "n_signals": len(self.signals),
+            "n_failed": len(self.failures),
+            "signals": [signal.to_dict() for signal in self.signals],
+            "not_compared": list(self.not_compared),
+            "warnings": list(self.warnings),
+            "plots": list(self.plots),
+        }
+
+    def to_json(self, indent: int | None = 2) -> str:
+        return json.dumps(self.to_dict(), indent=indent, allow_nan=False)
+
+    def plot(self, directory: str | PathLike, *, failing_only: bool = True) -> list[Path]:
+        """Write one PNG per failing signal (or per signal) into ``directory``; return the paths."""
+        out_dir = Path(directory)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        chosen = self.failures if failing_only else self.signals
+        paths = [plot_signal(signal, out_dir / f"{_file_stem(signal.name)}.png") for signal in chosen]
+        self.plots = [str(path) for path in paths]
+        return paths
+
+
+# --------------------------------------------------------------------------------------------------
+# the tube
+
+
+def _range_reduce(values: np.ndarray, start: np.ndarray, stop: np.ndarray, op, empty: float) -> np.ndarray:
+    """``op``-reduce ``values[start[i]:stop[i]]`` for every i (``empty`` for an empty range).
+
+    Sparse-table idea, one level at a time: after k halvings ``table[j]`` holds the reduction of
+    ``values[j : j + 2**k]``, so a range of length L with ``2**k <= L < 2**(k+1)`` is covered by two
+    overlapping blocks. Levels are built in turn and only the current one is kept: O(M log W) time,
+    O(M) memory, no Python loop over samples.
+    """
+    out = np.full(start.shape, empty, dtype=float)
+    length = stop - start
+    nonempty = length > 0
+    if not nonempty.any():
+        return out
+    level = np.zeros(start.shape, dtype=int)
+    level[nonempty] = np.frexp(length[nonempty].astype(float))[1] - 1  # floor(log2(L)), exact
+    table = values.astype(float, copy=True)
+    k, top = 0, int(level[nonempty].max())
+    while True:
+        chosen = np.flatnonzero(nonempty & (level == k))
+        if chosen.size:
+            out[chosen] = op(table[start[chosen]], table[stop[chosen] - (1 << k)])
+        if k == top:
+            return out
+        half = 1 << k
+        table = op(table[:-half], table[half:])
+        k += 1
+
+
+def _window_envelope(t_ref: np.ndarray, y_ref: np.ndarray, t: np.ndarray, dt: float):
+    """Exact min and max of the piecewise-linear reference over ``[t - dt, t + dt]``."""
+    a, b = t - dt, t + dt
+    at_a = np.interp(a, t_ref, y_ref)
+    at_b = np.interp(b, t_ref, y_ref)
+    start = np.searchsorted(t_ref, a, side="left")
+    stop = np.searchsorted(t_ref, b, side="right")
+    low = np.minimum(np.minimum(at_a, at_b), _range_reduce(y_ref, start, stop, np.minimum, np.inf))
+    high = np.maximum(np.maximum(at_a, at_b), _range_reduce(y_ref, start, stop, np.maximum, -np.inf))
+    return low, high
+
+
+def _as_vector(values, what: str) -> np.ndarray:
+    try:
+        array = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise CosimError(f"{what} is not numeric; pass numbers") from None
+    if array.ndim != 1:
+        raise CosimError(f"{what} must be one-dimensional, got shape {array.shape}")
+    return array
+
+
+def _check_time(time: np.ndarray, what: str) -> None:
+    if time.size and not np.isfinite(time).all():
+        raise CosimError(f"{what} time contains NaN or infinity; every sample needs a finite time")
+    backwards = np.flatnonzero(np.diff(time) < 0)
+    if backwards.size:
+        i = int(backwards[0]) + 1
+        raise CosimError(f"{what} time goes backwards at sample {i} ({time[i - 1]!r} -> {time[i]!r}); "
+                         f"samples must be in time order (repeated times at events are fine)")
+
+
+def compare_signals(t_res, y_res, t_ref, y_ref, *, name: str = "signal",
+                    time_margin: float = TubeOptions.time_margin,
+                    rel_time_margin: float = TubeOptions.rel_time_margin,
+                    value_margin: float = TubeOptions.value_margin,
+                    abs_margin: float = TubeOptions.abs_margin) -> SignalResult:
+    """Check one result signal against the tube around one reference signal.
+
+    Times must be non-decreasing (a repeated time stamp marks an event); the two signals may use
+    different grids and lengths. NaN or infinite result values fail the signal with a message
+    saying where; so does a result that stops before (or starts after) the reference span.
+    """
+    options = TubeOptions(time_margin, rel_time_margin, value_margin, abs_margin)
+    t_res, y_res = _as_vector(t_res, f"{name}: result time"), _as_vector(y_res, f"{name}: result values")
+    t_ref, y_ref = _as_vector(t_ref, f"{name}: reference time"), _as_vector(y_ref, f"{name}: reference values")
+    if t_res.size != y_res.size:
+        raise CosimError(f"{name}: result has {t_res.size} times but {y_res.size} values")
+    if t_ref.size != y_ref.size:
+        raise CosimError(f"{name}: reference has {t_ref.size} times but {y_ref.size} values")
+    if t_ref.size == 0:
+        raise CosimError(f"{name}: the reference has no samples; nothing to compare against")
+    _check_time(t_res, f"{name}: result")
+    _check_time(t_ref, f"{name}: reference")
+
+    t0, t1 = float(t_ref[0]), float(t_ref[-1])
+    dt = options.effective_time_margin(t1 - t0)
+    w = options.effective_value_margin(y_ref)
+
+    def verdict(message: str, **numbers) -> SignalResult:
+        base = dict(name=name, passed=False, n_samples=int(t_res.size), n_outside=int(t_res.size),
+                    fraction_outside=1.0, max_excess=math.inf, worst_time=None, worst_value=None,
+                    worst_lower=None, worst_upper=None, tube_use=math.inf, max_abs_error=math.inf,
+                    time_margin=dt, value_margin=w, message=message,
+                    reference_time=t_ref, reference_value=y_ref)
+        base.update(numbers)
+        return SignalResult(**base)
+
+    bad_ref = ~np.isfinite(y_ref)
+    if bad_ref.any():
+        first = float(t_ref[np.flatnonzero(bad_ref)[0]])
+        return verdict(f"the reference is NaN or infinite at {int(bad_ref.sum())} samples, first at "
+                       f"t={_num(first)} s; fix or regenerate the reference",
+                       n_samples=0, n_outside=0, fraction_outside=0.0)
+
+    inside_span = (t_res >= t0 - dt) & (t_res <= t1 + dt)
+    n_ignored = int(t_res.size - inside_span.sum())
+    t, y = t_res[inside_span], y_res[inside_span]
+    if t.size == 0:
+        where = "no samples" if t_res.size == 0 else \
+            f"samples only in t=[{_num(t_res[0])}, {_num(t_res[-1])}] s"
+        return verdict(f"the result has {where} within the reference span t=[{_num(t0)}, {_num(t1)}] s",
+                       n_samples=0, n_outside=0, fraction_outside=1.0, n_ignored=n_ignored)
+
+    low, high = _window_envelope(t_ref, y_ref, t, dt)
+    lower, upper = low - w, high + w
+    finite = np.isfinite(y)
+    with np.errstate(invalid="ignore"):
+        excess = np.where(finite, np.maximum(np.maximum(lower - y, y - upper), 0.0), np.inf)
+        beyond_envelope = np.where(finite, np.maximum(np.maximum(low - y, y - high), 0.0), np.inf)
+    outside = excess > 0
+    n_outside = int(outside.sum())
+    with np.errstate(invalid="ignore", divide="ignore"):
+        use = beyond_envelope / w if w > 0 else np.where(beyond_envelope > 0, np.inf, 0.0)
+    tube_use = float(use.max())
+    pointwise = np.abs(y - np.interp(t, t_ref, y_ref))
+    max_abs_error = float(pointwise.max()) if finite.all() else math.inf
+
+    messages = []
+    if not finite.all():
+        bad = np.flatnonzero(~finite)
+        kinds = "NaN" if np.isnan(y[bad]).all() else "NaN or infinite"
+        messages.append(f"the result is {kinds} at {bad.size} of {t.size} samples, first at "
+                        f"t={_num(t[bad[0]])} s")
+    if t_res[0] > t0 + dt:
+        messages.append(f"the result starts at t={_num(t_res[0])} s, after the reference start "
+                        f"t={_num(t0)} s")
+    if t_res[-1] < t1 - dt:
+        messages.append(f"the result ends at t={_num(t_res[-1])} s, before the reference end "
+                        f"t={_num(t1)} s (did the run stop early?)")
+
+    if n_outside:
+        finite_excess = np.where(np.isfinite(excess), excess, -1.0)
+        worst = int(np.argmax(finite_excess)) if (finite_excess > 0).any() else int(np.argmax(outside))
+        max_excess = float(excess[worst]) if np.isfinite(excess[worst]) else math.inf
+    elif tube_use > 0:
+        worst = int(np.argmax(use))
+        max_excess = 0.0
+    else:
+        worst, max_excess = None, 0.0
+
+    passed = n_outside == 0 and not messages
+    if messages and n_outside and finite.all():
+        # coverage problems plus real violations: say both
+        messages.append(f"{n_outside} of {t.size} samples outside, worst {_num(max_excess)} at "
+                        f"t={_num(t[worst])} s")
+    return SignalResult(
+        name=name, passed=passed, n_samples=int(t.size), n_outside=n_outside,
+        fraction_outside=n_outside / t.size, max_excess=max_excess,
+        worst_time=None if worst is None else float(t[worst]),
+        worst_value=None if worst is None else float(y[worst]),
+        worst_lower=None if worst is None else float(lower[worst]),
+        worst_upper=None if worst is None else float(upper[worst]),
+        tube_use=tube_use, max_abs_error=max_abs_error, time_margin=dt, value_margin=w,
+        n_ignored=n_ignored, message="; ".join(messages),
+        time=t, value=y, lower=lower, upper=upper, outside=outside,
+        reference_time=t_ref, reference_value=y_ref)
+
+
+# --------------------------------------------------------------------------------------------------
+# files and frames
+
+
+def _load(source, what: str, name_map: Mapping[str, str] | None) -> tuple[pd.DataFrame, str, list[str]]:
+    """A frame with a float ``time`` column first, its display name, and warnings."""
+    warnings: list[str] = []
+    if isinstance(source, pd.DataFrame):
+        frame = _frame_with_time(source, what)
+        label = str(source.attrs.get("source", f"<{what} DataFrame>"))
+    elif isinstance(source, (str, PathLike)):
+        frame = read_csv(source)
+        label = str(source)
+        warnings += _sidecar_warnings(Path(source), what)
+    else:
+        raise CosimError(f"{what}: expected a CSV path or a pandas DataFrame, got {type(source).__name__}")
+    frame = apply_name_map(frame, name_map, source=label)
+    return frame, label, warnings
+
+
+def _frame_with_time(frame: pd.DataFrame, what: str) -> pd.DataFrame:
+    columns = {str(column): column for column in frame.columns}
+    lowered = {name.lower(): name for name in columns}
+    if "time" in lowered:
+        time_name = columns[lowered["time"]]
+        out = frame.reset_index(drop=True)
+        out = out[[time_name] + [c for c in out.columns if c != time_name]]
+        out = out.rename(columns={time_name: TIME})
+    elif frame.index.name is not None and str(frame.index.name).lower() in ("time", "t") or (
+            frame.index.name is None and pd.api.types.is_float_dtype(frame.index)):
+        out = frame.copy()
+        out.index.name = None
+        out.insert(0, TIME, frame.index.to_numpy(dtype=float))
+        out = out.reset_index(drop=True)
+    else:
+        shown = ", ".join(list(columns)[:6])
+        raise CosimError(f"{what}: DataFrame has no time column or time index (columns: {shown}); "
+                         f"add a 'time' column or set the index to time")
+    out.columns = [str(column) for column in out.columns]
+    for column in out.columns:
+        if not pd.api.types.is_numeric_dtype(out[column]) and not pd.api.types.is_bool_dtype(out[column]):
+            try:
+                out[column] = pd.to_numeric(out[column])
+            except (TypeError, ValueError):
+                raise CosimError(f"{what}: column '{column}' is not numeric; compare numeric signals "
+                                 f"only (select them with signals=[...])") from None
+    return out
+
+
+def _sidecar_warnings(csv_path: Path, what: str) -> list[str]:
+    sidecar = csv_path.with_suffix(".json")
+    if not sidecar.is_file():
+        return []
+    try:
+        meta = json.loads(sidecar.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return []
+    if isinstance(meta, dict) and meta.get("complete") is False:
+        reason = meta.get("error") or meta.get("reason") or meta.get("message")
+        return [f"{what} {csv_path} is marked incomplete in {sidecar.name}"
+                + (f": {reason}" if isinstance(reason, str) and reason else "")]
+    return []
+
+
+def _select(reference_names: list[str], result_names: list[str], patterns: Sequence[str] | None,
+            result_label: str, reference_label: str) -> list[str]:
+    if patterns is None:
+        chosen = list(reference_names)
+        if not chosen:
+            raise CosimError(f"{reference_label} has no signal columns besides time; nothing to compare")
+    else:
+        if isinstance(patterns, str):
+            patterns = [patterns]
+        chosen, unmatched = [], []
+        for pattern in patterns:
+            hits = [name for name in reference_names if fnmatch.fnmatchcase(name, pattern)]
+            if not hits:
+                unmatched.append(pattern)
+            chosen += [name for name in hits if name not in chosen]
+        if unmatched:
+            problems = []
+            for pattern in unmatched:
+                close = difflib.get_close_matches(pattern, reference_names, n=3)
+                hint = f" (did you mean {', '.join(close)}?)" if close else ""
+                problems.append(f"'{pattern}'{hint}")
+            raise CosimError(f"signal pattern {', '.join(problems)} matches no column of "
+                             f"{reference_label}; check the name or the glob")
+    missing = [name for name in chosen if name not in result_names]
+    if missing:
+        parts = []
+        for name in missing[:5]:
+            close = difflib.get_close_matches(name, result_names, n=1)
+            parts.append(f"'{name}'" + (f" (closest: '{close[0]}')" if close else ""))
+        more = f" and {len(missing) - 5} more" if len(missing) > 5 else ""
+        raise CosimError(f"{result_label} lacks {len(missing)} reference signal(s): {', '.join(parts)}"
+                         f"{more}; rename with --map OLD=NEW (name_map=) or limit with --signals")
+    return chosen
+
+
+def compare_results(result, reference, signals: Sequence[str] | str | None = None,
+                    name_map: Mapping[str, str] | None = None, **tube_options) -> ComparisonReport:
+    """Compare every reference signal (or those matching the ``signals`` globs) with the result.
+
+    ``result`` and ``reference`` are CSV paths (read leniently, see :mod:`cosim.csvread`) or
+    DataFrames with a ``time`` column or a time index. ``name_map`` (``{"old": "new"}``) renames
+    columns in both, so a signal named differently by another tool can be matched. Tube options
+    are the fields of :class:`TubeOptions`; an unknown keyword is a ``TypeError``.
+    """
+    options = TubeOptions(**tube_options)
+    res, res_label, warnings = _load(result, "result", name_map)
+    ref, ref_label, ref_warnings = _load(reference, "reference", name_map)
+    warnings += ref_warnings
+    result_names = [c for c in res.columns if c != TIME]
+    reference_names = [c for c in ref.columns if c != TIME]
+    chosen = _select(reference_names, result_names, signals, res_label, ref_label)
+
+    t_res = res[TIME].to_numpy(dtype=float)
+    t_ref = ref[TIME].to_numpy(dtype=float)
+    tube = asdict(options)
+    verdicts = [compare_signals(t_res, res[name].to_numpy(dtype=float), t_ref,
+                                ref[name].to_numpy(dtype=float), name=name, **tube)
+                for name in chosen]
+
+    if t_ref.size and t_res.size and verdicts:
+        dt = verdicts[0].time_margin
+        if t_res[-1] > t_ref[-1] + dt or t_res[0] < t_ref[0] - dt:
+            warnings.append(f"the result spans t=[{_num(t_res[0])}, {_num(t_res[-1])}] s, the reference "
+                            f"t=[{_num(t_ref[0])}, {_num(t_ref[-1])}] s; result samples outside the "
+                            f"reference span were not compared")
+    not_compared = [name for name in result_names if name not in chosen]
+    return ComparisonReport(signals=verdicts, result_name=res_label, reference_name=ref_label,
+                            options=options, warnings=warnings, not_compared=not_compared)
+
+
+def assert_results_match(result, reference, signals: Sequence[str] | str | None = None,
+                         name_map: Mapping[str, str] | None = None, *,
+                         plot_dir: str | PathLike | None = None, **tube_options) -> ComparisonReport:
+    """For tests: compare and raise ``AssertionError`` naming every failing signal, time and size.
+
+    With ``plot_dir`` a PNG per failing signal is written there (and named in the message).
+    Returns the report when everything passes.
+    """
+    report = compare_results(result, reference, signals=signals, name_map=name_map, **tube_options)
+    if not report.passed:
+        if plot_dir is not None:
+            report.plot(plot_dir)
+        raise AssertionError(report.failure_message())
+    return report
+
+
+# --------------------------------------------------------------------------------------------------
+# plots
+
+
+def plot_signal(signal: SignalResult, path: str | PathLike) -> Path:
+    """Write a PNG: reference, tube bounds, result, violations marked, worst point circled."""
+    from matplotlib.figure import Figure  # Agg canvas, no pyplot state, no display needed
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure = Figure(figsize=(9, 4.8), dpi=100, layout="constrained")
+    axes = figure.add_subplot()
+    if signal.reference_time is not None:
+        axes.plot(signal.reference_time, signal.reference_value, color="black", lw=1.2, label="reference")
+    if signal.time is not None and signal.time.size:
+        axes.plot(signal.time, signal.lower, color="tab:green", lw=0.8, ls="--", label="tube lower")
+        axes.plot(signal.time, signal.upper, color="tab:green", lw=0.8, ls="--", label="tube upper")
+        axes.fill_between(signal.time, signal.lower, signal.upper, color="tab:green", alpha=0.12, lw=0)
+        axes.plot(signal.time, signal.value, color="tab:blue", lw=1.0, label="result")
+        if signal.outside is not None and signal.outside.any():
+            bad_t = signal.time[signal.outside]
+            bad_y = signal.value[signal.outside]
+            shown = np.isfinite(bad_y)
+            axes.plot(bad_t[shown], bad_y[shown], "x", color="tab:red", ms=5,
+                      label=f"outside ({signal.n_outside})")
+            for t_nan in bad_t[~shown][:50]:
+                axes.axvline(t_nan, color="tab:red", lw=0.5, alpha=0.5)
+        if signal.worst_time is not None and signal.worst_value is not None and not signal.passed:
+            axes.plot([signal.worst_time], [signal.worst_value], "o", mfc="none", mec="tab:red", ms=12,
+                      label=f"worst at t={_num(signal.worst_time)} s")
+    status = "pass" if signal.passed else "FAIL"
+    axes.set_title(f"{signal.name}: {status}, {_percent(signal.fraction_outside)} outside, "
+                   f"margins dt={_num(signal.time_margin)} s, w={_num(signal.value_margin)}", fontsize=10)
+    if signal.message:
+        axes.text(0.01, 0.01, signal.message, transform=axes.transAxes, fontsize=8, color="tab:red",
+                  va="bottom", wrap=True)
+    axes.set_xlabel("time [s]")
+    axes.set_ylabel(signal.name)
+    axes.grid(True, alpha=0.3)
+    axes.legend(loc="best", fontsize=8)
+    figure.savefig(path)
+    return path
+
+
+def _file_stem(name: str) -> str:
+    stem = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._")
+    return stem or "signal"
+
+
+# --------------------------------------------------------------------------------------------------
+# formatting
+
+
+def _num(value) -> str:
+    if value is None:
+        return "-"
+    value = float(value)
+    if not math.isfinite(value):
+        return str(value)
+    return f"{value:.6g}"
+
+
+def _percent(fraction: float) -> str:
+    if not math.isfinite(fraction):
+        return "inf"
+    if fraction == 0:
+        return "0%"
+    percent = 100.0 * fraction
+    return f"{percent:.3g}%" if percent < 10 else f"{percent:.0f}%"
+
+
+# --------------------------------------------------------------------------------------------------
+# command line: `cosim compare`
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    """Add the ``compare`` subcommand to an ``argparse`` subparsers object."""
+    parser = subparsers.add_parser(
+        "compare",
+        help="compare a result CSV with a reference CSV inside a tolerance tube",
+        description=(
+            "Compare RESULT.csv with REFERENCE.csv: every reference signal (or those matching "
+            "--signals) must stay inside a tube around the reference (time margin for events, value "
+            "margin relative to the signal's range). Exit 0: all inside; 1: some outside; 2: bad input."),
+    )
+    parser.add_argument("result", metavar="RESULT.csv", help="the result to check")
+    parser.add_argument("reference", metavar="REFERENCE.csv", help="the reference it must match")
+    parser.add_argument("--signals", nargs="+", action="extend", metavar="GLOB",
+                        help="compare only reference columns matching these globs (default: all)")
+    defaults = TubeOptions()
+    for name, (flag, metavar, text) in _TUBE_HELP.items():
+        parser.add_argument(flag, dest=name, type=float, metavar=metavar, default=getattr(defaults, name),
+                            help=f"{text} (default: {getattr(defaults, name):g})")
+    parser.add_argument("--map", nargs="+", action="extend", metavar="OLD=NEW", default=None,
+                        help="rename column OLD to NEW in both files before matching")
+    parser.add_argument("--plot", metavar="DIR", help="write one PNG per failing signal into DIR")
+    parser.add_argument("--json", action="store_true", help="print a machine-readable JSON report")
+    parser.set_defaults(func=run)
+    return parser
+
+
+def _parse_map(items: Iterable[str] | None) -> dict[str, str]:
+    mapping: dict[str, str] = {}
+    for item in items or []:
+        old, sep, new = item.partition("=")
+        if not sep or not old.strip() or not new.strip():
+            raise CosimError(f"--map {item!r} is not OLD=NEW; write e.g. --map body.z=plant.z")
+        mapping[old.strip()] = new.strip()
+    return mapping
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``cosim compare``: print the table (or JSON), return 0 when all pass, 1 otherwise."""
+    tube = {name: getattr(args, name) for name in _TUBE_HELP}
+    report = compare_results(args.result, args.reference, signals=args.signals,
+                             name_map=_parse_map(args.map), **tube)
+    if args.plot:
+        report.plot(args.plot)
+    if args.json:
+        print(report.to_json())
+    else:
+        print(report)
+        if report.plots:
+            print(f"\nplots: {len(report.plots)} written to {args.plot}")
+    if args.json and report.warnings:
+        for warning in report.warnings:
+            print(f"warning: {warning}", file=sys.stderr)
+    return 0 if report.passed else 1
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Standalone entry (``python -m cosim.compare ...``) with the same exit codes as ``cosim``."""
+    parser = argparse.ArgumentParser(prog="cosim")
+    register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["compare", *(sys.argv[1:] if argv is None else argv)])
+    try:
+        return args.func(args)
+    except CosimError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
