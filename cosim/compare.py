@@ -356,7 +356,7 @@ def _check_time(time: np.ndarray, what: str) -> None:
     backwards = np.flatnonzero(np.diff(time) < 0)
     if backwards.size:
         i = int(backwards[0]) + 1
-        raise CosimError(f"{what} time goes backwards at sample {i} ({time[i - 1]!r} -> {time[i]!r}); "
+        raise CosimError(f"{what} time goes backwards at sample {i} ({float(time[i - 1])!r} -> {float(time[i])!r}); "
                          f"samples must be in time order (repeated times at events are fine)")
 
 

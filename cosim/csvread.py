@@ -5,8 +5,8 @@ names, round-trip floats). Other masters and exporters differ in small ways; thi
 
 - ``time``, ``Time``, ``"time"`` or ``time [s]`` as the time column (moved to the front, named ``time``),
 - quoted names (``"plant.z"``) and surrounding whitespace,
-- type or unit suffixes separated by a space: ``x [REAL]``, ``n [Integer]``, ``z [m]``
-  (an array index such as ``r[1]`` is kept: it is part of the name),
+- type or unit suffixes separated by whitespace: ``x [REAL]``, ``n [Integer]``, ``z [m]``,
+  ``v (m/s)`` (an array index written without a space, ``r[1]``, is part of the name and kept),
 - ``,`` / ``", "`` / ``;`` / tab separators, trailing separators, ``#`` comment lines,
 - libcosim's ``Time, StepCount, x [Real]`` layout (``StepCount`` is dropped),
 - FMPy's ``write_csv`` layout (quoted names, ``"time"``, ``True``/``False`` booleans),
@@ -39,7 +39,6 @@ _TIME_ALIASES = ("time", "t")  # in order of preference
 _DROP_COLUMNS = {"stepcount", "step_count"}
 # a suffix separated by whitespace: "x [REAL]", "z [m]", "v (m/s)"; not "r[1]" (array index)
 _SUFFIX = re.compile(r"\s+[\[(]([^\])]*)[\])]\s*$")
-_ARRAY_INDEX = re.compile(r"^[\d,\s]*$")
 _TRUE = {"true", "t", "yes"}
 _FALSE = {"false", "f", "no"}
 
@@ -53,7 +52,7 @@ def normalize_name(raw: str) -> str:
     name = raw.strip().strip('"').strip("'").strip()
     while True:
         match = _SUFFIX.search(name)
-        if match is None or _ARRAY_INDEX.match(match.group(1)):
+        if match is None:
             break
         name = name[: match.start()].rstrip()
     return name.strip('"').strip()
@@ -213,7 +212,7 @@ def read_csv(path: str | PathLike, name_map: Mapping[str, str] | None = None) ->
     if backwards.size:
         row = int(backwards[0]) + 1
         raise CosimError(f"{source}:{line_numbers[row]}: time goes backwards "
-                         f"({time[row - 1]!r} -> {time[row]!r}); rows must be in time order")
+                         f"({float(time[row - 1])!r} -> {float(time[row])!r}); rows must be in time order")
 
     frame = apply_name_map(frame, name_map, source=source)
     frame.attrs["source"] = source
