@@ -4,3 +4,11 @@ This package knows nothing about trucks: it runs any FMUs described in a TOML sy
 """
 
 __version__ = "0.1.0"
+
+from .api import System, load_system, run  # noqa: E402
+from .components import Component, PythonComponent  # noqa: E402
+from .errors import CosimError, SimulationError, ValidationError  # noqa: E402
+from .recorder import Result, read_result_csv  # noqa: E402
+
+__all__ = ["System", "load_system", "run", "Component", "PythonComponent", "CosimError", "SimulationError",
+           "ValidationError", "Result", "read_result_csv", "__version__"]

@@ -1,0 +1,106 @@
+"""The Python API: load a system, change a value, run, get a DataFrame — in a few lines.
+
+>>> sys = cosim.load_system("examples/oscillator/system.toml")
+>>> sys.set("mass.m", 2.0)
+>>> df = sys.run(stop_time=5.0).df
+"""
+
+from __future__ import annotations
+
+import copy
+import tempfile
+from pathlib import Path
+from typing import Iterable
+
+from .components import Component
+from .errors import CosimError
+from .master import Execution, ProgressCallback
+from .recorder import Result
+from .system import (ComponentSpec, Connection, Experiment, InputTable, Outputs, ResolvedSystem, SystemSpec,
+                     load_system_spec, validate)
+
+
+class System:
+    """A system description plus the user's changes; each ``run`` is an independent execution."""
+
+    def __init__(self, spec: SystemSpec) -> None:
+        self.spec = spec
+        self.overrides: dict[str, object] = {}
+
+    @classmethod
+    def from_file(cls, path: Path | str) -> "System":
+        return cls(load_system_spec(path))
+
+    @classmethod
+    def from_components(cls, components: Iterable[Component], connections: Iterable[tuple] = (),
+                        *, start: float = 0.0, stop: float = 1.0, step: float = 1e-3,
+                        algorithm: str = "gauss-seidel", order: list[str] | None = None,
+                        step_multiples: dict[str, int] | None = None,
+                        outputs: list[str] | None = None) -> "System":
+        """A system of ready component objects (e.g. PythonComponent) without a file."""
+        comps = {}
+        for c in components:
+            comps[c.name] = ComponentSpec(name=c.name, instance=c,
+                                          step_multiple=(step_multiples or {}).get(c.name, 1))
+        conns = [Connection(*c) if not isinstance(c, Connection) else c for c in connections]
+        spec = SystemSpec(experiment=Experiment(start=start, stop=stop, step=step, algorithm=algorithm, order=order),
+                          components=comps, connections=conns, outputs=Outputs(variables=outputs or ["*"]))
+        return cls(spec)
+
+    def set(self, name: str, value: object) -> "System":
+        """Set a parameter or start value, ``"component.variable"``, for the next runs."""
+        if "." not in name:
+            raise CosimError(f"--set {name}: write it as component.variable=VALUE")
+        self.overrides[name] = value
+        return self
+
+    def _spec_for_run(self, stop_time: float | None, step: float | None, algorithm: str | None) -> SystemSpec:
+        spec = copy.copy(self.spec)
+        spec.experiment = copy.copy(self.spec.experiment)
+        if stop_time is not None:
+            spec.experiment.stop = float(stop_time)
+        if step is not None:
+            spec.experiment.step = float(step)
+        if algorithm is not None:
+            spec.experiment.algorithm = algorithm
+        spec.components = {n: copy.copy(c) for n, c in self.spec.components.items()}
+        for name, value in self.overrides.items():
+            comp, var = name.split(".", 1)
+            if comp in spec.components:
+                spec.components[comp].start = {**spec.components[comp].start, var: value}
+                spec.components[comp].parameters = {k: v for k, v in spec.components[comp].parameters.items()
+                                                    if k != var}
+            else:  # validation reports it with suggestions, alongside every other problem
+                spec.extra_problems = spec.extra_problems + [f"--set {name}: unknown component {comp!r}"
+                                                             + _near(comp, list(spec.components))]
+        return spec
+
+    def validate(self, *, stop_time: float | None = None, step: float | None = None) -> ResolvedSystem:
+        return validate(self._spec_for_run(stop_time, step, None))
+
+    def run(self, *, stop_time: float | None = None, step: float | None = None, algorithm: str | None = None,
+            out: Path | str | None = None, progress: ProgressCallback | None = None,
+            result_name: str = "result") -> Result:
+        """Validate and run; results stream to ``out`` (a temporary directory if not given)."""
+        resolved = validate(self._spec_for_run(stop_time, step, algorithm))
+        out_dir = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="cosim-result-"))
+        return Execution(resolved, out_dir, progress=progress, result_name=result_name).run()
+
+
+def _near(name: str, options: list[str]) -> str:
+    import difflib
+    near = difflib.get_close_matches(name, options, n=1)
+    return f"; did you mean {near[0]!r}?" if near else ""
+
+
+def load_system(path: Path | str) -> System:
+    """Read a TOML system file (see README, "System file")."""
+    return System.from_file(path)
+
+
+def run(path: Path | str, **kwargs) -> Result:
+    """Load and run a system file in one call; keyword arguments as for ``System.run``."""
+    return load_system(path).run(**kwargs)
+
+
+__all__ = ["System", "load_system", "run", "Result", "InputTable"]

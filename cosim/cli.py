@@ -1,0 +1,205 @@
+"""The ``cosim`` command line: run, validate, info, compare, plus subcommands from installed plugins.
+
+Every user error is one line ``error: ...`` and exit code 2 (``--debug`` shows the traceback).
+Plugins add subcommands through the ``cosim.commands`` entry-point group: each entry point is a
+``register(subparsers)`` function that adds a subparser with ``set_defaults(func=...)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import difflib
+import logging
+import sys
+import time
+import tomllib
+from importlib.metadata import entry_points
+from pathlib import Path
+
+from . import __version__
+from .errors import CosimError, SimulationError, ValidationError
+
+
+class Progress:
+    """A progress bar on stderr that appears only for runs longer than a couple of seconds."""
+
+    def __init__(self, stream=sys.stderr, delay: float = 2.0) -> None:
+        self.stream = stream
+        self.delay = delay
+        self.tty = hasattr(stream, "isatty") and stream.isatty()
+        self.shown = False
+        self.last = 0.0
+        self.last_decile = -1
+
+    def __call__(self, done: int, total: int, elapsed: float) -> None:
+        if elapsed < self.delay and done < total:
+            return
+        if done >= total and not self.shown:
+            return
+        frac = done / total if total else 1.0
+        if self.tty:
+            now = time.perf_counter()
+            if now - self.last < 0.1 and done < total:
+                return
+            self.last = now
+            width = 30
+            bar = "#" * int(frac * width) + "-" * (width - int(frac * width))
+            eta = elapsed * (1 - frac) / frac if frac > 0 else 0.0
+            self.stream.write(f"\r[{bar}] {frac * 100:5.1f}%  {elapsed:6.1f} s elapsed, ~{eta:5.1f} s left ")
+            if done >= total:
+                self.stream.write("\n")
+            self.stream.flush()
+        else:
+            decile = int(frac * 10)
+            if decile != self.last_decile:
+                self.last_decile = decile
+                self.stream.write(f"progress {frac * 100:3.0f}% ({elapsed:.1f} s)\n")
+                self.stream.flush()
+        self.shown = True
+
+
+def _parse_set(items: list[str]) -> dict[str, object]:
+    values: dict[str, object] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise CosimError(f"--set {item!r}: write it as component.variable=VALUE")
+        name, text = item.split("=", 1)
+        name = name.strip()
+        if "." not in name:
+            raise CosimError(f"--set {item!r}: the name must be component.variable")
+        try:
+            value = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text.strip()
+        values[name] = value
+    return values
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .api import load_system
+
+    system = load_system(args.system)
+    for name, value in _parse_set(args.set).items():
+        system.set(name, value)
+    out = Path(args.out) if args.out else Path("out") / Path(args.system).stem
+    progress = None if args.quiet else Progress()
+    try:
+        result = system.run(stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, out=out,
+                            progress=progress)
+    except SimulationError as exc:
+        if exc.result_path:
+            print(f"results so far kept in {exc.result_path} (marked incomplete in its .json sidecar)",
+                  file=sys.stderr)
+        raise
+    meta = result.meta
+    if not args.quiet:
+        print(f"{meta['rows']} rows, {meta['n_steps']} steps of {meta['step']:g} s in {meta['wall_time_s']:.2f} s "
+              f"wall time -> {result.csv_path}")
+    return 0
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from .api import load_system
+
+    system = load_system(args.system)
+    for name, value in _parse_set(args.set).items():
+        system.set(name, value)
+    resolved = system.validate(stop_time=args.stop_time, step=args.step)
+    spec = resolved.spec
+    print(f"{args.system}: OK — {len(spec.components)} components, {len(spec.connections)} connections, "
+          f"{spec.experiment.n_steps} steps, order {' -> '.join(resolved.order)} ({spec.experiment.algorithm})")
+    return 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    from .fmu import describe, load_fmu_info
+    from .system import BUILTIN_PREFIX, resolve_builtin
+
+    target = args.fmu
+    path = resolve_builtin(target[len(BUILTIN_PREFIX):], args.fmi_version) if target.startswith(BUILTIN_PREFIX) \
+        else Path(target)
+    print(describe(load_fmu_info(path)))
+    return 0
+
+
+def _plugin_commands() -> list:
+    return list(entry_points(group="cosim.commands"))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="cosim", description="Fixed-step co-simulation of FMI 2.0 / 3.0 FMUs.")
+    parser.add_argument("--version", action="version", version=f"cosim {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks and FMU debug log messages")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("run", help="run a system file")
+    p.add_argument("system", help="system description (TOML)")
+    p.add_argument("--stop-time", type=float, help="override experiment.stop [s]")
+    p.add_argument("--step", type=float, help="override experiment.step [s]")
+    p.add_argument("--algorithm", choices=["gauss-seidel", "jacobi"], help="override experiment.algorithm")
+    p.add_argument("--set", action="append", metavar="COMP.VAR=VALUE", default=[],
+                   help="set a parameter or start value (repeatable)")
+    p.add_argument("--out", metavar="DIR", help="result directory (default: out/<system name>)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("validate", help="check a system file and its FMUs; report every problem")
+    p.add_argument("system")
+    p.add_argument("--stop-time", type=float)
+    p.add_argument("--step", type=float)
+    p.add_argument("--set", action="append", metavar="COMP.VAR=VALUE", default=[])
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("info", help="describe an FMU: variables, capabilities, platforms")
+    p.add_argument("fmu", help="path to an .fmu, or builtin:NAME")
+    p.add_argument("--fmi-version", default="2.0", help="variant of a builtin FMU (2.0 or 3.0)")
+    p.set_defaults(func=cmd_info)
+
+    try:
+        from .compare import register as register_compare
+        register_compare(sub)
+    except ImportError:
+        pass
+
+    for ep in _plugin_commands():
+        try:
+            ep.load()(sub)
+        except Exception as exc:  # a broken plugin must not break the core commands
+            logging.getLogger("cosim").warning("plugin command %s failed to load: %s", ep.name, exc)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser()
+    debug = "--debug" in argv
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    logging.basicConfig(level=logging.DEBUG if args.debug else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except ValidationError as exc:
+        if debug:
+            raise
+        for problem in exc.problems:
+            print(f"error: {problem}", file=sys.stderr)
+        print(f"{len(exc.problems)} problem(s) found", file=sys.stderr)
+        return exc.exit_code
+    except CosimError as exc:
+        if debug:
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("interrupted; results so far are kept and marked incomplete", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,128 @@
+"""Recorder: streams rows to CSV in fixed-size blocks, with a JSON sidecar that says if the run completed.
+
+CSV: one header row, ``time`` first, ``component.variable`` names, shortest round-trip floats
+(``repr``). The sidecar is written (atomically) with ``complete: false`` before the first row
+and rewritten with ``complete: true`` only after the last row is flushed, so a crash never
+leaves a result that looks complete.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+import time as _time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import __version__
+
+BLOCK_ROWS = 1024
+
+
+def write_json_atomic(path: Path, data: dict) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=str) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+class CsvRecorder:
+    """Rows of floats into a CSV; integer/boolean columns are written as integers."""
+
+    def __init__(self, csv_path: Path, columns: list[str], integer_columns: set[int] | None = None) -> None:
+        self.csv_path = Path(csv_path)
+        self.sidecar_path = self.csv_path.with_suffix(".json")
+        self.columns = ["time"] + list(columns)
+        self.integer_columns = {i + 1 for i in (integer_columns or set())}
+        self.block = np.empty((BLOCK_ROWS, len(self.columns)))
+        self.fill = 0
+        self.rows_written = 0
+        self.csv_path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.csv_path, "w", encoding="utf-8", newline="\n")
+        self._file.write(",".join(self.columns) + "\n")
+        self.meta: dict = {}
+
+    def row(self) -> np.ndarray:
+        """The next row to fill in place (flushes a full block first)."""
+        if self.fill == BLOCK_ROWS:
+            self.flush()
+        r = self.block[self.fill]
+        self.fill += 1
+        return r
+
+    def flush(self) -> None:
+        if not self.fill:
+            return
+        rows = self.block[: self.fill].tolist()
+        if self.integer_columns:
+            ints = sorted(self.integer_columns)
+            lines = []
+            for r in rows:
+                cells = [repr(v) for v in r]
+                for i in ints:
+                    cells[i] = str(int(r[i])) if np.isfinite(r[i]) else repr(r[i])
+                lines.append(",".join(cells))
+        else:
+            lines = [",".join(map(repr, r)) for r in rows]
+        self._file.write("\n".join(lines) + "\n")
+        self._file.flush()
+        self.rows_written += self.fill
+        self.fill = 0
+
+    def start(self, meta: dict) -> None:
+        self.meta = dict(meta)
+        self.meta.update({
+            "tool": "cosim", "version": __version__, "python": sys.version.split()[0],
+            "platform": platform.platform(), "created": _time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "result": self.csv_path.name, "columns": self.columns, "complete": False,
+        })
+        write_json_atomic(self.sidecar_path, self.meta)
+
+    def finish(self, *, complete: bool, **extra) -> dict:
+        self.flush()
+        self._file.close()
+        self.meta.update(extra)
+        self.meta["complete"] = complete
+        self.meta["rows"] = self.rows_written
+        write_json_atomic(self.sidecar_path, self.meta)
+        return self.meta
+
+
+class Result:
+    """One run's result: the CSV on disk, its sidecar, and the same data as a pandas DataFrame."""
+
+    def __init__(self, csv_path: Path | str, meta: dict | None = None) -> None:
+        self.csv_path = Path(csv_path)
+        self.sidecar_path = self.csv_path.with_suffix(".json")
+        self.meta = meta if meta is not None else (
+            json.loads(self.sidecar_path.read_text()) if self.sidecar_path.exists() else {})
+        self._df: pd.DataFrame | None = None
+
+    @property
+    def complete(self) -> bool:
+        return bool(self.meta.get("complete", False))
+
+    @property
+    def df(self) -> pd.DataFrame:
+        """DataFrame indexed by ``time``; columns ``component.variable``."""
+        if self._df is None:
+            self._df = read_result_csv(self.csv_path)
+        return self._df
+
+    def to_pandas(self) -> pd.DataFrame:
+        return self.df
+
+    def __getitem__(self, name: str) -> pd.Series:
+        return self.df[name]
+
+    def __repr__(self) -> str:
+        state = "complete" if self.complete else "INCOMPLETE"
+        return f"<Result {self.csv_path} {state}, {self.meta.get('rows', '?')} rows>"
+
+
+def read_result_csv(path: Path | str) -> pd.DataFrame:
+    df = pd.read_csv(path, float_precision="round_trip")
+    return df.set_index("time")
