@@ -260,7 +260,8 @@ def vdv(weighted: np.ndarray, fs: float, axis: int = -1) -> np.ndarray:
 def crest_factor(weighted: np.ndarray, axis: int = -1) -> np.ndarray:
     """Peak over r.m.s. of a weighted signal; above 9 the r.m.s. method understates shocks (ISO 2631-1)."""
     x = np.asarray(weighted, dtype=float)
-    return np.max(np.abs(x), axis=axis) / rms(x, axis=axis)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.max(np.abs(x), axis=axis) / rms(x, axis=axis)  # nan for an all-zero signal
 
 
 def vibration_total_value(

@@ -145,6 +145,10 @@ def emergency_braking(
             raise ValueError("mean_decel too high for this ramp")
         # area under a(t): ramp triangle + trapezoid from peak to end = v0
         end_decel = 2.0 * (v0 - lost_in_ramp) / (stop_time - ramp) - peak_decel
+        if end_decel > peak_decel + 1e-12:
+            raise ValueError(
+                f"mean_decel={mean_decel} needs more than peak_decel={peak_decel}; raise peak_decel"
+            )
         if end_decel < 0:
             raise ValueError(
                 f"mean_decel={mean_decel} cannot be reached with peak_decel={peak_decel} "
