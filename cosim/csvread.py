@@ -112,6 +112,48 @@ def _to_float(series: pd.Series, column: str, line_numbers: list[int], source: s
     return values
 
 
+def _fast_numbers(data_lines, separator: str, n_fields: int, width: int) -> list[np.ndarray] | None:
+    """All-numeric, rectangular files (the common case) through pandas' C parser; else ``None``."""
+    if separator == r"\s+":
+        return None
+    try:  # pandas >= 3 parses floats round-trip exactly by default (tested)
+        table = pd.read_csv(io.StringIO("\n".join(line for _, line in data_lines)), header=None,
+                            names=range(n_fields), sep=separator, skipinitialspace=True,
+                            dtype=np.float64, engine="c", keep_default_na=False,
+                            na_values=["", "nan", "NaN", "NAN"])
+    except (ValueError, TypeError, pd.errors.ParserError):
+        return None
+    if table.shape != (len(data_lines), n_fields):
+        return None
+    if table.isna().to_numpy().any():
+        # short rows are padded with NaN: make sure every NaN was written as such
+        if any(line.count(separator) != n_fields - 1 for _, line in data_lines):
+            return None
+        if not table.iloc[:, width:].isna().all().all():
+            return None
+    return [table.iloc[:, i].to_numpy(dtype=np.float64) for i in range(width)]
+
+
+def _careful_numbers(data_lines, separator: str, names: list[str], source: str) -> list[np.ndarray]:
+    """Cell-by-cell parsing with a message naming the line and column of the first problem."""
+    if separator == r"\s+":
+        rows = [line.split() for _, line in data_lines]
+    else:
+        rows = list(csv.reader((line for _, line in data_lines), delimiter=separator,
+                               skipinitialspace=True))
+    width = len(names)
+    for (number, _), row in zip(data_lines, rows):
+        if len(row) != width:
+            if len(row) > width and all(not cell.strip() for cell in row[width:]):
+                del row[width:]
+                continue
+            raise CosimError(f"{source}:{number}: row has {len(row)} values but the header names "
+                             f"{width} columns; check the separator and that every row is complete")
+    table = pd.DataFrame(rows, columns=range(width), dtype=str)
+    line_numbers = [number for number, _ in data_lines]
+    return [_to_float(table.iloc[:, i], names[i], line_numbers, source) for i in range(width)]
+
+
 def read_csv(path: str | PathLike, name_map: Mapping[str, str] | None = None) -> pd.DataFrame:
     """Read a result CSV from any common tool into a DataFrame whose first column is ``time``.
 
@@ -148,32 +190,14 @@ def read_csv(path: str | PathLike, name_map: Mapping[str, str] | None = None) ->
     suffixes = {normalize_name(raw): raw.strip().strip('"')[len(normalize_name(raw)):].strip()
                 for raw in raw_names if raw.strip().strip('"') != normalize_name(raw)}
 
-    body = "\n".join(line for _, line in numbered[1:])
-    if not body.strip():
+    data_lines = numbered[1:]
+    if not data_lines:
         raise CosimError(f"{source}: has a header but no data rows; was the run aborted before the "
                          f"first output?")
-    try:
-        table = pd.read_csv(io.StringIO(body), header=None, dtype=str, keep_default_na=False,
-                            sep=separator, skipinitialspace=True, quotechar='"',
-                            engine="python" if separator == r"\s+" else "c")
-    except pd.errors.ParserError as exc:
-        raise CosimError(f"{source}: rows do not match the header ({exc}); check the separator and "
-                         f"that every row has one value per column") from None
-
-    # trailing separators give unnamed, empty columns: drop them
-    if table.shape[1] > len(names):
-        extra = table.iloc[:, len(names):]
-        if (extra.apply(lambda col: col.str.strip()) == "").all().all():
-            table = table.iloc[:, :len(names)]
-        else:
-            raise CosimError(f"{source}: data rows have {table.shape[1]} values but the header names "
-                             f"{len(names)} columns; check the separator or the header")
-    while names and names[-1] == "" and table.shape[1] == len(names):
+    # trailing separators give empty, unnamed header fields: drop them (and the empty cells below)
+    n_fields = len(names)
+    while names and names[-1] == "":
         names.pop()
-        table = table.iloc[:, :len(names)]
-    if table.shape[1] < len(names):
-        raise CosimError(f"{source}: data rows have {table.shape[1]} values but the header names "
-                         f"{len(names)} columns; check the separator or the header")
     if any(name == "" for name in names):
         position = names.index("") + 1
         raise CosimError(f"{source}:{header_number}: column {position} has no name; "
@@ -193,15 +217,15 @@ def read_csv(path: str | PathLike, name_map: Mapping[str, str] | None = None) ->
         raise CosimError(f"{source}: column name(s) {', '.join(map(repr, duplicates))} appear more than "
                          f"once (after stripping quotes and type suffixes); make names unique")
 
-    line_numbers = [number for number, _ in numbered[1:]]
+    line_numbers = [number for number, _ in data_lines]
+    values = _fast_numbers(data_lines, separator, n_fields, len(names))
+    if values is None:
+        values = _careful_numbers(data_lines, separator, names, source)
     columns: dict[str, np.ndarray] = {}
-    order = [time_index] + [i for i in range(len(names)) if i != time_index]
-    for i in order:
-        name = names[i]
-        if i != time_index and name.lower() in _DROP_COLUMNS:
+    for i in [time_index] + [i for i in range(len(names)) if i != time_index]:
+        if i != time_index and lowered[i] in _DROP_COLUMNS:
             continue
-        key = TIME if i == time_index else name
-        columns[key] = _to_float(table.iloc[:, i], name, line_numbers, source)
+        columns[TIME if i == time_index else names[i]] = values[i]
 
     frame = pd.DataFrame(columns)
     time = frame[TIME].to_numpy()
