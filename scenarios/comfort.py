@@ -32,6 +32,8 @@ __all__ = [
     "vibration_total_value",
     "rci",
     "welch_psd",
+    "band_rms",
+    "weighted_rms_from_psd",
 ]
 
 
@@ -357,3 +359,29 @@ def welch_psd(
         detrend=detrend,
         scaling="density",
     )
+
+
+def band_rms(f: np.ndarray, psd: np.ndarray, f_lo: float, f_hi: float) -> float:
+    """r.m.s. content of a one-sided PSD between ``f_lo`` and ``f_hi`` (Hz), sqrt(integral G df).
+
+    For statements like "less roll-acceleration content between 0.5 and 3 Hz" (paper §V-C).
+    """
+    f = np.asarray(f, dtype=float)
+    p = np.asarray(psd, dtype=float)
+    if f_hi <= f_lo:
+        raise ValueError(f"need f_lo < f_hi, got {f_lo}, {f_hi}")
+    m = (f >= f_lo) & (f <= f_hi)
+    if np.count_nonzero(m) < 2:
+        raise ValueError(f"fewer than two PSD bins between {f_lo} and {f_hi} Hz; refine the PSD")
+    return float(math.sqrt(np.trapezoid(p[m], f[m])))
+
+
+def weighted_rms_from_psd(name: str, f: np.ndarray, psd: np.ndarray) -> float:
+    """Weighted r.m.s. by spectral integration, sqrt(integral |W(f)|^2 G(f) df) (DOMAIN.md §2.3 option 3).
+
+    Independent of filter transients, so it is a cross-check of the time-domain path on long
+    stationary runs such as the asphalt test.
+    """
+    f = np.asarray(f, dtype=float)
+    p = np.asarray(psd, dtype=float)
+    return float(math.sqrt(np.trapezoid(weighting_magnitude(name, f) ** 2 * p, f)))

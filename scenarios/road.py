@@ -249,7 +249,7 @@ def iso8608_two_track(
     The default dx = 0.01 m keeps linear interpolation along the wheel path within 0.3 % in amplitude
     at the shortest wavelength (0.35 m).
     """
-    gd = _resolve_gd(road_class if gd_n0 is None else None, gd_n0)
+    gd = _resolve_gd(road_class, gd_n0)
     if length <= 0 or dx <= 0:
         raise ValueError(f"need length > 0 and dx > 0, got length={length}, dx={dx}")
     if not 0 < n_min < n_max:
@@ -316,6 +316,11 @@ def iso8608_wheel_heights(
     """
     if speed <= 0:
         raise ValueError(f"speed must be positive, got {speed}")
+    if speed * n_max >= 0.5 / dt:
+        raise ValueError(
+            f"the road's shortest wavelength passes at {speed * n_max:.1f} Hz, above the Nyquist "
+            f"frequency {0.5 / dt:.1f} Hz of dt={dt} s; use a smaller dt or a lower n_max"
+        )
     t = time_grid(duration, dt)
     x_rear = speed * t
     x_front = x_rear + wheelbase
@@ -358,16 +363,20 @@ def filtered_noise_track(
     """
     if speed <= 0:
         raise ValueError(f"speed must be positive, got {speed}")
-    gd = _resolve_gd(road_class if gd_n0 is None else None, gd_n0)
+    gd = _resolve_gd(road_class, gd_n0)
     t = time_grid(duration, dt)
     a = 2.0 * math.pi * n_c * speed
     b = 2.0 * math.pi * N0 * math.sqrt(gd * speed / 2.0)
+    pole = 1.0 - a * dt
+    if not 0.0 < pole < 1.0:
+        raise ValueError(f"dt={dt} s is too coarse for the low-cut n_c={n_c} c/m at {speed} m/s")
     rng = np.random.default_rng(seed)
-    kicks = b * math.sqrt(dt) * rng.standard_normal(t.size - 1)
-    # z_{k+1} = (1 - a dt) z_k + kick_k, a first-order recursion; run it as a linear filter.
-    z = np.empty(t.size)
-    z[0] = 0.0
-    z[1:] = sg.lfilter([1.0], [1.0, -(1.0 - a * dt)], kicks)
+    kicks = b * math.sqrt(dt) * rng.standard_normal(t.size)
+    # Start from the recursion's stationary distribution (variance b^2 dt / (1 - pole^2)) so the
+    # record has no run-in transient of the 1/(2 pi n_c v) low-cut time constant.
+    kicks[0] = math.sqrt(b * b * dt / (1.0 - pole * pole)) * rng.standard_normal()
+    # z_{k+1} = pole z_k + kick_k, a first-order recursion; run it as a linear filter.
+    z = sg.lfilter([1.0], [1.0, -pole], kicks)
     return t, z
 
 

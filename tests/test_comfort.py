@@ -161,3 +161,16 @@ def test_welch_psd_of_white_noise_and_sine_power():
     assert np.mean(p[10:-10]) == pytest.approx(2.0 / fs, rel=0.02)
     f, p = comfort.welch_psd(_sine(5.0, fs=fs, seconds=100.0, rms_value=0.5), fs, segment_seconds=10.0)
     assert np.trapezoid(p, f) == pytest.approx(0.25, rel=0.01)
+
+
+def test_band_rms_and_spectral_weighted_rms():
+    fs = 500.0
+    rng = np.random.default_rng(4)
+    x = rng.standard_normal(300_000)
+    f, p = comfort.welch_psd(x, fs, segment_seconds=8.0)
+    # white noise of unit variance: r.m.s. in a band is sqrt(bandwidth * 2 / fs)
+    assert comfort.band_rms(f, p, 10.0, 60.0) == pytest.approx(math.sqrt(50.0 * 2 / fs), rel=0.02)
+    time_domain = comfort.rms(comfort.apply_weighting("Wk", x, fs)[5000:])
+    assert comfort.weighted_rms_from_psd("Wk", f, p) == pytest.approx(time_domain, rel=0.01)
+    with pytest.raises(ValueError):
+        comfort.band_rms(f, p, 3.0, 1.0)

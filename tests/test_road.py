@@ -238,3 +238,11 @@ def test_csv_flat_road_with_manoeuvre(tmp_path):
         road.write_road_csv(tmp_path / "bad.csv", time=t, manoeuvre_ay=ay[:-1])
     with pytest.raises(ValueError):
         road.write_road_csv(tmp_path / "bad.csv")
+
+
+def test_filtered_noise_starts_stationary_and_checks_aliasing():
+    # many short records: the spread at t = 0 equals the spread at the end (no run-in transient)
+    starts = np.array([road.filtered_noise_track(V85, duration=3.0, seed=s)[1][[0, -1]] for s in range(400)])
+    assert np.std(starts[:, 0]) == pytest.approx(np.std(starts[:, 1]), rel=0.15)
+    with pytest.raises(ValueError, match="Nyquist"):
+        road.iso8608_wheel_heights(V85, duration=1.0, dt=0.01)
