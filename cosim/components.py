@@ -192,7 +192,7 @@ class _FmuComponent(Component):
 
     fmi_major = 0
 
-    def __init__(self, name: str, info: FmuInfo, *, logging_on: bool = False) -> None:
+    def __init__(self, name: str, info: FmuInfo, *, logging_on: bool = True) -> None:
         super().__init__()
         check_binary(info)
         self.name = name
@@ -589,7 +589,7 @@ class Fmi3Component(_FmuComponent):
             pass
 
 
-def fmu_component(name: str, info: FmuInfo, *, logging_on: bool = False) -> _FmuComponent:
+def fmu_component(name: str, info: FmuInfo, *, logging_on: bool = True) -> _FmuComponent:
     """The adapter for this FMU's FMI version."""
     if info.fmi_version.startswith("3"):
         return Fmi3Component(name, info, logging_on=logging_on)

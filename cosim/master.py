@@ -76,6 +76,7 @@ class Execution:
             if c.instance is not None:
                 self.components[name] = c.instance
             else:
+                # FMU logging stays on so that error messages reach the user; `logging = false` mutes it
                 self.components[name] = fmu_component(name, self.resolved.infos[name], logging_on=c.logging)
 
     def _layout(self) -> None:

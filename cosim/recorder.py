@@ -124,5 +124,8 @@ class Result:
 
 
 def read_result_csv(path: Path | str) -> pd.DataFrame:
-    df = pd.read_csv(path, float_precision="round_trip")
+    if int(pd.__version__.split(".")[0]) >= 3:   # pandas 3 parses floats round-trip by default
+        df = pd.read_csv(path)
+    else:
+        df = pd.read_csv(path, float_precision="round_trip")
     return df.set_index("time")

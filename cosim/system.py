@@ -48,7 +48,7 @@ class ComponentSpec:
     start: dict[str, Any] = field(default_factory=dict)
     step_multiple: int = 1
     isolate: bool = False
-    logging: bool = False
+    logging: bool = True
     instance: Component | None = None      # a ready component (Python API, tests)
     base_dir: Path = field(default_factory=Path.cwd)
 
@@ -228,7 +228,7 @@ def parse_system(data: dict, *, base_dir: Path, path: Path | None = None, text: 
             else:
                 spec.step_multiple = sm
         spec.isolate = bool(c.get("isolate", False))
-        spec.logging = bool(c.get("logging", False))
+        spec.logging = bool(c.get("logging", True))
         components[name] = spec
 
     connections: list[Connection] = []

@@ -1,0 +1,145 @@
+"""Algorithm tests with plain Python components (no FMU): stepping, delays, ordering, decimation, init."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from cosim import PythonComponent, SimulationError, System
+from cosim.system import Connection
+
+
+def clock(name="clock"):
+    """Outputs the time at the end of its last step: y(t_n+1) = t_n+1."""
+    return PythonComponent(name, outputs={"y": 0.0}, step=lambda t, h, i, s: {"y": t + h})
+
+
+def sampler(name="sampler", k=1):
+    """Outputs, after a step from t_n, the input it saw at t_n: a pure one-sample hold."""
+    return PythonComponent(name, inputs={"u": 0.0}, outputs={"z": -1.0}, step=lambda t, h, i, s: {"z": i["u"]})
+
+
+def run(components, connections, tmp_path, **kw):
+    system = System.from_components(components, connections, **kw)
+    return system.run(out=tmp_path)
+
+
+def test_time_is_counted_in_integer_steps_and_ends_exactly_at_stop(tmp_path):
+    c = clock()
+    res = run([c], [], tmp_path, start=0.0, stop=1.0, step=0.1)
+    step_times = [t for m, t in c.calls if m == "do_step"]
+    assert step_times == [0.0 + n * 0.1 for n in range(10)]    # t0 + n*h, not accumulated
+    df = res.df
+    assert df.index[-1] == 1.0 + 0.0 * 0.1 or df.index[-1] == 0.0 + 10 * 0.1
+    assert len(df) == 11 and res.complete
+
+
+def test_gauss_seidel_later_component_sees_value_in_same_step(tmp_path):
+    df = run([clock(), sampler()], [("clock.y", "sampler.u")], tmp_path, stop=1.0, step=0.1,
+             order=["clock", "sampler"]).df
+    # sampler steps after clock: at step n it reads y(t_n+1) → z(t_n+1) = t_n+1
+    assert np.allclose(df["sampler.z"].to_numpy()[1:], df.index.to_numpy()[1:])
+
+
+def test_gauss_seidel_earlier_component_sees_value_one_step_later(tmp_path):
+    df = run([clock(), sampler()], [("clock.y", "sampler.u")], tmp_path, stop=1.0, step=0.1,
+             order=["sampler", "clock"]).df
+    t = df.index.to_numpy()
+    assert np.allclose(df["sampler.z"].to_numpy()[1:], t[:-1])
+
+
+@pytest.mark.parametrize("order", [["clock", "sampler"], ["sampler", "clock"]])
+def test_jacobi_sees_every_value_one_step_later_whatever_the_order(tmp_path, order):
+    df = run([clock(), sampler()], [("clock.y", "sampler.u")], tmp_path, stop=1.0, step=0.1,
+             algorithm="jacobi", order=order).df
+    t = df.index.to_numpy()
+    assert np.allclose(df["sampler.z"].to_numpy()[1:], t[:-1])
+
+
+def test_derived_order_is_topological(tmp_path):
+    # declared sampler first, but clock feeds it: derived GS order puts clock first
+    system = System.from_components([sampler(), clock()], [Connection("clock.y", "sampler.u")], stop=0.5, step=0.1)
+    assert system.validate().order == ["clock", "sampler"]
+    df = system.run(out=tmp_path).df
+    assert np.allclose(df["sampler.z"].to_numpy()[1:], df.index.to_numpy()[1:])
+
+
+def test_feedback_loop_is_broken_at_first_declared_component(tmp_path):
+    a = PythonComponent("a", inputs={"u": 0.0}, outputs={"y": 0.0}, step=lambda t, h, i, s: {"y": i["u"] + 1})
+    b = PythonComponent("b", inputs={"u": 0.0}, outputs={"y": 0.0}, step=lambda t, h, i, s: {"y": i["u"]})
+    system = System.from_components([a, b], [Connection("a.y", "b.u"), Connection("b.y", "a.u")], stop=0.3, step=0.1)
+    assert system.validate().order == ["a", "b"]
+    df = system.run(out=tmp_path).df
+    # a sees b one step late, b sees a in the same step: a.y = 1, 2, 3 ; b.y = a.y
+    assert df["a.y"].tolist() == [0.0, 1.0, 2.0, 3.0]
+    assert df["b.y"].tolist() == [0.0, 1.0, 2.0, 3.0]
+
+
+def test_multirate_component_steps_every_k_base_steps_and_holds(tmp_path):
+    slow = sampler("slow")
+    res = run([clock(), slow], [("clock.y", "slow.u")], tmp_path, stop=1.2, step=0.1,
+              step_multiples={"slow": 4}, order=["clock", "slow"])
+    steps = [(round(t, 12)) for m, t in slow.calls if m == "do_step"]
+    assert steps == [0.0, 0.4, 0.8]
+    z = res.df["slow.z"].to_numpy()
+    # slow steps at t=0 (sees clock at 0.1 in GS), holds for 4 rows
+    assert np.allclose(z[1:5], 0.1) and np.allclose(z[5:9], 0.5) and np.allclose(z[9:13], 0.9)
+
+
+def test_recording_interval_decimates(tmp_path):
+    c = clock()
+    system = System.from_components([c], [], stop=1.0, step=0.01)
+    system.spec.outputs.interval = 0.1
+    df = system.run(out=tmp_path).df
+    assert np.allclose(df.index.to_numpy(), np.arange(11) * 0.1)
+    assert np.allclose(df["clock.y"].to_numpy(), df.index.to_numpy())
+
+
+def test_initial_values_propagate_through_a_chain_declared_backwards(tmp_path):
+    src = PythonComponent("src", outputs={"y": 0.0}, parameters={"p": 3.0},
+                          initial=lambda i, s: {"y": i["p"]}, step=lambda t, h, i, s: {"y": i["p"]})
+    dbl = PythonComponent("dbl", inputs={"u": 0.0}, outputs={"y": 0.0},
+                          initial=lambda i, s: {"y": 2 * i["u"]}, step=lambda t, h, i, s: {"y": 2 * i["u"]})
+    inc = PythonComponent("inc", inputs={"u": 0.0}, outputs={"y": 0.0},
+                          initial=lambda i, s: {"y": i["u"] + 1}, step=lambda t, h, i, s: {"y": i["u"] + 1})
+    df = run([inc, dbl, src], [("src.y", "dbl.u"), ("dbl.y", "inc.u")], tmp_path, stop=0.2, step=0.1,
+             order=["inc", "dbl", "src"]).df
+    assert df["inc.y"].iloc[0] == 7.0     # 2*3+1 already at t0, before any step
+
+
+def test_connection_scale_and_offset(tmp_path):
+    df = run([clock(), sampler()], [Connection("clock.y", "sampler.u", scale=-1000.0, offset=2.0)], tmp_path,
+             stop=0.3, step=0.1, order=["clock", "sampler"]).df
+    assert np.allclose(df["sampler.z"].to_numpy()[1:], -1000.0 * df.index.to_numpy()[1:] + 2.0)
+
+
+def test_inputs_are_recorded_as_set(tmp_path):
+    system = System.from_components([clock(), sampler()], [Connection("clock.y", "sampler.u")], stop=0.3, step=0.1,
+                                    outputs=["sampler.u", "sampler.z"])
+    df = system.run(out=tmp_path).df
+    assert list(df.columns) == ["sampler.u", "sampler.z"]
+
+
+def test_nan_output_stops_run_keeps_csv_and_marks_incomplete(tmp_path):
+    bad = PythonComponent("bad", outputs={"y": 0.0},
+                          step=lambda t, h, i, s: {"y": math.nan if t + h > 0.25 else t + h})
+    system = System.from_components([bad], [], stop=1.0, step=0.1)
+    with pytest.raises(SimulationError) as err:
+        system.run(out=tmp_path)
+    msg = str(err.value)
+    assert "bad.y" in msg and "nan" in msg and "t=0.3" in msg and "step 3" in msg
+    meta = json.loads((tmp_path / "result.json").read_text())
+    assert meta["complete"] is False and "bad.y" in meta["error"]
+    lines = (tmp_path / "result.csv").read_text().splitlines()
+    assert lines[0] == "time,bad.y" and len(lines) == 1 + 4  # t=0, 0.1, 0.2 and the failing row 0.3
+
+
+def test_csv_is_round_trip_exact(tmp_path):
+    vals = [0.1, 1 / 3, math.pi * 1e-300, -2.5e17, 123456789.123456789]
+    comp = PythonComponent("v", outputs={f"y{i}": 0.0 for i in range(len(vals))},
+                           step=lambda t, h, i, s: {f"y{k}": v for k, v in enumerate(vals)})
+    df = run([comp], [], tmp_path, stop=0.1, step=0.1).df
+    assert df.iloc[-1].tolist() == vals
