@@ -141,8 +141,9 @@ def compute_metrics(
     with none of them raises ``KeyError`` naming close matches. ``window=(t0, t1)`` is in the result's
     own time (absolute seconds); without it everything after ``t_first + discard`` is evaluated. The
     comfort channels are weighted over the whole record before windowing (filter transients stay out),
-    at the record's own rate if the grid is uniform, else resampled to ``fs`` (default 1 kHz, DOMAIN.md
-    §2.3 recommends >= 500 Hz). Strokes, bump stops and power use the same window.
+    at the record's own rate if the grid is uniform and at least 500 Hz, else after linear
+    interpolation onto ``fs`` (default 1 kHz; DOMAIN.md §2.3). Strokes, bump stops and power use the
+    same window. Bump-stop totals are summed over the corners.
     """
     t, frame = _time_and_frame(result)
     if t.size < 2:
@@ -179,11 +180,16 @@ def compute_metrics(
     out: dict[str, float] = {"window_start": float(t0), "window_end": float(t1)}
 
     # --- comfort (ISO 2631-1) -------------------------------------------------------------------
-    uniform = _is_uniform(t)
-    rate = (t.size - 1) / (t[-1] - t[0]) if uniform else (fs or 1000.0)
+    own_rate = (t.size - 1) / (t[-1] - t[0])
+    # Weight on the record's own grid when it is uniform and fast enough for the IIR weightings
+    # (>= 500 Hz, DOMAIN.md §2.3); otherwise interpolate onto a uniform grid at fs (1 kHz default).
+    # Upsampling a decimated record cannot restore what was lost above its Nyquist frequency.
+    direct = _is_uniform(t) and (own_rate >= 500.0 or comfort_method == "fft")
+    rate = own_rate if direct else float(fs or 1000.0)
+    out["comfort_fs"] = rate
 
     def weighted(series: np.ndarray, weighting: str) -> np.ndarray:
-        tt, yy = (t, series) if uniform else uniform_resample(t, series, rate)
+        tt, yy = (t, series) if direct else uniform_resample(t, series, rate)
         aw = comfort.apply_weighting(weighting, yy, rate, method=comfort_method)  # type: ignore[arg-type]
         sel = (tt >= t0 - 1e-12) & (tt <= t1 + 1e-12)
         return aw[sel]

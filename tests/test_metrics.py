@@ -135,3 +135,11 @@ def test_compute_metrics_window_validation():
         metrics.compute_metrics(df, window=(5.0, 10.0))
     with pytest.raises(ValueError):
         metrics.compute_metrics(df, window=(1.0, 0.5))
+
+
+def test_compute_metrics_upsamples_slow_record():
+    df = _synthetic_result(fs=200.0)
+    m = metrics.compute_metrics(df, window=(5.0, 19.0))
+    assert m["comfort_fs"] == 1000.0
+    assert m["a_wz_rms"] == pytest.approx(1.0544, rel=5e-3)
+    assert metrics.compute_metrics(_synthetic_result())["comfort_fs"] == pytest.approx(1000.0)
