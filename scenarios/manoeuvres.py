@@ -34,7 +34,7 @@ V_85 = 85.0 / 3.6
 
 
 class LongitudinalManoeuvre(NamedTuple):
-    """Chassis longitudinal motion: acceleration (m/s^2, <0 braking), speed (m/s), distance (m)."""
+    """Chassis longitudinal motion: a_x (m/s^2, <0 braking), speed (m/s), distance since t = 0 (m)."""
 
     time: np.ndarray
     accel_x: np.ndarray
@@ -124,7 +124,8 @@ def emergency_braking(
     0.3-0.5 s to about 5.5 m/s^2 [assumption: DOMAIN.md §4.3]) and then eases off linearly so that
     the mean over the whole stop equals ``mean_decel`` (paper: "approximately 5 m/s^2"); with
     ``mean_decel=None`` it holds ``peak_decel`` instead. The stop then lasts v0 / mean_decel exactly
-    (4.72 s, standstill at t = 9.72 s after about 56 m with the defaults; paper: standstill at t = 10 s).
+    (4.72 s, standstill at t = 9.72 s, 57.0 m after brake onset with the defaults; paper: standstill at
+    t = 10 s).
     The easing-off is an [assumption] standing in for fade and the driver's modulation; it is what
     reconciles a 5.5 m/s^2 build-up with a 5 m/s^2 mean.
     """

@@ -282,7 +282,8 @@ def iso8608_two_track(
         raise ValueError("correlation(n) must stay within [-1, 1]")
     rho = np.clip(rho, -1.0, 1.0)
 
-    # irfft: x_j = (1/N) sum_k X_k e^{2 pi i k j / N}, so a line A cos(2 pi n_k x + phase) is X_k = N A/2 e^{i phase}.
+    # irfft: x_j = (1/N) sum_k X_k e^{2 pi i k j / N}, so the line A cos(2 pi n_k x + phase)
+    # is the bin X_k = N A/2 e^{i phase}.
     left_spec = 0.5 * n_fft * amp * np.exp(1j * phi)
     right_spec = 0.5 * n_fft * amp * (rho * np.exp(1j * phi) + np.sqrt(1.0 - rho**2) * np.exp(1j * psi))
     left = np.fft.irfft(left_spec, n=n_fft)[:n_samples]
