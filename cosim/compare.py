@@ -622,13 +622,53 @@ def assert_results_match(result, reference, signals: Sequence[str] | str | None 
 
 
 def plot_signal(signal: SignalResult, path: str | PathLike) -> Path:
-    """Write a PNG: reference, tube bounds, result, violations marked, worst point circled."""
+    """Write a PNG: reference, tube bounds, result, violations marked, worst point circled.
+
+    A failing signal gets a second panel zoomed on its worst point, where a shifted event or a
+    short spike is visible at all.
+    """
     from matplotlib.figure import Figure  # Agg canvas, no pyplot state, no display needed
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    figure = Figure(figsize=(9, 4.8), dpi=100, layout="constrained")
-    axes = figure.add_subplot()
+    zoom = (not signal.passed and signal.worst_time is not None and signal.time is not None
+            and signal.time.size > 1)
+    figure = Figure(figsize=(9, 7.5 if zoom else 4.8), dpi=100, layout="constrained")
+    panels = figure.subplots(2, 1) if zoom else [figure.add_subplot()]
+    for number, axes in enumerate(panels):
+        _draw_signal(axes, signal, legend=number == 0)
+        axes.set_xlabel("time [s]")
+        axes.set_ylabel(signal.name)
+        axes.grid(True, alpha=0.3)
+    status = "pass" if signal.passed else "FAIL"
+    panels[0].set_title(f"{signal.name}: {status}, {_percent(signal.fraction_outside)} of samples outside; "
+                        f"margins dt={_num(signal.time_margin)} s, w={_num(signal.value_margin)}",
+                        fontsize=10)
+    if signal.message:
+        panels[0].text(0.01, 0.01, signal.message, transform=panels[0].transAxes, fontsize=8,
+                       color="tab:red", va="bottom", wrap=True)
+    if zoom:
+        t = signal.time
+        span = float(t[-1] - t[0])
+        half = max(10 * signal.time_margin, 0.02 * span, 5 * float(np.median(np.diff(t))) if t.size > 1 else 0)
+        lo, hi = signal.worst_time - half, signal.worst_time + half
+        axes = panels[1]
+        axes.set_xlim(lo, hi)
+        window = (t >= lo) & (t <= hi)
+        values = np.concatenate([signal.lower[window], signal.upper[window], signal.value[window]])
+        ref_window = (signal.reference_time >= lo) & (signal.reference_time <= hi)
+        values = np.concatenate([values, signal.reference_value[ref_window]])
+        values = values[np.isfinite(values)]
+        if values.size:
+            pad = 0.1 * max(float(values.max() - values.min()), signal.value_margin, 1e-300)
+            axes.set_ylim(values.min() - pad, values.max() + pad)
+        axes.set_title(f"zoom on the worst point, t={_num(signal.worst_time)} s: {_num(signal.max_excess)} "
+                       f"outside the tube", fontsize=9)
+    figure.savefig(path)
+    return path
+
+
+def _draw_signal(axes, signal: SignalResult, *, legend: bool) -> None:
     if signal.reference_time is not None:
         axes.plot(signal.reference_time, signal.reference_value, color="black", lw=1.2, label="reference")
     if signal.time is not None and signal.time.size:
@@ -640,25 +680,16 @@ def plot_signal(signal: SignalResult, path: str | PathLike) -> Path:
             bad_t = signal.time[signal.outside]
             bad_y = signal.value[signal.outside]
             shown = np.isfinite(bad_y)
-            axes.plot(bad_t[shown], bad_y[shown], "x", color="tab:red", ms=5,
+            axes.plot(bad_t[shown], bad_y[shown], "x", color="tab:red", ms=6,
                       label=f"outside ({signal.n_outside})")
-            for t_nan in bad_t[~shown][:50]:
+            for t_nan in bad_t[~shown][:200]:
                 axes.axvline(t_nan, color="tab:red", lw=0.5, alpha=0.5)
-        if signal.worst_time is not None and signal.worst_value is not None and not signal.passed:
+        if signal.worst_time is not None and signal.worst_value is not None and not signal.passed \
+                and math.isfinite(signal.worst_value):
             axes.plot([signal.worst_time], [signal.worst_value], "o", mfc="none", mec="tab:red", ms=12,
                       label=f"worst at t={_num(signal.worst_time)} s")
-    status = "pass" if signal.passed else "FAIL"
-    axes.set_title(f"{signal.name}: {status}, {_percent(signal.fraction_outside)} outside, "
-                   f"margins dt={_num(signal.time_margin)} s, w={_num(signal.value_margin)}", fontsize=10)
-    if signal.message:
-        axes.text(0.01, 0.01, signal.message, transform=axes.transAxes, fontsize=8, color="tab:red",
-                  va="bottom", wrap=True)
-    axes.set_xlabel("time [s]")
-    axes.set_ylabel(signal.name)
-    axes.grid(True, alpha=0.3)
-    axes.legend(loc="best", fontsize=8)
-    figure.savefig(path)
-    return path
+    if legend:
+        axes.legend(loc="best", fontsize=8)
 
 
 def _file_stem(name: str) -> str:
