@@ -24,6 +24,7 @@ __all__ = [
     "weighting_magnitude",
     "weighting_sos",
     "apply_weighting",
+    "WeightingFilter",
     "rms",
     "running_rms",
     "vdv",
@@ -196,6 +197,25 @@ def apply_weighting(
         y = np.fft.irfft(spectrum * h.reshape(shape), n=nfft, axis=axis)
         return np.take(y, np.arange(n), axis=axis)
     raise ValueError(f"method must be 'iir' or 'fft', got {method!r}")
+
+
+class WeightingFilter:
+    """Stateful IIR weighting for data that arrives in chunks (a live-metrics observer, an evaluator
+    component): feeding the chunks one after another gives exactly ``apply_weighting(..., "iir")``."""
+
+    def __init__(self, name: str, fs: float) -> None:
+        self.name = name
+        self.fs = float(fs)
+        self.sos = weighting_sos(name, fs)
+        self._state = np.zeros((self.sos.shape[0], 2))
+
+    def reset(self) -> None:
+        """Forget the past input (zero initial state), e.g. between runs."""
+        self._state[:] = 0.0
+
+    def __call__(self, chunk: np.ndarray) -> np.ndarray:
+        y, self._state = sg.sosfilt(self.sos, np.asarray(chunk, dtype=float), zi=self._state)
+        return y
 
 
 def rms(signal: np.ndarray, axis: int = -1) -> np.ndarray:

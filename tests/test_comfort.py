@@ -174,3 +174,14 @@ def test_band_rms_and_spectral_weighted_rms():
     assert comfort.weighted_rms_from_psd("Wk", f, p) == pytest.approx(time_domain, rel=0.01)
     with pytest.raises(ValueError):
         comfort.band_rms(f, p, 3.0, 1.0)
+
+
+def test_streaming_weighting_filter_matches_batch():
+    fs = 1000.0
+    x = np.random.default_rng(5).standard_normal(10_007)
+    whole = comfort.apply_weighting("Wd", x, fs)
+    filt = comfort.WeightingFilter("Wd", fs)
+    pieces = np.concatenate([filt(c) for c in np.array_split(x, [1, 500, 4096, 9000])])
+    np.testing.assert_allclose(pieces, whole, rtol=0, atol=1e-13)
+    filt.reset()
+    np.testing.assert_allclose(filt(x[:100]), whole[:100], atol=1e-13)

@@ -246,3 +246,12 @@ def test_filtered_noise_starts_stationary_and_checks_aliasing():
     assert np.std(starts[:, 0]) == pytest.approx(np.std(starts[:, 1]), rel=0.15)
     with pytest.raises(ValueError, match="Nyquist"):
         road.iso8608_wheel_heights(V85, duration=1.0, dt=0.01)
+
+
+def test_class_a_velocity_psd_is_white_at_85_kmh():
+    # DOMAIN.md §3.1: G_zdot = (2 pi n0)^2 G_d(n0) v = 1.49e-4 (m/s)^2/Hz for class A at 85 km/h
+    w = road.iso8608_wheel_heights(V85, duration=120.0, dt=1e-3, seed=6)
+    zdot = np.gradient(w.front_left, w.time)
+    f, p = welch_psd(zdot, 1000.0, segment_seconds=10.0)
+    band = (f >= 2.0) & (f <= 40.0)
+    assert np.mean(p[band]) == pytest.approx(1.49e-4, rel=0.1)
