@@ -1,0 +1,1 @@
+"""Example models for the FMU toolchain (used by its tests and TOOLCHAIN.md)."""
