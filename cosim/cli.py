@@ -83,14 +83,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         system.set(name, value)
     out = Path(args.out) if args.out else Path("out") / Path(args.system).stem
     progress = None if args.quiet else Progress()
-    try:
-        result = system.run(stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, out=out,
-                            progress=progress)
-    except SimulationError as exc:
-        if exc.result_path:
-            print(f"results so far kept in {exc.result_path} (marked incomplete in its .json sidecar)",
-                  file=sys.stderr)
-        raise
+    result = system.run(stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, out=out,
+                        progress=progress)
     meta = result.meta
     if not args.quiet:
         print(f"{meta['rows']} rows, {meta['n_steps']} steps of {meta['step']:g} s in {meta['wall_time_s']:.2f} s "

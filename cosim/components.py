@@ -210,7 +210,8 @@ class _FmuComponent(Component):
     def _record_message(self, status: int, category: str, message: str) -> None:
         text = message.strip()
         self.messages.append(text)
-        level = logging.ERROR if status >= 3 else logging.WARNING if status >= 1 else logging.DEBUG
+        # errors are repeated in the SimulationError message, so they are not printed twice
+        level = logging.INFO if status >= 2 else logging.WARNING if status == 1 else logging.DEBUG
         log.log(level, "[%s] %s: %s", self.name, category, text)
 
     def _last_message(self) -> str:

@@ -124,6 +124,7 @@ class Execution:
                 routes[table.target] = (kind, i, 1.0, 0.0)
                 constants.append((float(table.constant), i, kind))
 
+        self.routes = routes
         self.bus = {k: np.zeros(bus_size[k], BUS_DTYPE[k]) for k in KINDS}
         self.external = ExternalInputs(csv_sources, [(v, i) for v, i, k in constants if k == "real"],
                                        spec.experiment.start, spec.experiment.step)
@@ -207,9 +208,10 @@ class Execution:
                 kind, i = self.out_slots[comp][var_name]
                 cols_by_kind[kind].append(col_i + 1)
                 idx_by_kind[kind].append(i)
-            elif var_name in self.input_slots[comp]:
-                kind, j = self.input_slots[comp][var_name]
-                self.rec_inputs.append((col_i + 1, self.components[comp].in_buf[kind], j))
+            elif f"{comp}.{var_name}" in self.routes:
+                # an input is recorded as the value it has at the row's time (its source's value now)
+                kind, i, scale, offset = self.routes[f"{comp}.{var_name}"]
+                self.rec_inputs.append((col_i + 1, self.bus[kind], i, scale, offset))
             else:
                 names, cols = self.rec_extra.setdefault(comp, ([], []))
                 names.append(var_name)
@@ -237,8 +239,8 @@ class Execution:
         row[0] = t
         for k, (cols, idx) in self.rec_bus.items():
             row[cols] = self.bus[k][idx]
-        for col, buf, j in self.rec_inputs:
-            row[col] = buf[j]
+        for col, bus, i, scale, offset in self.rec_inputs:
+            row[col] = bus[i] * scale + offset
         for comp, (names, cols) in self.rec_extra.items():
             for col, value in zip(cols, self.components[comp].get_values(names)):
                 row[col] = float(value)
@@ -337,12 +339,14 @@ class Execution:
                 if not isfinite(real_out.sum()):
                     bad = self._nonfinite_output()
                     if bad:
+                        external.apply(step_done, bus_real)
                         self._record(t0 + step_done * h)
                         comp = bad[0].split(".")[0]
                         raise SimulationError(
                             f"output {bad[0]} became {bad[1]} at t={t0 + step_done * h:.6g} s (step {step_done}); "
                             f"the run stopped there", component=comp, time=t0 + step_done * h, step=step_done)
                 if step_done % record_every == 0:
+                    external.apply(step_done, bus_real)
                     self._record(t0 + step_done * h)
                 if progress is not None and (step_done & 1023) == 0:
                     progress(step_done, n_steps, _time.perf_counter() - wall0)
@@ -356,6 +360,7 @@ class Execution:
                                      steps_done=step_done, last_time=t0 + step_done * h, wall_time_s=wall)
                 if isinstance(exc, SimulationError):
                     exc.result_path = str(self.recorder.csv_path)
+                    exc.args = (f"{exc.args[0]}; results so far kept in {exc.result_path} (marked incomplete)",)
             raise
         except BaseException as exc:
             if self.recorder is not None:
