@@ -143,16 +143,26 @@ class SignalResult:
     value_margin: float
     n_ignored: int = 0
     message: str = ""
-    # the checked samples and the tube at them, kept for plotting
+    # the checked samples and the reference (views, not copies), kept for plotting and tube()
     time: np.ndarray = field(default=None, repr=False, compare=False)
     value: np.ndarray = field(default=None, repr=False, compare=False)
-    lower: np.ndarray = field(default=None, repr=False, compare=False)
-    upper: np.ndarray = field(default=None, repr=False, compare=False)
-    outside: np.ndarray = field(default=None, repr=False, compare=False)
     reference_time: np.ndarray = field(default=None, repr=False, compare=False)
     reference_value: np.ndarray = field(default=None, repr=False, compare=False)
 
-    _ARRAYS = ("time", "value", "lower", "upper", "outside", "reference_time", "reference_value")
+    _ARRAYS = ("time", "value", "reference_time", "reference_value")
+
+    def tube(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(lower, upper, outside)`` at the checked samples ``self.time``.
+
+        Recomputed on demand (cheap) rather than stored, so a report over many long signals stays
+        small in memory.
+        """
+        if self.time is None or self.time.size == 0 or self.reference_time is None:
+            empty = np.zeros(0)
+            return empty, empty, np.zeros(0, dtype=bool)
+        lower, upper, excess, _ = _tube_at(self.time, self.value, self.reference_time,
+                                           self.reference_value, self.time_margin, self.value_margin)
+        return lower, upper, excess > 0
 
     def to_dict(self) -> dict:
         """JSON-ready summary (arrays left out; non-finite numbers become ``None``)."""
@@ -340,6 +350,18 @@ def _window_envelope(t_ref: np.ndarray, y_ref: np.ndarray, t: np.ndarray, dt: fl
     return low, high
 
 
+def _tube_at(t, y, t_ref, y_ref, dt: float, w: float):
+    """Tube bounds at the samples, how far each sample lies outside the tube (0 inside, inf for
+    NaN), and how far outside the bare window envelope (the part of the value margin used)."""
+    low, high = _window_envelope(t_ref, y_ref, t, dt)
+    lower, upper = low - w, high + w
+    finite = np.isfinite(y)
+    with np.errstate(invalid="ignore"):
+        excess = np.where(finite, np.maximum(np.maximum(lower - y, y - upper), 0.0), np.inf)
+        beyond_envelope = np.where(finite, np.maximum(np.maximum(low - y, y - high), 0.0), np.inf)
+    return lower, upper, excess, beyond_envelope
+
+
 def _as_vector(values, what: str) -> np.ndarray:
     try:
         array = np.asarray(values, dtype=float)
@@ -405,19 +427,15 @@ def compare_signals(t_res, y_res, t_ref, y_ref, *, name: str = "signal",
 
     inside_span = (t_res >= t0 - dt) & (t_res <= t1 + dt)
     n_ignored = int(t_res.size - inside_span.sum())
-    t, y = t_res[inside_span], y_res[inside_span]
+    t, y = (t_res, y_res) if n_ignored == 0 else (t_res[inside_span], y_res[inside_span])
     if t.size == 0:
         where = "no samples" if t_res.size == 0 else \
             f"samples only in t=[{_num(t_res[0])}, {_num(t_res[-1])}] s"
         return verdict(f"the result has {where} within the reference span t=[{_num(t0)}, {_num(t1)}] s",
                        n_samples=0, n_outside=0, fraction_outside=1.0, n_ignored=n_ignored)
 
-    low, high = _window_envelope(t_ref, y_ref, t, dt)
-    lower, upper = low - w, high + w
+    lower, upper, excess, beyond_envelope = _tube_at(t, y, t_ref, y_ref, dt, w)
     finite = np.isfinite(y)
-    with np.errstate(invalid="ignore"):
-        excess = np.where(finite, np.maximum(np.maximum(lower - y, y - upper), 0.0), np.inf)
-        beyond_envelope = np.where(finite, np.maximum(np.maximum(low - y, y - high), 0.0), np.inf)
     outside = excess > 0
     n_outside = int(outside.sum())
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -463,7 +481,7 @@ def compare_signals(t_res, y_res, t_ref, y_ref, *, name: str = "signal",
         worst_upper=None if worst is None else float(upper[worst]),
         tube_use=tube_use, max_abs_error=max_abs_error, time_margin=dt, value_margin=w,
         n_ignored=n_ignored, message="; ".join(messages),
-        time=t, value=y, lower=lower, upper=upper, outside=outside,
+        time=t, value=y,
         reference_time=t_ref, reference_value=y_ref)
 
 
@@ -655,7 +673,8 @@ def plot_signal(signal: SignalResult, path: str | PathLike) -> Path:
         axes = panels[1]
         axes.set_xlim(lo, hi)
         window = (t >= lo) & (t <= hi)
-        values = np.concatenate([signal.lower[window], signal.upper[window], signal.value[window]])
+        lower, upper, _ = signal.tube()
+        values = np.concatenate([lower[window], upper[window], signal.value[window]])
         ref_window = (signal.reference_time >= lo) & (signal.reference_time <= hi)
         values = np.concatenate([values, signal.reference_value[ref_window]])
         values = values[np.isfinite(values)]
@@ -672,13 +691,14 @@ def _draw_signal(axes, signal: SignalResult, *, legend: bool) -> None:
     if signal.reference_time is not None:
         axes.plot(signal.reference_time, signal.reference_value, color="black", lw=1.2, label="reference")
     if signal.time is not None and signal.time.size:
-        axes.plot(signal.time, signal.lower, color="tab:green", lw=0.8, ls="--", label="tube lower")
-        axes.plot(signal.time, signal.upper, color="tab:green", lw=0.8, ls="--", label="tube upper")
-        axes.fill_between(signal.time, signal.lower, signal.upper, color="tab:green", alpha=0.12, lw=0)
+        lower, upper, outside = signal.tube()
+        axes.plot(signal.time, lower, color="tab:green", lw=0.8, ls="--", label="tube lower")
+        axes.plot(signal.time, upper, color="tab:green", lw=0.8, ls="--", label="tube upper")
+        axes.fill_between(signal.time, lower, upper, color="tab:green", alpha=0.12, lw=0)
         axes.plot(signal.time, signal.value, color="tab:blue", lw=1.0, label="result")
-        if signal.outside is not None and signal.outside.any():
-            bad_t = signal.time[signal.outside]
-            bad_y = signal.value[signal.outside]
+        if outside.any():
+            bad_t = signal.time[outside]
+            bad_y = signal.value[outside]
             shown = np.isfinite(bad_y)
             axes.plot(bad_t[shown], bad_y[shown], "x", color="tab:red", ms=6,
                       label=f"outside ({signal.n_outside})")

@@ -316,3 +316,23 @@ def test_big_inputs_are_fast(grid):
     start = time.perf_counter()
     r = compare_signals(t, y, t, y, rel_time_margin=0.01)  # window of ~2000 samples
     assert r.passed and time.perf_counter() - start < 2.0
+
+
+def test_tube_bounds_on_demand(grid):
+    ref = np.sin(grid)
+    res = ref.copy()
+    res[200] += 0.3
+    r = compare_signals(grid, res, grid, ref)
+    lower, upper, outside = r.tube()
+    assert lower.shape == upper.shape == grid.shape
+    assert np.all(lower <= ref) and np.all(ref <= upper)
+    assert np.flatnonzero(outside).tolist() == [200] and r.n_outside == 1
+
+
+def test_plot_every_signal_on_request(tmp_path, frames):
+    ref, res = frames
+    report = compare_results(res, ref)
+    paths = report.plot(tmp_path, failing_only=False)
+    assert sorted(p.name for p in paths) == ["ctrl.u.png", "plant.v.png", "plant.z.png"]
+    assert all(p.stat().st_size > 1000 for p in paths)
+    assert report.plot(tmp_path / "none") == []  # nothing failing, nothing written
