@@ -241,7 +241,7 @@ class ComparisonReport:
 
     def format_table(self) -> str:
         """A fixed-width table, one row per signal."""
-        header = ("signal", "result", "outside", "max excess", "at t [s]", "tube use", "margin")
+        header = ("signal", "result", "outside", "max excess", "worst at t [s]", "tube use", "margin")
         rows = []
         for s in self.signals:
             rows.append((
