@@ -39,17 +39,19 @@ from .recorder import CsvRecorder, Result
 from .system import ResolvedSystem, split_name
 
 ProgressCallback = Callable[[int, int, float], None]
+SMALL_GATHER = 8
 
 
 class _Plan:
     """How one component's inputs are gathered from the bus (fixed before time zero)."""
 
-    __slots__ = ("component", "k", "gathers")
+    __slots__ = ("component", "k", "gathers", "small")
 
     def __init__(self, component: Component, k: int) -> None:
         self.component = component
         self.k = k
         self.gathers: list[tuple] = []   # (bus, src_idx, dst_buf, scale|None, offset|None)
+        self.small: list[tuple] = []     # (bus, dst_buf, ((dst, src), ...), scales|None, offsets|None)
 
 
 class Execution:
@@ -163,8 +165,13 @@ class Execution:
                 sc = np.asarray(scale[k], float)
                 of = np.asarray(offset[k], float)
                 affine = bool(np.any(sc != 1.0) or np.any(of != 0.0))
-                plan.gathers.append((self.bus[k], np.asarray(src[k], np.intp), comp.in_buf[k],
-                                     sc if affine else None, of if affine else None))
+                if len(src[k]) <= SMALL_GATHER:
+                    # element copies beat one np.take call for a handful of values
+                    plan.small.append((self.bus[k], comp.in_buf[k], tuple(zip(range(len(src[k])), src[k])),
+                                       tuple(scale[k]) if affine else None, tuple(offset[k]) if affine else None))
+                else:
+                    plan.gathers.append((self.bus[k], np.asarray(src[k], np.intp), comp.in_buf[k],
+                                         sc if affine else None, of if affine else None))
                 for j, var in enumerate(in_vars[k]):
                     self.input_slots[name][var.name] = (k, j)
             self.plans[name] = plan
@@ -228,6 +235,13 @@ class Execution:
     # -- stepping helpers -----------------------------------------------------------------------
     @staticmethod
     def _gather(plan: _Plan) -> None:
+        for bus, buf, pairs, scales, offsets in plan.small:
+            if scales is None:
+                for j, i in pairs:
+                    buf[j] = bus[i]
+            else:
+                for j, i in pairs:
+                    buf[j] = bus[i] * scales[j] + offsets[j]
         for bus, idx, buf, scale, offset in plan.gathers:
             np.take(bus, idx, out=buf)
             if scale is not None:
@@ -317,9 +331,11 @@ class Execution:
             record_every = self.record_every
             progress = self.progress
             isfinite = math.isfinite
+            has_external = bool(external.sources)
             for n in range(n_steps):
                 t = t0 + n * h
-                external.apply(n, bus_real)
+                if has_external:
+                    external.apply(n, bus_real)
                 due = [p for p in order if n % p.k == 0] if multirate else order
                 if jacobi:
                     for p in due:
@@ -336,7 +352,7 @@ class Execution:
                         c.do_step(t, p.k * h)
                         c.read_outputs()
                 step_done = n + 1
-                if not isfinite(real_out.sum()):
+                if not isfinite(real_out @ real_out):   # any NaN/inf (overflow is re-checked below)
                     bad = self._nonfinite_output()
                     if bad:
                         external.apply(step_done, bus_real)

@@ -1,0 +1,197 @@
+"""Per-step master overhead for two connected trivial FMUs, side by side in one process.
+
+    python benchmarks/master_overhead.py [--steps 200000] [--repeat 3]
+
+The FMUs (built by our toolchain from benchmarks/models/) do almost nothing (an Euler substep,
+a gain), so the time per communication step is the master's own cost. Peers on the same FMUs
+in the same run: a raw-ctypes loop with preallocated buffers (the floor for a Python master),
+fmpy's FMU2Slave get/set loop, fmpy.simulate_fmu-style convenience calls, and ecospy (C++
+master) where installed. Prints µs/step and the ratio to cosim. Not a test: the numbers depend
+on the machine and its load; compare ratios, not absolute values.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from fmus.toolchain.build import ensure_fmu  # noqa: E402
+
+import cosim  # noqa: E402
+
+
+def build(version: str) -> tuple[Path, Path]:
+    return (ensure_fmu(ROOT / "benchmarks/models/integrator", version),
+            ensure_fmu(ROOT / "benchmarks/models/gain", version))
+
+
+def system_toml(integ: Path, gain: Path, steps: int, h: float, algorithm: str) -> str:
+    stop = steps * h
+    return f"""
+[experiment]
+stop = {stop!r}
+step = {h!r}
+algorithm = "{algorithm}"
+order = ["integ", "gain"]
+[components.integ]
+fmu = "{integ}"
+[components.gain]
+fmu = "{gain}"
+[[connections]]
+from = "integ.x"
+to = "gain.u"
+[[connections]]
+from = "gain.y"
+to = "integ.u"
+[outputs]
+variables = ["integ.x"]
+interval = {stop!r}
+"""
+
+
+def bench_cosim(integ: Path, gain: Path, steps: int, h: float, algorithm: str = "gauss-seidel") -> float:
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "s.toml"
+        p.write_text(system_toml(integ, gain, steps, h, algorithm))
+        system = cosim.load_system(p)
+        t = time.perf_counter()
+        res = system.run(out=d)
+        wall = time.perf_counter() - t
+        assert res.complete
+        # subtract set-up (instantiate, extract) measured with a 1-step run
+        p.write_text(system_toml(integ, gain, 1, h, algorithm))
+        system1 = cosim.load_system(p)
+        t = time.perf_counter()
+        system1.run(out=Path(d) / "one")
+        setup = time.perf_counter() - t
+    return (wall - setup) / (steps - 1)
+
+
+def _slaves(integ: Path, gain: Path):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    out = []
+    for p, name in ((integ, "integ"), (gain, "gain")):
+        md = read_model_description(str(p))
+        d = extract(str(p))
+        s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=name)
+        s.instantiate()
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        vrs = {v.name: v.valueReference for v in md.modelVariables}
+        out.append((s, vrs))
+    return out
+
+
+def bench_fmpy_slave(integ: Path, gain: Path, steps: int, h: float) -> float:
+    """fmpy's FMU2Slave convenience getters/setters (a list in, a list out per call)."""
+    (a, va), (b, vb) = _slaves(integ, gain)
+    x_vr, ua_vr, ub_vr, y_vr = [va["x"]], [va["u"]], [vb["u"]], [vb["y"]]
+    t0 = time.perf_counter()
+    for n in range(steps):
+        t = n * h
+        a.setReal(ua_vr, b.getReal(y_vr))
+        a.doStep(t, h)
+        b.setReal(ub_vr, a.getReal(x_vr))
+        b.doStep(t, h)
+    dt = (time.perf_counter() - t0) / steps
+    for s in (a, b):
+        s.terminate()
+        s.freeInstance()
+    return dt
+
+
+def bench_raw_ctypes(integ: Path, gain: Path, steps: int, h: float) -> float:
+    """The floor for a Python master: raw fmi2 functions on preallocated ctypes buffers."""
+    (a, va), (b, vb) = _slaves(integ, gain)
+    fa, fb = a._functions, b._functions
+    ca, cb = a.component, b.component
+    vr = {k: (ctypes.c_uint * 1)(v) for k, v in (("x", va["x"]), ("ua", va["u"]), ("ub", vb["u"]), ("y", vb["y"]))}
+    buf = (ctypes.c_double * 1)()
+    get_a, set_a, step_a = fa["fmi2GetReal"], fa["fmi2SetReal"], fa["fmi2DoStep"]
+    get_b, set_b, step_b = fb["fmi2GetReal"], fb["fmi2SetReal"], fb["fmi2DoStep"]
+    t0 = time.perf_counter()
+    for n in range(steps):
+        t = n * h
+        get_b(cb, vr["y"], 1, buf)
+        set_a(ca, vr["ua"], 1, buf)
+        step_a(ca, t, h, 1)
+        get_a(ca, vr["x"], 1, buf)
+        set_b(cb, vr["ub"], 1, buf)
+        step_b(cb, t, h, 1)
+    dt = (time.perf_counter() - t0) / steps
+    for s in (a, b):
+        s.terminate()
+        s.freeInstance()
+    return dt
+
+
+def bench_ecospy(integ: Path, gain: Path, steps: int, h: float) -> float | None:
+    try:
+        from ecospy import EcosSimulation, EcosSimulationStructure
+    except Exception:
+        return None
+    try:
+        ss = EcosSimulationStructure()
+        ss.add_model("integ", str(integ))
+        ss.add_model("gain", str(gain))
+        ss.make_real_connection("integ::x", "gain::u")
+        ss.make_real_connection("gain::y", "integ::u")
+        with EcosSimulation(structure=ss, step_size=h) as sim:
+            sim.init()
+            t0 = time.perf_counter()
+            sim.step(steps)
+            dt = (time.perf_counter() - t0) / steps
+            sim.terminate()
+        return dt
+    except Exception as exc:  # e.g. libtbb12 missing
+        print(f"ecospy not measured: {exc}", file=sys.stderr)
+        return None
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=200_000)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    h = 1e-3
+    integ2, gain2 = build("2.0")
+    integ3, gain3 = build("3.0")
+    cases = {
+        "cosim Gauss-Seidel, FMI 2": lambda: bench_cosim(integ2, gain2, args.steps, h),
+        "cosim Jacobi, FMI 2": lambda: bench_cosim(integ2, gain2, args.steps, h, "jacobi"),
+        "cosim Gauss-Seidel, FMI 3": lambda: bench_cosim(integ3, gain3, args.steps, h),
+        "raw ctypes loop, FMI 2 (floor)": lambda: bench_raw_ctypes(integ2, gain2, args.steps, h),
+        "fmpy FMU2Slave get/set loop, FMI 2": lambda: bench_fmpy_slave(integ2, gain2, args.steps, h),
+        "ecospy (C++), FMI 2": lambda: bench_ecospy(integ2, gain2, args.steps, h),
+        "ecospy (C++), FMI 3": lambda: bench_ecospy(integ3, gain3, args.steps, h),
+    }
+    results = {}
+    for name, fn in cases.items():
+        samples = [fn() for _ in range(args.repeat)]
+        if any(s is None for s in samples):
+            results[name] = None
+            continue
+        results[name] = statistics.median(samples)
+    ref = results["cosim Gauss-Seidel, FMI 2"]
+    print(f"two connected trivial FMUs, {args.steps} steps of {h} s, median of {args.repeat}")
+    print(f"{'master':40} {'µs/step':>9} {'vs cosim':>9}")
+    for name, v in results.items():
+        if v is None:
+            print(f"{name:40} {'n/a':>9}")
+        else:
+            print(f"{name:40} {v * 1e6:9.2f} {v / ref:9.2f}")
+
+
+if __name__ == "__main__":
+    main()

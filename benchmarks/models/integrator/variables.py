@@ -1,0 +1,11 @@
+"""Trivial benchmark model: x' = u (one Euler substep per communication step)."""
+from fmus.toolchain.variables import Real
+
+IDENTIFIER = "bench_integrator"
+DESCRIPTION = "x' = u, for measuring master overhead"
+VARIABLES = [
+    Real("h_internal", "parameter", start=1e-3, unit="s", min=1e-9, description="substep",
+         source="assumption: benchmark"),
+    Real("u", "input", start=0.0, description="rate"),
+    Real("x", "output", description="integral of u"),
+]
