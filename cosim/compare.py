@@ -492,6 +492,13 @@ def compare_signals(t_res, y_res, t_ref, y_ref, *, name: str = "signal",
 def _load(source, what: str, name_map: Mapping[str, str] | None) -> tuple[pd.DataFrame, str, list[str]]:
     """A frame with a float ``time`` column first, its display name, and warnings."""
     warnings: list[str] = []
+    if not isinstance(source, (str, PathLike, pd.DataFrame)) and hasattr(source, "csv_path"):
+        source = source.csv_path  # a run's Result: its CSV (and sidecar) on disk
+    if isinstance(source, np.ndarray) and source.dtype.names:
+        names = source.dtype.names
+        if any(source[name].ndim > 1 for name in names):
+            raise CosimError(f"{what}: structured array has array-valued fields; pass scalar fields only")
+        source = pd.DataFrame({name: source[name] for name in names})
     if isinstance(source, pd.DataFrame):
         frame = _frame_with_time(source, what)
         label = str(source.attrs.get("source", f"<{what} DataFrame>"))
@@ -500,7 +507,8 @@ def _load(source, what: str, name_map: Mapping[str, str] | None) -> tuple[pd.Dat
         label = str(source)
         warnings += _sidecar_warnings(Path(source), what)
     else:
-        raise CosimError(f"{what}: expected a CSV path or a pandas DataFrame, got {type(source).__name__}")
+        raise CosimError(f"{what}: expected a CSV path, a pandas DataFrame, a structured array or a run "
+                         f"Result, got {type(source).__name__}")
     frame = apply_name_map(frame, name_map, source=label)
     return frame, label, warnings
 
@@ -588,8 +596,9 @@ def compare_results(result, reference, signals: Sequence[str] | str | None = Non
                     name_map: Mapping[str, str] | None = None, **tube_options) -> ComparisonReport:
     """Compare every reference signal (or those matching the ``signals`` globs) with the result.
 
-    ``result`` and ``reference`` are CSV paths (read leniently, see :mod:`cosim.csvread`) or
-    DataFrames with a ``time`` column or a time index. ``name_map`` (``{"old": "new"}``) renames
+    ``result`` and ``reference`` are CSV paths (read leniently, see :mod:`cosim.csvread`),
+    DataFrames with a ``time`` column or a time index, NumPy structured arrays with a ``time`` field
+    (FMPy's result type), or a run's ``Result`` (anything with a ``csv_path``). ``name_map`` (``{"old": "new"}``) renames
     columns in both, so a signal named differently by another tool can be matched. Tube options
     are the fields of :class:`TubeOptions`; an unknown keyword is a ``TypeError``.
     """

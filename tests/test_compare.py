@@ -336,3 +336,21 @@ def test_plot_every_signal_on_request(tmp_path, frames):
     assert sorted(p.name for p in paths) == ["ctrl.u.png", "plant.v.png", "plant.z.png"]
     assert all(p.stat().st_size > 1000 for p in paths)
     assert report.plot(tmp_path / "none") == []  # nothing failing, nothing written
+
+
+def test_structured_arrays_and_run_results(tmp_path, frames):
+    ref, res = frames
+    structured = res.to_records(index=False)
+    assert structured.dtype.names[0] == "time"
+    assert compare_results(structured, ref).passed
+
+    class RunResult:  # what `System.run` returns: the CSV and its sidecar on disk
+        csv_path = tmp_path / "result.csv"
+
+    res.to_csv(RunResult.csv_path, index=False)
+    (tmp_path / "result.json").write_text('{"complete": false}')
+    report = compare_results(RunResult(), ref)
+    assert report.passed and report.result_name == str(RunResult.csv_path)
+    assert any("incomplete" in w for w in report.warnings)
+    with pytest.raises(CosimError, match="expected a CSV path"):
+        compare_results(42, ref)
