@@ -350,10 +350,19 @@ def _window_envelope(t_ref: np.ndarray, y_ref: np.ndarray, t: np.ndarray, dt: fl
     return low, high
 
 
+def _time_slack(t0: float, t1: float) -> float:
+    """A nanosecond-scale allowance added to every time comparison.
+
+    Two tools rarely print the same time stamp to the last bit (``0.1 * 3`` vs ``0.3``, times
+    written with 12 digits); with a zero time margin an event at "the same" time must still meet.
+    """
+    return 1e-9 * max(1.0, abs(float(t0)), abs(float(t1)))
+
+
 def _tube_at(t, y, t_ref, y_ref, dt: float, w: float):
     """Tube bounds at the samples, how far each sample lies outside the tube (0 inside, inf for
     NaN), and how far outside the bare window envelope (the part of the value margin used)."""
-    low, high = _window_envelope(t_ref, y_ref, t, dt)
+    low, high = _window_envelope(t_ref, y_ref, t, dt + _time_slack(t_ref[0], t_ref[-1]))
     lower, upper = low - w, high + w
     finite = np.isfinite(y)
     with np.errstate(invalid="ignore"):
@@ -425,7 +434,8 @@ def compare_signals(t_res, y_res, t_ref, y_ref, *, name: str = "signal",
                        f"t={_num(first)} s; fix or regenerate the reference",
                        n_samples=0, n_outside=0, fraction_outside=0.0)
 
-    inside_span = (t_res >= t0 - dt) & (t_res <= t1 + dt)
+    slack = _time_slack(t0, t1)
+    inside_span = (t_res >= t0 - dt - slack) & (t_res <= t1 + dt + slack)
     n_ignored = int(t_res.size - inside_span.sum())
     t, y = (t_res, y_res) if n_ignored == 0 else (t_res[inside_span], y_res[inside_span])
     if t.size == 0:
@@ -450,10 +460,10 @@ def compare_signals(t_res, y_res, t_ref, y_ref, *, name: str = "signal",
         kinds = "NaN" if np.isnan(y[bad]).all() else "NaN or infinite"
         messages.append(f"the result is {kinds} at {bad.size} of {t.size} samples, first at "
                         f"t={_num(t[bad[0]])} s")
-    if t_res[0] > t0 + dt:
+    if t_res[0] > t0 + dt + slack:
         messages.append(f"the result starts at t={_num(t_res[0])} s, after the reference start "
                         f"t={_num(t0)} s")
-    if t_res[-1] < t1 - dt:
+    if t_res[-1] < t1 - dt - slack:
         messages.append(f"the result ends at t={_num(t_res[-1])} s, before the reference end "
                         f"t={_num(t1)} s (did the run stop early?)")
 

@@ -354,3 +354,11 @@ def test_structured_arrays_and_run_results(tmp_path, frames):
     assert any("incomplete" in w for w in report.warnings)
     with pytest.raises(CosimError, match="expected a CSV path"):
         compare_results(42, ref)
+
+
+def test_time_stamps_that_differ_in_the_last_bits_meet_even_without_margin():
+    t_ref = np.array([0.0, 0.1, 0.2, 0.3, 0.3, 0.4])
+    y_ref = np.array([0.0, 0.0, 0.0, 0.0, 1.0, 1.0])
+    t_res = np.array([0.0, 0.1, 0.1 * 2, 0.1 * 3, 0.1 * 3, 0.4 - 1e-15])  # 0.1*3 = 0.30000000000000004
+    r = compare_signals(t_res, y_ref, t_ref, y_ref, rel_time_margin=0.0, value_margin=0.0, abs_margin=0.0)
+    assert r.passed, r.describe()
