@@ -7,7 +7,8 @@ names, round-trip floats). Other masters and exporters differ in small ways; thi
 - quoted names (``"plant.z"``) and surrounding whitespace,
 - type or unit suffixes separated by whitespace: ``x [REAL]``, ``n [Integer]``, ``z [m]``,
   ``v (m/s)`` (an array index written without a space, ``r[1]``, is part of the name and kept),
-- ``,`` / ``", "`` / ``;`` / tab separators, trailing separators, ``#`` comment lines,
+- ``,`` / ``", "`` / ``;`` / tab / whitespace separators, a decimal comma with ``;``, trailing
+  separators, ``#`` comment lines,
 - libcosim's ``Time, StepCount, x [Real]`` layout (``StepCount`` is dropped),
 - FMPy's ``write_csv`` layout (quoted names, ``"time"``, ``True``/``False`` booleans),
 - a name map for renamed signals.
@@ -112,14 +113,15 @@ def _to_float(series: pd.Series, column: str, line_numbers: list[int], source: s
     return values
 
 
-def _fast_numbers(data_lines, separator: str, n_fields: int, width: int) -> list[np.ndarray] | None:
+def _fast_numbers(data_lines, separator: str, n_fields: int, width: int,
+                  decimal: str = ".") -> list[np.ndarray] | None:
     """All-numeric, rectangular files (the common case) through pandas' C parser; else ``None``."""
     if separator == r"\s+":
         return None
     try:  # pandas >= 3 parses floats round-trip exactly by default (tested)
         table = pd.read_csv(io.StringIO("\n".join(line for _, line in data_lines)), header=None,
                             names=range(n_fields), sep=separator, skipinitialspace=True,
-                            dtype=np.float64, engine="c", keep_default_na=False,
+                            dtype=np.float64, engine="c", keep_default_na=False, decimal=decimal,
                             na_values=["", "nan", "NaN", "NAN"])
     except (ValueError, TypeError, pd.errors.ParserError):
         return None
@@ -134,7 +136,8 @@ def _fast_numbers(data_lines, separator: str, n_fields: int, width: int) -> list
     return [table.iloc[:, i].to_numpy(dtype=np.float64) for i in range(width)]
 
 
-def _careful_numbers(data_lines, separator: str, names: list[str], source: str) -> list[np.ndarray]:
+def _careful_numbers(data_lines, separator: str, names: list[str], source: str,
+                     decimal: str = ".") -> list[np.ndarray]:
     """Cell-by-cell parsing with a message naming the line and column of the first problem."""
     if separator == r"\s+":
         rows = [line.split() for _, line in data_lines]
@@ -150,6 +153,8 @@ def _careful_numbers(data_lines, separator: str, names: list[str], source: str) 
             raise CosimError(f"{source}:{number}: row has {len(row)} values but the header names "
                              f"{width} columns; check the separator and that every row is complete")
     table = pd.DataFrame(rows, columns=range(width), dtype=str)
+    if decimal != ".":
+        table = table.apply(lambda column: column.str.replace(decimal, ".", regex=False))
     line_numbers = [number for number, _ in data_lines]
     return [_to_float(table.iloc[:, i], names[i], line_numbers, source) for i in range(width)]
 
@@ -218,9 +223,11 @@ def read_csv(path: str | PathLike, name_map: Mapping[str, str] | None = None) ->
                          f"once (after stripping quotes and type suffixes); make names unique")
 
     line_numbers = [number for number, _ in data_lines]
-    values = _fast_numbers(data_lines, separator, n_fields, len(names))
+    # "0,5;1,25": a decimal comma (spreadsheet exports in many locales) when ";" separates
+    decimal = "," if separator == ";" and "," in data_lines[0][1] else "."
+    values = _fast_numbers(data_lines, separator, n_fields, len(names), decimal)
     if values is None:
-        values = _careful_numbers(data_lines, separator, names, source)
+        values = _careful_numbers(data_lines, separator, names, source, decimal)
     columns: dict[str, np.ndarray] = {}
     for i in [time_index] + [i for i in range(len(names)) if i != time_index]:
         if i != time_index and lowered[i] in _DROP_COLUMNS:

@@ -139,3 +139,19 @@ def test_nan_cells_are_kept_as_nan(tmp_path):
     path.write_text("time,x\n0,1\n0.1,nan\n0.2,\n")
     frame = read_csv(path)
     assert np.isnan(frame["x"].iloc[1]) and np.isnan(frame["x"].iloc[2])
+
+
+def test_decimal_comma_with_semicolons(tmp_path):
+    path = tmp_path / "excel.csv"
+    path.write_text("Time;lag.y\n0,0;0,5\n0,1;1,25\n0,2;True\n")
+    frame = read_csv(path)
+    assert frame["time"].tolist() == [0.0, 0.1, 0.2] and frame["lag.y"].tolist() == [0.5, 1.25, 1.0]
+    path.write_text("Time;lag.y\n0,0;0,5\n0,1;1,25\n")
+    assert read_csv(path)["lag.y"].tolist() == [0.5, 1.25]
+
+
+def test_whitespace_separated(tmp_path):
+    path = tmp_path / "spaces.txt"
+    path.write_text("time  a.x   b.y\n0.0  1.0  2.0\n0.5  1.5  2.5\n")
+    frame = read_csv(path)
+    assert list(frame.columns) == ["time", "a.x", "b.y"] and frame["b.y"].tolist() == [2.0, 2.5]
