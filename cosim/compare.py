@@ -478,10 +478,11 @@ def compare_signals(t_res, y_res, t_ref, y_ref, *, name: str = "signal",
         worst, max_excess = None, 0.0
 
     passed = n_outside == 0 and not messages
-    if messages and n_outside and finite.all():
-        # coverage problems plus real violations: say both
-        messages.append(f"{n_outside} of {t.size} samples outside, worst {_num(max_excess)} at "
-                        f"t={_num(t[worst])} s")
+    n_finite_outside = int((outside & finite).sum())
+    if messages and n_finite_outside:
+        # NaN or coverage problems plus real violations: say both
+        messages.append(f"{n_finite_outside} of {t.size} samples outside the tube, worst "
+                        f"{_num(max_excess)} at t={_num(t[worst])} s")
     return SignalResult(
         name=name, passed=passed, n_samples=int(t.size), n_outside=n_outside,
         fraction_outside=n_outside / t.size, max_excess=max_excess,
