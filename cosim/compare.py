@@ -164,6 +164,27 @@ class SignalResult:
                                            self.reference_value, self.time_margin, self.value_margin)
         return lower, upper, excess > 0
 
+    def tube_bounds(self, times) -> tuple[np.ndarray, np.ndarray]:
+        """``(lower, upper)`` of the tube at any ``times`` (e.g. a fine grid, for drawing)."""
+        times = np.asarray(times, dtype=float)
+        dummy = np.zeros_like(times)
+        lower, upper, _, _ = _tube_at(times, dummy, self.reference_time, self.reference_value,
+                                      self.time_margin, self.value_margin)
+        return lower, upper
+
+    def drawing_times(self, limit: int = 200_000) -> np.ndarray:
+        """Times at which the tube's corners lie: the samples, the reference samples and those
+        shifted by the time margin (within the checked span); thinned to about ``limit`` points."""
+        if self.time is None or self.time.size == 0:
+            return np.zeros(0)
+        t_ref = self.reference_time
+        dt = self.time_margin
+        times = np.unique(np.concatenate([self.time, t_ref, t_ref - dt, t_ref + dt]))
+        times = times[(times >= self.time[0]) & (times <= self.time[-1])]
+        if times.size > limit:
+            times = times[:: int(math.ceil(times.size / limit))]
+        return times
+
     def to_dict(self) -> dict:
         """JSON-ready summary (arrays left out; non-finite numbers become ``None``)."""
         out = {}
@@ -711,10 +732,12 @@ def _draw_signal(axes, signal: SignalResult, *, legend: bool) -> None:
     if signal.reference_time is not None:
         axes.plot(signal.reference_time, signal.reference_value, color="black", lw=1.2, label="reference")
     if signal.time is not None and signal.time.size:
-        lower, upper, outside = signal.tube()
-        axes.plot(signal.time, lower, color="tab:green", lw=0.8, ls="--", label="tube lower")
-        axes.plot(signal.time, upper, color="tab:green", lw=0.8, ls="--", label="tube upper")
-        axes.fill_between(signal.time, lower, upper, color="tab:green", alpha=0.12, lw=0)
+        _, _, outside = signal.tube()
+        fine = signal.drawing_times()
+        lower, upper = signal.tube_bounds(fine)
+        axes.plot(fine, lower, color="tab:green", lw=0.8, ls="--", label="tube lower")
+        axes.plot(fine, upper, color="tab:green", lw=0.8, ls="--", label="tube upper")
+        axes.fill_between(fine, lower, upper, color="tab:green", alpha=0.12, lw=0)
         axes.plot(signal.time, signal.value, color="tab:blue", lw=1.0, label="result")
         if outside.any():
             bad_t = signal.time[outside]
