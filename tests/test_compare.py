@@ -362,3 +362,14 @@ def test_time_stamps_that_differ_in_the_last_bits_meet_even_without_margin():
     t_res = np.array([0.0, 0.1, 0.1 * 2, 0.1 * 3, 0.1 * 3, 0.4 - 1e-15])  # 0.1*3 = 0.30000000000000004
     r = compare_signals(t_res, y_ref, t_ref, y_ref, rel_time_margin=0.0, value_margin=0.0, abs_margin=0.0)
     assert r.passed, r.describe()
+
+
+def test_tube_bounds_anywhere_agree_with_the_samples(grid):
+    ref = step(grid, 5.0)
+    r = compare_signals(grid, step(grid, 5.01), grid, ref)
+    lower, upper, _ = r.tube()
+    lo_again, up_again = r.tube_bounds(r.time)
+    assert np.array_equal(lower, lo_again) and np.array_equal(upper, up_again)
+    fine = r.drawing_times()
+    assert fine[0] == grid[0] and fine[-1] == grid[-1] and fine.size > grid.size
+    assert np.all(np.diff(fine) > 0)
