@@ -30,6 +30,7 @@ import difflib
 import fnmatch
 import json
 import math
+import os
 import re
 import sys
 from collections.abc import Iterable, Mapping, Sequence
@@ -625,32 +626,48 @@ def _select(reference_names: list[str], result_names: list[str], patterns: Seque
 
 
 def compare_results(result, reference, signals: Sequence[str] | str | None = None,
-                    name_map: Mapping[str, str] | None = None, **tube_options) -> ComparisonReport:
+                    name_map: Mapping[str, str] | None = None, *,
+                    signal_options: Mapping[str, Mapping[str, float]] | None = None,
+                    **tube_options) -> ComparisonReport:
     """Compare every reference signal (or those matching the ``signals`` globs) with the result.
 
     ``result`` and ``reference`` are CSV paths (read leniently, see :mod:`cosim.csvread`),
-    DataFrames with a ``time`` column or a time index, NumPy structured arrays with a ``time`` field
-    (FMPy's result type), or a run's ``Result`` (anything with a ``csv_path``). ``name_map`` (``{"old": "new"}``) renames
-    columns in both, so a signal named differently by another tool can be matched. Tube options
-    are the fields of :class:`TubeOptions`; an unknown keyword is a ``TypeError``.
+    DataFrames with a ``time`` column or a time index, NumPy structured arrays with a ``time``
+    field (FMPy's result type), or a run's ``Result`` (anything with a ``csv_path``).
+    ``name_map`` (``{"old": "new"}``) renames columns in both, so a signal named differently by
+    another tool can be matched. Tube options are the fields of :class:`TubeOptions`; an unknown
+    keyword is a ``TypeError``. ``signal_options`` overrides them per signal:
+    ``{"plant.bump_*": {"value_margin": 0.05}}`` (the first matching glob wins).
     """
     options = TubeOptions(**tube_options)
+    per_signal = []
+    for pattern, overrides in (signal_options or {}).items():
+        unknown = set(overrides) - {item.name for item in fields(TubeOptions)}
+        if unknown:
+            raise TypeError(f"signal_options[{pattern!r}]: unknown tube option(s) {sorted(unknown)}; "
+                            f"use {[item.name for item in fields(TubeOptions)]}")
+        per_signal.append((pattern, TubeOptions(**{**asdict(options), **overrides})))
+
     res, res_label, warnings = _load(result, "result", name_map)
     ref, ref_label, ref_warnings = _load(reference, "reference", name_map)
     warnings += ref_warnings
     result_names = [c for c in res.columns if c != TIME]
     reference_names = [c for c in ref.columns if c != TIME]
     chosen = _select(reference_names, result_names, signals, res_label, ref_label)
+    for pattern, _ in per_signal:
+        if not any(fnmatch.fnmatchcase(name, pattern) for name in chosen):
+            warnings.append(f"signal_options pattern {pattern!r} matches no compared signal")
 
     t_res = res[TIME].to_numpy(dtype=float)
     t_ref = ref[TIME].to_numpy(dtype=float)
-    tube = asdict(options)
-    verdicts = [compare_signals(t_res, res[name].to_numpy(dtype=float), t_ref,
-                                ref[name].to_numpy(dtype=float), name=name, **tube)
-                for name in chosen]
+    verdicts = []
+    for name in chosen:
+        tube = next((o for pattern, o in per_signal if fnmatch.fnmatchcase(name, pattern)), options)
+        verdicts.append(compare_signals(t_res, res[name].to_numpy(dtype=float), t_ref,
+                                        ref[name].to_numpy(dtype=float), name=name, **asdict(tube)))
 
     if t_ref.size and t_res.size and verdicts:
-        dt = verdicts[0].time_margin
+        dt = min(v.time_margin for v in verdicts)
         if t_res[-1] > t_ref[-1] + dt or t_res[0] < t_ref[0] - dt:
             warnings.append(f"the result spans t=[{_num(t_res[0])}, {_num(t_res[-1])}] s, the reference "
                             f"t=[{_num(t_ref[0])}, {_num(t_ref[-1])}] s; result samples outside the "
@@ -660,20 +677,51 @@ def compare_results(result, reference, signals: Sequence[str] | str | None = Non
                             options=options, warnings=warnings, not_compared=not_compared)
 
 
+UPDATE_ENV = "COSIM_UPDATE_REFERENCES"
+
+
 def assert_results_match(result, reference, signals: Sequence[str] | str | None = None,
                          name_map: Mapping[str, str] | None = None, *,
-                         plot_dir: str | PathLike | None = None, **tube_options) -> ComparisonReport:
+                         plot_dir: str | PathLike | None = None, update: bool | None = None,
+                         signal_options: Mapping[str, Mapping[str, float]] | None = None,
+                         **tube_options) -> ComparisonReport | None:
     """For tests: compare and raise ``AssertionError`` naming every failing signal, time and size.
 
     With ``plot_dir`` a PNG per failing signal is written there (and named in the message).
     Returns the report when everything passes.
+
+    Regenerating a reference is deliberate: with ``update=True`` (or the environment variable
+    ``COSIM_UPDATE_REFERENCES=1``, e.g. ``COSIM_UPDATE_REFERENCES=1 pytest tests/test_x.py``) the
+    result is written to the reference path instead of compared, and ``None`` is returned. A
+    missing reference file is an error that says how to create it.
     """
-    report = compare_results(result, reference, signals=signals, name_map=name_map, **tube_options)
+    if update is None:
+        update = os.environ.get(UPDATE_ENV, "").strip().lower() in ("1", "true", "yes")
+    if isinstance(reference, (str, PathLike)):
+        if update:
+            _write_reference(result, Path(reference), name_map)
+            return None
+        if not Path(reference).exists():
+            raise CosimError(f"reference {reference} does not exist; create it deliberately with "
+                             f"{UPDATE_ENV}=1 (or update=True) and review it before committing")
+    elif update:
+        raise CosimError("update=True needs the reference as a file path to write to")
+    report = compare_results(result, reference, signals=signals, name_map=name_map,
+                             signal_options=signal_options, **tube_options)
     if not report.passed:
         if plot_dir is not None:
             report.plot(plot_dir)
         raise AssertionError(report.failure_message())
     return report
+
+
+def _write_reference(result, path: Path, name_map: Mapping[str, str] | None) -> None:
+    """Our CSV format: one header row, time first, shortest round-trip floats."""
+    frame, _, _ = _load(result, "result", name_map)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(path.name + ".tmp")
+    frame.to_csv(temporary, index=False)  # pandas writes repr-exact floats
+    temporary.replace(path)
 
 
 # --------------------------------------------------------------------------------------------------

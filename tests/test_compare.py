@@ -373,3 +373,33 @@ def test_tube_bounds_anywhere_agree_with_the_samples(grid):
     fine = r.drawing_times()
     assert fine[0] == grid[0] and fine[-1] == grid[-1] and fine.size > grid.size
     assert np.all(np.diff(fine) > 0)
+
+
+def test_signal_options_override_the_tube_per_signal(frames):
+    ref, res = frames
+    res["plant.v"] = res["plant.v"] * 1.03  # 3 % off: outside the default 1 % of the range
+    assert not compare_results(res, ref).passed
+    report = compare_results(res, ref, signal_options={"plant.v": {"value_margin": 0.05}})
+    assert report.passed and report["plant.v"].value_margin > report["plant.z"].value_margin
+    with pytest.raises(TypeError, match="unknown tube option"):
+        compare_results(res, ref, signal_options={"plant.v": {"tolerance": 0.05}})
+    report = compare_results(ref, ref, signal_options={"nothing.*": {"value_margin": 0.05}})
+    assert any("matches no compared signal" in w for w in report.warnings)
+
+
+def test_deliberate_reference_update(tmp_path, frames, monkeypatch):
+    ref, res = frames
+    target = tmp_path / "refs" / "run_ref.csv"
+    with pytest.raises(CosimError, match="COSIM_UPDATE_REFERENCES=1"):
+        assert_results_match(res, target)
+    assert assert_results_match(res, target, update=True) is None
+    assert assert_results_match(res, target).passed
+    changed = res.assign(**{"plant.z": res["plant.z"] + 1.0})
+    with pytest.raises(AssertionError):
+        assert_results_match(changed, target)
+    monkeypatch.setenv("COSIM_UPDATE_REFERENCES", "1")
+    assert_results_match(changed, target)
+    monkeypatch.delenv("COSIM_UPDATE_REFERENCES")
+    assert assert_results_match(changed, target).passed
+    from cosim.csvread import read_csv
+    assert np.array_equal(read_csv(target)["plant.z"], changed["plant.z"])  # round-trip exact
