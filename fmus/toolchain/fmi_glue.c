@@ -242,6 +242,12 @@ static int do_step(Instance *inst, double t, double dt) {
                    t, inst->ctx.time);
     }
     if (model_validate_inputs(&inst->ctx) != 0) return GS_ERROR;
+#if MODEL_HAS_BEGIN_STEP
+    if (model_begin_step(&inst->ctx, dt) != 0) {
+        inst->st = ST_ERROR;
+        return GS_ERROR;
+    }
+#endif
     for (i = 0; i < n; i++) {
         if (model_step(&inst->ctx, h) != 0) {
             inst->st = ST_ERROR;

@@ -72,8 +72,8 @@ def load_model(model_dir: Path) -> ModelSpec:
         seen.add(v.name)
     hooks = tuple(getattr(module, "HOOKS", ()))
     for h in hooks:
-        if h not in ("exit_init",):
-            problems.append(f"unknown hook {h!r} (known: exit_init)")
+        if h not in ("exit_init", "begin_step"):
+            problems.append(f"unknown hook {h!r} (known: exit_init, begin_step)")
     names = getattr(module, "SOURCES", None)
     if names is None:
         sources = sorted(p for p in model_dir.iterdir() if p.suffix in (".c", ".h") and p.is_file())
@@ -127,6 +127,7 @@ def c_header(m: ModelSpec, token: str) -> str:
         f'#define MODEL_TOKEN "{token}"',
         f"#define MODEL_N_VARIABLES {len(m.variables)}",
         f"#define MODEL_HAS_EXIT_INIT {1 if 'exit_init' in m.hooks else 0}",
+        f"#define MODEL_HAS_BEGIN_STEP {1 if 'begin_step' in m.hooks else 0}",
         "",
         "enum { MV_REAL = 1, MV_INTEGER, MV_BOOLEAN };",
         "enum { MV_PARAMETER = 1, MV_CALCULATED_PARAMETER, MV_INPUT, MV_OUTPUT, MV_LOCAL };",

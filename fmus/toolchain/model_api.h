@@ -59,6 +59,12 @@ int model_initialize(ModelContext *ctx);
 int model_exit_init(ModelContext *ctx);
 #endif
 
+#if MODEL_HAS_BEGIN_STEP
+/* Called at the start of every communication step (before its substeps) with the step size,
+ * e.g. to interpolate inputs over the step (first-order hold). Return 0 on success. */
+int model_begin_step(ModelContext *ctx, double communication_step);
+#endif
+
 /* Advance the model by one internal substep h (= model_internal_step) from ctx->time.
  * Return 0 on success; log and return nonzero on failure (e.g. non-finite state). */
 int model_step(ModelContext *ctx, double h);
