@@ -21,6 +21,7 @@ one step (``--time-margin 0.01``) makes them agree, and the outputs agree with n
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import shutil
@@ -107,7 +108,7 @@ def _run(*args, cwd) -> subprocess.CompletedProcess:
 
 
 def _table_value(t):
-    table = pd.read_csv(pd.io.common.StringIO(INPUT_CSV))
+    table = pd.read_csv(io.StringIO(INPUT_CSV))
     tt, uu = table["time"].to_numpy(), table["u"].to_numpy()
     return np.interp(t, tt, uu)  # at the repeated stamp np.interp takes the later row (after the event)
 
