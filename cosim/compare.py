@@ -18,9 +18,10 @@ exact for the piecewise-linear reference (the window's end points are interpolat
 samples inside it are reduced), so the result does not depend on resampling. Result and reference
 may use different time grids and lengths; only result samples are checked.
 
-Public API: :func:`compare_signals`, :func:`compare_results`, :func:`assert_results_match`,
-:func:`plot_signal`, :meth:`ComparisonReport.plot`, and :func:`register` / :func:`run` for the
-``cosim compare`` subcommand.
+Public API: :class:`TubeOptions` (the defaults), :func:`compare_signals`, :func:`compare_results`
+(-> :class:`ComparisonReport` of :class:`SignalResult`), :func:`assert_results_match` (for tests;
+also regenerates references on request), :func:`plot_signal` / :meth:`ComparisonReport.plot`, and
+:func:`register` / :func:`run` for the ``cosim compare`` subcommand.
 """
 
 from __future__ import annotations
