@@ -75,6 +75,12 @@ class FmuInfo:
     def model_name(self) -> str:
         return self.model_description.modelName
 
+    @property
+    def units(self) -> dict:
+        """The FMU's UnitDefinitions as cosim.units.UnitDef by name."""
+        from .units import units_of
+        return units_of(self.model_description)
+
 
 def _platform_dir(fmi_version: str) -> str:
     return fmpy.platform_tuple if fmi_version.startswith("3") else fmpy.platform

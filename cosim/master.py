@@ -103,10 +103,15 @@ class Execution:
 
         # external inputs get bus entries after the component outputs
         routes: dict[str, tuple[str, int, float, float]] = {}   # target -> (kind, src index, scale, offset)
-        for c in spec.connections:
+        for c in self.resolved.connections:
             sc, sv = split_name(c.source)
             kind, idx = self.out_slots[sc][sv]
             routes[c.target] = (kind, idx, c.scale, c.offset)
+        targets = self.resolved.input_targets   # mapped (interface) input -> (real input, scale, offset)
+
+        def external_route(target: str, kind: str, index: int) -> None:
+            real, s, o = targets.get(target, (target, 1.0, 0.0))
+            routes[real] = (kind, index, s, o)
         csv_sources: list[tuple[CsvSource, np.ndarray]] = []
         constants: list[tuple[float, int, str]] = []
         for table in spec.inputs:
@@ -116,14 +121,14 @@ class Execution:
                 idx = np.arange(bus_size["real"], bus_size["real"] + len(cols))
                 bus_size["real"] += len(cols)
                 for col, i in zip(cols, idx):
-                    routes[table.mapping[col]] = ("real", int(i), 1.0, 0.0)
+                    external_route(table.mapping[col], "real", int(i))
                 csv_sources.append((src, idx))
             elif table.target is not None:
                 tc, tv = split_name(table.target)
                 kind = variables[tc][tv].kind
                 i = bus_size[kind]
                 bus_size[kind] += 1
-                routes[table.target] = (kind, i, 1.0, 0.0)
+                external_route(table.target, kind, i)
                 constants.append((float(table.constant), i, kind))
 
         self.routes = routes
@@ -211,11 +216,25 @@ class Execution:
             var = variables[comp][var_name]
             if var.kind in ("int", "bool"):
                 integer_cols.add(col_i)
+            alias = self.resolved.aliases.get(comp, {}).get(var_name)
+            if alias is not None:   # a mapped (interface) name: recorded in interface units
+                real = alias.target.name
+                if real in self.out_slots[comp]:
+                    kind, i = self.out_slots[comp][real]
+                    self.rec_inputs.append((col_i + 1, self.bus[kind], i, alias.scale, alias.offset))
+                    continue
+                if f"{comp}.{real}" in self.routes:
+                    kind, i, s_, o_ = self.routes[f"{comp}.{real}"]
+                    # the FMU gets s_*bus+o_; its interface value is scale*that+offset
+                    self.rec_inputs.append((col_i + 1, self.bus[kind], i, alias.scale * s_,
+                                            alias.scale * o_ + alias.offset))
+                    continue
+                var_name = real
             if var_name in self.out_slots[comp]:
                 kind, i = self.out_slots[comp][var_name]
                 cols_by_kind[kind].append(col_i + 1)
                 idx_by_kind[kind].append(i)
-            elif f"{comp}.{var_name}" in self.routes:
+            elif f"{comp}.{var_name}" in self.routes and var.causality == "input":
                 # an input is recorded as the value it has at the row's time (its source's value now)
                 kind, i, scale, offset = self.routes[f"{comp}.{var_name}"]
                 self.rec_inputs.append((col_i + 1, self.bus[kind], i, scale, offset))
@@ -292,11 +311,8 @@ class Execution:
             order = [self.plans[n] for n in self.resolved.order]
 
             # ---- initialization (FMI 2 §4.2.4, FMI 3 §4.2.1 state machines) ----
-            for name, c in spec.components.items():
-                values = dict(c.parameters)
-                values.update(c.start)
-                values.update({k.split(".", 1)[1]: v for k, v in self.overrides.items()
-                               if k.split(".", 1)[0] == name})
+            for name in spec.components:
+                values = self.resolved.start_values.get(name, {})
                 if values:
                     self.components[name].set_start_values(values)
             for name in spec.components:
@@ -411,6 +427,8 @@ class Execution:
             "components": comps,
             "connections": [{"from": c.source, "to": c.target, "scale": c.scale, "offset": c.offset}
                             for c in spec.connections],
+            "effective_connections": [{"from": c.source, "to": c.target, "scale": c.scale, "offset": c.offset}
+                                      for c in self.resolved.connections],
             "inputs": [{"file": str(t.file) if t.file else None, "map": t.mapping, "interpolation": t.interpolation,
                         "constant": t.constant, "to": t.target} for t in spec.inputs],
         }

@@ -49,6 +49,7 @@ class ComponentSpec:
     step_multiple: int = 1
     isolate: bool = False
     logging: bool = True
+    mapping: str | dict | None = None      # interface names -> this FMU's names (cosim.mapping)
     instance: Component | None = None      # a ready component (Python API, tests)
     base_dir: Path = field(default_factory=Path.cwd)
 
@@ -139,7 +140,7 @@ def resolve_builtin(name: str, fmi_version: str) -> Path:
 # ---------------------------------------------------------------------------------------------
 
 _TOP_KEYS = {"experiment", "components", "connections", "inputs", "outputs"}
-_COMPONENT_KEYS = {"fmu", "fmi_version", "parameters", "start", "step_multiple", "isolate", "logging"}
+_COMPONENT_KEYS = {"fmu", "fmi_version", "parameters", "start", "step_multiple", "isolate", "logging", "mapping"}
 
 
 def _number(value: Any, what: str, problems: list[str]) -> float | None:
@@ -227,6 +228,11 @@ def parse_system(data: dict, *, base_dir: Path, path: Path | None = None, text: 
                                 "(the component steps every N base steps)")
             else:
                 spec.step_multiple = sm
+        if "mapping" in c:
+            if not isinstance(c["mapping"], (str, dict)):
+                problems.append(f"components.{name}.mapping must be a mapping file path or a table")
+            else:
+                spec.mapping = c["mapping"]
         spec.isolate = bool(c.get("isolate", False))
         spec.logging = bool(c.get("logging", True))
         components[name] = spec
@@ -336,12 +342,29 @@ def load_system_spec(path: Path | str) -> SystemSpec:
 
 @dataclass
 class ResolvedSystem:
-    """A spec whose names all resolve: variables by component, ready for the master."""
+    """A spec whose names all resolve, ready for the master.
+
+    ``connections`` use the FMUs' own variable names with the effective scale/offset (explicit,
+    unit conversion and mapping transforms composed); ``variables`` also hold mapped (interface)
+    names, which ``aliases`` route to the real variables.
+    """
 
     spec: SystemSpec
     variables: dict[str, dict[str, Variable]]
     infos: dict[str, FmuInfo]
     order: list[str]
+    connections: list[Connection] = field(default_factory=list)
+    aliases: dict[str, dict] = field(default_factory=dict)          # comp -> alias -> cosim.mapping.Alias
+    start_values: dict[str, dict] = field(default_factory=dict)     # comp -> real name -> value
+    input_targets: dict[str, tuple[str, float, float]] = field(default_factory=dict)  # full -> (real, s, o)
+
+    def real_name(self, full: str) -> tuple[str, float, float]:
+        """(component.real_variable, scale, offset) with interface value = scale * real + offset."""
+        comp, var = full.split(".", 1)
+        a = self.aliases.get(comp, {}).get(var)
+        if a is None:
+            return full, 1.0, 0.0
+        return f"{comp}.{a.target.name}", a.scale, a.offset
 
 
 def _suggest(name: str, options: list[str]) -> str:
@@ -414,6 +437,23 @@ def validate(spec: SystemSpec) -> ResolvedSystem:
         infos[name] = info
         variables[name] = info.variables
 
+    from .mapping import alias_variable, load_interface, load_mapping, resolve_aliases
+    aliases: dict[str, dict] = {}
+    for name, c in spec.components.items():
+        if c.mapping is None or name not in variables:
+            continue
+        try:
+            mapping = load_mapping(c.mapping, c.base_dir)
+            interface = load_interface(mapping.interface, (mapping.path or c.base_dir / "x").parent) \
+                if mapping.interface else None
+        except CosimError as exc:
+            problems.append(f"component {name!r}: {exc}")
+            continue
+        units = infos[name].units if name in infos else {}
+        table = resolve_aliases(name, mapping, variables[name], units, interface, problems)
+        aliases[name] = table
+        variables[name] = {**variables[name], **{a: alias_variable(a, al, interface) for a, al in table.items()}}
+
     def lookup(full: str, role: str) -> Variable | None:
         parts = split_name(full)
         if parts is None:
@@ -480,6 +520,7 @@ def validate(spec: SystemSpec) -> ResolvedSystem:
         driven[full] = what
         return var
 
+    resolved_connections: list[Connection] = []
     for c in spec.connections:
         what = f"connection {c.source!r}"
         src = lookup(c.source, "connection from")
@@ -496,6 +537,10 @@ def validate(spec: SystemSpec) -> ResolvedSystem:
                 problems.append(f"connection {c.source!r} -> {c.target!r}: type {src.type} cannot be connected")
             elif c.is_affine and src.kind != "real":
                 problems.append(f"connection {c.source!r} -> {c.target!r}: scale/offset only apply to real variables")
+            else:
+                eff = _effective_connection(c, src, dst, spec, infos, aliases, problems)
+                if eff is not None:
+                    resolved_connections.append(eff)
 
     for t in spec.inputs:
         if t.file is not None:
@@ -507,6 +552,26 @@ def validate(spec: SystemSpec) -> ResolvedSystem:
             problems.extend(check_csv_table(t))
         elif t.target is not None:
             check_target(t.target, f"{t.label} constant")
+
+    # start values and input targets in the FMUs' own names (mapping transforms inverted)
+    start_values: dict[str, dict] = {}
+    for name, c in spec.components.items():
+        values = {}
+        for var_name, value in {**c.parameters, **c.start}.items():
+            a = aliases.get(name, {}).get(var_name)
+            if a is None:
+                values[var_name] = value
+            elif a.target.kind == "real" and isinstance(value, (int, float)):
+                values[a.target.name] = (float(value) - a.offset) / a.scale
+            else:
+                values[a.target.name] = value
+        start_values[name] = values
+    input_targets: dict[str, tuple[str, float, float]] = {}
+    for full in driven:
+        comp, var = full.split(".", 1)
+        a = aliases.get(comp, {}).get(var)
+        if a is not None:   # fmu = (interface - offset) / scale
+            input_targets[full] = (f"{comp}.{a.target.name}", 1.0 / a.scale, -a.offset / a.scale)
 
     order = derive_order(spec)
     if exp.order:
@@ -534,7 +599,51 @@ def validate(spec: SystemSpec) -> ResolvedSystem:
     if problems:
         prefix = f"{spec.path}: " if spec.path else ""
         raise ValidationError([prefix + p for p in problems])
-    return ResolvedSystem(spec=spec, variables=variables, infos=infos, order=order)
+    return ResolvedSystem(spec=spec, variables=variables, infos=infos, order=order,
+                          connections=resolved_connections, aliases=aliases, start_values=start_values,
+                          input_targets=input_targets)
+
+
+def _effective_connection(c: Connection, src: Variable, dst: Variable, spec: SystemSpec,
+                          infos: dict[str, FmuInfo], aliases: dict[str, dict],
+                          problems: list[str]) -> Connection | None:
+    """The connection between the FMUs' own variables with all transforms composed.
+
+    value_to = scale * value_from + offset, where value_from passes through the source's mapping
+    (to interface units), the unit conversion between the two sides, the connection's explicit
+    scale/offset, and the target's mapping (back to the FMU's own units).
+    """
+    from .units import UnitMismatch, conversion, lookup
+
+    sc, sv = split_name(c.source)
+    tc, tv = split_name(c.target)
+    scale, offset = 1.0, 0.0
+    a_src = aliases.get(sc, {}).get(sv)
+    if a_src is not None:
+        scale, offset = a_src.scale, a_src.offset
+    if src.kind == "real" and src.unit and dst.unit and src.unit != dst.unit:
+        u_src = lookup(src.unit, infos[sc].units if sc in infos and a_src is None else None)
+        u_dst = lookup(dst.unit, infos[tc].units if tc in infos and tv not in aliases.get(tc, {}) else None)
+        if u_src is None or u_dst is None:
+            if not c.is_affine:
+                problems.append(f"connection {c.source!r} -> {c.target!r}{spec.where(c.target)}: cannot convert "
+                                f"{src.unit!r} to {dst.unit!r} (no unit definition; give scale/offset)")
+                return None
+        else:
+            try:
+                su, ou = conversion(u_src, u_dst)
+            except UnitMismatch as exc:
+                problems.append(f"connection {c.source!r} -> {c.target!r}{spec.where(c.target)}: unit dimension "
+                                f"mismatch: {exc}")
+                return None
+            scale, offset = su * scale, su * offset + ou
+    scale, offset = c.scale * scale, c.scale * offset + c.offset
+    a_dst = aliases.get(tc, {}).get(tv)
+    if a_dst is not None:
+        scale, offset = scale / a_dst.scale, (offset - a_dst.offset) / a_dst.scale
+    src_real = f"{sc}.{a_src.target.name}" if a_src is not None else c.source
+    dst_real = f"{tc}.{a_dst.target.name}" if a_dst is not None else c.target
+    return Connection(src_real, dst_real, scale, offset)
 
 
 def _value_fits(var: Variable, value: Any) -> bool:
