@@ -271,9 +271,10 @@ class ComparisonReport:
                 s.name,
                 "pass" if s.passed else "FAIL",
                 _percent(s.fraction_outside),
-                _num(s.max_excess) if s.n_outside else "0",
+                ("0" if not s.n_outside else _num(s.max_excess) if math.isfinite(s.max_excess)
+                 else "n/a"),  # NaN samples: the note under the table says where
                 "-" if s.worst_time is None else _num(s.worst_time),
-                _percent(s.tube_use) if math.isfinite(s.tube_use) else "inf",
+                _percent(s.tube_use) if math.isfinite(s.tube_use) else "n/a",
                 _num(s.value_margin),
             ))
         widths = [max(len(str(row[i])) for row in [header] + rows) for i in range(len(header))]
