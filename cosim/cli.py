@@ -116,6 +116,41 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_check(args: argparse.Namespace) -> int:
+    from .fmu import load_fmu_info
+    from .mapping import check_against_interface, interface_names, load_interface, load_mapping, starter_mapping
+
+    info = load_fmu_info(args.fmu)
+    mapping = load_mapping(args.mapping, Path.cwd()) if args.mapping else None
+    ref = args.interface or (mapping.interface if mapping else None)
+    if ref is None:
+        names = interface_names()
+        if len(names) != 1:
+            raise CosimError("which interface? give --interface NAME (installed: "
+                             f"{', '.join(names) or 'none'}) or a path to an interface .toml")
+        ref = names[0]
+    base = mapping.path.parent if mapping and mapping.path else Path.cwd()
+    interface = load_interface(ref, base)
+    problems, notes, guesses = check_against_interface(info.variables, info.units, interface, mapping)
+    print(f"{info.path.name} (FMI {info.fmi_version}, {info.model_name}) against interface {interface.name!r}"
+          + (f" through {mapping.path}" if mapping and mapping.path else ""))
+    for p in problems:
+        print(f"  PROBLEM  {p}")
+    for n in notes:
+        print(f"  note     {n}")
+    print(f"{len(problems)} problem(s), {len(notes)} note(s)")
+    if problems and not mapping:
+        text = starter_mapping(interface, info.variables, guesses)
+        if args.write_mapping:
+            Path(args.write_mapping).write_text(text)
+            print(f"starter mapping written to {args.write_mapping}: complete it, then "
+                  f"`cosim check {args.fmu} --mapping {args.write_mapping}`")
+        else:
+            print("\nstarter mapping (save it, complete the TODOs, pass it with --mapping):\n")
+            print(text)
+    return 1 if problems else 0
+
+
 def _plugin_commands() -> list:
     return list(entry_points(group="cosim.commands"))
 
@@ -148,6 +183,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("fmu", help="path to an .fmu, or builtin:NAME")
     p.add_argument("--fmi-version", default="2.0", help="variant of a builtin FMU (2.0 or 3.0)")
     p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser("check", help="check an FMU against a published interface (e.g. the cabin plant's)")
+    p.add_argument("fmu", help="path to the .fmu")
+    p.add_argument("--mapping", metavar="FILE", help="mapping file (interface names -> FMU names, units)")
+    p.add_argument("--interface", metavar="NAME|FILE", help="interface name (installed) or .toml path")
+    p.add_argument("--write-mapping", metavar="FILE", help="write the starter mapping file here")
+    p.set_defaults(func=cmd_check)
 
     try:
         from .compare import register as register_compare

@@ -115,7 +115,8 @@ class PythonComponent(Component):
                  outputs: Mapping[str, float] | None = None,
                  parameters: Mapping[str, float] | None = None,
                  step: StepFunction | None = None,
-                 initial: Callable[[dict, dict], Mapping[str, float]] | None = None) -> None:
+                 initial: Callable[[dict, dict], Mapping[str, float]] | None = None,
+                 units: Mapping[str, str] | None = None) -> None:
         super().__init__()
         self.name = name
         self.variables = {}
@@ -128,7 +129,8 @@ class PythonComponent(Component):
                     name=var_name, value_reference=vr, type={"real": "Real", "int": "Integer", "bool": "Boolean"}[kind],
                     kind=kind, causality=causality,
                     variability="fixed" if causality == "parameter" else "continuous" if kind == "real" else "discrete",
-                    initial="exact" if causality != "input" else None, start=start, unit=None, description=None)
+                    initial="exact" if causality != "input" else None, start=start,
+                    unit=(units or {}).get(var_name), description=None)
                 vr += 1
         self._step = step
         self._initial = initial
