@@ -1,0 +1,206 @@
+"""Plant FMU behaviour: rest, symmetry, mirroring, energy, bump stops, manoeuvres, numerics, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fmpy.fmi1 import FMICallException
+
+from fmus.cabin_plant import linear_model
+from fmus.cabin_plant.harness import open_plant
+from fmus.registry import cabin_plant
+from fmus.toolchain.runner import FmuRunner
+
+STATE_OUT = ["cabin_heave", "cabin_roll", "cabin_pitch", "chassis_heave", "chassis_roll", "chassis_pitch",
+             "stroke_fl", "stroke_fr", "stroke_rl", "stroke_rr"]
+
+
+def bump(t, t0=0.2, v=20 / 3.6, height=0.06, ramp=0.6, plateau=0.2):
+    """Trapezoidal bump (DOMAIN §3.5) under a wheel that reaches it at t0."""
+    s = (t - t0) * v
+    return np.interp(s, [0.0, ramp, ramp + plateau, 2 * ramp + plateau], [0.0, height, height, 0.0], left=0.0, right=0.0)
+
+
+def road_inputs(left, right=None, delay=3.6 / (20 / 3.6), h=1e-3):
+    right = left if right is None else right
+
+    def f(k, t):
+        te = t + h  # value at the end of the step (first-order hold inside the FMU)
+        return dict(road_front_left=left(te), road_front_right=right(te),
+                    road_rear_left=left(te - delay), road_rear_right=right(te - delay))
+    return f
+
+
+@pytest.mark.parametrize("configuration", [1, 2, 3])
+def test_rest_no_drift_and_static_loads(configuration):
+    with open_plant(configuration) as r:
+        out = STATE_OUT + ["corner_force_fl", "corner_force_fr", "corner_force_rl", "corner_force_rr",
+                           "actuator_force_fl", "actuator_force_rl"]
+        res = r.simulate(60000, 1e-3, out)
+        expected = linear_model.static_corner_loads(linear_model.default_parameters())
+        assert expected[0] == pytest.approx(3494.81, abs=0.01) and expected[2] == pytest.approx(2881.69, abs=0.01)
+        assert np.abs(res[:, 1:11]).max() < 1e-12  # no drift over 60 s: strokes, heave, angles
+        np.testing.assert_allclose(res[-1, 11:15], expected, rtol=1e-12)
+        if configuration == 3:  # springs unloaded at nominal height, actuators carry the weight
+            np.testing.assert_allclose(res[-1, 15:17], expected[[0, 2]], rtol=1e-12)
+        else:
+            assert np.all(res[:, 15:17] == 0.0)
+
+
+def test_active_cab_without_weight_command_sinks():
+    with open_plant(3, hold_weight=False) as r:
+        res = r.simulate(2000, 1e-3, ["stroke_fl", "bumpstop_force_fl"])
+    assert res[-1, 1] < -0.04 and res[-1, 2] > 0  # onto the compression stops (58 mm static sag)
+
+
+@pytest.mark.parametrize("configuration", [2, 3])
+def test_symmetric_road_gives_no_roll(configuration):
+    with open_plant(configuration) as r:
+        res = r.simulate(2500, 1e-3, ["cabin_roll", "chassis_roll", "cabin_heave", "cabin_pitch"],
+                         inputs=road_inputs(bump))
+    assert np.abs(res[:, 1:3]).max() < 1e-15
+    assert np.abs(res[:, 3]).max() > 1e-3  # it did move
+
+
+def test_mirrored_inputs_give_mirrored_outputs():
+    left = lambda t: bump(t, height=0.03)  # noqa: E731
+    right = lambda t: 0.3 * bump(t, t0=0.25, height=0.03)  # noqa: E731
+    names = ["cabin_roll", "chassis_roll", "stroke_fl", "stroke_fr", "driver_accel_y", "cabin_heave",
+             "cabin_pitch", "actuator_force_rl", "actuator_force_rr", "cabin_accel_z"]
+    runs = []
+    for lf, rt, ay in ((left, right, 0.5), (right, left, -0.5)):
+        with open_plant(3) as r:
+            base = road_inputs(lf, rt)
+            cmd = r.get("static_load_rear")[0]
+
+            def inputs(k, t, base=base, ay=ay, cmd=cmd):
+                d = base(k, t)
+                d.update(manoeuvre_ay=ay if t > 0.5 else 0.0,
+                         force_cmd_rl=cmd + (200.0 if ay > 0 else 0.0), force_cmd_rr=cmd + (0.0 if ay > 0 else 200.0))
+                return d
+            runs.append(r.simulate(2000, 1e-3, names, inputs=inputs))
+    a, b = runs
+    for i, n in enumerate(names, start=1):
+        if n in ("cabin_roll", "chassis_roll", "driver_accel_y"):
+            np.testing.assert_allclose(a[:, i], -b[:, i], atol=1e-12, err_msg=n)
+        elif n in ("stroke_fl", "actuator_force_rl"):
+            np.testing.assert_allclose(a[:, i], b[:, i + 1], atol=1e-9, err_msg=n)
+        elif n in ("stroke_fr", "actuator_force_rr"):
+            np.testing.assert_allclose(a[:, i], b[:, i - 1], atol=1e-9, err_msg=n)
+    assert np.abs(a[:, 1]).max() > 1e-4
+
+
+@pytest.mark.parametrize("configuration", [1, 2])
+def test_energy_never_increases_without_actuators(configuration):
+    with open_plant(configuration, initial_cabin_heave=0.02, initial_cabin_roll=0.02,
+                    initial_cabin_pitch=-0.01) as r:
+        res = r.simulate(5000, 1e-3, ["total_energy", "cabin_heave", "bumpstop_force_fl"])
+    e = res[:, 1]
+    assert e[0] > 10.0
+    assert np.all(np.diff(e) <= 1e-9 * e[0])  # monotone non-increasing (round-off allowance)
+    assert e[-1] < 0.05 * e[0]
+
+
+def test_energy_with_bumpstop_contact_never_increases():
+    with open_plant(2, initial_cabin_heave=-0.05) as r:
+        res = r.simulate(3000, 1e-3, ["total_energy", "bumpstop_force_fl"])
+    assert res[:, 2].max() > 100.0  # stop was hit
+    assert np.all(np.diff(res[:, 1]) <= 1e-9 * res[0, 1])
+
+
+def test_bumpstop_force_zero_inside_free_travel_growing_beyond():
+    strokes, forces = [], []
+    for z in np.linspace(-0.06, 0.06, 25):
+        with open_plant(3, initial_cabin_heave=float(z)) as r:
+            s, f = r.get("stroke_fl", "bumpstop_force_fl")
+        strokes.append(s)
+        forces.append(f)
+    strokes, forces = np.array(strokes), np.array(forces)
+    inside = np.abs(strokes) <= 0.04
+    assert np.all(forces[inside] == 0.0)
+    comp, ext = strokes < -0.04, strokes > 0.04
+    assert np.all(forces[comp] > 0) and np.all(forces[ext] < 0)  # pushes back towards nominal
+    fc = forces[comp][np.argsort(-strokes[comp])]
+    assert np.all(np.diff(fc) > 0)  # grows with penetration
+    # progressive: at 10 mm penetration k0*d + (k1-k0) d^2/(2 r) = 5000 + 18000 N
+    with open_plant(3, initial_cabin_heave=-0.05) as r:
+        assert r.get1("bumpstop_force_fl") == pytest.approx(5e5 * 0.01 + 4.5e6 * 0.01**2 / (2 * 0.0125))
+
+
+def test_braking_pitches_cab_nose_down_and_air_cab_hits_stops():
+    with open_plant(2) as r:
+        res = r.simulate(3000, 1e-3, ["cabin_pitch", "chassis_pitch", "stroke_fl", "bumpstop_force_fl"],
+                         inputs=lambda k, t: {"manoeuvre_ax": -5.0} if k == 0 else None)
+    assert res[-1, 1] > res[-1, 2] > 0  # nose down, cab more than chassis
+    assert res[:, 3].min() < -0.04 and res[:, 4].max() > 0
+
+
+def test_cornering_rolls_chassis_and_cab_outwards():
+    with open_plant(1) as r:
+        res = r.simulate(4000, 1e-3, ["chassis_roll", "cabin_roll"],
+                         inputs=lambda k, t: {"manoeuvre_ay": 2.0} if k == 0 else None)
+    # a_y > 0 (turning left): body leans right-side down = left side up = roll > 0
+    assert res[-1, 1] > 0 and res[-1, 2] > res[-1, 1]
+    assert np.degrees(res[-1, 1]) == pytest.approx(1.4, abs=0.5)  # ~0.7 deg/(m/s2) (DOMAIN §4.4)
+
+
+def test_halving_substep_rk4_order():
+    finals = []
+    for h in (5e-4, 2.5e-4, 1.25e-4):
+        with open_plant(3, h_internal=h) as r:
+            res = r.simulate(800, 1e-3, ["cabin_accel_z", "cabin_heave", "bumpstop_force_fl"],
+                             inputs=road_inputs(lambda t: bump(t, height=0.03)))
+            assert np.abs(res[:, 3]).max() == 0.0  # no stop contact: smooth right-hand side
+            finals.append(res[:, 1:3])
+    e1 = np.abs(finals[0] - finals[1]).max(axis=0)
+    e2 = np.abs(finals[1] - finals[2]).max(axis=0)
+    ratio = e1 / e2
+    assert np.all((ratio > 12) & (ratio < 20)), ratio  # 2^4 = 16 for a 4th-order method
+
+
+def test_deterministic_bit_for_bit():
+    runs = []
+    for _ in range(2):
+        with open_plant(3) as r:
+            runs.append(r.simulate(1000, 1e-3, ["cabin_accel_z", "driver_accel_y"],
+                                   inputs=road_inputs(bump, lambda t: 0.5 * bump(t))))
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_communication_step_multiples():
+    with open_plant(3) as r:
+        a = r.simulate(10, 5e-3, ["cabin_heave"], inputs=road_inputs(bump, h=5e-3))
+        with pytest.raises(FMICallException):
+            r.fmu.doStep(r.time, 2.5e-4 + 1e-5)
+        assert any("integer multiple" in m and "0.0001" in m for m in r.errors())
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+@pytest.mark.parametrize("name,value,when,needle", [
+    ("cab_mass", -1.0, "set", "'cab_mass'"),
+    ("cab_mass", 0.0, "init", "'cab_mass' must be > 0"),
+    ("actuator_bandwidth", 0.0, "init", "'actuator_bandwidth' must be > 0"),
+    ("bumpstop_progressive_range", 0.0, "init", "'bumpstop_progressive_range'"),
+    ("configuration", 7, "set", "'configuration'"),
+    ("road_front_left", float("nan"), "set", "'road_front_left' set to NaN"),
+])
+def test_bad_parameters_and_inputs_give_error_status(version, name, value, when, needle):
+    with FmuRunner(cabin_plant(version)) as r:
+        if when == "set":
+            with pytest.raises(FMICallException):
+                r.set(**{name: value})
+        else:
+            r.set(**{name: value})
+            with pytest.raises(FMICallException):
+                r.initialize()
+        assert any(needle in m for m in r.errors()), r.errors()
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_nan_input_during_run_is_rejected(version):
+    with open_plant(3, version) as r:
+        r.simulate(5, 1e-3, ["cabin_heave"])
+        with pytest.raises(FMICallException):
+            r.set(force_cmd_rr=float("nan"))
+        assert any("'force_cmd_rr'" in m for m in r.errors())
+        r.simulate(5, 1e-3, ["cabin_heave"])  # the bad value was not applied; still usable
