@@ -1,0 +1,280 @@
+"""The paper's headline claims (DOMAIN.md §7) as checks with bands: what it says, what we get, pass/fail.
+
+Each band is the one agreed in issue 6 (item 5) or, where marked, an [assumption] that turns a
+qualitative sentence of the paper into a number. A band is a statement about the paper's claim, not a
+target: the parameters are never tuned to meet it, and a missed band is reported as missed.
+
+``check_claims(results)`` takes ``{(scenario, configuration): metrics}`` (from
+``scenarios.evaluation.evaluate``) and returns one ``ClaimOutcome`` per claim; a claim whose runs are
+missing is "not run" (``passed is None``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Mapping
+
+__all__ = ["Claim", "ClaimOutcome", "CLAIMS", "check_claims", "reduction"]
+
+Results = Mapping[tuple[str, str], Mapping[str, float]]
+
+
+@dataclass(frozen=True)
+class ClaimOutcome:
+    claim: "Claim"
+    ours: str
+    passed: bool | None      # None: not run, or informative (no band)
+    note: str = ""
+
+    @property
+    def verdict(self) -> str:
+        if self.passed is None:
+            return "not run" if self.ours == "not run" else "info"
+        return "PASS" if self.passed else "MISS"
+
+
+@dataclass(frozen=True)
+class Claim:
+    id: str
+    test: str
+    paper: str
+    band: str
+    check: Callable[[Results], tuple[str, bool | None, str]]
+
+    def evaluate(self, results: Results) -> ClaimOutcome:
+        try:
+            ours, passed, note = self.check(results)
+        except _Missing as exc:
+            return ClaimOutcome(self, "not run", None, f"needs {exc}")
+        return ClaimOutcome(self, ours, passed, note)
+
+
+class _Missing(Exception):
+    pass
+
+
+def _get(results: Results, scenario: str, config: str, metric: str) -> float:
+    row = results.get((scenario, config))
+    if row is None:
+        raise _Missing(f"{scenario}/{config}")
+    value = row.get(metric)
+    if value is None:
+        raise _Missing(f"{scenario}/{config}: {metric}")
+    return float(value)
+
+
+def reduction(before: float, after: float) -> float:
+    """Relative decrease from ``before`` to ``after`` in percent (positive = lower = better RCI)."""
+    return 100.0 * (before - after) / before
+
+
+def _in(x: float, lo: float, hi: float) -> bool:
+    return bool(math.isfinite(x) and lo <= x <= hi)
+
+
+def _pct(x: float) -> str:
+    return f"{x:.1f} %" if math.isfinite(x) else "n/a"
+
+
+# ---- the checks ------------------------------------------------------------------------------------
+
+
+def _io_decoupling(r: Results) -> tuple[str, bool | None, str]:
+    worst, where = 0.0, ""
+    for s in ("io_small", "io_large"):
+        for inp in ("roll", "pitch"):
+            for resp in ("heave", "roll", "pitch"):
+                if resp == inp:
+                    continue
+                v = _get(r, s, "active_ds4000", f"io_leak_{inp}_{resp}")
+                if v > worst or not where:
+                    worst, where = v, f"{inp} -> {resp} ({s})"
+    return f"worst off-diagonal {_pct(100 * worst)}: {where}", worst < 0.10, ""
+
+
+def _io_heave_interaction(r: Results) -> tuple[str, bool | None, str]:
+    parts, changes = [], []
+    for resp in ("roll", "pitch"):
+        small = _get(r, "io_small", "active_ds4000", f"io_leak_heave_{resp}")
+        large = _get(r, "io_large", "active_ds4000", f"io_leak_heave_{resp}")
+        parts.append(f"heave -> {resp}: {_pct(100 * small)} small, {_pct(100 * large)} large")
+        if max(small, large) > 1e-3:
+            changes.append(abs(large - small) / max(small, large))
+    change = max(changes) if changes else 0.0
+    return "; ".join(parts), change < 0.25, f"relative change between amplitudes {_pct(100 * change)}"
+
+
+def _levelling(r: Results) -> tuple[str, bool | None, str]:
+    times = {s: _get(r, s, "active_ds4000", "io_level_time_heave") for s in ("io_small", "io_large")}
+    ok = all(math.isfinite(v) and v < 5.0 for v in times.values())
+    text = ", ".join(f"{s}: {v:.2f} s" if math.isfinite(v) else f"{s}: > 5 s" for s, v in times.items())
+    extra = []
+    for mode in ("roll", "pitch"):
+        v = r.get(("io_small", "active_ds4000"), {}).get(f"io_level_time_{mode}")
+        if v is not None:
+            extra.append(f"{mode} {v:.2f} s" if math.isfinite(v) else f"{mode} > 5 s")
+    return f"heave {text}", ok, ("after the roll/pitch steps (small): " + ", ".join(extra)) if extra else ""
+
+
+def _bump_rci(r: Results) -> tuple[str, bool | None, str]:
+    air = _get(r, "bump_20kmh", "air", "rci")
+    act = _get(r, "bump_20kmh", "active_ds4000", "rci")
+    red = reduction(air, act)
+    return f"{_pct(red)} (RCI {air:.3f} -> {act:.3f} m/s^2)", _in(red, 20.0, 45.0), ""
+
+
+def _bump_stops_touched(r: Results) -> tuple[str, bool | None, str]:
+    n = _get(r, "bump_20kmh", "active_ds4000", "bumpstop_contacts")
+    d = _get(r, "bump_20kmh", "active_ds4000", "bumpstop_duration")
+    n0 = _get(r, "bump_20kmh", "active_ds0", "bumpstop_contacts")
+    d0 = _get(r, "bump_20kmh", "active_ds0", "bumpstop_duration")
+    return (f"d_s = 4000: {n:.0f} contacts, {1000 * d:.0f} ms; d_s = 0: {n0:.0f} contacts, {1000 * d0:.0f} ms",
+            None, "informative: the paper's spikes at 5.2 and 5.4 s are a calibration target of the plant's "
+                  "bump stops (DOMAIN.md §5)")
+
+
+def _bump_30(r: Results) -> tuple[str, bool | None, str]:
+    d20 = _get(r, "bump_20kmh", "active_ds4000", "bumpstop_duration")
+    d30 = _get(r, "bump_30kmh", "active_ds4000", "bumpstop_duration")
+    f20 = _get(r, "bump_20kmh", "active_ds4000", "stroke_peak")
+    f30 = _get(r, "bump_30kmh", "active_ds4000", "stroke_peak")
+    ok = d30 > d20 or (d30 == d20 == 0 and f30 > f20)
+    return (f"bump-stop contact {1000 * d20:.0f} ms at 20 km/h, {1000 * d30:.0f} ms at 30 km/h; "
+            f"peak stroke {1000 * f20:.1f} -> {1000 * f30:.1f} mm", ok, "")
+
+
+def _bump_damping(r: Results) -> tuple[str, bool | None, str]:
+    a0 = _get(r, "bump_20kmh", "active_ds0", "rci")
+    a4 = _get(r, "bump_20kmh", "active_ds4000", "rci")
+    return f"RCI d_s = 0: {a0:.3f}, d_s = 4000: {a4:.3f} m/s^2", a4 < a0, ""
+
+
+def _asphalt_air_steel(r: Results) -> tuple[str, bool | None, str]:
+    steel = _get(r, "asphalt_85kmh", "steel", "rci")
+    air = _get(r, "asphalt_85kmh", "air", "rci")
+    red = reduction(steel, air)
+    return f"{_pct(red)} (RCI {steel:.4f} -> {air:.4f} m/s^2)", _in(red, 5.0, 20.0), ""
+
+
+def _asphalt_active_air(r: Results) -> tuple[str, bool | None, str]:
+    air = _get(r, "asphalt_85kmh", "air", "rci")
+    act = _get(r, "asphalt_85kmh", "active_ds4000", "rci")
+    red = reduction(air, act)
+    return f"{_pct(red)} (RCI {air:.4f} -> {act:.4f} m/s^2)", _in(red, 15.0, 40.0), ""
+
+
+def _asphalt_damping(r: Results) -> tuple[str, bool | None, str]:
+    air = _get(r, "asphalt_85kmh", "air", "rci")
+    a0 = _get(r, "asphalt_85kmh", "active_ds0", "rci")
+    a4 = _get(r, "asphalt_85kmh", "active_ds4000", "rci")
+    return (f"vs air: d_s = 0 {_pct(reduction(air, a0))}, d_s = 4000 {_pct(reduction(air, a4))}",
+            a4 < a0, "")
+
+
+def _roll_resonances(r: Results) -> tuple[str, bool | None, str]:
+    parts, ok = [], True
+    for config in ("active_ds0", "air"):
+        p9 = _get(r, "asphalt_85kmh", config, "roll_psd_peak_9hz")
+        p20 = _get(r, "asphalt_85kmh", config, "roll_psd_peak_20hz")
+        fmt = lambda v: f"{v:.1f} Hz" if math.isfinite(v) else "none"  # noqa: E731
+        parts.append(f"{config}: {fmt(p9)}, {fmt(p20)}")
+        if config == "active_ds0":
+            ok = math.isfinite(p9) and math.isfinite(p20)
+    return "; ".join(parts), ok, "peak = local PSD maximum >= 1.5x its surroundings in 6.5-12 Hz and 16-25 Hz"
+
+
+def _roll_low_band(r: Results) -> tuple[str, bool | None, str]:
+    air = _get(r, "asphalt_85kmh", "air", "roll_accel_band_0p5_3hz")
+    act = _get(r, "asphalt_85kmh", "active_ds4000", "roll_accel_band_0p5_3hz")
+    return f"r.m.s. 0.5-3 Hz: air {air:.4f}, active {act:.4f} rad/s^2 ({_pct(reduction(air, act))} lower)", \
+        act < air, ""
+
+
+def _power(r: Results) -> tuple[str, bool | None, str]:
+    peak = _get(r, "asphalt_85kmh", "active_ds4000", "power_peak")
+    mean = _get(r, "asphalt_85kmh", "active_ds4000", "power_mean_signed")
+    pos = _get(r, "asphalt_85kmh", "active_ds4000", "power_mean_positive")
+    return (f"peak {peak / 1000:.2f} kW, mean signed {mean:.0f} W, mean positive {pos:.0f} W",
+            _in(peak, 500.0, 10000.0), "sum of the four actuators [assumption]")
+
+
+def _braking_stops(r: Results) -> tuple[str, bool | None, str]:
+    air = _get(r, "braking_85kmh", "air", "bumpstop_contacts")
+    act = _get(r, "braking_85kmh", "active_ds4000", "bumpstop_contacts")
+    return f"bump-stop contacts: air {air:.0f}, active {act:.0f}", air > 0 and act == 0, ""
+
+
+def _braking_follow(r: Results) -> tuple[str, bool | None, str]:
+    air = _get(r, "braking_85kmh", "air", "pitch_rel_rms_braking")
+    act = _get(r, "braking_85kmh", "active_ds4000", "pitch_rel_rms_braking")
+    return (f"r.m.s. cabin - chassis pitch while braking: air {math.degrees(air):.2f} deg, "
+            f"active {math.degrees(act):.2f} deg"), act < 0.5 * air, ""
+
+
+def _braking_standstill(r: Results) -> tuple[str, bool | None, str]:
+    air = _get(r, "braking_85kmh", "air", "pitch_cabin_p2p_standstill")
+    act = _get(r, "braking_85kmh", "active_ds4000", "pitch_cabin_p2p_standstill")
+    return (f"cabin pitch peak-to-peak in 3 s after standstill: air {math.degrees(air):.2f} deg, "
+            f"active {math.degrees(act):.2f} deg"), act < air, ""
+
+
+def _dlc(scenario: str) -> Callable[[Results], tuple[str, bool | None, str]]:
+    def check(r: Results) -> tuple[str, bool | None, str]:
+        over = _get(r, scenario, "active_ds4000", "roll_overshoot")
+        rel = _get(r, scenario, "active_ds4000", "roll_rel_peak_fraction")
+        chassis = _get(r, scenario, "active_ds4000", "roll_chassis_peak")
+        air_rel = _get(r, scenario, "air", "roll_rel_peak_fraction")
+        ok = rel < 0.5 and 0.0 < over <= 0.5
+        return (f"chassis peak {math.degrees(chassis):.2f} deg; active: overshoot {_pct(100 * over)}, "
+                f"peak |cabin - chassis| {_pct(100 * rel)} of it (air {_pct(100 * air_rel)})"), ok, ""
+
+    return check
+
+
+CLAIMS: list[Claim] = [
+    Claim("1a", "I/O step test", "decoupling very accurate for roll and pitch inputs",
+          "off-diagonal acceleration response < 10 % of the diagonal one, roll and pitch inputs, both amplitudes",
+          _io_decoupling),
+    Claim("1b", "I/O step test", "small interaction for heave inputs, nearly the same for small and large steps",
+          "heave -> roll/pitch leakage changes by < 25 % between amplitudes [assumption]", _io_heave_interaction),
+    Claim("7", "I/O step test", "the cabin levels in under 5 s",
+          "heave levelled (back within 10 % of the peak relative deviation [assumption]) < 5 s after the heave step",
+          _levelling),
+    Claim("2", "bump 20 km/h", "RCI -32 % for active (d_s = 4000) vs passive air",
+          "reduction between 20 % and 45 %", _bump_rci),
+    Claim("2b", "bump 20 km/h", "bump stops just touched with d_s = 4000 (spikes at 5.2 and 5.4 s), "
+          "unavoidable with d_s = 0", "informative", _bump_stops_touched),
+    Claim("3", "bump 30 km/h", "at 30 km/h more passive damping would be needed to avoid the bump stops",
+          "active d_s = 4000: longer bump-stop contact (or larger stroke) at 30 than at 20 km/h", _bump_30),
+    Claim("11", "bump 20 km/h", "passive damping is highly desirable",
+          "active RCI with d_s = 4000 lower than with d_s = 0", _bump_damping),
+    Claim("4", "asphalt 85 km/h", "air cab 11 % better RCI than steel cab",
+          "air better than steel by 5-20 %", _asphalt_air_steel),
+    Claim("5", "asphalt 85 km/h", "active d_s = 4000 25 % better RCI than air",
+          "active d_s = 4000 better than air by 15-40 %", _asphalt_active_air),
+    Claim("5b", "asphalt 85 km/h", "the improvement is largest with added passive damping",
+          "active d_s = 4000 better than active d_s = 0", _asphalt_damping),
+    Claim("5c", "asphalt 85 km/h", "vehicle resonances at 9 and 20 Hz in the roll acceleration",
+          "PSD peaks near 9 and 20 Hz in the active d_s = 0 roll acceleration", _roll_resonances),
+    Claim("5d", "asphalt 85 km/h", "roll PSD much lower in 0.5-3 Hz (no roll bar, skyhook)",
+          "active d_s = 4000 has less 0.5-3 Hz roll-acceleration content than air", _roll_low_band),
+    Claim("6", "asphalt 85 km/h", "actuator power peaks of 3.5 kW, average about 0 W",
+          "peak of the order of kilowatts: 0.5-10 kW [assumption]", _power),
+    Claim("8a", "emergency braking", "the air cab dives into its bump stops, the active cab does not",
+          "air: >= 1 bump-stop contact; active d_s = 4000: none", _braking_stops),
+    Claim("8b", "emergency braking", "the active cab smoothly follows the chassis pitch",
+          "r.m.s. relative pitch while braking, active < 50 % of air [assumption]", _braking_follow),
+    Claim("8c", "emergency braking", "the pitch oscillation at standstill is greatly reduced",
+          "cabin pitch peak-to-peak after standstill, active < air", _braking_standstill),
+    Claim("9", "double lane change (sine, 85 km/h)", "active cabin roll follows the chassis with some overshoot",
+          "peak |cabin - chassis roll| < 50 % of the chassis peak and cabin peak exceeds chassis peak by 0-50 % "
+          "[assumption]", _dlc("dlc_sine_85kmh")),
+    Claim("9b", "double lane change (ISO 3888-1, 32 km/h)", "as claim 9",
+          "as claim 9 [assumption]", _dlc("dlc_iso3888_32kmh")),
+]
+
+
+def check_claims(results: Results) -> list[ClaimOutcome]:
+    """Every claim against the measured metrics."""
+    return [c.evaluate(results) for c in CLAIMS]

@@ -1,0 +1,163 @@
+"""``cosim report`` and ``cosim scenario``: the paper's evaluation from the command line.
+
+    cosim scenario bump_20kmh                 # one scenario, all its configurations -> results/bump_20kmh/
+    cosim report                              # every scenario -> results/report.md
+    cosim report --scenario asphalt_85kmh --config air --config active_ds4000
+    cosim report --update-references         # regenerate tests/data/reference/ on purpose
+
+Both are plugins of the ``cosim`` CLI (entry points in pyproject.toml, group ``cosim.commands``);
+``python -m scenarios ...`` runs the same commands without the entry points.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+
+from .definitions import CONFIGURATIONS, SCENARIOS
+
+__all__ = ["ALIASES", "register", "register_scenario", "run", "run_scenario", "resolve_scenarios"]
+
+#: Short names a user may type.
+ALIASES: dict[str, list[str]] = {
+    "io": ["io_small", "io_large"],
+    "bump": ["bump_20kmh"],
+    "asphalt": ["asphalt_85kmh"],
+    "braking": ["braking_85kmh"],
+    "dlc": ["dlc_sine_85kmh", "dlc_iso3888_32kmh"],
+    "lane-change": ["dlc_sine_85kmh", "dlc_iso3888_32kmh"],
+}
+
+
+def resolve_scenarios(names: list[str] | None) -> list[str] | None:
+    """Expand aliases and comma lists; unknown names raise CosimError with a suggestion."""
+    from cosim.errors import CosimError
+
+    if not names:
+        return None
+    out: list[str] = []
+    for item in names:
+        for name in filter(None, (n.strip() for n in item.split(","))):
+            if name in ALIASES:
+                out += ALIASES[name]
+            elif name in SCENARIOS:
+                out.append(name)
+            else:
+                import difflib
+
+                near = difflib.get_close_matches(name, list(SCENARIOS) + list(ALIASES), n=1)
+                raise CosimError(f"unknown scenario {name!r}" + (f"; did you mean {near[0]!r}?" if near else "")
+                                 + f" (scenarios: {', '.join(SCENARIOS)}; aliases: {', '.join(ALIASES)})")
+    return list(dict.fromkeys(out))
+
+
+def _configs(names: list[str] | None) -> list[str] | None:
+    from cosim.errors import CosimError
+
+    if not names:
+        return None
+    out = []
+    for item in names:
+        for name in filter(None, (n.strip() for n in item.split(","))):
+            if name not in CONFIGURATIONS:
+                import difflib
+
+                near = difflib.get_close_matches(name, list(CONFIGURATIONS), n=1)
+                raise CosimError(f"unknown configuration {name!r}" + (f"; did you mean {near[0]!r}?" if near else "")
+                                 + f" (configurations: {', '.join(CONFIGURATIONS)})")
+            out.append(name)
+    return out
+
+
+def _prebuild(quiet: bool) -> None:
+    """Build (first use) or find the cached plant and controller FMUs, saying so, before any run."""
+    import time
+
+    from cosim.errors import CosimError
+    from cosim.system import resolve_builtin
+
+    for name in ("cabin_plant", "cabin_controller"):
+        t0 = time.perf_counter()
+        try:
+            path = resolve_builtin(name, "2.0")
+        except CosimError:
+            raise
+        except Exception as exc:  # a compiler error, a missing model directory
+            raise CosimError(f"building the {name} FMU failed: {exc} (try `cosim build {name} --force`)") from None
+        if not quiet:
+            took = time.perf_counter() - t0
+            print(f"FMU {name}: {path}" + (f" (built in {took:.1f} s)" if took > 0.5 else " (cached)"),
+                  file=sys.stderr, flush=True)
+
+
+def _report(args: argparse.Namespace, scenarios: list[str] | None, out: Path, command: str) -> int:
+    from .report import run_report, summary_lines
+
+    configs = _configs(args.configurations)
+    _prebuild(args.quiet)
+    report = run_report(out, scenarios, configs, stop_time=args.stop_time, quiet=args.quiet, command=command)
+    for line in summary_lines(report):
+        print(line)
+    print(f"report: {out / 'report.md'}; figures: {len(report.figures)} PNG in {out}; "
+          f"results: {out / 'runs'}/<case>/result.csv")
+    return 1 if report.failed else 0
+
+
+def run(args: argparse.Namespace) -> int:
+    """``cosim report``."""
+    scenarios = resolve_scenarios(args.scenario)
+    if args.update_references:
+        from .references import REFERENCE_DIR, update_references
+
+        _prebuild(args.quiet)
+        written = update_references(scenarios, _configs(args.configurations), quiet=args.quiet)
+        print(f"wrote {len(written)} reference files to {REFERENCE_DIR}")
+        return 0
+    command = "cosim report " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if sys.argv[1:2] == ["report"] \
+        else "cosim report"
+    return _report(args, scenarios, Path(args.out), command.strip())
+
+
+def run_scenario(args: argparse.Namespace) -> int:
+    """``cosim scenario NAME``."""
+    scenarios = resolve_scenarios([args.name])
+    out = Path(args.out) if args.out else Path("results") / args.name
+    return _report(args, scenarios, out, f"cosim scenario {args.name}" + (f" --out {args.out}" if args.out else ""))
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", action="append", dest="configurations", metavar="NAME",
+                   help=f"only these configurations (repeatable or comma list; {', '.join(CONFIGURATIONS)})")
+    p.add_argument("--stop-time", type=float, help="cut every run at this time [s] (quick look; bands need full runs)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "report", help="run the paper's scenarios and write figures, metrics and report.md",
+        description="Run every scenario of the paper's evaluation (or those given), compute ISO 2631-1 "
+                    "comfort metrics, draw the figures and write report.md with the paper's claims, our "
+                    "numbers, the bands and pass/fail.")
+    p.add_argument("--scenario", action="append", metavar="NAME",
+                   help=f"only these scenarios (repeatable or comma list): {', '.join(SCENARIOS)}; "
+                        f"aliases {', '.join(ALIASES)}")
+    p.add_argument("--out", default="results", metavar="DIR", help="output directory (default: results)")
+    p.add_argument("--update-references", action="store_true",
+                   help="instead of a report, regenerate the regression references in tests/data/reference/")
+    _common(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def register_scenario(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "scenario", help="run one scenario of the paper for its configurations and print the comparison",
+        description="Run one scenario (e.g. bump_20kmh) for its configurations, print RCI per configuration "
+                    "and the change against the passive air cab, and write CSV, PNG and report.md.")
+    p.add_argument("name", help=f"scenario: {', '.join(SCENARIOS)} (aliases: {', '.join(ALIASES)})")
+    p.add_argument("--out", metavar="DIR", help="output directory (default: results/NAME)")
+    _common(p)
+    p.set_defaults(func=run_scenario)
+    return p

@@ -1,0 +1,207 @@
+"""Scenario-specific metrics on top of ``metrics.compute_metrics``: I/O leakage, attitude tracking, PSD.
+
+``evaluate(scenario, configuration, frame)`` returns one flat ``{metric: float}`` row per run:
+the generic comfort/stroke/bump-stop/power metrics in the scenario's window, plus what the paper's
+claim for that test needs (DOMAIN.md §7). Signal names are the plant interface's (``plant.`` prefix).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import scipy.signal as sg
+
+from . import comfort
+from .definitions import IO_STEP_TIMES, Configuration, Scenario
+from .metrics import compute_metrics
+
+__all__ = ["P", "evaluate", "io_leakage", "settling_time", "roll_accel_psd", "psd_peak", "KEY_SIGNALS"]
+
+P = "plant."
+IO_INPUTS = ("heave", "roll", "pitch")
+IO_RESPONSES = {"heave": "cabin_accel_z", "roll": "cabin_roll_accel", "pitch": "cabin_pitch_accel"}
+IO_WINDOW = 5.0          # s after each step (the step spacing)
+LEVEL_FRACTION = 0.10    # [assumption] "levelled" = back within 10 % of the peak deviation
+PSD_SEGMENT = 4.0        # s, Welch segment of the roll-acceleration PSD (0.25 Hz resolution)
+#: [assumption] "near 9 Hz" and "near 20 Hz" (paper §V-C): search bands for a PSD resonance peak.
+RESONANCE_BANDS = {"9hz": (6.5, 12.0), "20hz": (16.0, 25.0)}
+#: [assumption] a resonance = a local PSD maximum at least 1.5x (0.18 decades) above its surroundings.
+RESONANCE_PROMINENCE_DECADES = 0.18
+
+#: Signals kept from every run for figures and reference results.
+KEY_SIGNALS = [
+    "cabin_accel_z", "cabin_roll_accel", "cabin_pitch_accel",
+    "driver_accel_x", "driver_accel_y", "driver_accel_z",
+    "cabin_heave", "chassis_heave", "cabin_roll", "chassis_roll", "cabin_pitch", "chassis_pitch",
+    "stroke_fl", "stroke_fr", "stroke_rl", "stroke_rr",
+    "bumpstop_force_fl", "bumpstop_force_fr", "bumpstop_force_rl", "bumpstop_force_rr",
+    "actuator_force_fl", "actuator_force_rr", "actuator_power",
+]
+
+
+def _time(frame: pd.DataFrame) -> np.ndarray:
+    if "time" in frame.columns:
+        return frame["time"].to_numpy(dtype=float)
+    return np.asarray(frame.index, dtype=float)
+
+
+def _col(frame: pd.DataFrame, name: str) -> np.ndarray | None:
+    key = P + name
+    return frame[key].to_numpy(dtype=float) if key in frame.columns else None
+
+
+def settling_time(t: np.ndarray, y: np.ndarray, t0: float, t1: float, fraction: float = LEVEL_FRACTION) -> float:
+    """Time after ``t0`` until ``|y - y(t0)|`` stays below ``fraction`` of its peak in [t0, t1).
+
+    NaN when the deviation is still above the threshold at ``t1`` (not levelled in the window).
+    """
+    sel = (t >= t0 - 1e-12) & (t < t1 - 1e-12)
+    tt, yy = t[sel], y[sel]
+    if tt.size < 3:
+        return math.nan
+    dev = np.abs(yy - yy[0])
+    peak = float(dev.max())
+    if peak == 0.0:
+        return 0.0
+    above = np.flatnonzero(dev > fraction * peak)
+    last = above[-1]
+    if last >= tt.size - 1:
+        return math.nan
+    return float(tt[last + 1] - t0)
+
+
+def io_leakage(frame: pd.DataFrame) -> dict[str, float]:
+    """Peak modal acceleration responses to each test step and the leakage ratios.
+
+    ``io_peak_<input>_<response>`` is the largest |change| of the response acceleration within
+    5 s after the step of ``input`` (relative to its value just before the step).
+    ``io_leak_<input>_<response>`` divides it by the response mode's reaction to its own step, so
+    1 = as large as the intended response; the paper's "decoupling very accurate" means small.
+    """
+    t = _time(frame)
+    out: dict[str, float] = {}
+    for inp, t_step in zip(IO_INPUTS, IO_STEP_TIMES):
+        sel = (t >= t_step - 1e-12) & (t < t_step + IO_WINDOW - 1e-12)
+        before = np.flatnonzero(t < t_step - 1e-12)
+        for resp, sig in IO_RESPONSES.items():
+            y = _col(frame, sig)
+            if y is None:
+                continue
+            ref = y[before[-1]] if before.size else 0.0
+            out[f"io_peak_{inp}_{resp}"] = float(np.max(np.abs(y[sel] - ref))) if np.any(sel) else math.nan
+    for inp in IO_INPUTS:
+        for resp in IO_INPUTS:
+            own = out.get(f"io_peak_{resp}_{resp}")
+            val = out.get(f"io_peak_{inp}_{resp}")
+            if own and val is not None:
+                out[f"io_leak_{inp}_{resp}"] = val / own
+    # levelling after each step: the relative (stroke) displacement of the mode returns
+    z, zv = _col(frame, "cabin_heave"), _col(frame, "chassis_heave")
+    phi, phiv = _col(frame, "cabin_roll"), _col(frame, "chassis_roll")
+    th, thv = _col(frame, "cabin_pitch"), _col(frame, "chassis_pitch")
+    for inp, t_step, pair in zip(IO_INPUTS, IO_STEP_TIMES, ((z, zv), (phi, phiv), (th, thv))):
+        if pair[0] is None or pair[1] is None:
+            continue
+        rel = pair[0] - pair[1]
+        out[f"io_level_time_{inp}"] = settling_time(t, rel, t_step, t_step + IO_WINDOW)
+        sel = (t >= t_step) & (t < t_step + IO_WINDOW)
+        out[f"io_level_peak_{inp}"] = float(np.max(np.abs(rel[sel] - rel[sel][0])))
+    return out
+
+
+def roll_accel_psd(frame: pd.DataFrame, window: tuple[float, float]) -> tuple[np.ndarray, np.ndarray] | None:
+    """Welch PSD of the cabin roll acceleration in the window ((rad/s^2)^2/Hz), 4 s segments."""
+    t = _time(frame)
+    y = _col(frame, "cabin_roll_accel")
+    if y is None:
+        return None
+    sel = (t >= window[0] - 1e-12) & (t <= window[1] + 1e-12)
+    tt = t[sel]
+    if tt.size < 16:
+        return None
+    fs = (tt.size - 1) / (tt[-1] - tt[0])
+    return comfort.welch_psd(y[sel], fs, segment_seconds=min(PSD_SEGMENT, (tt[-1] - tt[0]) / 2))
+
+
+def psd_peak(f: np.ndarray, psd: np.ndarray, band: tuple[float, float],
+             prominence: float = RESONANCE_PROMINENCE_DECADES) -> float:
+    """Frequency of the most prominent local maximum of log10(PSD) inside ``band``; NaN if none."""
+    logp = np.log10(np.maximum(psd, 1e-300))
+    peaks, props = sg.find_peaks(logp, prominence=prominence)
+    inside = [(props["prominences"][i], f[p]) for i, p in enumerate(peaks) if band[0] <= f[p] <= band[1]]
+    if not inside:
+        return math.nan
+    return float(max(inside)[1])
+
+
+def _braking(frame: pd.DataFrame, scenario: Scenario) -> dict[str, float]:
+    t = _time(frame)
+    th, thv = _col(frame, "cabin_pitch"), _col(frame, "chassis_pitch")
+    out: dict[str, float] = {}
+    if th is None or thv is None:
+        return out
+    t_brake = scenario.events.get("brakes applied", 5.0)
+    t_stop = scenario.events.get("standstill", 9.72)
+    sel = t >= t_brake
+    rel = th - thv
+    out["pitch_rel_peak"] = float(np.max(np.abs(rel[sel])))
+    out["pitch_rel_rms"] = float(np.sqrt(np.mean(rel[sel] ** 2)))
+    out["pitch_chassis_peak"] = float(np.max(np.abs(thv[sel])))
+    out["pitch_cabin_peak"] = float(np.max(np.abs(th[sel])))
+    during = (t >= t_brake) & (t < t_stop)
+    out["pitch_rel_rms_braking"] = float(np.sqrt(np.mean(rel[during] ** 2)))
+    after = (t >= t_stop) & (t < t_stop + 3.0)
+    if np.any(after):
+        out["pitch_cabin_p2p_standstill"] = float(np.ptp(th[after]))
+        out["pitch_chassis_p2p_standstill"] = float(np.ptp(thv[after]))
+    return out
+
+
+def _lane_change(frame: pd.DataFrame, scenario: Scenario) -> dict[str, float]:
+    t = _time(frame)
+    phi, phiv = _col(frame, "cabin_roll"), _col(frame, "chassis_roll")
+    out: dict[str, float] = {}
+    if phi is None or phiv is None:
+        return out
+    sel = (t >= scenario.window[0]) & (t <= scenario.window[1])
+    chassis_peak = float(np.max(np.abs(phiv[sel])))
+    cabin_peak = float(np.max(np.abs(phi[sel])))
+    rel = phi[sel] - phiv[sel]
+    out["roll_chassis_peak"] = chassis_peak
+    out["roll_cabin_peak"] = cabin_peak
+    if chassis_peak > 0:
+        out["roll_overshoot"] = cabin_peak / chassis_peak - 1.0
+        out["roll_rel_rms_fraction"] = float(np.sqrt(np.mean(rel**2))) / chassis_peak
+        out["roll_rel_peak_fraction"] = float(np.max(np.abs(rel))) / chassis_peak
+        c = np.corrcoef(phi[sel], phiv[sel])[0, 1] if np.std(phi[sel]) > 0 else math.nan
+        out["roll_correlation"] = float(c)
+    return out
+
+
+def _asphalt(frame: pd.DataFrame, scenario: Scenario) -> dict[str, float]:
+    out: dict[str, float] = {}
+    psd = roll_accel_psd(frame, scenario.window)
+    if psd is None:
+        return out
+    f, p = psd
+    out["roll_accel_band_0p5_3hz"] = comfort.band_rms(f, p, 0.5, 3.0)
+    for key, band in RESONANCE_BANDS.items():
+        out[f"roll_psd_peak_{key}"] = psd_peak(f, p, band)
+    return out
+
+
+def evaluate(scenario: Scenario, config: Configuration, frame: pd.DataFrame) -> dict[str, float]:
+    """All metrics of one run (a result DataFrame with ``plant.*`` columns)."""
+    out = compute_metrics(frame, prefix=P, window=scenario.window)
+    name = scenario.name
+    if name.startswith("io_"):
+        out.update(io_leakage(frame))
+    elif name.startswith("braking"):
+        out.update(_braking(frame, scenario))
+    elif name.startswith("dlc"):
+        out.update(_lane_change(frame, scenario))
+    elif name.startswith("asphalt"):
+        out.update(_asphalt(frame, scenario))
+    return out

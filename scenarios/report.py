@@ -1,0 +1,297 @@
+"""Run the paper's scenarios, compute the metrics, draw the figures, write ``report.md``.
+
+``run_report(out, scenarios=None, configurations=None)`` is what ``cosim report`` and
+``cosim scenario NAME`` call. Layout of ``out``::
+
+    report.md           figures, metrics table per scenario, the paper's claims with bands and verdicts
+    metrics.csv         every metric of every run (one row per scenario and configuration)
+    claims.json         the claims table as data
+    fig*.png            the figures (paper Figs. 2-8)
+    runs/<case>/result.csv (+ .json sidecar)   the raw co-simulation results, 1 kHz
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable, Mapping
+
+import pandas as pd
+
+from .claims import ClaimOutcome, check_claims, reduction
+from .definitions import CONFIGURATIONS, SCENARIOS, Configuration, Scenario, case_name, cases
+from .evaluation import KEY_SIGNALS, P, evaluate
+from .systems import SYSTEMS_DIR, system_path
+
+__all__ = ["Report", "run_case", "run_cases", "run_report", "write_markdown", "summary_lines", "METRIC_COLUMNS"]
+
+#: Metrics shown in the per-scenario tables of report.md (all of them go to metrics.csv).
+METRIC_COLUMNS: dict[str, list[tuple[str, str, float, str]]] = {
+    # key: (metric, header, scale, format)
+    "common": [("rci", "RCI [m/s²]", 1.0, ".4f"), ("a_wx_rms", "a_wx", 1.0, ".4f"), ("a_wy_rms", "a_wy", 1.0, ".4f"),
+               ("a_wz_rms", "a_wz", 1.0, ".4f"), ("a_wz_vdv", "VDV_z [m/s^1.75]", 1.0, ".3f"),
+               ("stroke_peak", "peak stroke [mm]", 1000.0, ".1f"), ("bumpstop_contacts", "stop contacts", 1.0, ".0f"),
+               ("bumpstop_duration", "stop time [ms]", 1000.0, ".0f"), ("power_peak", "P peak [kW]", 1e-3, ".2f"),
+               ("power_mean_signed", "P mean [W]", 1.0, ".0f")],
+    "io": [("io_leak_heave_roll", "heave→roll", 100.0, ".1f"), ("io_leak_heave_pitch", "heave→pitch", 100.0, ".1f"),
+           ("io_leak_roll_heave", "roll→heave", 100.0, ".1f"), ("io_leak_roll_pitch", "roll→pitch", 100.0, ".1f"),
+           ("io_leak_pitch_heave", "pitch→heave", 100.0, ".1f"), ("io_leak_pitch_roll", "pitch→roll", 100.0, ".1f"),
+           ("io_level_time_heave", "level heave [s]", 1.0, ".2f"), ("io_level_time_roll", "level roll [s]", 1.0, ".2f"),
+           ("io_level_time_pitch", "level pitch [s]", 1.0, ".2f")],
+    "braking": [("pitch_rel_rms_braking", "rms cab-chassis pitch [deg]", 180 / math.pi, ".3f"),
+                ("pitch_cabin_peak", "peak cabin pitch [deg]", 180 / math.pi, ".2f"),
+                ("pitch_chassis_peak", "peak chassis pitch [deg]", 180 / math.pi, ".2f"),
+                ("pitch_cabin_p2p_standstill", "cabin p-p after stop [deg]", 180 / math.pi, ".2f")],
+    "dlc": [("roll_chassis_peak", "chassis roll peak [deg]", 180 / math.pi, ".2f"),
+            ("roll_cabin_peak", "cabin roll peak [deg]", 180 / math.pi, ".2f"),
+            ("roll_overshoot", "overshoot [%]", 100.0, ".1f"),
+            ("roll_rel_peak_fraction", "peak cab-chassis [% of chassis]", 100.0, ".1f")],
+    "asphalt": [("roll_accel_band_0p5_3hz", "roll acc. 0.5-3 Hz [rad/s²]", 1.0, ".4f"),
+                ("roll_psd_peak_9hz", "PSD peak ~9 Hz", 1.0, ".1f"), ("roll_psd_peak_20hz", "PSD peak ~20 Hz", 1.0, ".1f")],
+}
+
+#: Why a band is missed, once we know (filled in from the measured runs; see the report's notes).
+NOTES: dict[str, str] = {}
+
+
+def _kind(scenario: str) -> str:
+    for k in ("io", "braking", "dlc", "asphalt"):
+        if scenario.startswith(k):
+            return k
+    return "bump"
+
+
+@dataclass
+class Report:
+    out: Path
+    runs: dict[tuple[str, str], pd.DataFrame] = field(default_factory=dict)
+    metrics: dict[tuple[str, str], dict[str, float]] = field(default_factory=dict)
+    meta: dict[tuple[str, str], dict] = field(default_factory=dict)
+    failed: dict[tuple[str, str], str] = field(default_factory=dict)
+    claims: list[ClaimOutcome] = field(default_factory=list)
+    figures: list[Path] = field(default_factory=list)
+    wall_time: float = 0.0
+    command: str = ""
+
+
+def _log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def run_case(scenario: Scenario, config: Configuration, out: Path, *, stop_time: float | None = None,
+             progress: Callable | None = None, systems_dir: Path | None = None):
+    """Run one system file and return the cosim ``Result`` (CSV in ``out/runs/<case>/``)."""
+    import cosim
+
+    system = cosim.load_system(system_path(scenario.name, config.name, systems_dir))
+    return system.run(out=Path(out) / "runs" / case_name(scenario.name, config.name), stop_time=stop_time,
+                      progress=progress)
+
+
+def _keep(df: pd.DataFrame) -> pd.DataFrame:
+    wanted = [P + s for s in KEY_SIGNALS] + [c for c in df.columns if c.startswith("controller.")]
+    return df[[c for c in wanted if c in df.columns]].copy()
+
+
+def run_cases(selected: Iterable[tuple[Scenario, Configuration]], out: Path, *, stop_time: float | None = None,
+              quiet: bool = False, systems_dir: Path | None = None, report: Report | None = None) -> Report:
+    """Run the cases one after another (progress on stderr), evaluate each; failures are kept, not hidden."""
+    from cosim.cli import Progress
+    from cosim.errors import CosimError
+
+    report = report or Report(out=Path(out))
+    selected = list(selected)
+    t_all = time.perf_counter()
+    for i, (s, c) in enumerate(selected, start=1):
+        key = (s.name, c.name)
+        if not quiet:
+            _log(f"[{i}/{len(selected)}] {s.name} / {c.name} ({(stop_time or s.duration):g} s simulated) ...")
+        t0 = time.perf_counter()
+        try:
+            result = run_case(s, c, out, stop_time=stop_time, progress=None if quiet else Progress(),
+                              systems_dir=systems_dir)
+            df = result.df
+            report.meta[key] = dict(result.meta)
+            report.metrics[key] = evaluate(s, c, df)
+            report.runs[key] = _keep(df)
+        except (CosimError, ValueError, KeyError) as exc:
+            report.failed[key] = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            if not quiet:
+                _log(f"    FAILED: {report.failed[key]}")
+            continue
+        if not quiet:
+            m = report.metrics[key]
+            rci = f"RCI {m['rci']:.4f} m/s^2" if "rci" in m else ""
+            _log(f"    done in {time.perf_counter() - t0:.1f} s  {rci}")
+    report.wall_time += time.perf_counter() - t_all
+    return report
+
+
+# ---------------------------------------------------------------------------------------------------
+# Text output
+# ---------------------------------------------------------------------------------------------------
+
+
+def _fmt(value: float | None, scale: float, spec: str) -> str:
+    if value is None:
+        return "–"
+    if isinstance(value, float) and not math.isfinite(value):
+        return "n/a"
+    return format(value * scale, spec)
+
+
+def summary_lines(report: Report) -> list[str]:
+    """The console summary: RCI per configuration and scenario with the change against air, then claims."""
+    lines: list[str] = []
+    by_scenario: dict[str, list[str]] = {}
+    for (s, c) in report.metrics:
+        by_scenario.setdefault(s, []).append(c)
+    for s, configs in by_scenario.items():
+        lines.append(f"{SCENARIOS[s].title}")
+        air = report.metrics.get((s, "air"), {}).get("rci")
+        for c in configs:
+            m = report.metrics[(s, c)]
+            if "rci" not in m:
+                continue
+            vs = f"  {reduction(air, m['rci']):+6.1f} % vs air" if air and c != "air" else ""
+            stops = f"  bump-stop contacts {m.get('bumpstop_contacts', 0):.0f}" if "bumpstop_contacts" in m else ""
+            lines.append(f"  {c:<15} RCI {m['rci']:.4f} m/s^2{vs}{stops}")
+    ran = [o for o in report.claims if o.verdict != "not run"]
+    if ran:
+        lines.append("Paper claims (DOMAIN.md §7):")
+        for o in ran:
+            lines.append(f"  [{o.verdict:>4}] {o.claim.id:<3} {o.claim.test}: {o.ours}  (band: {o.claim.band})")
+    for key, msg in report.failed.items():
+        lines.append(f"  FAILED {key[0]}/{key[1]}: {msg}")
+    return lines
+
+
+def _md_escape(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def write_markdown(report: Report) -> Path:
+    """report.md: the claims table first, then one section per scenario with its metrics and figures."""
+    out = report.out
+    fig_names = [p.name for p in report.figures]
+    lines = ["# cabin-cosim: reproduction of Evers et al., ACC 2009 (§V)", ""]
+    lines.append(f"Generated {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} by `{report.command}` "
+                 f"({len(report.metrics)} runs, {report.wall_time:.0f} s).")
+    lines.append("Communication step and controller sample time 1 ms; comfort channels evaluated at 1 kHz. "
+                 "Bands are the agreed reading of the paper's claims, not tuning targets: no parameter was "
+                 "changed to meet them.")
+    lines.append("")
+    ran = [o for o in report.claims if o.verdict != "not run"]
+    graded = [o for o in ran if o.passed is not None]
+    lines.append("## The paper's claims against ours")
+    lines.append("")
+    if graded:
+        lines.append(f"**{sum(o.passed for o in graded)} of {len(graded)} bands met.**")
+        lines.append("")
+    lines.append("| # | test | paper | band | ours | verdict |")
+    lines.append("|---|---|---|---|---|---|")
+    for o in report.claims:
+        verdict = {"PASS": "✅ pass", "MISS": "❌ **missed**", "info": "info", "not run": "not run"}[o.verdict]
+        ours = o.ours + (f" ({o.note})" if o.note else "")
+        lines.append(f"| {o.claim.id} | {_md_escape(o.claim.test)} | {_md_escape(o.claim.paper)} | "
+                     f"{_md_escape(o.claim.band)} | {_md_escape(ours)} | {verdict} |")
+    lines.append("")
+    missed = [o for o in graded if not o.passed]
+    if missed:
+        lines.append("### Missed bands")
+        lines.append("")
+        for o in missed:
+            lines.append(f"* **{o.claim.id} ({o.claim.test})**: {o.ours}. "
+                         + NOTES.get(o.claim.id, "Not explained yet; see the notes of the scenario below."))
+        lines.append("")
+    if report.failed:
+        lines.append("### Runs that failed")
+        lines.append("")
+        for (s, c), msg in report.failed.items():
+            lines.append(f"* `{s}` / `{c}`: {_md_escape(msg)}")
+        lines.append("")
+
+    scenario_names = list(dict.fromkeys([s for s, _ in report.metrics] + [s for s, _ in report.failed]))
+    for s in scenario_names:
+        sc = SCENARIOS[s]
+        lines.append(f"## {sc.title}")
+        lines.append("")
+        lines.append(f"Paper {sc.paper}. System files: "
+                     + ", ".join(f"`scenarios/systems/{case_name(s, c)}.toml`" for c in sc.configurations)
+                     + f". Evaluation window {sc.window[0]:g}–{sc.window[1]:g} s.")
+        lines.append("")
+        for a in sc.assumptions:
+            lines.append(f"* [assumption] {a}")
+        lines.append("")
+        cols = METRIC_COLUMNS["common"] + METRIC_COLUMNS.get(_kind(s), [])
+        configs = [c for c in sc.configurations if (s, c) in report.metrics]
+        if configs:
+            present = [col for col in cols if any(col[0] in report.metrics[(s, c)] for c in configs)]
+            lines.append("| configuration | " + " | ".join(h for _, h, _, _ in present) + " |")
+            lines.append("|---|" + "---:|" * len(present))
+            for c in configs:
+                m = report.metrics[(s, c)]
+                lines.append(f"| {CONFIGURATIONS[c].label} | "
+                             + " | ".join(_fmt(m.get(k), sc_, f) for k, _, sc_, f in present) + " |")
+            lines.append("")
+            if _kind(s) == "io":
+                lines.append("I/O leakage in % of the response mode's reaction to its own step (peak |Δ acceleration| "
+                             "within 5 s of the step); levelling time = back within 10 % of the peak relative "
+                             "deviation.")
+                lines.append("")
+        for name in fig_names:
+            io_figure = name.startswith("fig2_io") and s == next((x for x in scenario_names if x.startswith("io_")), "")
+            if f"_{s}_" in name or io_figure:
+                lines.append(f"![{name}]({name})")
+                lines.append("")
+    lines.append("## Files")
+    lines.append("")
+    lines.append("* `metrics.csv`: every metric of every run; `claims.json`: the table above as data.")
+    lines.append("* `runs/<scenario>_<configuration>/result.csv`: the raw 1 kHz results (with a JSON sidecar).")
+    lines.append("")
+    path = out / "report.md"
+    path.write_text("\n".join(lines), encoding="utf-8")
+    return path
+
+
+def write_tables(report: Report) -> list[Path]:
+    out = report.out
+    rows = [{"scenario": s, "configuration": c, **m} for (s, c), m in report.metrics.items()]
+    paths = []
+    if rows:
+        p = out / "metrics.csv"
+        pd.DataFrame(rows).to_csv(p, index=False)
+        paths.append(p)
+    p = out / "claims.json"
+    p.write_text(json.dumps([{"id": o.claim.id, "test": o.claim.test, "paper": o.claim.paper, "band": o.claim.band,
+                              "ours": o.ours, "note": o.note, "verdict": o.verdict} for o in report.claims],
+                            indent=2) + "\n", encoding="utf-8")
+    paths.append(p)
+    return paths
+
+
+def finish(report: Report) -> Report:
+    """Claims, figures, tables and report.md for whatever has run."""
+    from .figures import all_figures
+
+    report.out.mkdir(parents=True, exist_ok=True)
+    report.claims = check_claims(report.metrics)
+    report.figures = all_figures(report.runs, report.metrics, report.out)
+    write_tables(report)
+    write_markdown(report)
+    return report
+
+
+def run_report(out: Path | str, scenarios: list[str] | None = None, configurations: list[str] | None = None, *,
+               stop_time: float | None = None, quiet: bool = False, command: str = "",
+               systems_dir: Path | None = None) -> Report:
+    """Run the selected scenarios (default: all) and write the report into ``out``."""
+    out = Path(out)
+    report = Report(out=out, command=command or "scenarios.report.run_report")
+    run_cases(cases(scenarios, configurations), out, stop_time=stop_time, quiet=quiet,
+              systems_dir=systems_dir or SYSTEMS_DIR, report=report)
+    return finish(report)
