@@ -151,6 +151,19 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 1 if problems else 0
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from .api import load_system
+    from .ssp import export_ssp
+
+    system = load_system(args.system)
+    for name, value in _parse_set(args.set).items():
+        system.set(name, value)
+    resolved = system.validate(stop_time=args.stop_time, step=args.step)
+    out = export_ssp(resolved, args.out)
+    print(f"wrote {out} ({len(resolved.spec.components)} FMUs, {len(resolved.connections)} connections)")
+    return 0
+
+
 def _plugin_commands() -> list:
     return list(entry_points(group="cosim.commands"))
 
@@ -162,7 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     p = sub.add_parser("run", help="run a system file")
-    p.add_argument("system", help="system description (TOML)")
+    p.add_argument("system", help="system description (TOML, or an SSP .ssp archive)")
     p.add_argument("--stop-time", type=float, help="override experiment.stop [s]")
     p.add_argument("--step", type=float, help="override experiment.step [s]")
     p.add_argument("--algorithm", choices=["gauss-seidel", "jacobi"], help="override experiment.algorithm")
@@ -183,6 +196,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("fmu", help="path to an .fmu, or builtin:NAME")
     p.add_argument("--fmi-version", default="2.0", help="variant of a builtin FMU (2.0 or 3.0)")
     p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser("export", help="export a system as an SSP 1.0 archive (.ssp) for other tools")
+    p.add_argument("system", help="system file (TOML or SSP)")
+    p.add_argument("out", help="the .ssp file to write")
+    p.add_argument("--stop-time", type=float)
+    p.add_argument("--step", type=float)
+    p.add_argument("--set", action="append", metavar="COMP.VAR=VALUE", default=[])
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("check", help="check an FMU against a published interface (e.g. the cabin plant's)")
     p.add_argument("fmu", help="path to the .fmu")

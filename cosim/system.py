@@ -326,6 +326,9 @@ def load_system_spec(path: Path | str) -> SystemSpec:
     path = Path(path)
     if not path.exists():
         raise CosimError(f"system file not found: {path}")
+    if path.suffix.lower() in (".ssp", ".ssd") or (path.is_dir() and (path / "SystemStructure.ssd").exists()):
+        from .ssp import import_ssp
+        return import_ssp(path.parent if path.suffix.lower() == ".ssd" else path)
     if path.is_dir():
         raise CosimError(f"{path} is a directory; give the system .toml file")
     text = path.read_text(encoding="utf-8", errors="replace")
@@ -411,6 +414,9 @@ def validate(spec: SystemSpec) -> ResolvedSystem:
     """Open every FMU and check the whole system; raise ValidationError listing every problem."""
     problems: list[str] = list(spec.extra_problems)
     exp = spec.experiment
+    if math.isnan(exp.step):
+        problems.append("the experiment has no step size (SSP files carry none): give --step H")
+        exp.step = 1.0
     if exp.step <= 0:
         problems.append(f"experiment.step must be > 0, got {exp.step}")
     if exp.stop <= exp.start:
