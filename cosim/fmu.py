@@ -12,7 +12,7 @@ from fmpy.model_description import ModelDescription, ScalarVariable, read_model_
 
 from .errors import CosimError
 
-SUPPORTED = "FMI 2.0 and FMI 3.0 co-simulation"
+SUPPORTED = "FMI 2.0 and FMI 3.0 co-simulation and Model Exchange"
 
 #: The FMI type names of each version mapped onto the master's three transfer types.
 TYPE_KIND = {
@@ -69,7 +69,8 @@ class FmuInfo:
 
     @property
     def model_identifier(self) -> str:
-        return self.model_description.coSimulation.modelIdentifier
+        md = self.model_description
+        return (md.coSimulation or md.modelExchange).modelIdentifier
 
     @property
     def model_name(self) -> str:
@@ -155,11 +156,11 @@ def _load_cached(path_str: str, mtime_ns: int, size: int) -> FmuInfo:
         raise CosimError(f"{path} is an FMI {version} FMU; cosim supports {SUPPORTED} (re-export as FMI 2.0 or 3.0)")
     if not (version.startswith("2") or version.startswith("3")):
         raise CosimError(f"{path} declares fmiVersion {version!r}; cosim supports {SUPPORTED}")
-    if md.coSimulation is None:
-        kinds = [k for k, v in (("Model Exchange", md.modelExchange),
-                                ("Scheduled Execution", getattr(md, "scheduledExecution", None))) if v]
+    if md.coSimulation is None and md.modelExchange is None:   # Model Exchange runs under cosim.me
+        kinds = [k for k, v in (("Scheduled Execution", getattr(md, "scheduledExecution", None)),) if v]
         has = " and ".join(kinds) or "no interface"
-        raise CosimError(f"{path} has {has} but no co-simulation interface; cosim supports {SUPPORTED} (re-export it with co-simulation enabled)")
+        raise CosimError(f"{path} has {has} but no co-simulation or Model Exchange interface; cosim supports "
+                         f"{SUPPORTED} (re-export it with co-simulation enabled)")
     variables: dict[str, Variable] = {}
     for v in md.modelVariables:
         variables[v.name] = _to_variable(v)

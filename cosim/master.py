@@ -71,15 +71,14 @@ class Execution:
 
     # -- set-up -------------------------------------------------------------------------------
     def _create_components(self) -> None:
+        from .isolation import create_component
         for name, c in self.spec.components.items():
-            if c.isolate:
-                raise CosimError(f"components.{name}.isolate = true: process isolation is not available yet; "
-                                 "remove the key to run the FMU in-process")
             if c.instance is not None:
                 self.components[name] = c.instance
             else:
-                # FMU logging stays on so that error messages reach the user; `logging = false` mutes it
-                self.components[name] = fmu_component(name, self.resolved.infos[name], logging_on=c.logging)
+                # FMU logging stays on so that error messages reach the user; `logging = false` mutes it.
+                # CS or ME adapter, in-process or (isolate = true) in a child process
+                self.components[name] = create_component(name, self.resolved.infos[name], c)
 
     def _layout(self) -> None:
         """Place every output on a per-kind bus; route connections and external inputs."""

@@ -120,11 +120,14 @@ def test_fmi1_fmu_is_rejected_saying_what_is_supported(tmp_path):
     assert_user_error(cosim_cli("run", "system.toml", cwd=tmp_path), "FMI 1.0", "FMI 2.0 and FMI 3.0 co-simulation")
 
 
-def test_model_exchange_only_fmu_is_rejected(tmp_path):
+def test_model_exchange_only_fmu_is_accepted_but_needs_a_binary(tmp_path):
+    # Model Exchange FMUs run under the master's integrator (cosim.me, tests/test_me.py)
     with zipfile.ZipFile(tmp_path / "me.fmu", "w") as z:
         z.writestr("modelDescription.xml", MD_ME_ONLY)
     write_system(tmp_path, SINGLE.format(fmu="me.fmu"))
-    assert_user_error(cosim_cli("info", "me.fmu", cwd=tmp_path), "no co-simulation interface", "Model Exchange")
+    info = cosim_cli("info", "me.fmu", cwd=tmp_path)
+    assert info.returncode == 0 and "model exchange" in info.stdout, info
+    assert_user_error(cosim_cli("run", "system.toml", cwd=tmp_path), "no binary for this platform")
 
 
 # ---- bad system files -------------------------------------------------------------------------------

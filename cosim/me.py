@@ -1,0 +1,642 @@
+"""Model Exchange FMUs (FMI 2 and 3) as co-simulation components: the master integrates them.
+
+Between two communication points the inputs are held constant and the FMU's continuous states
+are integrated with either
+
+* ``solver = "rk4"``: classical Runge-Kutta, fixed substep ``solver_step`` (default: the
+  component's communication step / 10, i.e. ten substeps per step); deterministic and cheap;
+* ``solver = "cvode"``: fmpy's CVODE (BDF, Newton with dense Jacobian), adaptive with relative
+  tolerance ``tolerance``, for stiff plants.
+
+Events are handled the way the FMI ME state machine asks (FMI 2 §3.1, FMI 3 §3.1):
+
+* **time events**: the integration stops exactly at ``nextEventTime``;
+* **state events**: a change of domain of an event indicator (``z > 0`` vs ``z <= 0``) within a
+  substep is located by bisection of RK4 sub-steps from the substep's start (``rk4``), or by
+  CVODE's own root finding (``cvode``), to the right of the crossing;
+* **step events**: ``completedIntegratorStep`` after every accepted (sub)step may ask for event
+  mode.
+
+At an event the FMU enters event mode, ``newDiscreteStates`` / ``updateDiscreteStates`` is
+iterated until no more discrete-state updates are needed, and continuous-time mode resumes with
+the (possibly re-initialised) states. A change of a discrete (integer or boolean) input at a
+communication point is also an event. The hot path (RK4 stages, indicator checks) calls the raw
+ctypes functions on buffers allocated once, as the co-simulation adapters do.
+"""
+
+from __future__ import annotations
+
+import math
+from ctypes import POINTER, byref, c_bool, c_double, c_int, c_size_t, c_void_p
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .components import Fmi2Component, Fmi3Component, _FmuComponent, fmu_component
+from .errors import CosimError
+from .fmu import FmuInfo
+
+SOLVERS = ("rk4", "cvode")
+INTERFACES = ("cs", "me")
+#: rk4's default number of substeps per communication step.
+DEFAULT_SUBSTEPS = 10
+DEFAULT_TOLERANCE = 1e-6
+#: at most this many ``newDiscreteStates`` rounds at one event instant.
+MAX_EVENT_ITERATIONS = 100
+#: at most this many events at one instant (an event chattering in place would never advance).
+MAX_EVENTS_PER_INSTANT = 100
+
+
+@dataclass(frozen=True)
+class AdapterOptions:
+    """How an FMU is wrapped: which interface, and for Model Exchange, which integrator."""
+
+    interface: str | None = None      # "cs" | "me"; None: co-simulation if the FMU has it, else ME
+    solver: str = "rk4"
+    solver_step: float | None = None  # rk4 substep [s]; None: communication step / DEFAULT_SUBSTEPS
+    tolerance: float = DEFAULT_TOLERANCE
+    logging: bool = True
+
+    @classmethod
+    def of(cls, spec: Any) -> "AdapterOptions":
+        """The options of a ComponentSpec (or anything with the same attributes)."""
+        return cls(interface=getattr(spec, "interface", None), solver=getattr(spec, "solver", None) or "rk4",
+                   solver_step=getattr(spec, "solver_step", None),
+                   tolerance=getattr(spec, "tolerance", None) or DEFAULT_TOLERANCE,
+                   logging=getattr(spec, "logging", True))
+
+
+def chosen_interface(info: FmuInfo, interface: str | None) -> str:
+    md = info.model_description
+    if interface is None:
+        return "cs" if md.coSimulation is not None else "me"
+    return interface
+
+
+def check_options(name: str, spec: Any, info: FmuInfo) -> list[str]:
+    """Problems with a component's interface / solver keys against its FMU (for ``validate``)."""
+    md = info.model_description
+    problems = []
+    interface = getattr(spec, "interface", None)
+    if interface == "cs" and md.coSimulation is None:
+        problems.append(f"components.{name}.interface = \"cs\": {info.path.name} has no co-simulation interface "
+                        "(it is Model Exchange only; remove the key or use interface = \"me\")")
+    if interface == "me" and md.modelExchange is None:
+        problems.append(f"components.{name}.interface = \"me\": {info.path.name} has no Model Exchange interface "
+                        "(remove the key to run it as co-simulation)")
+    if chosen_interface(info, interface) == "cs":
+        given = [k for k in ("solver", "solver_step", "tolerance") if getattr(spec, k, None) is not None]
+        if given:
+            problems.append(f"components.{name}: {', '.join(given)} only apply to Model Exchange FMUs; "
+                            f"{info.path.name} runs as co-simulation (its own solver); remove the key(s) "
+                            "or set interface = \"me\"")
+    elif getattr(spec, "solver_step", None) is not None and getattr(spec, "solver", None) == "cvode":
+        problems.append(f"components.{name}.solver_step applies to solver = \"rk4\" only "
+                        "(CVODE chooses its own steps; use tolerance)")
+    return problems
+
+
+def fmu_adapter(name: str, info: FmuInfo, options: AdapterOptions | None = None) -> _FmuComponent:
+    """The in-process adapter for this FMU: co-simulation (FMI 2/3) or Model Exchange under a solver."""
+    options = options or AdapterOptions()
+    if chosen_interface(info, options.interface) == "cs":
+        return fmu_component(name, info, logging_on=options.logging)
+    cls = Fmi3MeComponent if info.fmi_version.startswith("3") else Fmi2MeComponent
+    return cls(name, info, options)
+
+
+class _NoInput:
+    """fmpy's CVodeSolver re-applies inputs in its root function; ours are held constant."""
+
+    @staticmethod
+    def apply(t: float) -> None:
+        return None
+
+
+class _MeMixin:
+    """The integration and event logic shared by the FMI 2 and FMI 3 ME adapters.
+
+    Subclasses provide ``_me_functions()`` (raw ctypes functions and argument holders) and
+    ``_update_discrete()``; everything else is version independent.
+    """
+
+    fmi_major: int
+    _prefix: str
+
+    def _me_init(self, options: AdapterOptions) -> None:
+        if options.solver not in SOLVERS:
+            raise CosimError(f"component {self.name!r}: solver {options.solver!r} is not known (use rk4 or cvode)")
+        self.options = options
+        self.solver = options.solver
+        self._dt = options.solver_step
+        self._next_event = math.inf
+        self._cvode = None
+        self._cvode_needs_reset = False
+        self.n_events = {"time": 0, "state": 0, "step": 0, "input": 0}
+        self.n_substeps = 0
+
+    # -- set-up ---------------------------------------------------------------------------------
+    def _allocate(self, nx: int, nz: int) -> None:
+        self.nx, self.nz = nx, nz
+        arr = lambda n: np.zeros(max(1, n), np.float64)  # noqa: E731  (never a zero-length pointer)
+        self.x, self.xa, self.xs, self.xhi = arr(nx), arr(nx), arr(nx), arr(nx)
+        self.k1, self.k2, self.k3, self.k4 = arr(nx), arr(nx), arr(nx), arr(nx)
+        self.z, self.zpos, self.ztmp = arr(nz), np.zeros(max(1, nz), np.bool_), np.zeros(max(1, nz), np.bool_)
+        if nx == 0:
+            self.x, self.xa, self.xs, self.xhi = (a[:0] for a in (self.x, self.xa, self.xs, self.xhi))
+        if nz == 0:
+            self.z, self.zpos, self.ztmp = self.z[:0], self.zpos[:0], self.ztmp[:0]
+        ptr = lambda a: a.ctypes.data_as(POINTER(c_double))  # noqa: E731
+        self._px, self._pxa, self._pxs, self._pxhi = ptr(self.x), ptr(self.xa), ptr(self.xs), ptr(self.xhi)
+        self._pk = [ptr(k) for k in (self.k1, self.k2, self.k3, self.k4)]
+        self._pz = ptr(self.z)
+
+    def _bind_me_functions(self) -> None:
+        f, p = self._fn, self._prefix
+        self._set_time = f[p + "SetTime"]
+        self._set_x = f[p + "SetContinuousStates"]
+        self._get_x = f[p + "GetContinuousStates"]
+        self._get_dx = f[p + ("GetDerivatives" if self.fmi_major == 2 else "GetContinuousStateDerivatives")]
+        self._get_z = f[p + "GetEventIndicators"]
+        self._get_nominals = f[p + "GetNominalsOfContinuousStates"]
+        self._enter_event = f[p + "EnterEventMode"]
+        self._enter_ct = f[p + "EnterContinuousTimeMode"]
+        self._completed = f[p + "CompletedIntegratorStep"]
+        boolean = c_int if self.fmi_major == 2 else c_bool
+        self._enter_flag, self._term_flag = boolean(0), boolean(0)
+        self._completed_refs = (byref(self._enter_flag), byref(self._term_flag))
+
+    # -- checks ---------------------------------------------------------------------------------
+    def _status(self, status: int, function: str) -> None:
+        if status > 1:
+            self._check(status, self._prefix + function)
+
+    # -- initialization -------------------------------------------------------------------------
+    def _after_exit_initialization(self) -> None:
+        """FMI 2 and 3 ME: after exiting initialization the FMU is in event mode."""
+        self._event_iteration(self.sim_time)
+        self._status(self._enter_ct(self.instance), "EnterContinuousTimeMode")
+        self._mode = "continuous"
+        self._refresh_states()
+        self._last_discrete_in = {k: self.in_buf[k].copy() for k in ("int", "bool")}
+        self._last_real_in = self.in_buf["real"].copy()
+
+    def _refresh_states(self) -> None:
+        if self.nx:
+            self._status(self._get_x(self.instance, self._px, self.nx), "GetContinuousStates")
+        if self.nz:
+            self._status(self._get_z(self.instance, self._pz, self.nz), "GetEventIndicators")
+            np.greater(self.z, 0.0, out=self.zpos)
+
+    # -- events ---------------------------------------------------------------------------------
+    def _event_iteration(self, t: float) -> bool:
+        """Iterate the discrete-state update at t; True if the continuous states were changed."""
+        changed = False
+        for _ in range(MAX_EVENT_ITERATIONS):
+            need_more, terminate, values_changed, next_defined, next_time = self._update_discrete()
+            if terminate:
+                raise self.fail(f"component {self.name!r} asked to terminate the simulation at t={t:.6g} s"
+                                f"{self._last_message()}")
+            changed = changed or values_changed
+            self._next_event = next_time if next_defined else math.inf
+            if not need_more:
+                return changed
+        raise self.fail(f"component {self.name!r}: the event iteration at t={t:.6g} s did not converge in "
+                        f"{MAX_EVENT_ITERATIONS} rounds of {self._prefix}"
+                        f"{'NewDiscreteStates' if self.fmi_major == 2 else 'UpdateDiscreteStates'}")
+
+    def _handle_event(self, t: float, kind: str) -> None:
+        """The FMU is at time t with its states set: event mode, iteration, back to continuous time."""
+        inst = self.instance
+        self.n_events[kind] += 1
+        self._status(self._enter_event(inst), "EnterEventMode")
+        self._event_iteration(t)
+        self._status(self._enter_ct(inst), "EnterContinuousTimeMode")
+        self._refresh_states()
+        self._cvode_needs_reset = True
+
+    # -- inputs ---------------------------------------------------------------------------------
+    def write_inputs(self) -> None:
+        if getattr(self, "_mode", None) != "continuous":
+            super().write_inputs()   # initialization mode: everything may be set
+            return
+        discrete_changed = any(len(self.in_buf[k]) and not np.array_equal(self.in_buf[k], self._last_discrete_in[k])
+                               for k in ("int", "bool"))
+        if discrete_changed:
+            # discrete inputs may only change in event mode: a change at a communication point is an event
+            self.n_events["input"] += 1
+            self._status(self._enter_event(self.instance), "EnterEventMode")
+            super().write_inputs()
+            self._event_iteration(self.sim_time)
+            self._status(self._enter_ct(self.instance), "EnterContinuousTimeMode")
+            for k in ("int", "bool"):
+                self._last_discrete_in[k][:] = self.in_buf[k]
+            self._refresh_states()
+            self._cvode_needs_reset = True
+        else:
+            self._write_real_inputs()
+        if self.solver == "cvode" and len(self._last_real_in) and \
+                not np.array_equal(self.in_buf["real"], self._last_real_in):
+            self._last_real_in[:] = self.in_buf["real"]
+            self._cvode_needs_reset = True   # the right-hand side jumped: restart the multistep history
+        if self.nz and (discrete_changed or len(self._last_real_in)):
+            # an input may move an event indicator across zero: that is not a crossing in time
+            self._status(self._get_z(self.instance, self._pz, self.nz), "GetEventIndicators")
+            np.greater(self.z, 0.0, out=self.zpos)
+
+    # -- stepping -------------------------------------------------------------------------------
+    def do_step(self, t: float, h: float) -> None:
+        t_end = t + h
+        if self._dt is None:
+            self._dt = h / DEFAULT_SUBSTEPS
+        eps = 1e-12 * max(1.0, abs(t_end))
+        time = t
+        events_here = 0
+        integrate = self._integrate_rk4 if self.solver == "rk4" else self._integrate_cvode
+        while True:
+            te = self._next_event
+            if te <= time + eps:
+                # a time event now (also one at the end of the step: outputs are read after it)
+                events_here += 1
+                if events_here > MAX_EVENTS_PER_INSTANT:
+                    raise self.fail(f"component {self.name!r}: more than {MAX_EVENTS_PER_INSTANT} events at "
+                                    f"t={time:.6g} s (nextEventTime does not advance)")
+                self._status(self._set_time(self.instance, time), "SetTime")
+                self._handle_event(time, "time")
+                continue
+            if time >= t_end - eps:
+                break
+            target = te if te < t_end - eps else t_end
+            reached, kind = integrate(time, target)
+            if reached > time:
+                events_here = 0
+            time = reached
+            if kind is not None:
+                events_here += 1
+                if events_here > MAX_EVENTS_PER_INSTANT:
+                    raise self.fail(f"component {self.name!r}: more than {MAX_EVENTS_PER_INSTANT} {kind} events at "
+                                    f"t={time:.6g} s (the event indicators chatter)")
+                self._handle_event(time, kind)
+        self.sim_time = t_end
+
+    def _derivatives(self, t: float, x_ptr, k_ptr) -> int:
+        inst = self.instance
+        return self._set_time(inst, t) | self._set_x(inst, x_ptr, self.nx) | self._get_dx(inst, k_ptr, self.nx)
+
+    def _rk4(self, ta: float, dt: float, x_in: np.ndarray, x_in_ptr, x_out: np.ndarray, x_out_ptr) -> None:
+        """One classical RK4 step from (ta, x_in) to x_out; the FMU is left at (ta + dt, x_out)."""
+        k1, k2, k3, k4 = self.k1, self.k2, self.k3, self.k4
+        p1, p2, p3, p4 = self._pk
+        xs, pxs = self.xs, self._pxs
+        half = 0.5 * dt
+        st = self._derivatives(ta, x_in_ptr, p1)
+        np.multiply(k1, half, out=xs)
+        xs += x_in
+        st |= self._derivatives(ta + half, pxs, p2)
+        np.multiply(k2, half, out=xs)
+        xs += x_in
+        st |= self._derivatives(ta + half, pxs, p3)
+        np.multiply(k3, dt, out=xs)
+        xs += x_in
+        st |= self._derivatives(ta + dt, pxs, p4)
+        # x_out = x_in + dt/6 (k1 + 2 k2 + 2 k3 + k4)
+        k2 += k3
+        k2 *= 2.0
+        k2 += k1
+        k2 += k4
+        k2 *= dt / 6.0
+        np.add(x_in, k2, out=x_out)
+        inst = self.instance
+        st |= self._set_time(inst, ta + dt) | self._set_x(inst, x_out_ptr, self.nx)
+        if st > 1:
+            self._check(st, self._prefix + "GetDerivatives/SetContinuousStates", f" (t={ta:.6g} s)")
+
+    def _crossed(self) -> bool:
+        """Read the indicators at the FMU's current point: has any changed domain since zpos?"""
+        self._status(self._get_z(self.instance, self._pz, self.nz), "GetEventIndicators")
+        np.greater(self.z, 0.0, out=self.ztmp)
+        return bool(np.any(self.ztmp != self.zpos))
+
+    def _completed_step(self, t: float) -> bool:
+        st = self._completed(self.instance, 1, *self._completed_refs)
+        self._status(st, "CompletedIntegratorStep")
+        if self._term_flag.value:
+            raise self.fail(f"component {self.name!r} asked to terminate the simulation at t={t:.6g} s"
+                            f"{self._last_message()}")
+        return bool(self._enter_flag.value)
+
+    def _integrate_rk4(self, ta: float, tb: float) -> tuple[float, str | None]:
+        """Fixed substeps from ta to tb; stops early at a state or step event. Returns (time, event kind)."""
+        n = max(1, math.ceil((tb - ta) / self._dt - 1e-9))
+        span = tb - ta
+        x, px, xa, pxa = self.x, self._px, self.xa, self._pxa
+        nz = self.nz
+        for i in range(n):
+            t0 = ta + span * i / n
+            t1 = tb if i == n - 1 else ta + span * (i + 1) / n
+            if self.nx:
+                xa[:] = x
+                self._rk4(t0, t1 - t0, xa, pxa, x, px)
+            else:
+                self._status(self._set_time(self.instance, t1), "SetTime")
+            self.n_substeps += 1
+            if nz and self._crossed():
+                t_event = self._locate(t0, t1)
+                self._completed_step(t_event)
+                return t_event, "state"
+            if self._completed_step(t1):
+                return t1, "step"
+        return tb, None
+
+    def _locate(self, t0: float, t1: float) -> float:
+        """Bisect [t0, t1] (states xa at t0) to the first domain change; leave the FMU right of it."""
+        xa, pxa, xhi, pxhi, xs = self.xa, self._pxa, self.xhi, self._pxhi, self.x
+        xhi[:] = self.x
+        lo, hi = t0, t1
+        tol = max(1e-12, 4 * np.finfo(float).eps * abs(t1))
+        for _ in range(200):
+            if hi - lo <= tol:
+                break
+            mid = 0.5 * (lo + hi)
+            if self.nx:
+                self._rk4(t0, mid - t0, xa, pxa, xs, self._px)
+            else:
+                self._status(self._set_time(self.instance, mid), "SetTime")
+            if self._crossed():
+                hi = mid
+                xhi[:] = xs
+            else:
+                lo = mid
+        self.x[:] = xhi
+        inst = self.instance
+        self._status(self._set_time(inst, hi) | self._set_x(inst, self._px, self.nx), "SetTime/SetContinuousStates")
+        return hi
+
+    # -- CVODE ----------------------------------------------------------------------------------
+    def _make_cvode(self, t: float):
+        from fmpy.sundials import CVodeSolver
+
+        inst = self.instance
+        nx = self.nx
+
+        def get_x(ptr, n):
+            self._cb_status(self._get_x(inst, ptr, n), "GetContinuousStates")
+
+        def set_x(ptr, n):
+            self._cb_status(self._set_x(inst, ptr, n), "SetContinuousStates")
+
+        def get_dx(ptr, n):
+            self._cb_status(self._get_dx(inst, ptr, n), "GetDerivatives")
+
+        def get_z(ptr, n):
+            if n:
+                self._cb_status(self._get_z(inst, ptr, n), "GetEventIndicators")
+
+        def get_nominals(ptr, n):
+            self._cb_status(self._get_nominals(inst, ptr, n), "GetNominalsOfContinuousStates")
+
+        def set_time(tt):
+            self._cb_status(self._set_time(inst, tt), "SetTime")
+
+        self._cb_error = None
+        solver = CVodeSolver(nx=nx, nz=self.nz, get_x=get_x, set_x=set_x, get_dx=get_dx, get_z=get_z,
+                             get_nominals=get_nominals, set_time=set_time, input=_NoInput, startTime=t,
+                             relativeTolerance=self.options.tolerance, maxNumSteps=100000)
+        try:
+            from fmpy.sundials.libraries import sundials_cvode
+            stop = sundials_cvode.CVodeSetStopTime
+            stop.argtypes = [c_void_p, c_double]
+            stop.restype = c_int
+            self._cvode_stop = stop
+        except (ImportError, AttributeError):
+            self._cvode_stop = None
+        self._cvode_needs_reset = False
+        return solver
+
+    def _cb_status(self, status: int, function: str) -> None:
+        if status > 1 and self._cb_error is None:
+            self._cb_error = (status, function)
+
+    def _integrate_cvode(self, ta: float, tb: float) -> tuple[float, str | None]:
+        if self._cvode is None:
+            self._cvode = self._make_cvode(ta)
+        elif self._cvode_needs_reset:
+            self._cvode.reset(ta)
+            self._cvode_needs_reset = False
+        if self._cvode_stop is not None:
+            self._cvode_stop(self._cvode.cvode_mem, tb)
+        try:
+            _, roots, t_ret = self._cvode.step(ta, tb)
+            state_event = bool(np.any(roots))   # (a positive flag may also mean "reached tstop")
+        except Exception as exc:   # CVODE failure (too much work, convergence, error test)
+            raise self.fail(f"component {self.name!r}: CVODE failed between t={ta:.6g} s and {tb:.6g} s: {exc}") from None
+        if self._cb_error is not None:
+            status, function = self._cb_error
+            self._cb_error = None
+            self._check(status, self._prefix + function)
+        if not state_event and abs(t_ret - tb) <= 1e-12 * max(1.0, abs(tb)):
+            t_ret = tb
+        inst = self.instance
+        self.n_substeps += 1
+        # CVODE's last right-hand side was not necessarily at t_ret: put the FMU there
+        self._status(self._set_time(inst, t_ret) | self._set_x(inst, self._px, self.nx), "SetTime/SetContinuousStates")
+        if state_event:
+            self._completed_step(t_ret)
+            return t_ret, "state"
+        if self._completed_step(t_ret):
+            return t_ret, "step"
+        return t_ret, None
+
+    # -- metadata -------------------------------------------------------------------------------
+    def provenance(self) -> dict:
+        md = self.info.model_description
+        entry = {
+            "fmu": str(self.info.path),
+            "model_name": md.modelName,
+            "fmi_version": md.fmiVersion,
+            "guid" if self.fmi_major == 2 else "instantiation_token": md.guid,
+            "generation_tool": md.generationTool,
+            "interface": "model exchange",
+            "solver": self.solver,
+        }
+        if self.solver == "rk4":
+            entry["solver_step"] = self._dt   # None: communication step / DEFAULT_SUBSTEPS
+            if self._dt is None:
+                entry["substeps_per_step"] = DEFAULT_SUBSTEPS
+        else:
+            entry["tolerance"] = self.options.tolerance
+        return entry
+
+
+class Fmi2MeComponent(_MeMixin, Fmi2Component):
+    """An FMI 2.0 Model Exchange FMU integrated by the master."""
+
+    _prefix = "fmi2"
+
+    def __init__(self, name: str, info: FmuInfo, options: AdapterOptions | None = None) -> None:
+        options = options or AdapterOptions()
+        super().__init__(name, info, logging_on=options.logging)
+        self._me_init(options)
+
+    def instantiate(self, start_time: float, stop_time: float) -> None:
+        from fmpy import calloc, extract, free
+        from fmpy.fmi2 import FMU2Model, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, \
+            fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2EventInfo
+
+        md = self.info.model_description
+        extract(str(self.info.path), unzipdir=str(self._unzip_dir))
+        self.fmu = FMU2Model(guid=self.info.token, unzipDirectory=str(self._unzip_dir),
+                             modelIdentifier=md.modelExchange.modelIdentifier, instanceName=self.name)
+
+        def logger(env, instance_name, status, category, message):
+            self._record_message(status, (category or b"").decode(errors="replace"),
+                                 (message or b"").decode(errors="replace"))
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+            addLoggerProxy(byref(callbacks))
+        except Exception:
+            pass
+        self._callbacks = callbacks
+        try:
+            self.fmu.instantiate(callbacks=callbacks, loggingOn=self.logging_on)
+        except Exception as exc:
+            raise self.fail(f"component {self.name!r}: fmi2Instantiate (Model Exchange) failed"
+                            f"{self._last_message()} ({exc})") from exc
+        self.instance = self.fmu.component
+        self._state = "instantiated"
+        # the co-simulation adapter's I/O set-up looks up fmi2DoStep, which an ME FMU does not have
+        self._fn = dict(self.fmu._functions)
+        self._fn.setdefault("fmi2DoStep", None)
+        self._check(self._fn["fmi2SetupExperiment"](self.instance, 0, 0.0, start_time, 1, stop_time),
+                    "fmi2SetupExperiment")
+        self.sim_time = start_time
+        self._event_info = fmi2EventInfo()
+        self._event_info_ref = byref(self._event_info)
+        self._new_discrete = self._fn["fmi2NewDiscreteStates"]
+        self._bind_me_functions()
+        self._allocate(md.numberOfContinuousStates, md.numberOfEventIndicators)
+
+    def _update_discrete(self):
+        ei = self._event_info
+        self._status(self._new_discrete(self.instance, self._event_info_ref), "NewDiscreteStates")
+        return (bool(ei.newDiscreteStatesNeeded), bool(ei.terminateSimulation),
+                bool(ei.valuesOfContinuousStatesChanged), bool(ei.nextEventTimeDefined), float(ei.nextEventTime))
+
+    def exit_initialization(self) -> None:
+        super().exit_initialization()
+        self._after_exit_initialization()
+
+    def _write_real_inputs(self) -> None:
+        inst = self.instance
+        for fn, vrs, n, p, kind in self._writes:
+            if kind == "real":
+                status = fn(inst, vrs, n, p)
+                if status > 1:
+                    self._check(status, "fmi2SetReal", f" ({', '.join(v.name for v in self.in_vars[kind])})")
+
+
+class Fmi3MeComponent(_MeMixin, Fmi3Component):
+    """An FMI 3.0 Model Exchange FMU integrated by the master."""
+
+    _prefix = "fmi3"
+
+    def __init__(self, name: str, info: FmuInfo, options: AdapterOptions | None = None) -> None:
+        options = options or AdapterOptions()
+        super().__init__(name, info, logging_on=options.logging)
+        self._me_init(options)
+
+    def instantiate(self, start_time: float, stop_time: float) -> None:
+        from fmpy import extract
+        from fmpy.fmi3 import FMU3Model
+
+        md = self.info.model_description
+        extract(str(self.info.path), unzipdir=str(self._unzip_dir))
+        self.fmu = FMU3Model(guid=self.info.token, unzipDirectory=str(self._unzip_dir),
+                             modelIdentifier=md.modelExchange.modelIdentifier, instanceName=self.name)
+
+        def log_message(env, status, category, message):
+            self._record_message(status, (category or b"").decode(errors="replace"),
+                                 (message or b"").decode(errors="replace"))
+
+        try:
+            self.fmu.instantiate(loggingOn=self.logging_on, logMessage=log_message)
+        except Exception as exc:
+            raise self.fail(f"component {self.name!r}: fmi3InstantiateModelExchange failed"
+                            f"{self._last_message()} ({exc})") from exc
+        self.instance = self.fmu.component
+        self._fn = dict(self.fmu._functions)
+        self._state = "instantiated"
+        self._start_time = start_time
+        self._stop_time = stop_time
+        self.sim_time = start_time
+        # used by the co-simulation adapter's I/O set-up (its fmi3DoStep arguments)
+        self._event_needed = c_bool(False)
+        self._terminate_flag = c_bool(False)
+        self._early_return = c_bool(False)
+        self._last_time = c_double(0.0)
+        self._flags = [c_bool(False) for _ in range(5)]
+        self._next_time = c_double(0.0)
+        self._update_refs = tuple(byref(b) for b in self._flags) + (byref(self._next_time),)
+        self._update = self._fn["fmi3UpdateDiscreteStates"]
+        self._bind_me_functions()
+        counts = []
+        for what in ("ContinuousStates", "EventIndicators"):
+            n = c_size_t(0)
+            self._check(self._fn[f"fmi3GetNumberOf{what}"](self.instance, byref(n)), f"fmi3GetNumberOf{what}")
+            counts.append(n.value)
+        self._allocate(*counts)
+
+    def _update_discrete(self):
+        # fmi3UpdateDiscreteStates(instance, discreteStatesNeedUpdate, terminateSimulation,
+        #   nominalsOfContinuousStatesChanged, valuesOfContinuousStatesChanged, nextEventTimeDefined, nextEventTime)
+        self._status(self._update(self.instance, *self._update_refs), "UpdateDiscreteStates")
+        need, term, _nominals, values, defined = (b.value for b in self._flags)
+        return need, term, values, defined, self._next_time.value
+
+    def exit_initialization(self) -> None:
+        super().exit_initialization()
+        self._after_exit_initialization()
+
+    def _write_real_inputs(self) -> None:
+        inst = self.instance
+        for fn, vrs, n, p, kind in self._writes:
+            if kind == "real":
+                status = fn(inst, vrs, n, p, n)
+                if status > 1:
+                    self._check(status, "fmi3SetFloat64", f" ({', '.join(v.name for v in self.in_vars[kind])})")
+
+
+def parse_adapter_keys(name: str, table: dict, spec: Any, problems: list[str]) -> None:
+    """The system-file keys of the adapter (interface, ME solver, isolation watchdog) into a ComponentSpec."""
+    if "interface" in table:
+        value = table["interface"]
+        if value not in INTERFACES:
+            problems.append(f"components.{name}.interface = {value!r} is not known (use \"cs\" for co-simulation "
+                            "or \"me\" for Model Exchange under the master's solver)")
+        else:
+            spec.interface = value
+    if "solver" in table:
+        value = table["solver"]
+        if value not in SOLVERS:
+            problems.append(f"components.{name}.solver = {value!r} is not known (use \"rk4\" for fixed substeps "
+                            "or \"cvode\" for the adaptive CVODE)")
+        else:
+            spec.solver = value
+    for key, what in (("solver_step", "the rk4 substep in seconds"), ("tolerance", "CVODE's relative tolerance"),
+                      ("timeout", "the watchdog time in seconds")):
+        if key not in table:
+            continue
+        value = table[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+            problems.append(f"components.{name}.{key} must be a positive number ({what}), got {value!r}")
+        else:
+            setattr(spec, key, float(value))
+    if "timeout" in table and not table.get("isolate", False):
+        problems.append(f"components.{name}.timeout only applies with isolate = true (the watchdog of the "
+                        "child process); add isolate = true or remove it")
