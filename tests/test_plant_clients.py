@@ -88,3 +88,32 @@ def test_libcosimpy_fmi2(reference):
         rows.append(obs.last_real_values(idx, vrs))
     rows = np.array(rows)
     _check(reference[1:, 0], rows.T, reference[1:])
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_cosim_run_matches(version, reference, tmp_path):
+    import cosim
+
+    params = {k: v for k, v in START.items() if k not in ("manoeuvre_ax", "road_front_left")}
+    system = tmp_path / "plant.toml"
+    system.write_text(f"""
+[experiment]
+start = 0.0
+stop = {N * H}
+step = {H}
+
+[components.plant]
+fmu = "builtin:cabin_plant"
+fmi_version = "{version}"
+parameters = {{ {", ".join(f"{k} = {v}" for k, v in params.items())} }}
+
+[[inputs]]
+constant = {START["manoeuvre_ax"]}
+to = "plant.manoeuvre_ax"
+
+[outputs]
+variables = [{", ".join(f'"plant.{n}"' for n in SIGNALS)}]
+""")
+    df = cosim.load_system(system).run().df
+    assert len(df) == N + 1
+    _check(df.index.to_numpy(), [df[f"plant.{n}"].to_numpy() for n in SIGNALS], reference)
