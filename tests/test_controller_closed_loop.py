@@ -276,3 +276,50 @@ def test_damper_compensation_reduces_heave_pitch_leakage(tmp_path):
     r_comp = comp[2, 0] / comp[0, 0]
     print(f"heave->pitch leakage: paper controller {r_base:.4f}, with damper compensation {r_comp:.4f}")
     assert r_comp < r_base
+
+
+# --------------------------------------------------------------------------------------------- other masters
+
+@pytest.mark.parametrize("fmi_version", ["2.0", "3.0"])
+def test_ecospy_runs_the_closed_loop_like_cosim(tmp_path, fmi_version):
+    """Same braking run in ecospy and in cosim (Jacobi: ecospy exchanges values after all models stepped)."""
+    ecospy = pytest.importorskip("ecospy")
+    from controller.registry import cabin_controller
+    from fmus.registry import cabin_plant
+
+    stop, n_brake = 5.0, 501          # braking from t = 0.501 s, as step_signal(0.5005, ...) on the 1 ms grid
+    sig = ["plant.cabin_pitch", "plant.chassis_pitch", "plant.stroke_fl", "plant.stroke_rr", "ctl.force_cmd_fl",
+           "ctl.force_cmd_rr", "ctl.uA_pitch"]
+    ss = ecospy.EcosSimulationStructure()
+    ss.add_model("plant", str(cabin_plant(fmi_version)))
+    ss.add_model("ctl", str(cabin_controller(fmi_version)))
+    for n in SENSORS:
+        ss.make_real_connection(f"plant::{n}", f"ctl::{n}")
+    for c in CORNERS:
+        ss.make_real_connection(f"ctl::force_cmd_{c}", f"plant::force_cmd_{c}")
+    sim = ecospy.EcosSimulation(structure=ss, step_size=H)
+    rows = []
+    try:
+        sim.init()
+        rows.append([sim.get_real(s.replace(".", "::")) for s in sig])
+        for k in range(int(round(stop / H))):
+            if k == n_brake:
+                sim.set_real("plant::manoeuvre_ax", -5.0)
+            sim.step(1)
+            rows.append([sim.get_real(s.replace(".", "::")) for s in sig])
+        assert sim.get_time() == pytest.approx(stop)
+        sim.terminate()
+    finally:
+        sim.free()
+    eco = np.array(rows)
+    df = run(tmp_path, "cosim", stop=stop, signals={"plant.manoeuvre_ax": step_signal(0.5005, -5.0, stop)},
+             outputs=sig, algorithm="jacobi", fmi_version=fmi_version)
+    ref = df[sig].to_numpy()
+    assert ref.shape == eco.shape
+    span = np.max(np.abs(ref), axis=0)
+    dev = np.max(np.abs(eco - ref), axis=0) / span
+    print(f"ecospy vs cosim (FMI {fmi_version}, Jacobi): max deviation / signal range = "
+          + ", ".join(f"{s} {d:.1e}" for s, d in zip(sig, dev)))
+    assert np.all(dev < 1e-3)
+    rel = eco[:, 0] - eco[:, 1]
+    assert abs(rel[-1]) < 5e-3 and np.max(np.abs(rel)) > 5e-3   # ecospy sees the same braking response
