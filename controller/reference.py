@@ -66,7 +66,7 @@ class ReferenceController:
     def __post_init__(self):
         p = self.params
         if not (0.0 < p.lowpass_cutoff_hz * self.sample_time < 0.5 or p.lowpass_cutoff_hz <= 0.0):
-            raise ValueError("lowpass_cutoff_hz must be below the Nyquist frequency 0.5/sample_time")
+            raise ValueError("lowpass_cutoff_hz must be below the Nyquist frequency 0.5 / sample_time")
         self.P = stroke_to_modal_matrix(p)
         self.Gt = spring_compensation_matrix(p)
         self.A = allocation_matrix(p)[:, :3]

@@ -166,20 +166,43 @@ def test_outputs_hold_between_steps(fmu):
         sl.close()
 
 
-@pytest.mark.parametrize("bad_step", [2e-3, 5e-4, 1.5e-3])
-def test_rejects_other_communication_step(fmu, bad_step):
+@pytest.mark.parametrize("bad_step, expected", [(2e-3, "sample_time"), (5e-4, "integer multiple"),
+                                                (1.5e-3, "integer multiple")])
+def test_rejects_other_communication_step(fmu, bad_step, expected):
+    from fmus.toolchain.runner import FmuRunner
     version, path = fmu
-    sl = Slave(path, version)
-    try:
-        sl.exit_init()
-        with pytest.raises(Exception) as exc:
-            sl.step(bad_step)
-        assert "Error" in str(exc.value) or "error" in str(exc.value).lower()
-    finally:
-        try:
-            sl.close()
-        except Exception:
-            pass
+    with FmuRunner(path) as r:
+        r.initialize()
+        r.step(H)                      # the right step works
+        with pytest.raises(Exception):
+            r.step(bad_step)
+        errors = r.errors()
+        print(f"FMI {version}, step {bad_step}: {errors}")
+        assert any(expected in e for e in errors)
+
+
+def test_fmu_state_roundtrip(fmu):
+    """Get/set FMU state (declared in the model description) restores filter and integrator states."""
+    from fmus.toolchain.runner import FmuRunner
+    version, path = fmu
+    rng = np.random.default_rng(2)
+    x = _random_inputs(rng, 200)
+    with FmuRunner(path) as r:
+        r.initialize()
+        for k in range(100):
+            r.set(**dict(zip(INPUTS, x[k])))
+            r.step(H)
+        blob = r.snapshot()
+        first = []
+        for k in range(100, 200):
+            r.set(**dict(zip(INPUTS, x[k])))
+            r.step(H)
+            first.append(r.get(*OUTPUTS))
+        r.restore(blob)
+        for k in range(100, 200):
+            r.set(**dict(zip(INPUTS, x[k])))
+            r.step(H)
+            assert r.get(*OUTPUTS) == first[k - 100]
 
 
 def test_rejects_lowpass_above_nyquist(fmu):

@@ -62,15 +62,16 @@ int ctl_setup(const CtlParams *p, CtlMatrices *mx, char *err, size_t err_len)
     int i, j, k;
 
     if (!(p->l_f > 0 && p->l_r > 0 && p->b_l > 0 && p->b_r > 0)) {
-        snprintf(err, err_len, "geometry l_f, l_r, b_l, b_r must all be > 0");
+        snprintf(err, err_len, "parameters 'l_f', 'l_r', 'b_l', 'b_r' must all be > 0");
         return -1;
     }
     if (!(p->sample_time > 0)) {
-        snprintf(err, err_len, "sample_time must be > 0 (got %g)", p->sample_time);
+        snprintf(err, err_len, "parameter 'sample_time' must be > 0 (got %g)", p->sample_time);
         return -1;
     }
     if (p->lowpass_cutoff_hz > 0 && !(p->lowpass_cutoff_hz * p->sample_time < 0.5)) {
-        snprintf(err, err_len, "lowpass_cutoff_hz = %g must be below the Nyquist frequency %g Hz",
+        snprintf(err, err_len, "parameter 'lowpass_cutoff' = %g Hz must be below the Nyquist frequency "
+                 "0.5/sample_time = %g Hz",
                  p->lowpass_cutoff_hz, 0.5 / p->sample_time);
         return -1;
     }
