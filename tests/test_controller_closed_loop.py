@@ -234,13 +234,13 @@ MODAL_OUT = ["plant.cabin_accel_z", "plant.cabin_roll_accel", "plant.cabin_pitch
 TEST_INPUTS = ["ctl.test_force_heave", "ctl.test_moment_roll", "ctl.test_moment_pitch"]
 
 
-def io_step_matrix(tmp_path, amplitude, ctl=None, tag=""):
+def io_step_matrix(tmp_path, amplitude, ctl=None, plant=None, tag=""):
     """3x3 matrix of peak modal accelerations x modal mass; column j = response to a step on input j."""
     stop = 2.0
     M = design.modal_mass(P)
     out = np.zeros((3, 3))
     for j, target in enumerate(TEST_INPUTS):
-        df = run(tmp_path, f"io{tag}{j}{int(amplitude)}", stop=stop, ctl=ctl,
+        df = run(tmp_path, f"io{tag}{j}{int(amplitude)}", stop=stop, ctl=ctl, plant=plant,
                  signals={target: step_signal(0.5005, amplitude, stop)}, outputs=MODAL_OUT + ["plant.stroke_*"])
         w = window(df, 0.5, stop)
         acc = w[MODAL_OUT].to_numpy()
@@ -268,14 +268,21 @@ def test_modal_step_moves_mainly_its_own_mode(tmp_path, amplitude):
     assert ratio[1, 0] < 1e-3 and ratio[1, 2] < 1e-3 and ratio[0, 1] < 1e-3 and ratio[2, 1] < 1e-3
 
 
-def test_damper_compensation_reduces_heave_pitch_leakage(tmp_path):
-    """DOMAIN §1.5-4: the uncompensated d_s G~_s qdot (1600 N s/m) is the heave<->pitch leakage."""
+def test_heave_pitch_leakage_comes_from_passive_damping(tmp_path):
+    """DOMAIN §1.5-4: the uncompensated d_s G~_s qdot (0.4 d_s = 1600 N s/m) is the heave<->pitch leakage.
+
+    With d_s = 0 the leakage almost vanishes; compensating the damper terms through the 10 Hz actuators
+    removes only part of it (the passive damper acts at once, the compensation lags).
+    """
     base = io_step_matrix(tmp_path, 1000.0, tag="b")
     comp = io_step_matrix(tmp_path, 1000.0, ctl={"compensate_damping": True}, tag="c")
-    r_base = base[2, 0] / base[0, 0]
-    r_comp = comp[2, 0] / comp[0, 0]
-    print(f"heave->pitch leakage: paper controller {r_base:.4f}, with damper compensation {r_comp:.4f}")
-    assert r_comp < r_base
+    no_damper = io_step_matrix(tmp_path, 1000.0, ctl={"d_s": 0.0}, plant={"active_damper_rate": 0.0}, tag="z")
+    leak = {k: (m[2, 0] / m[0, 0], m[0, 2] / m[2, 2]) for k, m in
+            (("d_s = 4000 (paper)", base), ("d_s = 4000 + damper compensation", comp), ("d_s = 0", no_damper))}
+    for k, (hp, ph) in leak.items():
+        print(f"{k:34s}: heave->pitch {hp:.4f}, pitch->heave {ph:.4f}")
+    assert leak["d_s = 0"][0] < 0.5 * leak["d_s = 4000 (paper)"][0]
+    assert leak["d_s = 4000 + damper compensation"][0] < leak["d_s = 4000 (paper)"][0]
 
 
 # --------------------------------------------------------------------------------------------- other masters
