@@ -330,7 +330,7 @@ class IsolatedComponent(Component):
             try:
                 self._call("terminate", timeout=min(self.timeout, 10.0))
                 self.sock.sendall(_HEADER.pack(1, EXIT))
-            except (CosimError, OSError):
+            except Exception:   # the run's own error is what matters; free the child anyway
                 pass
         if self.proc is not None and self.proc.poll() is None:
             try:
@@ -372,7 +372,7 @@ class _Child:
         self.in_shm: dict[str, np.ndarray] = {}
 
     def send(self, kind: int, payload: object = None) -> None:
-        body = b"" if payload is None else pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
+        body = b"" if kind == OK else pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
         self.sock.sendall(_HEADER.pack(len(body) + 1, kind) + body)
 
     def recv_exact(self, n: int) -> bytes | None:

@@ -421,6 +421,7 @@ class _MeMixin:
     def _integrate_cvode(self, ta: float, tb: float) -> tuple[float, str | None]:
         if self._cvode is None:
             self._cvode = self._make_cvode(ta)
+            self._cvode_x = np.ctypeslib.as_array(self._cvode.px, (self._cvode.nx,))
         elif self._cvode_needs_reset:
             self._cvode.reset(ta)
             self._cvode_needs_reset = False
@@ -440,7 +441,11 @@ class _MeMixin:
         inst = self.instance
         self.n_substeps += 1
         # CVODE's last right-hand side was not necessarily at t_ret: put the FMU there
-        self._status(self._set_time(inst, t_ret) | self._set_x(inst, self._px, self.nx), "SetTime/SetContinuousStates")
+        status = self._set_time(inst, t_ret)
+        if self.nx:
+            status |= self._set_x(inst, self._cvode.px, self.nx)
+            self.x[:] = self._cvode_x
+        self._status(status, "SetTime/SetContinuousStates")
         if state_event:
             self._completed_step(t_ret)
             return t_ret, "state"
