@@ -191,27 +191,39 @@ def skyhook_damping_ratios(p: CabinParameters) -> np.ndarray:
     return skyhook_gains(p) / (2.0 * np.sqrt(total_modal_stiffness(p) * modal_mass(p)))
 
 
-def characteristic_polynomials(p: CabinParameters, d_s: float | None = None) -> np.ndarray:
-    """(3, 4) coefficients of M s^3 + (d_sky + d_pass) s^2 + c s + I per mode (chassis fixed)."""
-    return np.column_stack([modal_mass(p), skyhook_gains(p) + passive_modal_damping(p, d_s),
-                            total_modal_stiffness(p), integral_gains(p)])
+def pendulum_stiffness(p: CabinParameters) -> np.ndarray:
+    """Destabilising m g h of the h*phi, h*theta entries of T (eq. 4): [0, 12 370, 12 370] N m/rad."""
+    return np.array([0.0, p.m * p.g * p.h, p.m * p.g * p.h])
 
 
-def closed_loop_poles(p: CabinParameters, d_s: float | None = None) -> dict[str, np.ndarray]:
-    """Closed-loop poles per mode with the chassis fixed, sorted by decreasing |real part| first.
+def characteristic_polynomials(p: CabinParameters, d_s: float | None = None,
+                               include_pendulum: bool = False) -> np.ndarray:
+    """(3, 4) coefficients of M s^3 + (d_sky + d_pass) s^2 + c s + I per mode (chassis fixed).
+
+    ``include_pendulum`` lowers the roll/pitch stiffness by m g h (DOMAIN §1.1).
+    """
+    c = total_modal_stiffness(p) - (pendulum_stiffness(p) if include_pendulum else 0.0)
+    return np.column_stack([modal_mass(p), skyhook_gains(p) + passive_modal_damping(p, d_s), c,
+                            integral_gains(p)])
+
+
+def closed_loop_poles(p: CabinParameters, d_s: float | None = None,
+                      include_pendulum: bool = False) -> dict[str, np.ndarray]:
+    """Closed-loop poles per mode with the chassis fixed, fastest first.
 
     Heave, Table I: d_s = 0 gives -15.96, -10.0, -0.964; d_s = 4000 gives -33.9, -4.24, -1.07.
     """
     out = {}
-    for mode, coeffs in zip(MODES, characteristic_polynomials(p, d_s)):
+    for mode, coeffs in zip(MODES, characteristic_polynomials(p, d_s, include_pendulum)):
         r = np.roots(coeffs)
         out[mode] = r[np.argsort(r.real)]
     return out
 
 
-def slowest_time_constants(p: CabinParameters, d_s: float | None = None) -> dict[str, float]:
+def slowest_time_constants(p: CabinParameters, d_s: float | None = None,
+                           include_pendulum: bool = False) -> dict[str, float]:
     """-1 / max(Re(pole)) per mode: the levelling time constant."""
-    return {k: float(-1.0 / np.max(v.real)) for k, v in closed_loop_poles(p, d_s).items()}
+    return {k: float(-1.0 / np.max(v.real)) for k, v in closed_loop_poles(p, d_s, include_pendulum).items()}
 
 
 def summary(p: CabinParameters | None = None) -> str:
@@ -235,6 +247,8 @@ def summary(p: CabinParameters | None = None) -> str:
             lines.append(f"poles d_s={d:6.0f} {mode:5s}: {np.array2string(poles, precision=4)}")
         lines.append(f"slowest tau d_s={d:.0f}: " + ", ".join(
             f"{k} {v:.2f} s" for k, v in slowest_time_constants(p, d).items()))
+        lines.append("  with the m g h pendulum term: " + ", ".join(
+            f"{k} {v:.2f} s" for k, v in slowest_time_constants(p, d, include_pendulum=True).items()))
     return "\n".join(lines)
 
 

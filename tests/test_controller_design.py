@@ -128,3 +128,11 @@ def test_reference_anti_windup_freezes_integrator():
     for _ in range(2000):
         free.step(u)
     assert free.xi[0] < xi_frozen[0] - 0.05
+
+
+def test_pendulum_term():
+    assert d.pendulum_stiffness(P)[1] == pytest.approx(12370.4, abs=1.0)   # m g h ~ 12.4 kN m/rad
+    with_pend = d.closed_loop_poles(P, 4000.0, include_pendulum=True)
+    np.testing.assert_allclose(with_pend["heave"], d.closed_loop_poles(P, 4000.0)["heave"])
+    for mode in ("roll", "pitch"):
+        assert np.all(with_pend[mode].real < 0)
