@@ -21,7 +21,7 @@ def test_eigenfrequencies_match_linear_model(configuration):
     with open_plant(configuration) as r:
         got = fmu_eigenvalues(r)
     f_ref, f_got = _osc(ref), _osc(got)
-    assert len(f_ref) == len(f_got) >= 11
+    assert len(f_ref) == len(f_got) >= 12
     np.testing.assert_allclose(f_got, f_ref, rtol=0.02)
     # in fact they agree far better than 2 %: same equations, RK4 at 0.1 ms
     np.testing.assert_allclose(f_got, f_ref, rtol=1e-5)
@@ -34,7 +34,9 @@ def test_modes_near_9_and_20_hz_reach_the_cabin():
     labels = {x["label"]: x["natural_hz"] for x in m}
     assert 8.0 < labels["front axle heave"] < 10.0
     assert 8.0 < labels["rear axle heave"] < 10.0
-    assert 8.5 < labels["front frame roll"] < 10.0  # frame torsion
+    assert 8.5 < labels["frame torsion 1"] < 10.0  # first frame torsion: roll at the mounts
+    assert 19.0 < labels["frame torsion 2"] < 21.0  # second torsion: front vs rear cab mounts
+    assert 0.9 < labels["chassis roll"] < 2.0
     assert 19.0 < labels["frame bending"] < 21.0
     # paper-derived checks: active cab modal stiffness diag(c_s G_s) = 240 kN/m, 75.3, 262 kN m/rad
     p = linear_model.default_parameters()

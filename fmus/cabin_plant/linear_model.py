@@ -14,9 +14,9 @@ import numpy as np
 
 COORDS = ("chassis heave", "chassis pitch", "front frame roll", "rear frame roll", "frame bending",
           "front axle heave", "front axle roll", "rear axle heave", "rear axle roll",
-          "cabin heave", "cabin roll", "cabin pitch")
+          "cabin heave", "cabin roll", "cabin pitch", "middle frame roll")
 NQ = len(COORDS)
-(ZC, THC, PHF, PHR, BEND, ZAF, PHAF, ZAR, PHAR, ZS, PHS, THS) = range(NQ)
+(ZC, THC, PHF, PHR, BEND, ZAF, PHAF, ZAR, PHAR, ZS, PHS, THS, PHM) = range(NQ)
 CONFIGURATIONS = {"steel": 1, "air": 2, "active": 3}
 
 
@@ -65,10 +65,11 @@ def corner_rates(p: dict) -> tuple[float, float, float, bool]:
 
 
 def matrices(p: dict):
-    """Return M, C, K (12x12) and B (12x4: actuator forces -> generalised forces)."""
+    """Return M, C, K (13x13) and B (13x4: actuator forces -> generalised forces)."""
     M = np.diag([p["chassis_mass"], p["chassis_Jy"], p["chassis_Jx_front"], p["chassis_Jx_rear"],
                  p["frame_bending_modal_mass"], p["front_axle_mass"], p["front_axle_Jx"],
-                 p["rear_axle_mass"], p["rear_axle_Jx"], p["cab_mass"], p["cab_Jx"], p["cab_Jy"]])
+                 p["rear_axle_mass"], p["rear_axle_Jx"], p["cab_mass"], p["cab_Jx"], p["cab_Jy"],
+                 p["chassis_Jx_middle"]])
     K = np.zeros((NQ, NQ))
     C = np.zeros((NQ, NQ))
 
@@ -81,7 +82,8 @@ def matrices(p: dict):
     B = np.zeros((NQ, 4))
     a_corner = []
     for i in range(4):
-        a = _e(ZS) + yc[i] * _e(PHS) - xc[i] * _e(THS) - _frame(xm[i], yc[i], PHF, psi[i])
+        section = PHF if i < 2 else PHM  # front mounts on the front section, rear on the middle
+        a = _e(ZS) + yc[i] * _e(PHS) - xc[i] * _e(THS) - _frame(xm[i], yc[i], section, psi[i])
         a_corner.append(a)
         element(a, cs, ds)
         B[:, i] = a  # actuator force: + on the cab corner, reaction on the frame mount
@@ -105,7 +107,8 @@ def matrices(p: dict):
             yt = sign * p[f"{pre}_track"] / 2
             element(_e(za) + yt * _e(pa), p[f"{pre}_tyre_rate"], p[f"{pre}_tyre_damping"])
         element(_e(sec) - _e(pa), p[f"{pre}_antiroll_rate"])
-    element(_e(PHF) - _e(PHR), p["frame_torsion_stiffness"], p["frame_torsion_damping"])
+    element(_e(PHF) - _e(PHM), p["frame_torsion_stiffness_front"], p["frame_torsion_damping"])
+    element(_e(PHM) - _e(PHR), p["frame_torsion_stiffness_rear"], p["frame_torsion_damping"])
     wb = 2 * np.pi * p["frame_bending_frequency"]
     mb = p["frame_bending_modal_mass"]
     element(_e(BEND), mb * wb**2, 2 * p["frame_bending_damping_ratio"] * mb * wb)
@@ -113,7 +116,7 @@ def matrices(p: dict):
 
 
 def state_matrix(p: dict) -> np.ndarray:
-    """A of x' = A x with x = [q (12), q' (12), actuator forces (4)], the FMU's state order."""
+    """A of x' = A x with x = [q (13), q' (13), actuator forces (4)], the FMU's state order."""
     M, C, K, B = matrices(p)
     Mi = np.linalg.inv(M)
     tau = 1.0 / (2 * np.pi * p["actuator_bandwidth"])
@@ -140,9 +143,15 @@ def modes(p: dict | None = None, **overrides) -> list[dict]:
             continue
         vel = vec[NQ:2 * NQ, k]
         ke = np.real(np.diag(M) * np.abs(vel) ** 2)
+        label = COORDS[int(np.argmax(ke))]
+        if label.endswith("frame roll"):  # sections in phase: chassis roll; else frame torsion
+            rolls = vec[[PHF, PHM, PHR], k]
+            twist = np.abs(rolls - rolls.mean()).sum() / np.abs(rolls).sum()
+            label = "frame torsion" if twist > 0.5 else "chassis roll"
+            if label == "frame torsion":
+                label += " 1" if not any(m["label"] == "frame torsion 1" for m in out) else " 2"
         out.append(dict(natural_hz=abs(s) / (2 * np.pi), damped_hz=s.imag / (2 * np.pi),
-                        damping_ratio=-s.real / abs(s), label=COORDS[int(np.argmax(ke))],
-                        eigenvalue=complex(s)))
+                        damping_ratio=-s.real / abs(s), label=label, eigenvalue=complex(s)))
     return out
 
 

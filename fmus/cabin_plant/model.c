@@ -8,18 +8,19 @@
  *   3 rear frame section roll  4 frame bending modal     5 front axle heave
  *   6 front axle roll          7 rear axle heave         8 rear axle roll
  *   9 cabin CG heave          10 cabin roll             11 cabin pitch
- * State x = [q(12), dq/dt(12), actuator forces(4)], integrated with classical RK4.
+ *  12 middle frame section roll (carries the rear cab mounts)
+ * State x = [q(13), dq/dt(13), actuator forces(4)], integrated with classical RK4.
  */
 #include <math.h>
 #include <string.h>
 #include "model_api.h"
 
-#define NQ 12
+#define NQ 13
 #define PI 3.14159265358979323846
 #define NX (2 * NQ + 4)
 
 enum { FL = 0, FR = 1, RL = 2, RR = 3 };
-enum { Q_ZC = 0, Q_THC, Q_PHF, Q_PHR, Q_BEND, Q_ZAF, Q_PHAF, Q_ZAR, Q_PHAR, Q_ZS, Q_PHS, Q_THS };
+enum { Q_ZC = 0, Q_THC, Q_PHF, Q_PHR, Q_BEND, Q_ZAF, Q_PHAF, Q_ZAR, Q_PHAR, Q_ZS, Q_PHS, Q_THS, Q_PHM };
 
 typedef struct {
     double x[NX];
@@ -35,6 +36,7 @@ typedef struct {
     double xc[4], yc[4];  /* corner position relative to S */
     double xm[4];         /* mount x relative to the chassis CG */
     double psi_m[4];      /* bending mode shape at the mounts */
+    int sec_m[4];         /* frame section (roll coordinate) of each mount */
     double x_fa, x_ra;    /* axle x relative to the chassis CG */
     double kb, cb;        /* bending modal stiffness and damping */
     double tau;           /* actuator time constant */
@@ -70,6 +72,7 @@ int model_validate_parameters(ModelContext *ctx) {
     REQUIRE_POSITIVE(chassis_mass);
     REQUIRE_POSITIVE(chassis_Jy);
     REQUIRE_POSITIVE(chassis_Jx_front);
+    REQUIRE_POSITIVE(chassis_Jx_middle);
     REQUIRE_POSITIVE(chassis_Jx_rear);
     REQUIRE_POSITIVE(front_axle_mass);
     REQUIRE_POSITIVE(rear_axle_mass);
@@ -151,6 +154,8 @@ static void derive(ModelContext *ctx) {
     for (i = 0; i < 4; i++) s->xm[i] = x_s + s->xc[i];
     s->psi_m[FL] = s->psi_m[FR] = v->bending_shape_cab_front;
     s->psi_m[RL] = s->psi_m[RR] = v->bending_shape_cab_rear;
+    s->sec_m[FL] = s->sec_m[FR] = Q_PHF;
+    s->sec_m[RL] = s->sec_m[RR] = Q_PHM;
     s->x_fa = v->chassis_cg_behind_front_axle;
     s->x_ra = v->chassis_cg_behind_front_axle - v->wheelbase;
     s->kb = v->frame_bending_modal_mass * wb * wb;
@@ -168,6 +173,7 @@ static void derive(ModelContext *ctx) {
     s->mass[Q_ZS] = v->cab_mass;
     s->mass[Q_PHS] = v->cab_Jx;
     s->mass[Q_THS] = v->cab_Jy;
+    s->mass[Q_PHM] = v->chassis_Jx_middle;
 }
 
 /* Progressive bump stop: zero inside +-free travel; beyond it the stiffness rises linearly from
@@ -233,8 +239,8 @@ static void deriv(const ModelContext *ctx, double t, const double *x, double *dx
     for (i = 0; i < 4; i++) {
         double cab = q[Q_ZS] + s->yc[i] * q[Q_PHS] - s->xc[i] * q[Q_THS];
         double cabd = qd[Q_ZS] + s->yc[i] * qd[Q_PHS] - s->xc[i] * qd[Q_THS];
-        mnt[i] = frame_at(q, s->xm[i], s->yc[i], Q_PHF, s->psi_m[i]);
-        mntd[i] = frame_at(qd, s->xm[i], s->yc[i], Q_PHF, s->psi_m[i]);
+        mnt[i] = frame_at(q, s->xm[i], s->yc[i], s->sec_m[i], s->psi_m[i]);
+        mntd[i] = frame_at(qd, s->xm[i], s->yc[i], s->sec_m[i], s->psi_m[i]);
         st[i] = cab - mnt[i];
         sr[i] = cabd - mntd[i];
         bump[i] = bumpstop_force(v, st[i]);
@@ -250,7 +256,7 @@ static void deriv(const ModelContext *ctx, double t, const double *x, double *dx
         sumF += F[i];
         mx += (h * q[Q_PHS] + s->yc[i]) * F[i];
         my += (h * q[Q_THS] - s->xc[i]) * F[i];
-        frame_force(Q, s->xm[i], s->yc[i], Q_PHF, s->psi_m[i], -(F[i] - s->f_static[i]));
+        frame_force(Q, s->xm[i], s->yc[i], s->sec_m[i], s->psi_m[i], -(F[i] - s->f_static[i]));
     }
     /* paper eq. 3 with w of eq. 4 (F_x = m a_x forward force, F_yf/F_yr split by yaw balance) */
     Q[Q_ZS] = sumF - m * v->gravity;
@@ -289,9 +295,12 @@ static void deriv(const ModelContext *ctx, double t, const double *x, double *dx
         Q[sec] += wm;
         Q[pa] -= wm;
     }
-    /* frame torsion between the sections, bending mode */
-    tors = -v->frame_torsion_stiffness * (q[Q_PHF] - q[Q_PHR]) - v->frame_torsion_damping * (qd[Q_PHF] - qd[Q_PHR]);
+    /* frame torsion between the sections (front - middle - rear), bending mode */
+    tors = -v->frame_torsion_stiffness_front * (q[Q_PHF] - q[Q_PHM]) - v->frame_torsion_damping * (qd[Q_PHF] - qd[Q_PHM]);
     Q[Q_PHF] += tors;
+    Q[Q_PHM] -= tors;
+    tors = -v->frame_torsion_stiffness_rear * (q[Q_PHM] - q[Q_PHR]) - v->frame_torsion_damping * (qd[Q_PHM] - qd[Q_PHR]);
+    Q[Q_PHM] += tors;
     Q[Q_PHR] -= tors;
     Q[Q_BEND] += -s->kb * q[Q_BEND] - s->cb * qd[Q_BEND];
     /* manoeuvre: inertial loads of the chassis and of the cab's horizontal mount forces */
@@ -299,7 +308,9 @@ static void deriv(const ModelContext *ctx, double t, const double *x, double *dx
         double L = v->wheelbase, lcf = v->chassis_cg_behind_front_axle, lcr = L - lcf;
         double mc = v->chassis_mass, hcg = v->chassis_cg_height, zm = v->cab_mount_height;
         Q[Q_THC] += -ax * (mc * (hcg - v->pitch_centre_height) + m * (zm - v->pitch_centre_height));
-        Q[Q_PHF] += ay * (mc * lcr / L * (hcg - v->roll_axis_height) + m * (zm - v->roll_axis_height));
+        /* the cab's lateral mount forces F_yf (front mounts) and F_yr (rear mounts) at mount height */
+        Q[Q_PHF] += ay * mc * lcr / L * (hcg - v->roll_axis_height) + fyf * (zm - v->roll_axis_height);
+        Q[Q_PHM] += fyr * (zm - v->roll_axis_height);
         Q[Q_PHR] += ay * (mc * lcf / L * (hcg - v->roll_axis_height));
     }
     for (i = 0; i < NQ; i++) {
@@ -422,7 +433,8 @@ static double energy(const ModelContext *ctx, const Aux *a) {
         }
         e += 0.5 * karb * (q[sec] - q[pa]) * (q[sec] - q[pa]);
     }
-    e += 0.5 * v->frame_torsion_stiffness * (q[Q_PHF] - q[Q_PHR]) * (q[Q_PHF] - q[Q_PHR]);
+    e += 0.5 * v->frame_torsion_stiffness_front * (q[Q_PHF] - q[Q_PHM]) * (q[Q_PHF] - q[Q_PHM]);
+    e += 0.5 * v->frame_torsion_stiffness_rear * (q[Q_PHM] - q[Q_PHR]) * (q[Q_PHM] - q[Q_PHR]);
     e += 0.5 * s->kb * q[Q_BEND] * q[Q_BEND];
     return e;
 }
@@ -446,7 +458,7 @@ void model_outputs(ModelContext *ctx) {
     v->cabin_pitch_rate = qd[Q_THS];
     /* chassis at the mounts: manoeuvre plus the rotation of the frame below the mount plane */
     ax_v = v->manoeuvre_ax + d_mount * a.qdd[Q_THC];
-    ay_v = v->manoeuvre_ay - d_mount * a.qdd[Q_PHF];
+    ay_v = v->manoeuvre_ay - d_mount * 0.5 * (a.qdd[Q_PHF] + a.qdd[Q_PHM]);
     v->chassis_accel_x = ax_v;
     v->chassis_accel_y = ay_v;
     /* cabin CG (held in x/y at S, Assumption 3) and driver point P: a_P = a_CG + alpha x r_P */

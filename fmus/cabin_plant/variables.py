@@ -7,7 +7,7 @@ down. Corners fl, fr, rl, rr. Every parameter records where its default comes fr
 from fmus.toolchain.variables import Boolean, Integer, Real
 
 IDENTIFIER = "cabin_plant"
-DESCRIPTION = ("Tractor chassis (heave/pitch, two-section roll with frame torsion, first frame bending "
+DESCRIPTION = ("Tractor chassis (heave/pitch, three-section roll with frame torsion, first frame bending "
                "mode, front/rear axle heave+roll, tyres) carrying a truck cabin (heave/roll/pitch, paper eq. 3) "
                "on four corners with spring, damper, bump stop and 10 Hz actuator")
 DEFAULT_EXPERIMENT = dict(startTime=0.0, stopTime=10.0, stepSize=1e-3)
@@ -97,9 +97,12 @@ VARIABLES = [
     Real("chassis_Jy", P, start=30000.0, unit="kg.m2", min=0.0, description="chassis pitch inertia about CG",
          source="assumption: DOMAIN §5 20 000 kg m2 plus the kingpin load offset"),
     Real("chassis_Jx_front", P, start=1500.0, unit="kg.m2", min=0.0,
-         description="roll inertia of the front frame section (front axle, cab mounts)",
+         description="roll inertia of the front frame section (front axle, front cab mounts)",
          source="assumption: split of DOMAIN §5 3000 kg m2 plus kingpin load"),
-    Real("chassis_Jx_rear", P, start=4500.0, unit="kg.m2", min=0.0,
+    Real("chassis_Jx_middle", P, start=1500.0, unit="kg.m2", min=0.0,
+         description="roll inertia of the middle frame section (rear cab mounts)",
+         source="assumption: split of DOMAIN §5 3000 kg m2 plus kingpin load"),
+    Real("chassis_Jx_rear", P, start=3000.0, unit="kg.m2", min=0.0,
          description="roll inertia of the rear frame section (rear axle, fifth wheel)",
          source="assumption: split of DOMAIN §5 3000 kg m2 plus kingpin load"),
     Real("wheelbase", P, start=3.6, unit="m", min=0.0, description="front to rear axle",
@@ -115,11 +118,14 @@ VARIABLES = [
     Real("pitch_centre_height", P, start=0.0, unit="m", min=0.0,
          description="pitch centre height (0 = no anti-dive: longitudinal forces at the ground)",
          source="assumption: no anti-dive"),
-    Real("frame_torsion_stiffness", P, start=3.6e6, unit="N.m/rad", min=0.0,
-         description="torsion spring between the front and rear frame sections",
-         source="derived: free-free torsion of the two sections at 9 Hz (DOMAIN §5)"),
-    Real("frame_torsion_damping", P, start=2000.0, unit="N.m.s/rad", min=0.0,
-         description="torsion damper between the frame sections", source="assumption: ~2 % damping"),
+    Real("frame_torsion_stiffness_front", P, start=9.967e6, unit="N.m/rad", min=0.0,
+         description="torsion spring between the front and middle frame sections",
+         source="derived: free-free torsion modes of the three sections at 9 and 20 Hz"),
+    Real("frame_torsion_stiffness_rear", P, start=5.700e6, unit="N.m/rad", min=0.0,
+         description="torsion spring between the middle and rear frame sections",
+         source="derived: free-free torsion modes of the three sections at 9 and 20 Hz"),
+    Real("frame_torsion_damping", P, start=3000.0, unit="N.m.s/rad", min=0.0,
+         description="torsion damper parallel to each torsion spring", source="assumption: ~2-4 % damping"),
     Real("frame_bending_modal_mass", P, start=1200.0, unit="kg", min=0.0,
          description="generalised mass of the first vertical frame bending mode",
          source="assumption: about a quarter of the frame mass (free-free beam)"),
