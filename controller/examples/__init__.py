@@ -1,0 +1,1 @@
+"""Example system files for the controller (data only)."""
