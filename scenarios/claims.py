@@ -181,7 +181,7 @@ def _roll_resonances(r: Results) -> tuple[str, bool | None, str]:
         parts.append(f"{config}: {fmt(p9)}, {fmt(p20)}")
         if config == "active_ds0":
             ok = math.isfinite(p9) and math.isfinite(p20)
-    return "; ".join(parts), ok, "peak = local PSD maximum >= 1.5x its surroundings in 6.5-12 Hz and 16-25 Hz"
+    return "; ".join(parts), ok, "peak = local PSD maximum with >= 0.5 decades prominence in 6.5-12 Hz and 16-25 Hz"
 
 
 def _roll_low_band(r: Results) -> tuple[str, bool | None, str]:

@@ -8,6 +8,7 @@ claim for that test needs (DOMAIN.md §7). Signal names are the plant interface'
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -27,8 +28,10 @@ LEVEL_FRACTION = 0.10    # [assumption] "levelled" = back within 10 % of the pea
 PSD_SEGMENT = 4.0        # s, Welch segment of the roll-acceleration PSD (0.25 Hz resolution)
 #: [assumption] "near 9 Hz" and "near 20 Hz" (paper §V-C): search bands for a PSD resonance peak.
 RESONANCE_BANDS = {"9hz": (6.5, 12.0), "20hz": (16.0, 25.0)}
-#: [assumption] a resonance = a local PSD maximum at least 1.5x (0.18 decades) above its surroundings.
-RESONANCE_PROMINENCE_DECADES = 0.18
+#: [assumption] a resonance = a local maximum of the PSD with a prominence of at least 0.5 decades
+#: (factor 3.2 above the higher of the minima on either side). The Welch estimate with 4 s segments
+#: over 30 s (~14 averages) scatters by ~0.12 decades per bin, so smaller bumps are estimation noise.
+RESONANCE_PROMINENCE_DECADES = 0.5
 
 #: Signals kept from every run for figures and reference results.
 KEY_SIGNALS = [
@@ -193,8 +196,22 @@ def _asphalt(frame: pd.DataFrame, scenario: Scenario) -> dict[str, float]:
 
 
 def evaluate(scenario: Scenario, config: Configuration, frame: pd.DataFrame) -> dict[str, float]:
-    """All metrics of one run (a result DataFrame with ``plant.*`` columns)."""
+    """All metrics of one run (a result DataFrame with ``plant.*`` columns).
+
+    A run cut short (``--stop-time``) is evaluated on the part of the window it covers, or on the
+    whole run if it ends before the window starts; ``window_clipped = 1`` then says so.
+    """
+    t = _time(frame)
+    w0, w1 = scenario.window
+    clipped = w1 > t[-1] + 1e-9
+    if clipped:
+        w1 = float(t[-1])
+        if w0 >= w1:
+            w0 = float(t[0])
+        scenario = replace(scenario, window=(w0, w1))
     out = compute_metrics(frame, prefix=P, window=scenario.window)
+    if clipped:
+        out["window_clipped"] = 1.0
     name = scenario.name
     if name.startswith("io_"):
         out.update(io_leakage(frame))

@@ -1,7 +1,7 @@
 """Reference results for the regression tests: small decimated CSVs in ``tests/data/reference/``.
 
 One CSV per (scenario, configuration): the key signals of a run of the committed system file,
-picked every 10 ms (100 Hz, plain subsampling, no filtering, so a fresh run subsampled the same way
+picked every 20 ms (50 Hz, plain subsampling, no filtering, so a fresh run subsampled the same way
 is compared like with like). Long scenarios are cut to ``Scenario.test_stop_time`` so that the
 regression tests stay short. Regenerate them **on purpose** only, after a deliberate change of a
 model, the controller or a scenario, and say why in the commit message:
@@ -27,19 +27,34 @@ import pandas as pd
 from .definitions import Configuration, Scenario, case_name, cases
 
 __all__ = ["REFERENCE_DIR", "REFERENCE_SIGNALS", "DECIMATION", "TUBE", "reference_path", "reference_stop_time",
-           "subsample", "reference_frame", "update_references", "main"]
+           "subsample", "signals_for", "reference_frame", "update_references", "main"]
 
 REFERENCE_DIR = Path(__file__).resolve().parents[1] / "tests" / "data" / "reference"
-#: Keep every 10th 1 ms sample (100 Hz).
-DECIMATION = 10
-#: Plant signals stored (plant. prefix), and the controller's modal inputs in active runs.
-REFERENCE_SIGNALS = [
-    "plant.cabin_accel_z", "plant.cabin_roll_accel", "plant.cabin_pitch_accel", "plant.driver_accel_z",
-    "plant.cabin_heave", "plant.cabin_roll", "plant.cabin_pitch", "plant.chassis_heave", "plant.chassis_roll",
-    "plant.chassis_pitch", "plant.stroke_fl", "plant.stroke_rr", "plant.bumpstop_force_fl",
-    "plant.bumpstop_force_rl", "plant.actuator_force_fl", "plant.actuator_power",
-    "controller.uC_heave", "controller.uC_roll", "controller.uC_pitch",
-]
+#: Keep every 20th 1 ms sample (50 Hz): enough to see any change of the dynamics, small files.
+DECIMATION = 20
+#: Stored signals per kind of scenario (the ones its claims rest on), to keep the files small.
+REFERENCE_SIGNALS: dict[str, list[str]] = {
+    "io": ["plant.cabin_accel_z", "plant.cabin_roll_accel", "plant.cabin_pitch_accel", "plant.cabin_heave",
+           "plant.cabin_roll", "plant.cabin_pitch", "plant.actuator_force_fl", "controller.uC_heave",
+           "controller.uC_roll", "controller.uC_pitch"],
+    "bump": ["plant.cabin_accel_z", "plant.cabin_pitch_accel", "plant.cabin_heave", "plant.cabin_pitch",
+             "plant.stroke_fl", "plant.stroke_rl", "plant.bumpstop_force_fl", "plant.actuator_force_fl"],
+    "asphalt": ["plant.driver_accel_z", "plant.driver_accel_y", "plant.cabin_roll_accel", "plant.stroke_fl",
+                "plant.actuator_force_fl"],
+    "braking": ["plant.cabin_pitch", "plant.chassis_pitch", "plant.stroke_fl", "plant.stroke_rl",
+                "plant.bumpstop_force_fl", "plant.actuator_force_fl"],
+    "dlc": ["plant.cabin_roll", "plant.chassis_roll", "plant.stroke_fl", "plant.stroke_fr",
+            "plant.actuator_force_fl"],
+}
+
+
+def signals_for(scenario: str) -> list[str]:
+    for kind in ("io", "bump", "asphalt", "braking", "dlc"):
+        if scenario.startswith(kind):
+            return REFERENCE_SIGNALS[kind]
+    raise KeyError(f"no reference signals for scenario {scenario!r}")
+
+
 #: Tube for the regression comparison [assumption]: 2 % of each signal's range plus a small absolute floor,
 #: time window 10 ms. Same inputs give bit-identical results on one machine; the tube absorbs compiler
 #: and libm differences elsewhere, and still catches any real change of the dynamics.
@@ -54,9 +69,9 @@ def reference_stop_time(scenario: Scenario) -> float:
     return scenario.test_stop_time or scenario.duration
 
 
-def subsample(df: pd.DataFrame) -> pd.DataFrame:
-    """Every ``DECIMATION``-th row of a result (time index) and the stored signals, time as a column."""
-    keep = [c for c in REFERENCE_SIGNALS if c in df.columns]
+def subsample(df: pd.DataFrame, scenario: str) -> pd.DataFrame:
+    """Every ``DECIMATION``-th row of a result (time index) and the scenario's signals, time as a column."""
+    keep = [c for c in signals_for(scenario) if c in df.columns]
     small = df[keep].iloc[::DECIMATION]
     small = small.reset_index()
     small = small.rename(columns={small.columns[0]: "time"})
@@ -70,13 +85,13 @@ def reference_frame(scenario: Scenario, config: Configuration, out: Path) -> pd.
     result = run_case(scenario, config, out, stop_time=reference_stop_time(scenario))
     if not result.complete:
         raise RuntimeError(f"{case_name(scenario.name, config.name)}: the run did not complete")
-    return subsample(result.df)
+    return subsample(result.df, scenario.name)
 
 
 def _write(frame: pd.DataFrame, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
-    frame.to_csv(tmp, index=False, float_format="%.9g")
+    frame.to_csv(tmp, index=False, float_format="%.7g")
     tmp.replace(path)
 
 
@@ -95,7 +110,7 @@ def update_references(scenarios: list[str] | None = None, configurations: list[s
             from .report import run_case
 
             result = run_case(s, c, Path(tmp), stop_time=reference_stop_time(s))
-            frame = subsample(result.df)
+            frame = subsample(result.df, s.name)
             path = reference_path(s.name, c.name, directory)
             _write(frame, path)
             written.append(path)

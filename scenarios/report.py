@@ -157,7 +157,7 @@ def summary_lines(report: Report) -> list[str]:
             m = report.metrics[(s, c)]
             if "rci" not in m:
                 continue
-            vs = f"  {reduction(air, m['rci']):+6.1f} % vs air" if air and c != "air" else ""
+            vs = f"  {-reduction(air, m['rci']):+6.1f} % vs air" if air and c != "air" else ""
             stops = f"  bump-stop contacts {m.get('bumpstop_contacts', 0):.0f}" if "bumpstop_contacts" in m else ""
             lines.append(f"  {c:<15} RCI {m['rci']:.4f} m/s^2{vs}{stops}")
     ran = [o for o in report.claims if o.verdict != "not run"]

@@ -1,0 +1,193 @@
+"""Evaluation, claims, figures and report.md on synthetic results; the CLI on a real scenario."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from scenarios import claims as cl
+from scenarios import evaluation as ev
+from scenarios.definitions import CONFIGURATIONS, SCENARIOS
+from scenarios.report import Report, finish, summary_lines
+
+
+def _frame(t: np.ndarray, **signals: np.ndarray) -> pd.DataFrame:
+    df = pd.DataFrame({f"plant.{k}": v for k, v in signals.items()}, index=pd.Index(t, name="time"))
+    return df
+
+
+def _bump_like(scale: float, stop: bool = False) -> pd.DataFrame:
+    t = np.arange(12001) * 1e-3
+    pulse = np.where(t > 5.0, np.exp(-(t - 5.0) * 2.0) * np.sin(2 * np.pi * 2.0 * (t - 5.0)), 0.0)
+    zeros = np.zeros_like(t)
+    sig = {"driver_accel_x": 0.2 * scale * pulse, "driver_accel_y": zeros, "driver_accel_z": scale * pulse,
+           "cabin_accel_z": scale * pulse, "cabin_roll_accel": zeros, "cabin_pitch_accel": 0.3 * scale * pulse,
+           "cabin_heave": 0.01 * scale * pulse, "chassis_heave": zeros, "cabin_roll": zeros, "chassis_roll": zeros,
+           "cabin_pitch": 0.002 * scale * pulse, "chassis_pitch": zeros, "actuator_power": 100 * pulse}
+    for c in ("fl", "fr", "rl", "rr"):
+        sig[f"stroke_{c}"] = 0.03 * scale * pulse
+        sig[f"bumpstop_force_{c}"] = np.where(stop & (np.abs(pulse) > 0.9), 1000.0, 0.0)
+    return _frame(t, **sig)
+
+
+def test_settling_time():
+    t = np.arange(10001) * 1e-3
+    y = np.where(t >= 2.0, (t - 2.0) * np.exp(-(t - 2.0) / 0.5), 0.0)
+    ts = ev.settling_time(t, y, 2.0, 10.0, fraction=0.1)
+    # peak at tau = 0.5 (value 0.5/e); last exceedance of 10 % of it solves tau exp(-2 tau) = 0.0184
+    tau = np.linspace(0.6, 5, 100000)
+    expect = tau[np.flatnonzero(tau * np.exp(-2 * tau) > 0.1 * 0.5 * np.exp(-1))[-1]]
+    assert ts == pytest.approx(expect, abs=2e-3)
+    assert math.isnan(ev.settling_time(t, t, 0.0, 5.0))   # still growing: not settled
+
+
+def test_io_leakage_on_synthetic_steps():
+    t = np.arange(25001) * 1e-3
+    def resp(t0):
+        return np.where(t >= t0, np.exp(-(t - t0) * 5.0), 0.0)
+    frame = _frame(t, cabin_accel_z=resp(10.0) + 0.05 * resp(20.0), cabin_roll_accel=2.0 * resp(15.0),
+                   cabin_pitch_accel=0.5 * resp(20.0) + 0.1 * resp(10.0),
+                   cabin_heave=np.zeros_like(t), chassis_heave=np.zeros_like(t))
+    m = ev.io_leakage(frame)
+    assert m["io_peak_heave_heave"] == pytest.approx(1.0)
+    assert m["io_leak_heave_pitch"] == pytest.approx(0.1 / 0.5)
+    assert m["io_leak_pitch_heave"] == pytest.approx(0.05)
+    assert m["io_leak_roll_heave"] == pytest.approx(0.0, abs=1e-9)
+    assert m["io_level_time_heave"] == 0.0
+
+
+def test_psd_peak_ignores_noise_and_finds_resonance():
+    f = np.linspace(0.25, 50, 200)
+    base = 1e-3 / f**2
+    rng = np.random.default_rng(1)
+    noisy = base * 10 ** (0.1 * rng.standard_normal(f.size))
+    assert math.isnan(ev.psd_peak(f, noisy, (16, 25)))
+    res = noisy * (1 + 30 / (1 + ((f - 9.5) / 0.4) ** 2))
+    assert ev.psd_peak(f, res, (6.5, 12)) == pytest.approx(9.5, abs=0.3)
+
+
+def test_evaluate_dispatches_per_scenario():
+    s, c = SCENARIOS["bump_20kmh"], CONFIGURATIONS["air"]
+    m = ev.evaluate(s, c, _bump_like(1.0))
+    assert m["window_start"] == s.window[0] and m["rci"] > 0
+    assert "io_leak_heave_pitch" not in m
+    m = ev.evaluate(SCENARIOS["dlc_sine_85kmh"], c, _bump_like(1.0))
+    assert "roll_overshoot" not in m     # no chassis roll in the fake: the lane-change metrics are skipped
+    t = np.arange(20001) * 1e-3
+    phiv = np.where(t > 5, np.sin(np.pi * (t - 5) / 3), 0.0) * (t < 8)
+    frame = _frame(t, driver_accel_z=0 * t, chassis_roll=0.02 * phiv, cabin_roll=0.022 * phiv)
+    m = ev.evaluate(SCENARIOS["dlc_sine_85kmh"], c, frame)
+    assert m["roll_overshoot"] == pytest.approx(0.1, rel=1e-6)
+    assert m["roll_rel_peak_fraction"] == pytest.approx(0.1, rel=1e-6)
+
+
+def _metrics_for_all_claims() -> dict:
+    r = {}
+    io = {f"io_leak_{a}_{b}": (1.0 if a == b else 0.02) for a in ("heave", "roll", "pitch")
+          for b in ("heave", "roll", "pitch")}
+    io.update(io_level_time_heave=2.9, io_level_time_roll=4.0, io_level_time_pitch=3.0)
+    r[("io_small", "active_ds4000")] = dict(io)
+    r[("io_large", "active_ds4000")] = dict(io)
+    r[("bump_20kmh", "air")] = {"rci": 0.55}
+    r[("bump_20kmh", "active_ds4000")] = {"rci": 0.37, "bumpstop_contacts": 2, "bumpstop_duration": 0.01,
+                                          "stroke_peak": 0.04}
+    r[("bump_20kmh", "active_ds0")] = {"rci": 0.8, "bumpstop_contacts": 4, "bumpstop_duration": 0.2}
+    r[("bump_30kmh", "active_ds4000")] = {"bumpstop_duration": 0.05, "stroke_peak": 0.041}
+    r[("asphalt_85kmh", "steel")] = {"rci": 0.20}
+    r[("asphalt_85kmh", "air")] = {"rci": 0.18, "roll_psd_peak_9hz": 9.5, "roll_psd_peak_20hz": math.nan,
+                                   "roll_accel_band_0p5_3hz": 0.15}
+    r[("asphalt_85kmh", "active_ds0")] = {"rci": 0.16, "roll_psd_peak_9hz": 9.5, "roll_psd_peak_20hz": 20.5}
+    r[("asphalt_85kmh", "active_ds4000")] = {"rci": 0.135, "roll_accel_band_0p5_3hz": 0.04, "power_peak": 3500.0,
+                                             "power_mean_signed": 1.0, "power_mean_positive": 80.0}
+    r[("braking_85kmh", "air")] = {"bumpstop_contacts": 3, "pitch_rel_rms_braking": 0.04,
+                                   "pitch_cabin_p2p_standstill": 0.08}
+    r[("braking_85kmh", "active_ds4000")] = {"bumpstop_contacts": 0, "pitch_rel_rms_braking": 0.005,
+                                             "pitch_cabin_p2p_standstill": 0.04}
+    for s in ("dlc_sine_85kmh", "dlc_iso3888_32kmh"):
+        r[(s, "active_ds4000")] = {"roll_overshoot": 0.1, "roll_rel_peak_fraction": 0.3, "roll_chassis_peak": 0.02}
+        r[(s, "air")] = {"roll_rel_peak_fraction": 0.8}
+    return r
+
+
+def test_claims_pass_on_paper_like_numbers():
+    outcomes = cl.check_claims(_metrics_for_all_claims())
+    verdicts = {o.claim.id: o.verdict for o in outcomes}
+    assert verdicts.pop("2b") == "info"
+    assert set(verdicts.values()) == {"PASS"}, verdicts
+    bump = next(o for o in outcomes if o.claim.id == "2")
+    assert bump.ours.startswith("32.7 %")
+
+
+def test_claims_miss_and_not_run():
+    r = _metrics_for_all_claims()
+    r[("bump_20kmh", "active_ds4000")]["rci"] = 0.50          # only 9 % better
+    r[("asphalt_85kmh", "active_ds0")]["roll_psd_peak_20hz"] = math.nan
+    r[("asphalt_85kmh", "active_ds4000")]["power_peak"] = 100.0
+    del r[("braking_85kmh", "air")]
+    verdicts = {o.claim.id: o.verdict for o in cl.check_claims(r)}
+    assert verdicts["2"] == "MISS" and verdicts["5c"] == "MISS" and verdicts["6"] == "MISS"
+    assert verdicts["8a"] == verdicts["8b"] == "not run"
+    assert cl.reduction(0.5, 0.4) == pytest.approx(20.0)
+
+
+def test_report_on_synthetic_runs(tmp_path):
+    runs = {("bump_20kmh", c): _bump_like(s, stop=(c == "active_ds0"))
+            for c, s in (("steel", 1.3), ("air", 1.0), ("active_ds0", 1.2), ("active_ds4000", 0.7))}
+    report = Report(out=tmp_path, command="test")
+    for key, df in runs.items():
+        report.runs[key] = df
+        report.metrics[key] = ev.evaluate(SCENARIOS[key[0]], CONFIGURATIONS[key[1]], df)
+    report.failed[("braking_85kmh", "air")] = "plant: simulated failure"
+    finish(report)
+    text = (tmp_path / "report.md").read_text()
+    assert "| 2 | bump 20 km/h |" in text and "✅ pass" in text
+    assert "![fig3_bump_20kmh_heave.png](fig3_bump_20kmh_heave.png)" in text
+    assert "`braking_85kmh` / `air`: plant: simulated failure" in text
+    assert "passive air springs" in text          # metrics table row
+    for name in ("fig3_bump_20kmh_heave.png", "fig4_bump_20kmh_pitch.png", "fig3b_bump_20kmh_stops.png"):
+        assert (tmp_path / name).stat().st_size > 5000
+    table = pd.read_csv(tmp_path / "metrics.csv")
+    assert len(table) == 4 and {"scenario", "configuration", "rci"} <= set(table.columns)
+    claims = json.loads((tmp_path / "claims.json").read_text())
+    assert {c["id"]: c["verdict"] for c in claims}["2"] == "PASS"
+    lines = summary_lines(report)
+    assert any("active_ds4000" in line and "-30.0 % vs air" in line for line in lines)
+    assert any("FAILED braking_85kmh/air" in line for line in lines)
+
+
+def _cosim(*args, cwd=None, timeout=300):
+    return subprocess.run([sys.executable, "-m", "cosim", *args], capture_output=True, text=True, cwd=cwd,
+                          timeout=timeout)
+
+
+def test_cli_rejects_unknown_scenario_with_a_hint():
+    proc = _cosim("scenario", "bump_20")
+    assert proc.returncode == 2
+    assert "did you mean 'bump_20kmh'" in proc.stderr and "Traceback" not in proc.stderr
+    proc = _cosim("report", "--scenario", "bump_20kmh", "--config", "activ")
+    assert proc.returncode == 2 and "unknown configuration 'activ'" in proc.stderr
+
+
+def test_main_job_bump_air_vs_active(tmp_path):
+    """The README's first command: bump at 20 km/h, RCI of air vs active printed, CSV + PNG written."""
+    out = tmp_path / "bump"
+    proc = _cosim("scenario", "bump_20kmh", "--config", "air,active_ds4000", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert "air             RCI" in proc.stdout and "active_ds4000   RCI" in proc.stdout
+    assert "% vs air" in proc.stdout and "bump 20 km/h" in proc.stdout
+    assert (out / "runs" / "bump_20kmh_air" / "result.csv").exists()
+    assert (out / "fig3_bump_20kmh_heave.png").exists() and (out / "report.md").exists()
+    assert "[2/2] bump_20kmh / active_ds4000" in proc.stderr
+
+
+def test_python_dash_m_scenarios_alias(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "scenarios", "bump", "--config", "air", "--out", str(tmp_path),
+                           "--stop-time", "2", "--quiet"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "passive air springs" in (tmp_path / "report.md").read_text()

@@ -1,0 +1,33 @@
+"""Regression: every scenario system file, run fresh, stays inside the tube around its reference.
+
+The references in tests/data/reference/ are decimated runs of the committed system files
+(scenarios/references.py). A failure means the plant, the controller, the master or a scenario changed
+its dynamics. If the change is intended, regenerate them on purpose and say why in the commit:
+
+    python -m scenarios.references        (or: cosim report --update-references)
+
+The asphalt run is cut to Scenario.test_stop_time (8 s) to keep the test short; the other scenarios
+run in full. About 40 s for all 26 cases.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from cosim.compare import assert_results_match
+from scenarios.definitions import case_name, cases
+from scenarios.references import TUBE, reference_path, reference_stop_time, subsample
+from scenarios.report import run_case
+
+CASES = cases()
+
+
+@pytest.mark.parametrize("scenario,config", CASES, ids=[case_name(s.name, c.name) for s, c in CASES])
+def test_scenario_matches_reference(scenario, config, tmp_path):
+    ref = reference_path(scenario.name, config.name)
+    assert ref.exists(), (f"no reference {ref.name}; generate it with "
+                          f"`python -m scenarios.references {scenario.name}`")
+    result = run_case(scenario, config, tmp_path, stop_time=reference_stop_time(scenario))
+    assert result.complete
+    fresh = subsample(result.df, scenario.name)
+    assert_results_match(fresh, ref, plot_dir=tmp_path / "plots", **TUBE)
