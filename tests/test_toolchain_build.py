@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
 import sys
+import time
 import zipfile
 from pathlib import Path
 
@@ -112,6 +114,7 @@ def test_cache_hit_and_rebuild_on_change(build_dir, fmus, tmp_path):
     assert ensure_fmu(model, "2.0") == first and first.stat().st_mtime_ns == mtime  # cache hit
     src = model / "model.c"
     src.write_text(src.read_text().replace("ctx->v.damping * x[1]", "2.0 * ctx->v.damping * x[1]"))
+    os.utime(first, (time.time() - 2 * build.STALE_AFTER_S,) * 2)  # pretend it is old
     second = ensure_fmu(model, "2.0")
     assert second != first and second.is_file() and not first.exists()  # stale build removed
     res = simulate_fmu(str(second), stop_time=1.0, step_size=1e-3, output=["x"])

@@ -12,6 +12,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import time
 import zipfile
 from pathlib import Path
 
@@ -164,12 +165,17 @@ def ensure_fmu(model_dir: Path, fmi_version: str = "2.0", *, force: bool = False
     return out
 
 
+STALE_AFTER_S = 3600.0
+
+
 def _remove_stale(keep: Path, prefix: str) -> None:
-    """Delete cached builds of the same model and version from older sources (best effort;
-    processes that already opened an old file keep working on POSIX)."""
+    """Delete cached builds of the same model directory and version from older sources, once
+    they are an hour old (another process may have just resolved the old path; best effort)."""
+    now = time.time()
     for p in keep.parent.glob(prefix + "*.fmu"):
         if p != keep and len(p.name) == len(keep.name):
             try:
-                p.unlink()
+                if now - p.stat().st_mtime > STALE_AFTER_S:
+                    p.unlink()
             except OSError:
                 pass
