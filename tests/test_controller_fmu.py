@@ -245,3 +245,17 @@ def test_feedforward_sign_in_fmu(fmu):
         assert F[0] > 3494.8125 and F[2] < 2881.6875       # front pushes up, rear less: nose up
     finally:
         sl.close()
+
+
+def test_fmpy_simulate_fmu(fmu):
+    """fmpy's own master (default experiment step = sample_time) runs the FMU with a braking input."""
+    from fmpy import simulate_fmu
+    version, path = fmu
+    u = np.array([(0.0, -5.0), (1.0, -5.0)], dtype=[("time", float), ("chassis_accel_x", float)])
+    res = simulate_fmu(str(path), stop_time=0.5, input=u, output=["force_cmd_fl", "force_cmd_rl", "uA_pitch"])
+    p = design.CabinParameters()
+    A = design.allocation_matrix(p)
+    expected_fl = design.static_actuator_forces(p)[0] + A[0, 2] * p.h * p.m * (-5.0)
+    assert len(res) == 501
+    np.testing.assert_allclose(res["force_cmd_fl"], expected_fl, rtol=1e-12)
+    np.testing.assert_allclose(res["uA_pitch"], -p.h * p.m * 5.0, rtol=1e-12)
