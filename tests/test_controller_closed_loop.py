@@ -169,6 +169,28 @@ def test_cabin_levels_within_5s_after_static_load_change(tmp_path, load):
     assert np.sign(np.mean(z[(t > t_step) & (t < t_step + 0.5)])) == np.sign(load)
 
 
+def test_anti_windup_when_the_actuators_cannot_carry_the_cabin(tmp_path):
+    """A cabin 800 kg heavier than designed with 5 kN actuators: the front corners saturate for good.
+
+    With the controller's conditional integration the integrators stop (bounded commands); a controller
+    that does not know the limit (force_limit = 0) winds up without bound while the plant clips.
+    """
+    plant = {"cab_mass": 2100.0, "actuator_force_limit": 5000.0}
+    res = {}
+    for label, limit in (("anti-windup", 5000.0), ("no limit in the controller", 0.0)):
+        df = run(tmp_path, f"aw{int(limit)}", stop=10.0, plant=plant, ctl={"force_limit": limit},
+                 outputs=["plant.stroke_*", "plant.actuator_force_*", "ctl.uC_heave", "ctl.force_cmd_*"])
+        late = window(df, 5.0, 10.0)
+        drift = float(late["ctl.uC_heave"].iloc[-1] - late["ctl.uC_heave"].iloc[0])
+        res[label] = (drift, float(df["ctl.force_cmd_fl"].max()), float(df["plant.actuator_force_fl"].max()),
+                      float(modal_relative(df)[-1, 0]))
+        print(f"saturated actuators, {label:26s}: u^C_z drift 5-10 s {drift:8.1f} N, max command fl "
+              f"{res[label][1]:.0f} N, delivered {res[label][2]:.0f} N, final heave {res[label][3] * 1e3:.1f} mm")
+    aw, free = res["anti-windup"], res["no limit in the controller"]
+    assert abs(aw[0]) < 10.0 and aw[1] <= 5000.0 + 1e-6
+    assert free[0] > 1000.0 and free[1] > 7000.0
+
+
 # --------------------------------------------------------------------------------------------- comfort
 
 def wk_sos(fs):
