@@ -29,32 +29,52 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _resolve(name: str) -> tuple[str, Path]:
+def _entry_points() -> dict:
+    """Other packages' built-in FMUs (``cosim.fmus`` entry points, e.g. cabin_controller)."""
+    from importlib.metadata import entry_points
+
+    return {ep.name: ep for ep in entry_points(group="cosim.fmus") if ep.name not in MODEL_DIRS}
+
+
+def _builder(name: str, model_dir: Path | None, ep=None):
+    def build(version: str, force: bool) -> Path:
+        if model_dir is not None:
+            return ensure_fmu(model_dir, version, force=force)
+        return Path(ep.load()(fmi_version=version))  # builds on first use; cached by its owner
+    return name, build
+
+
+def _resolve(name: str, eps: dict):
     if name in MODEL_DIRS:
-        return name, MODEL_DIRS[name]
+        return _builder(name, MODEL_DIRS[name])
+    if name in eps:
+        return _builder(name, None, eps[name])
     path = Path(name)
     if (path / "variables.py").is_file():
-        return path.name, path
-    raise CosimError(f"unknown model {name!r}; use one of {', '.join(sorted(MODEL_DIRS))}, 'all', "
+        return _builder(path.resolve().name, path)
+    known = sorted(set(MODEL_DIRS) | set(eps))
+    raise CosimError(f"unknown model {name!r}; use one of {', '.join(known)}, 'all', "
                      "or a model directory containing variables.py")
 
 
 def run(args: argparse.Namespace) -> int:
     names = list(args.models) or ["all"]
+    eps = _entry_points()
     targets = []
     for n in names:
         if n == "all":
-            targets += list(MODEL_DIRS.items())
+            targets += [_builder(k, d) for k, d in MODEL_DIRS.items()]
+            targets += [_builder(k, None, ep) for k, ep in eps.items()]
         else:
-            targets.append(_resolve(n))
+            targets.append(_resolve(n, eps))
     versions = {"2": ["2.0"], "3": ["3.0"], "both": ["2.0", "3.0"]}[args.fmi]
     if args.out is not None:
         if args.out.exists() and not args.out.is_dir():
             raise CosimError(f"--out {args.out} exists and is not a directory; pass a directory")
         args.out.mkdir(parents=True, exist_ok=True)
-    for name, model_dir in targets:
+    for name, build in targets:
         for v in versions:
-            path = ensure_fmu(model_dir, v, force=args.force)
+            path = build(v, args.force)
             if args.out is not None:
                 dest = args.out / f"{name}{'' if v == '2.0' else '_fmi3'}.fmu"
                 shutil.copyfile(path, dest)

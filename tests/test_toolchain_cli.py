@@ -36,6 +36,15 @@ def test_build_command_copies_fmus(tmp_path, monkeypatch, capsys):
     assert args.func(args) == 0
 
 
+def test_build_command_resolves_other_entry_points(tmp_path, monkeypatch):
+    from importlib.metadata import entry_points
+
+    others = [ep.name for ep in entry_points(group="cosim.fmus") if ep.name not in cli.MODEL_DIRS]
+    if not others:
+        pytest.skip("no other cosim.fmus entry points installed")
+    assert others[0] in [name for name, _ in [cli._resolve(others[0], cli._entry_points())]]
+
+
 def test_build_command_unknown_model(tmp_path, monkeypatch):
     monkeypatch.setenv("COSIM_FMU_BUILD_DIR", str(tmp_path))
     args = _parser().parse_args(["build", "no_such_model"])
