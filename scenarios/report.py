@@ -54,8 +54,35 @@ METRIC_COLUMNS: dict[str, list[tuple[str, str, float, str]]] = {
                 ("roll_psd_peak_9hz", "PSD peak ~9 Hz", 1.0, ".1f"), ("roll_psd_peak_20hz", "PSD peak ~20 Hz", 1.0, ".1f")],
 }
 
-#: Why a band is missed, once we know (filled in from the measured runs; see the report's notes).
-NOTES: dict[str, str] = {}
+#: What we found out about a claim's outcome, by claim id and verdict. Written from the runs of
+#: 2026-12-13 (plant with the three-section frame); a note is shown only while its verdict holds, so a
+#: changed model cannot leave a stale explanation behind.
+NOTES: dict[str, dict[str, str]] = {
+    "3": {"MISS": (
+        "Our active cab (d_s = 4000) does not reach its bump stops at either speed: the peak stroke is "
+        "about 38 mm at 20 km/h and 32 mm at 30 km/h against 40 mm free travel. At 30 km/h the bump passes "
+        "in 0.25 s instead of 0.38 s, which is further above the cabin's 2 Hz modes, so the cab moves less "
+        "relative to the chassis. The paper's model touches its stops at 20 km/h already (spikes at 5.2 and "
+        "5.4 s), which depends on its unpublished stop travel and tyre/axle filtering. We did not shorten "
+        "the plant's free travel to recreate the spikes (that would be tuning to the claim); with d_s = 0 the "
+        "stops are hit at both speeds, as the paper says.")},
+    "5b": {"MISS": (
+        "In our plant the 9 Hz roll resonance is a chassis mode (frame torsion). The cabin sits on it as a "
+        "passenger, so the passive damper d_s is mainly a path that carries the 7-25 Hz chassis motion into "
+        "the cab (driver acceleration r.m.s. in 7-12 Hz: vertical 0.029 m/s^2 with d_s = 0 against "
+        "0.060 m/s^2 with d_s = 4000, lateral 0.077 against 0.097 m/s^2), while the actuators (10 Hz bandwidth) cannot damp it either way. In the paper's 44-DOF "
+        "model these resonances apparently involve the cab suspension itself, so damping them pays off; our "
+        "reduced chassis cannot reproduce that without guessing its mode shapes. Both active variants beat "
+        "the air cab clearly (claim 5), and on the bump d_s = 4000 is far better than d_s = 0 (claim 11).")},
+    "6": {"PASS": (
+        "Our asphalt peak power (about 0.5 kW, summed over the four actuators) is within the band but about "
+        "7 times below the paper's 3.5 kW. The paper's measured road is unknown; ISO class A is the smooth "
+        "end of real roads (DOMAIN.md §3.2), and power grows with the square of the road amplitude. On the "
+        "bump the peak is about 5 kW.")},
+    "5c": {"PASS": (
+        "The 9 Hz peak (frame torsion) is strong in every configuration. The 20 Hz mode of our frame shows "
+        "only as a weak resonance/anti-resonance pair in the roll acceleration.")},
+}
 
 
 def _kind(scenario: str) -> str:
@@ -206,7 +233,14 @@ def write_markdown(report: Report) -> Path:
         lines.append("")
         for o in missed:
             lines.append(f"* **{o.claim.id} ({o.claim.test})**: {o.ours}. "
-                         + NOTES.get(o.claim.id, "Not explained yet; see the notes of the scenario below."))
+                         + NOTES.get(o.claim.id, {}).get("MISS", "Not explained yet."))
+        lines.append("")
+    remarks = [o for o in ran if o.passed is not False and o.verdict in NOTES.get(o.claim.id, {})]
+    if remarks:
+        lines.append("### Remarks")
+        lines.append("")
+        for o in remarks:
+            lines.append(f"* **{o.claim.id} ({o.claim.test})**: {NOTES[o.claim.id][o.verdict]}")
         lines.append("")
     if report.failed:
         lines.append("### Runs that failed")
