@@ -204,3 +204,46 @@ def test_nan_input_during_run_is_rejected(version):
             r.set(force_cmd_rr=float("nan"))
         assert any("'force_cmd_rr'" in m for m in r.errors())
         r.simulate(5, 1e-3, ["cabin_heave"])  # the bad value was not applied; still usable
+
+
+def test_acceleration_outputs_are_consistent_with_velocities():
+    names = ["cabin_heave_velocity", "cabin_roll_rate", "cabin_pitch_rate", "cabin_accel_z", "cabin_roll_accel",
+             "cabin_pitch_accel", "driver_accel_x", "driver_accel_y", "driver_accel_z", "chassis_accel_x",
+             "chassis_accel_y", "cabin_heave", "cabin_roll", "cabin_pitch"]
+    with open_plant(3) as r:
+        base = road_inputs(bump, lambda t: 0.5 * bump(t, t0=0.3))
+
+        def inputs(k, t):
+            d = base(k, t)
+            d.update(manoeuvre_ax=-2.0 if t >= 0.1 else 0.0, manoeuvre_ay=1.0 if t >= 0.15 else 0.0)
+            return d
+        res = r.simulate(1500, 1e-3, names, inputs=inputs)
+        p = dict(zip(("x", "y", "z", "h"), r.get("driver_x", "driver_y", "driver_z", "cab_h")))
+    c = {n: res[:, i + 1] for i, n in enumerate(names)}
+    t = res[:, 0]
+    # accelerations = central differences of the velocities (away from the input switching instants)
+    for v, a in (("cabin_heave_velocity", "cabin_accel_z"), ("cabin_roll_rate", "cabin_roll_accel"),
+                 ("cabin_pitch_rate", "cabin_pitch_accel")):
+        fd = (c[v][2:] - c[v][:-2]) / (t[2:] - t[:-2])
+        mask = np.ones(len(fd), bool)
+        mask[95:160] = False  # manoeuvre steps at 0.1 s and 0.15 s make the acceleration jump
+        err = np.abs(fd - c[a][1:-1])[mask].max()
+        assert err < 0.01 * np.abs(c[a]).max(), (a, err)
+    # driver point: a_P = a_CG + alpha x r_P, CG held at S horizontally (Assumption 3)
+    np.testing.assert_allclose(c["driver_accel_z"],
+                               c["cabin_accel_z"] + c["cabin_roll_accel"] * p["y"] - c["cabin_pitch_accel"] * p["x"],
+                               atol=1e-9)
+    np.testing.assert_allclose(c["driver_accel_x"],
+                               c["chassis_accel_x"] + (p["h"] + p["z"]) * c["cabin_pitch_accel"], atol=1e-9)
+    np.testing.assert_allclose(c["driver_accel_y"],
+                               c["chassis_accel_y"] - (p["h"] + p["z"]) * c["cabin_roll_accel"], atol=1e-9)
+    assert c["chassis_accel_x"][-1] == pytest.approx(-2.0, abs=0.05)  # braking seen at the mounts
+    assert c["chassis_accel_y"][-1] == pytest.approx(1.0, abs=0.05)
+
+
+def test_driver_accel_gravity_projection():
+    with open_plant(2, driver_accel_gravity=True, initial_cabin_roll=0.01, initial_cabin_pitch=0.02) as g, \
+            open_plant(2, initial_cabin_roll=0.01, initial_cabin_pitch=0.02) as k:
+        ax_g, ay_g, roll, pitch = g.get("driver_accel_x", "driver_accel_y", "cabin_roll", "cabin_pitch")
+        ax_k, ay_k = k.get("driver_accel_x", "driver_accel_y")
+    assert ax_g - ax_k == pytest.approx(-9.81 * pitch) and ay_g - ay_k == pytest.approx(9.81 * roll)

@@ -32,9 +32,15 @@ FMI_HEADERS = {
 
 
 def build_root() -> Path:
-    """Where built FMUs are cached (``fmus/_build``; override with COSIM_FMU_BUILD_DIR)."""
+    """Where built FMUs are cached: COSIM_FMU_BUILD_DIR if set, else ``fmus/_build`` (a source
+    checkout), else ``~/.cache/cabin-cosim/fmus`` when the package directory is read-only."""
     env = os.environ.get("COSIM_FMU_BUILD_DIR")
-    return Path(env) if env else TOOLCHAIN_DIR.parent / "_build"
+    if env:
+        return Path(env)
+    local = TOOLCHAIN_DIR.parent / "_build"
+    if os.access(local if local.exists() else local.parent, os.W_OK):
+        return local
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "cabin-cosim" / "fmus"
 
 
 def fmi_major(fmi_version: str | int) -> int:
