@@ -121,7 +121,7 @@ def _bump_rci(r: Results) -> tuple[str, bool | None, str]:
     air = _get(r, "bump_20kmh", "air", "rci")
     act = _get(r, "bump_20kmh", "active_ds4000", "rci")
     red = reduction(air, act)
-    return f"{_pct(red)} (RCI {air:.3f} -> {act:.3f} m/s^2)", _in(red, 20.0, 45.0), ""
+    return f"{_pct(red)} lower (RCI air {air:.3f} -> active {act:.3f} m/s^2)", _in(red, 20.0, 45.0), ""
 
 
 def _bump_stops_touched(r: Results) -> tuple[str, bool | None, str]:
@@ -154,14 +154,14 @@ def _asphalt_air_steel(r: Results) -> tuple[str, bool | None, str]:
     steel = _get(r, "asphalt_85kmh", "steel", "rci")
     air = _get(r, "asphalt_85kmh", "air", "rci")
     red = reduction(steel, air)
-    return f"{_pct(red)} (RCI {steel:.4f} -> {air:.4f} m/s^2)", _in(red, 5.0, 20.0), ""
+    return f"{_pct(red)} lower (RCI steel {steel:.4f} -> air {air:.4f} m/s^2)", _in(red, 5.0, 20.0), ""
 
 
 def _asphalt_active_air(r: Results) -> tuple[str, bool | None, str]:
     air = _get(r, "asphalt_85kmh", "air", "rci")
     act = _get(r, "asphalt_85kmh", "active_ds4000", "rci")
     red = reduction(air, act)
-    return f"{_pct(red)} (RCI {air:.4f} -> {act:.4f} m/s^2)", _in(red, 15.0, 40.0), ""
+    return f"{_pct(red)} lower (RCI air {air:.4f} -> active {act:.4f} m/s^2)", _in(red, 15.0, 40.0), ""
 
 
 def _asphalt_damping(r: Results) -> tuple[str, bool | None, str]:

@@ -79,6 +79,10 @@ NOTES: dict[str, dict[str, str]] = {
         "7 times below the paper's 3.5 kW. The paper's measured road is unknown; ISO class A is the smooth "
         "end of real roads (DOMAIN.md §3.2), and power grows with the square of the road amplitude. On the "
         "bump the peak is about 5 kW.")},
+    "7": {"PASS": (
+        "Heave levels in about 3 s. The roll mode takes longer than 5 s to come back within 10 % (its "
+        "slowest closed-loop pole has tau = 2.6 s with the Table I gains, controller/README.md), pitch "
+        "about 4.6 s; the paper's sentence is read as the heave levelling.")},
     "5c": {"PASS": (
         "The 9 Hz peak (frame torsion) is strong in every configuration. The 20 Hz mode of our frame shows "
         "only as a weak resonance/anti-resonance pair in the roll acceleration.")},
@@ -221,12 +225,17 @@ def write_markdown(report: Report) -> Path:
         lines.append("")
     lines.append("| # | test | paper | band | ours | verdict |")
     lines.append("|---|---|---|---|---|---|")
-    for o in report.claims:
+    not_run = [o for o in report.claims if o.verdict == "not run"]
+    for o in ran:
         verdict = {"PASS": "✅ pass", "MISS": "❌ **missed**", "info": "info", "not run": "not run"}[o.verdict]
         ours = o.ours + (f" ({o.note})" if o.note else "")
         lines.append(f"| {o.claim.id} | {_md_escape(o.claim.test)} | {_md_escape(o.claim.paper)} | "
                      f"{_md_escape(o.claim.band)} | {_md_escape(ours)} | {verdict} |")
     lines.append("")
+    if not_run:
+        lines.append(f"{len(not_run)} more claim(s) need scenarios that were not run here "
+                     f"({', '.join(o.claim.id for o in not_run)}); `cosim report` runs them all.")
+        lines.append("")
     missed = [o for o in graded if not o.passed]
     if missed:
         lines.append("### Missed bands")
