@@ -90,7 +90,7 @@ class Execution:
         for name in spec.components:
             per_kind = {k: [] for k in KINDS}
             slots = {}
-            for var in variables[name].values():
+            for var in self.components[name].variables.values():   # the FMU's own names, no aliases
                 if var.causality == "output" and var.kind in KINDS:
                     slots[var.name] = (var.kind, bus_size[var.kind] + len(per_kind[var.kind]))
                     per_kind[var.kind].append(var)
