@@ -129,7 +129,9 @@ def _bump_stops_touched(r: Results) -> tuple[str, bool | None, str]:
     d = _get(r, "bump_20kmh", "active_ds4000", "bumpstop_duration")
     n0 = _get(r, "bump_20kmh", "active_ds0", "bumpstop_contacts")
     d0 = _get(r, "bump_20kmh", "active_ds0", "bumpstop_duration")
-    return (f"d_s = 4000: {n:.0f} contacts, {1000 * d:.0f} ms; d_s = 0: {n0:.0f} contacts, {1000 * d0:.0f} ms",
+    s4 = r[("bump_20kmh", "active_ds4000")].get("stroke_peak", math.nan)
+    return (f"d_s = 4000: {n:.0f} contacts, {1000 * d:.0f} ms, peak stroke {1000 * s4:.1f} mm; "
+            f"d_s = 0: {n0:.0f} contacts, {1000 * d0:.0f} ms",
             None, "informative: the paper's spikes at 5.2 and 5.4 s are a calibration target of the plant's "
                   "bump stops (DOMAIN.md §5)")
 

@@ -91,7 +91,7 @@ def fig_bump(runs: Runs, out: Path, scenario: str = "bump_20kmh") -> list[Path]:
                   ("cabin_pitch", "cabin pitch [deg]", 180.0 / math.pi)],
         "stops": [("stroke_fl", "stroke front left [mm]", 1000.0),
                   ("bumpstop_force_fl", "bump-stop force fl [kN]", 1e-3),
-                  ("bumpstop_force_rl", "bump-stop force rl [kN]", 1e-3)],
+                  ("stroke_rl", "stroke rear left [mm]", 1000.0)],
     }
     numbers = {"heave": "fig3", "pitch": "fig4", "stops": "fig3b"}
     for key, rows in panels.items():

@@ -79,6 +79,10 @@ NOTES: dict[str, dict[str, str]] = {
         "7 times below the paper's 3.5 kW. The paper's measured road is unknown; ISO class A is the smooth "
         "end of real roads (DOMAIN.md §3.2), and power grows with the square of the road amplitude. On the "
         "bump the peak is about 5 kW.")},
+    "2b": {"info": (
+        "With d_s = 4000 the front stroke peaks at -37.7 mm at 5.20 s and +33.9 mm at 5.45 s, the times of "
+        "the paper's spikes (5.2 and 5.4 s), but 2.3 mm short of our 40 mm free travel [assumption: "
+        "DOMAIN.md §5], so no contact; with d_s = 0 the stops are hit at 5.17 and 5.38 s.")},
     "7": {"PASS": (
         "Heave levels in about 3 s. The roll mode takes longer than 5 s to come back within 10 % (its "
         "slowest closed-loop pole has tau = 2.6 s with the Table I gains, controller/README.md), pitch "
