@@ -1,0 +1,250 @@
+"""Third-party plant FMUs swap in for ours: the bump scenario with our controller FMU and
+
+(i)   a pythonfmu plant (FMI 2.0 CS) with its own names, mm / deg / kN and pitch + nose up, through
+      examples/thirdparty/pythonfmu_plant_mapping.toml,
+(ii)  a CasADi plant exported as FMI 3.0 Model Exchange (integrated by the master, cosim.me),
+(iii) an independent scipy solve_ivp solution of the same equations, closed loop with the
+      controller's Python reference (examples/thirdparty/reference.py),
+
+agree within a tight tube (cosim.compare), in the interface's names and units. The equations are
+in examples/thirdparty/README.md.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from conftest import cosim_cli
+import cosim
+from cosim.compare import assert_results_match, compare_results
+
+ROOT = Path(__file__).resolve().parents[1]
+TP = ROOT / "examples" / "thirdparty"
+SCENARIO = ROOT / "scenarios" / "systems" / "bump_20kmh_active_ds4000.toml"
+MAPPING = TP / "pythonfmu_plant_mapping.toml"
+sys.path.insert(0, str(TP))
+import build as tp_build  # noqa: E402
+import reference as tp_reference  # noqa: E402
+
+#: the bump: front axle meets it at 5 s, rear axle leaves it at 5.9 s; 3 s of settling after that
+STOP = 9.0
+CORNERS = ("fl", "fr", "rl", "rr")
+COMPARED = [f"plant.stroke_{c}" for c in CORNERS] + ["plant.driver_accel_z", "plant.cabin_pitch",
+                                                     "plant.cabin_pitch_rate", "plant.cabin_heave_velocity"] \
+    + [f"controller.force_cmd_{c}" for c in CORNERS]
+#: tube: 1e-4 of each signal's range, no time slack (same equations, same sampling; measured
+#: deviations are ~1e-8 of the range, see README.md)
+TUBE = dict(value_margin=1e-4, abs_margin=1e-12, time_margin=0.0, rel_time_margin=0.0)
+
+
+@pytest.fixture(scope="session")
+def tp_fmus(tmp_path_factory) -> dict[str, Path]:
+    return tp_build.build_all(tmp_path_factory.mktemp("thirdparty_fmus"))
+
+
+def _run(system_file: Path, fmu: Path | None, out: Path, **changes) -> pd.DataFrame:
+    system = cosim.load_system(system_file)
+    plant = system.spec.components["plant"]
+    if fmu is not None:
+        plant.fmu = str(fmu)
+    for key, value in changes.items():
+        setattr(plant, key, value)
+    result = system.run(stop_time=STOP, out=out)
+    assert result.complete
+    return result.df
+
+
+@pytest.fixture(scope="session")
+def run_pythonfmu(tp_fmus, tmp_path_factory) -> pd.DataFrame:
+    return _run(TP / "bump_20kmh_pythonfmu.toml", tp_fmus["pythonfmu"], tmp_path_factory.mktemp("run_py"))
+
+
+@pytest.fixture(scope="session")
+def run_casadi(tp_fmus, tmp_path_factory) -> pd.DataFrame:
+    return _run(TP / "bump_20kmh_casadi.toml", tp_fmus["casadi"], tmp_path_factory.mktemp("run_ca"))
+
+
+@pytest.fixture(scope="session")
+def run_ours(tmp_path_factory) -> pd.DataFrame:
+    return _run(SCENARIO, None, tmp_path_factory.mktemp("run_ours"))
+
+
+@pytest.fixture(scope="session")
+def reference_df() -> pd.DataFrame:
+    return tp_reference.simulate(stop=STOP)
+
+
+def _max_dev(a: pd.DataFrame, b: pd.DataFrame, column: str) -> tuple[float, float]:
+    """(max |a - b|, range of b) on the common time grid."""
+    x, y = a[column].to_numpy(), b[column].reindex(a.index, method="nearest", tolerance=1e-9).to_numpy()
+    return float(np.nanmax(np.abs(x - y))), float(np.nanmax(y) - np.nanmin(y))
+
+
+def _print_deviations(label: str, a: pd.DataFrame, b: pd.DataFrame) -> None:
+    for column in COMPARED:
+        dev, span = _max_dev(a, b, column)
+        print(f"{label:28s} {column:34s} max dev {dev:.3e} (range {span:.4g}, {dev / span:.1e} of it)")
+
+
+# ------------------------------------------------------------------------------------------------
+# the system files are the scenario's with only the plant swapped
+
+
+@pytest.mark.parametrize("name", ["pythonfmu", "casadi"])
+def test_system_files_reuse_the_scenario_wiring(name):
+    ours = tomllib.loads(SCENARIO.read_text())
+    theirs = tomllib.loads((TP / f"bump_20kmh_{name}.toml").read_text())
+    assert theirs["experiment"] == ours["experiment"]
+    assert theirs["components"]["controller"] == ours["components"]["controller"]
+    assert theirs["connections"] == ours["connections"]
+    assert theirs["outputs"] == ours["outputs"]
+    assert [i["map"] for i in theirs["inputs"]] == [i["map"] for i in ours["inputs"]]
+    assert (TP / theirs["inputs"][0]["file"]).resolve() == (SCENARIO.parent / ours["inputs"][0]["file"]).resolve()
+
+
+def test_default_parameters_are_the_same_in_all_three(tp_fmus):
+    from fmpy import read_model_description
+    p = tp_reference.Params()
+    py = {v.name: float(v.start) for v in read_model_description(str(tp_fmus["pythonfmu"]), validate=False)
+          .modelVariables if v.causality == "parameter"}
+    ca = {v.name: float(v.start) for v in read_model_description(str(tp_fmus["casadi"])).modelVariables
+          if v.causality == "parameter"}
+    triples = [  # reference, pythonfmu (its units), casadi
+        (p.m, py["m_cab"], ca["cab_mass"]), (p.J_x, py["Jx_cab"], ca["cab_Jx"]), (p.J_y, py["Jy_cab"], ca["cab_Jy"]),
+        (p.h, py["h_cg"], ca["cab_h"]), (p.l_f, py["l_front"], ca["cab_lf"]), (p.l_r, py["l_rear"], ca["cab_lr"]),
+        (p.b_l, py["b_left"], ca["cab_bl"]), (p.b_r, py["b_right"], ca["cab_br"]),
+        (p.c_s, 1e3 * py["k_corner"], ca["spring_rate"]), (p.d_s, 1e3 * py["c_corner"], ca["damper_rate"]),
+        (p.g, py["g_acc"], ca["gravity"]), (p.f_act, py["f_actuator"], ca["actuator_bandwidth"]),
+        (p.f_ch, py["f_chassis"], ca["chassis_frequency"]), (p.zeta_ch, py["zeta_chassis"], ca["chassis_damping_ratio"]),
+        (p.wheelbase, py["wheelbase"], ca["wheelbase"]), (p.track, py["track"], ca["track"]),
+        (p.a_S, py["x_S"], ca["cab_S_behind_front_axle"]),
+        (p.x_P, py["x_drv"], ca["driver_x"]), (p.y_P, py["y_drv"], ca["driver_y"]), (p.z_P, py["z_drv"], ca["driver_z"]),
+    ]
+    for ref, a, b in triples:
+        assert ref == pytest.approx(a, rel=1e-15) and ref == pytest.approx(b, rel=1e-15)
+    # the fmpy-validated CasADi model description (unit definitions added by the build)
+    assert len(ca) == len(triples)
+
+
+# ------------------------------------------------------------------------------------------------
+# cosim check
+
+
+def test_check_pythonfmu_plant_without_mapping_lists_missing_and_prints_starter(tp_fmus, tmp_path):
+    proc = cosim_cli("check", str(tp_fmus["pythonfmu"]), cwd=tmp_path)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    out = proc.stdout
+    for name in ["force_cmd_fl", "road_front_left", "manoeuvre_ax"]:
+        assert f"PROBLEM  missing: input '{name}'" in out
+    for name in ["stroke_fl", "stroke_rate_rr", "cabin_pitch_rate", "driver_accel_z"]:
+        assert f"PROBLEM  missing: output '{name}'" in out
+    assert "extra input: 'F_cmd_1' [kN]" in out and "extra output: 'q_cab' [deg/s]" in out
+    # the starter mapping: printed, or written with --write-mapping, one line per interface name
+    assert 'interface = "cabin_plant"' in out and "force_cmd_fl = " in out
+    proc = cosim_cli("check", str(tp_fmus["pythonfmu"]), "--write-mapping", "starter.toml", cwd=tmp_path)
+    assert proc.returncode == 1
+    starter = (tmp_path / "starter.toml").read_text()
+    assert 'interface = "cabin_plant"' in starter
+    assert all(f"stroke_{c} = " in starter for c in CORNERS)
+
+
+def test_check_pythonfmu_plant_with_mapping_has_no_problems(tp_fmus):
+    proc = cosim_cli("check", str(tp_fmus["pythonfmu"]), "--mapping", str(MAPPING))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "0 problem(s)" in proc.stdout
+    # the units the FMU declares are converted, not assumed
+    assert "'stroke_fl' converts from mm to m" in proc.stdout
+    assert "'cabin_pitch_rate' converts from deg/s to rad/s" in proc.stdout
+    assert "'force_cmd_fl' converts from kN to N" in proc.stdout
+
+
+def test_check_casadi_plant_uses_the_interface_names(tp_fmus):
+    proc = cosim_cli("check", str(tp_fmus["casadi"]))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "0 problem(s)" in proc.stdout
+
+
+# ------------------------------------------------------------------------------------------------
+# the mapping converts units and flips the pitch sign
+
+
+def test_mapping_converts_units_exactly(run_pythonfmu):
+    df = run_pythonfmu
+    assert np.allclose(df["plant.stroke_fl"], df["plant.defl_1"] * 1e-3, rtol=1e-14, atol=0)
+    assert np.allclose(df["plant.stroke_rate_rr"], df["plant.defl_rate_4"] * 1e-3, rtol=1e-14, atol=0)
+    assert np.allclose(df["plant.force_cmd_fl"], df["plant.F_cmd_1"] * 1e3, rtol=1e-14, atol=0)
+    assert np.allclose(df["plant.road_rear_left"], df["plant.z_road_3"] * 1e-3, rtol=1e-14, atol=1e-18)
+    assert np.allclose(df["plant.cabin_roll_rate"], np.radians(df["plant.p_cab"]), rtol=1e-14, atol=0)
+    # the controller's commands reach the FMU in kN
+    assert np.allclose(df["plant.F_cmd_2"] * 1e3, df["controller.force_cmd_fr"], rtol=1e-14, atol=0)
+    assert df["plant.road_front_left"].max() == pytest.approx(0.06)     # m, the 6 cm bump
+    assert df["plant.z_road_1"].max() == pytest.approx(60.0)            # mm in the FMU
+
+
+def test_pitch_sign_flip(run_pythonfmu, run_ours):
+    py, ours = run_pythonfmu, run_ours
+    # the FMU's own pitch is nose up; the mapped one nose down (scale = -1 after deg -> rad)
+    assert np.allclose(py["plant.cabin_pitch"], -np.radians(py["plant.theta_cab"]), rtol=1e-14, atol=0)
+    assert np.allclose(py["plant.cabin_pitch_rate"], -np.radians(py["plant.q_cab"]), rtol=1e-14, atol=0)
+    assert np.allclose(py["plant.chassis_pitch"], -np.radians(py["plant.theta_frame"]), rtol=1e-14, atol=0)
+    # the same motion has the same sign as in our plant: the front axle climbs the bump first,
+    # so chassis and cabin pitch nose up (< 0 in the interface) ...
+    t = ours.index.to_numpy()
+    on_bump = (t > 5.0) & (t < 5.25)
+    for df in (py, ours):
+        assert df["plant.chassis_pitch"][on_bump].min() < -1e-3
+        assert df["plant.chassis_pitch"][on_bump].max() <= 1e-12
+    assert py["plant.theta_frame"][on_bump].max() > 0.05        # deg, nose up positive in the FMU
+    # ... and over the whole bump the mapped cabin pitch follows ours (different chassis models,
+    # so not equal, but strongly correlated; with the sign wrong it would be about -0.9)
+    window = (t > 4.9) & (t < 8.0)
+    for signal in ("plant.cabin_pitch", "plant.cabin_pitch_rate", "plant.chassis_pitch"):
+        r = np.corrcoef(py[signal][window], ours[signal][window])[0, 1]
+        print(f"correlation with our plant, {signal}: {r:.3f}")
+        assert r > 0.8, signal
+
+
+# ------------------------------------------------------------------------------------------------
+# agreement of the three implementations
+
+
+def test_pythonfmu_plant_matches_solve_ivp_reference(run_pythonfmu, reference_df):
+    _print_deviations("pythonfmu vs solve_ivp", run_pythonfmu, reference_df)
+    assert_results_match(run_pythonfmu.reset_index(), reference_df.reset_index(), signals=COMPARED, **TUBE)
+
+
+def test_casadi_me_plant_matches_solve_ivp_reference(run_casadi, reference_df):
+    _print_deviations("casadi ME vs solve_ivp", run_casadi, reference_df)
+    assert_results_match(run_casadi.reset_index(), reference_df.reset_index(), signals=COMPARED, **TUBE)
+
+
+def test_pythonfmu_and_casadi_plants_match_each_other(run_pythonfmu, run_casadi):
+    _print_deviations("pythonfmu vs casadi ME", run_pythonfmu, run_casadi)
+    assert_results_match(run_pythonfmu.reset_index(), run_casadi.reset_index(), signals=COMPARED, **TUBE)
+
+
+def test_the_bump_is_a_real_excitation(reference_df):
+    """The agreement is not trivial: strokes of ~3 cm, driver accelerations of ~3 m/s2, no bump stop."""
+    df = reference_df
+    assert 0.02 < df["plant.stroke_fl"].abs().max() < 0.04        # inside the 40 mm free travel
+    assert 2.0 < df["plant.driver_accel_z"].abs().max() < 5.0
+    assert 0.005 < df["plant.cabin_pitch"].abs().max() < 0.02
+    before = df.loc[:4.999]
+    assert before["plant.stroke_fl"].abs().max() < 1e-12          # at rest before the bump (static weight on the actuators)
+    after = df.loc[8.5:]
+    assert after["plant.stroke_fl"].abs().max() < 2e-3            # levelled again
+
+
+def test_a_wrong_sign_would_be_caught(run_pythonfmu, reference_df):
+    """The tube is tight enough to see a mapping mistake: the pitch rate with the FMU's own sign."""
+    wrong = run_pythonfmu.reset_index().copy()
+    wrong["plant.cabin_pitch_rate"] = np.radians(wrong["plant.q_cab"])
+    report = compare_results(wrong, reference_df.reset_index(), signals=["plant.cabin_pitch_rate"], **TUBE)
+    assert not report.passed
