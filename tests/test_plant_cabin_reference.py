@@ -93,23 +93,27 @@ def test_cabin_matches_independent_solve_ivp(configuration):
     rate_s = [CubicSpline(t, col[f"mount_heave_rate_{c}"]) for c in CORNERS]
     p = dict(linear_model.default_parameters(), configuration=configuration)
 
-    def inputs_at(tt):  # zero-order hold of the step-wise inputs, as the FMU sees them
-        k = min(int(np.floor(tt / H + 1e-9)), N - 1)
-        return scenario(k, k * H, base)
+    segment_inputs = {}
+
+    def inputs_at(tt):  # the manoeuvre/force inputs are constant between their switching times
+        return segment_inputs["now"]
 
     rhs, active, stop = cabin_rhs_factory(p, lambda tt: np.array([s(tt) for s in mount_s]),
                                           lambda tt: np.array([s(tt) for s in rate_s]), inputs_at)
-    y0 = np.zeros(10)
+    y = np.zeros(10)
     if active:
-        y0[6:] = [base[0], base[0], base[1], base[1]]
-    # integrate step by step so the input discontinuities sit on step boundaries
-    ys = [y0]
-    y = y0
-    for k in range(N):
-        sol = solve_ivp(rhs, (t[k], t[k + 1]), y, method="DOP853", rtol=1e-9, atol=1e-12)
+        y[6:] = [base[0], base[0], base[1], base[1]]
+    # integrate segment by segment so the input switches sit on segment boundaries
+    edges = [0.0, 1.0, 1.2, 1.5, 2.0, N * H]
+    Y = np.empty((N + 1, 10))
+    Y[0] = y
+    for a, b in zip(edges[:-1], edges[1:]):
+        ka, kb = round(a / H), round(b / H)
+        segment_inputs["now"] = scenario(ka, ka * H, base)
+        sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=1e-10, atol=1e-12, t_eval=t[ka:kb + 1],
+                        max_step=2e-3)
+        Y[ka:kb + 1] = sol.y.T
         y = sol.y[:, -1]
-        ys.append(y)
-    Y = np.array(ys)
     ref = {"cabin_heave": Y[:, 0], "cabin_roll": Y[:, 1], "cabin_pitch": Y[:, 2],
            "stroke_fl": Y[:, 0] + p["cab_bl"] * Y[:, 1] - p["cab_lf"] * Y[:, 2] - col["mount_heave_fl"],
            "actuator_force_fl": Y[:, 6]}
