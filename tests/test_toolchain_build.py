@@ -185,3 +185,36 @@ def test_fmu_state_round_trip_and_state_access(fmus, version):
         np.testing.assert_array_equal(a, b)  # deterministic, bit for bit
         r.restore(FmuRunner.with_states(blob, [0.0, 0.0]))
         assert r.get1("x") == 0.0
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_state_machine_rejects_illegal_calls_and_reset_works(fmus, version):
+    with FmuRunner(fmus[version]) as r:
+        with pytest.raises(FMICallException):
+            r.fmu.doStep(0.0, 1e-3)  # before initialization
+        assert any("must not be called in state Instantiated" in m for m in r.errors())
+        with pytest.raises(FMICallException):
+            r.get1("x")  # outputs are not available before initialization mode
+        r.enter_init()
+        with pytest.raises(FMICallException):
+            r.fmu.doStep(0.0, 1e-3)  # still in initialization mode
+        assert r.get1("x") == pytest.approx(0.01)  # initial outputs are available in init mode
+        r.exit_init()
+        with pytest.raises(FMICallException):
+            r.fmu.doStep(0.5, 1e-3)  # not contiguous with the FMU time
+        assert any("does not match the FMU time" in m for m in r.errors())
+        a = r.simulate(100, 1e-3, ["x"])
+        r.fmu.reset()
+        r.time = 0.0
+        r.initialize()
+        b = r.simulate(100, 1e-3, ["x"])
+        np.testing.assert_array_equal(a, b)
+
+
+def test_two_instances_are_independent(fmus):
+    with FmuRunner(fmus["2.0"], "a") as a, FmuRunner(fmus["2.0"], "b") as b:
+        a.initialize(x0=0.01)
+        b.initialize(x0=0.02)
+        ra = a.simulate(200, 1e-3, ["x"])
+        rb = b.simulate(200, 1e-3, ["x"])
+        np.testing.assert_allclose(rb[:, 1], 2 * ra[:, 1], rtol=1e-12)
