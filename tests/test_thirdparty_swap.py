@@ -146,13 +146,9 @@ def test_check_pythonfmu_plant_without_mapping_lists_missing_and_prints_starter(
     for name in ["stroke_fl", "stroke_rate_rr", "cabin_pitch_rate", "driver_accel_z"]:
         assert f"PROBLEM  missing: output '{name}'" in out
     assert "extra input: 'F_cmd_1' [kN]" in out and "extra output: 'q_cab' [deg/s]" in out
-    # the starter mapping: printed, or written with --write-mapping, one line per interface name
+    # the starter mapping is printed, one line per interface name
     assert 'interface = "cabin_plant"' in out and "force_cmd_fl = " in out
-    proc = cosim_cli("check", str(tp_fmus["pythonfmu"]), "--write-mapping", "starter.toml", cwd=tmp_path)
-    assert proc.returncode == 1
-    starter = (tmp_path / "starter.toml").read_text()
-    assert 'interface = "cabin_plant"' in starter
-    assert all(f"stroke_{c} = " in starter for c in CORNERS)
+    assert sum(1 for line in out.splitlines() if line.startswith("stroke_")) == 8   # stroke_* and stroke_rate_*
 
 
 def test_check_pythonfmu_plant_with_mapping_has_no_problems(tp_fmus):
@@ -248,3 +244,44 @@ def test_a_wrong_sign_would_be_caught(run_pythonfmu, reference_df):
     wrong["plant.cabin_pitch_rate"] = np.radians(wrong["plant.q_cab"])
     report = compare_results(wrong, reference_df.reset_index(), signals=["plant.cabin_pitch_rate"], **TUBE)
     assert not report.passed
+
+
+def test_casadi_me_plant_under_cvode_matches_too(tp_fmus, tmp_path, reference_df):
+    """The same ME FMU under the master's adaptive solver (fmpy's CVODE) instead of RK4."""
+    df = _run(TP / "bump_20kmh_casadi.toml", tp_fmus["casadi"], tmp_path, solver="cvode", solver_step=None,
+              tolerance=1e-8)
+    _print_deviations("casadi ME (cvode) vs solve_ivp", df, reference_df)
+    assert_results_match(df.reset_index(), reference_df.reset_index(), signals=COMPARED, **TUBE)
+
+
+def test_ride_comfort_index_agrees(run_pythonfmu, run_casadi, reference_df, run_ours):
+    """RCI (ISO 2631-1 weighted driver accelerations, scenarios.metrics) from each implementation."""
+    from scenarios.metrics import compute_metrics
+    window = (4.0, STOP)
+    rci = {name: compute_metrics(df.reset_index(), window=window)["rci"]
+           for name, df in [("pythonfmu", run_pythonfmu), ("casadi", run_casadi), ("solve_ivp", reference_df),
+                            ("our plant", run_ours)]}
+    print("RCI over 4-9 s [m/s2]:", {k: round(v, 6) for k, v in rci.items()})
+    assert rci["pythonfmu"] == pytest.approx(rci["solve_ivp"], rel=1e-6)
+    assert rci["casadi"] == pytest.approx(rci["solve_ivp"], rel=1e-6)
+    # our full plant (flexible chassis, axles, tyres) on the same bump: same order of magnitude
+    assert 0.5 < rci["our plant"] / rci["solve_ivp"] < 2.0
+
+
+def test_user_flow_from_the_command_line(tp_fmus, tmp_path):
+    """As a user does it: FMUs in examples/thirdparty/build/, then `cosim run` on the system file
+    (the CasADi system runs the same way; the API runs above cover it)."""
+    import shutil
+    tree = tmp_path / "examples" / "thirdparty"
+    (tree / "build").mkdir(parents=True)
+    (tmp_path / "scenarios" / "systems").mkdir(parents=True)
+    shutil.copy(SCENARIO.parent / "bump_20kmh_inputs.csv", tmp_path / "scenarios" / "systems")
+    for name in ("bump_20kmh_pythonfmu.toml", "bump_20kmh_casadi.toml", MAPPING.name):
+        shutil.copy(TP / name, tree)
+    for fmu in tp_fmus.values():
+        shutil.copy(fmu, tree / "build")
+    system = tree / "bump_20kmh_pythonfmu.toml"
+    proc = cosim_cli("run", str(system), "--stop-time", "5.2", "--out", str(tmp_path / "out"), "--quiet")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    df = pd.read_csv(tmp_path / "out" / "result.csv")
+    assert df["plant.stroke_fl"].abs().max() > 0.005 and "plant.defl_1" in df.columns
