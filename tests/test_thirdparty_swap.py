@@ -12,7 +12,7 @@ in examples/thirdparty/README.md.
 
 from __future__ import annotations
 
-import math
+import importlib.util
 import sys
 import tomllib
 from pathlib import Path
@@ -29,9 +29,19 @@ ROOT = Path(__file__).resolve().parents[1]
 TP = ROOT / "examples" / "thirdparty"
 SCENARIO = ROOT / "scenarios" / "systems" / "bump_20kmh_active_ds4000.toml"
 MAPPING = TP / "pythonfmu_plant_mapping.toml"
-sys.path.insert(0, str(TP))
-import build as tp_build  # noqa: E402
-import reference as tp_reference  # noqa: E402
+
+
+def _load(name: str, path: Path):
+    """Import an example script under a unique module name (no clash with e.g. PyPI's ``build``)."""
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+tp_build = _load("thirdparty_build", TP / "build.py")
+tp_reference = _load("thirdparty_reference", TP / "reference.py")
 
 #: the bump: front axle meets it at 5 s, rear axle leaves it at 5.9 s; 3 s of settling after that
 STOP = 9.0
