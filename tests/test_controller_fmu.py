@@ -1,13 +1,8 @@
 """Controller FMU on its own: validation, sample-by-sample match with the Python reference, step checks."""
 
-import shutil
-import tempfile
-
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
-from fmpy.fmi3 import FMU3Slave
+from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from controller import design
@@ -23,61 +18,32 @@ def fmu(request):
 
 
 class Slave:
-    """A minimal FMI 2/3 wrapper addressing variables by name (test helper)."""
+    """Name-based access to one FMU instance (a thin layer over the toolchain's FmuRunner).
+
+    FmuRunner passes its own logger callbacks; fmpy's shared default callbacks route through one global
+    logger proxy that another master in the same process may have pointed at a freed callback.
+    """
 
     def __init__(self, path, version, params=None, start=0.0):
-        self.dir = tempfile.mkdtemp(prefix="ctl-")
-        self.md = read_model_description(path)
-        extract(path, self.dir)
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.types = {v.name: v.type for v in self.md.modelVariables}
+        from fmus.toolchain.runner import FmuRunner
         self.version = version
-        self.logs = []
-        cls = FMU2Slave if version == "2.0" else FMU3Slave
-        kw = dict(guid=self.md.guid)
-        self.s = cls(unzipDirectory=self.dir, modelIdentifier=self.md.coSimulation.modelIdentifier,
-                     instanceName="ctl", **kw)
-        if version == "2.0":
-            self.s.instantiate(loggingOn=True, callbacks=None)
-            self.s.setupExperiment(startTime=start)
-            self._set(params or {})
-            self.s.enterInitializationMode()
-        else:
-            self.s.instantiate(loggingOn=True)
-            self._set(params or {})
-            self.s.enterInitializationMode(startTime=start)
-        self.t = start
-
-    def _set(self, values):
-        for k, v in values.items():
-            if self.types[k] == "Boolean":
-                self.s.setBoolean([self.vr[k]], [bool(v)])
-            elif self.version == "2.0":
-                self.s.setReal([self.vr[k]], [float(v)])
-            else:
-                self.s.setFloat64([self.vr[k]], [float(v)])
+        self.r = FmuRunner(path, instance_name="ctl", logging_on=True)
+        self.r.enter_init(start, **(params or {}))
 
     def set(self, values):
-        self._set(values)
+        self.r.set(**values)
 
     def get(self, names):
-        vrs = [self.vr[n] for n in names]
-        return self.s.getReal(vrs) if self.version == "2.0" else self.s.getFloat64(vrs)
+        return self.r.get(*names)
 
     def exit_init(self):
-        self.s.exitInitializationMode()
+        self.r.exit_init()
 
     def step(self, h):
-        self.s.doStep(currentCommunicationPoint=self.t, communicationStepSize=h)
-        self.t += h
+        self.r.step(h)
 
     def close(self):
-        try:
-            self.s.terminate()
-        except Exception:
-            pass
-        self.s.freeInstance()
-        shutil.rmtree(self.dir, ignore_errors=True)
+        self.r.close()
 
 
 def test_validate_fmu(fmu):
