@@ -8,6 +8,13 @@
 
 #include <stddef.h>
 
+/* Internal to the FMU's shared library: not exported, so another loaded FMU can never interpose them. */
+#if defined(__GNUC__)
+#define CTL_INTERNAL __attribute__((visibility("hidden")))
+#else
+#define CTL_INTERNAL
+#endif
+
 /* input order of cabin_ctl_sample's `in` */
 enum {
     CTL_IN_STROKE = 0,          /* 4: fl, fr, rl, rr [m, + = extension] */
@@ -50,12 +57,12 @@ typedef struct {
 } CtlState;
 
 /* Derive the matrices from the parameters. Returns 0 on success, else writes a message into err. */
-int ctl_setup(const CtlParams *p, CtlMatrices *mx, char *err, size_t err_len);
+CTL_INTERNAL int ctl_setup(const CtlParams *p, CtlMatrices *mx, char *err, size_t err_len);
 
-void ctl_reset(CtlState *s);
+CTL_INTERNAL void ctl_reset(CtlState *s);
 
 /* One sample: in[CTL_N_IN] -> out[CTL_N_OUT]. commit != 0 advances the state, 0 only previews. */
-void ctl_sample(const CtlParams *p, const CtlMatrices *mx, CtlState *s, const double *in, double *out,
+CTL_INTERNAL void ctl_sample(const CtlParams *p, const CtlMatrices *mx, CtlState *s, const double *in, double *out,
                 int commit);
 
 #endif
