@@ -82,7 +82,8 @@ def reference_frame(scenario: Scenario, config: Configuration, out: Path) -> pd.
     """Run the case (cut to its test stop time) and return the subsampled frame."""
     from .report import run_case
 
-    result = run_case(scenario, config, out, stop_time=reference_stop_time(scenario))
+    result = run_case(scenario, config, out, stop_time=reference_stop_time(scenario),
+                      outputs=signals_for(scenario.name))
     if not result.complete:
         raise RuntimeError(f"{case_name(scenario.name, config.name)}: the run did not complete")
     return subsample(result.df, scenario.name)
@@ -109,7 +110,7 @@ def update_references(scenarios: list[str] | None = None, configurations: list[s
                 print(f"[{i}/{len(selected)}] {case_name(s.name, c.name)}", file=sys.stderr, flush=True)
             from .report import run_case
 
-            result = run_case(s, c, Path(tmp), stop_time=reference_stop_time(s))
+            result = run_case(s, c, Path(tmp), stop_time=reference_stop_time(s), outputs=signals_for(s.name))
             frame = subsample(result.df, s.name)
             path = reference_path(s.name, c.name, directory)
             _write(frame, path)

@@ -117,12 +117,24 @@ def _log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
+#: What the report records of each run (1 kHz): the signals its metrics and figures use, not all of
+#: ``plant.*`` (which the system files record for a user's own ``cosim run``), to keep results small.
+REPORT_OUTPUTS = [P + s for s in KEY_SIGNALS] + ["controller.force_cmd_*", "controller.uC_*", "controller.uA_*"]
+
+
 def run_case(scenario: Scenario, config: Configuration, out: Path, *, stop_time: float | None = None,
-             progress: Callable | None = None, systems_dir: Path | None = None):
-    """Run one system file and return the cosim ``Result`` (CSV in ``out/runs/<case>/``)."""
+             progress: Callable | None = None, systems_dir: Path | None = None,
+             outputs: list[str] | None = None):
+    """Run one system file and return the cosim ``Result`` (CSV in ``out/runs/<case>/``).
+
+    ``outputs`` replaces the file's ``[outputs] variables``; names of components the system does not
+    have (the controller in a passive run) are dropped.
+    """
     import cosim
 
     system = cosim.load_system(system_path(scenario.name, config.name, systems_dir))
+    if outputs is not None:
+        system.spec.outputs.variables = [o for o in outputs if o.split(".")[0] in system.spec.components]
     return system.run(out=Path(out) / "runs" / case_name(scenario.name, config.name), stop_time=stop_time,
                       progress=progress)
 
@@ -148,7 +160,7 @@ def run_cases(selected: Iterable[tuple[Scenario, Configuration]], out: Path, *, 
         t0 = time.perf_counter()
         try:
             result = run_case(s, c, out, stop_time=stop_time, progress=None if quiet else Progress(),
-                              systems_dir=systems_dir)
+                              systems_dir=systems_dir, outputs=REPORT_OUTPUTS)
             df = result.df
             report.meta[key] = dict(result.meta)
             report.metrics[key] = evaluate(s, c, df)

@@ -16,7 +16,7 @@ import pytest
 
 from cosim.compare import assert_results_match
 from scenarios.definitions import case_name, cases
-from scenarios.references import TUBE, reference_path, reference_stop_time, subsample
+from scenarios.references import TUBE, reference_path, reference_stop_time, signals_for, subsample
 from scenarios.report import run_case
 
 CASES = cases()
@@ -27,7 +27,8 @@ def test_scenario_matches_reference(scenario, config, tmp_path):
     ref = reference_path(scenario.name, config.name)
     assert ref.exists(), (f"no reference {ref.name}; generate it with "
                           f"`python -m scenarios.references {scenario.name}`")
-    result = run_case(scenario, config, tmp_path, stop_time=reference_stop_time(scenario))
+    result = run_case(scenario, config, tmp_path, stop_time=reference_stop_time(scenario),
+                      outputs=signals_for(scenario.name))
     assert result.complete
     fresh = subsample(result.df, scenario.name)
     assert_results_match(fresh, ref, plot_dir=tmp_path / "plots", **TUBE)
