@@ -122,8 +122,8 @@ def test_system_files_reuse_the_scenario_wiring(name):
 def test_default_parameters_are_the_same_in_all_three(tp_fmus):
     from fmpy import read_model_description
     p = tp_reference.Params()
-    py = {v.name: float(v.start) for v in read_model_description(str(tp_fmus["pythonfmu"]), validate=False)
-          .modelVariables if v.causality == "parameter"}
+    py = {v.name: float(v.start) for v in read_model_description(str(tp_fmus["pythonfmu"])).modelVariables
+          if v.causality == "parameter" and v.type == "Real"}
     ca = {v.name: float(v.start) for v in read_model_description(str(tp_fmus["casadi"])).modelVariables
           if v.causality == "parameter"}
     triples = [  # reference, pythonfmu (its units), casadi
@@ -139,8 +139,8 @@ def test_default_parameters_are_the_same_in_all_three(tp_fmus):
     ]
     for ref, a, b in triples:
         assert ref == pytest.approx(a, rel=1e-15) and ref == pytest.approx(b, rel=1e-15)
-    # the fmpy-validated CasADi model description (unit definitions added by the build)
-    assert len(ca) == len(triples)
+    # both model descriptions pass fmpy's validation (units defined); no parameter left out
+    assert len(ca) == len(triples) and len(py) == len(triples) + 1    # + h_int
 
 
 # ------------------------------------------------------------------------------------------------
@@ -278,7 +278,7 @@ def test_ride_comfort_index_agrees(run_pythonfmu, run_casadi, reference_df, run_
     assert 0.5 < rci["our plant"] / rci["solve_ivp"] < 2.0
 
 
-def test_user_flow_from_the_command_line(tp_fmus, tmp_path):
+def test_user_flow_from_the_command_line(tp_fmus, tmp_path, reference_df):
     """As a user does it: FMUs in examples/thirdparty/build/, then `cosim run` on the system file
     (the CasADi system runs the same way; the API runs above cover it)."""
     import shutil
@@ -295,3 +295,35 @@ def test_user_flow_from_the_command_line(tp_fmus, tmp_path):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     df = pd.read_csv(tmp_path / "out" / "result.csv")
     assert df["plant.stroke_fl"].abs().max() > 0.005 and "plant.defl_1" in df.columns
+    # and `cosim compare` against the solve_ivp solution (cut to the same span)
+    reference_df.loc[:5.2].to_csv(tmp_path / "reference.csv")
+    proc = cosim_cli("compare", str(tmp_path / "out" / "result.csv"), str(tmp_path / "reference.csv"),
+                     "--signals", "plant.stroke_*", "plant.driver_accel_z", "plant.cabin_pitch",
+                     "--value-margin", "1e-4", "--rel-time-margin", "0")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "all signals inside the tube" in proc.stdout
+
+
+def test_static_load_convention_of_the_plant_is_a_controller_parameter(tp_fmus, tmp_path, reference_df):
+    """A plant whose springs carry the weight (DOMAIN §1.4 option (b), `spring_preload = true`) runs
+    with the controller's `carry_static_weight = false`: the same motion, commands lower by m g split."""
+    system = cosim.load_system(TP / "bump_20kmh_pythonfmu.toml")
+    system.spec.components["plant"].fmu = str(tp_fmus["pythonfmu"])
+    system.spec.components["plant"].parameters = {"spring_preload": True}
+    system.spec.components["controller"].parameters = {**system.spec.components["controller"].parameters,
+                                                       "carry_static_weight": False}
+    df = system.run(stop_time=STOP, out=tmp_path / "b").df
+    static = dict(zip(CORNERS, tp_reference.Params().static_loads()))
+    shifted = df.reset_index().copy()
+    for c in CORNERS:
+        shifted[f"controller.force_cmd_{c}"] += static[c]
+        shifted[f"plant.actuator_force_{c}"] += static[c]
+    _print_deviations("preloaded springs vs solve_ivp", shifted.set_index("time"), reference_df)
+    assert_results_match(shifted, reference_df.reset_index(), signals=COMPARED + ["plant.actuator_force_*"], **TUBE)
+    # both conventions at once (preloaded springs and a controller that also carries m g) is the
+    # mistake DOMAIN §1.4 warns about: the cab is pushed up by m g on springs (~53 mm) before the bump
+    system.spec.components["controller"].parameters["carry_static_weight"] = True
+    wrong = system.run(stop_time=1.0, out=tmp_path / "both").df
+    lift = wrong["plant.cabin_heave"].iloc[-1]
+    print(f"both conventions at once: cab heave after 1 s {lift * 1e3:.1f} mm")
+    assert lift > 0.01
