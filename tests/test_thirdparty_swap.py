@@ -327,3 +327,18 @@ def test_static_load_convention_of_the_plant_is_a_controller_parameter(tp_fmus, 
     lift = wrong["plant.cabin_heave"].iloc[-1]
     print(f"both conventions at once: cab heave after 1 s {lift * 1e3:.1f} mm")
     assert lift > 0.01
+
+
+@pytest.mark.parametrize("name", ["pythonfmu", "casadi"])
+def test_isolated_plant_gives_the_same_result(name, tp_fmus, tmp_path, request):
+    """`isolate = true` (the FMU in a child process, cosim.isolation) works with a mapping and with
+    Model Exchange: bit for bit the in-process result (first 150 ms of the bump)."""
+    in_process = request.getfixturevalue(f"run_{name}")
+    system = cosim.load_system(TP / f"bump_20kmh_{name}.toml")
+    system.spec.components["plant"].fmu = str(tp_fmus[name])
+    system.spec.components["plant"].isolate = True
+    result = system.run(stop_time=5.15, out=tmp_path)
+    assert result.complete
+    df = result.df
+    for column in COMPARED:
+        assert np.array_equal(df[column].to_numpy(), in_process[column].loc[:5.15].to_numpy()), column
