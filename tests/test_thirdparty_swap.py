@@ -49,8 +49,9 @@ CORNERS = ("fl", "fr", "rl", "rr")
 COMPARED = [f"plant.stroke_{c}" for c in CORNERS] + ["plant.driver_accel_z", "plant.cabin_pitch",
                                                      "plant.cabin_pitch_rate", "plant.cabin_heave_velocity"] \
     + [f"controller.force_cmd_{c}" for c in CORNERS]
-#: tube: 1e-4 of each signal's range, no time slack (same equations, same sampling; measured
-#: deviations are ~1e-8 of the range, see README.md)
+#: tube: 1e-4 of each signal's range, no time slack (same equations, same sampling). Measured
+#: deviations from solve_ivp: <= 5e-8 of the range for the pythonfmu plant (RK4 at 1 ms), ~5e-13 for
+#: the CasADi ME plant under the master's RK4 (0.1 ms), ~1e-5 under CVODE (tolerance 1e-8); README.md
 TUBE = dict(value_margin=1e-4, abs_margin=1e-12, time_margin=0.0, rel_time_margin=0.0)
 
 
