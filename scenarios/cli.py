@@ -97,7 +97,8 @@ def _report(args: argparse.Namespace, scenarios: list[str] | None, out: Path, co
 
     configs = _configs(args.configurations)
     _prebuild(args.quiet)
-    report = run_report(out, scenarios, configs, stop_time=args.stop_time, quiet=args.quiet, command=command)
+    report = run_report(out, scenarios, configs, stop_time=args.stop_time, quiet=args.quiet, command=command,
+                        asphalt_seeds=getattr(args, "asphalt_seeds", 0))
     for line in summary_lines(report):
         print(line)
     print(f"report: {out / 'report.md'}; figures: {len(report.figures)} PNG in {out}; "
@@ -144,6 +145,9 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help=f"only these scenarios (repeatable or comma list): {', '.join(SCENARIOS)}; "
                         f"aliases {', '.join(ALIASES)}")
     p.add_argument("--out", default="results", metavar="DIR", help="output directory (default: results)")
+    p.add_argument("--asphalt-seeds", type=int, default=3, metavar="N",
+                   help="rerun the asphalt scenario with N other road seeds and report the spread (default 3; "
+                        "0 to skip)")
     p.add_argument("--update-references", action="store_true",
                    help="instead of a report, regenerate the regression references in tests/data/reference/")
     _common(p)

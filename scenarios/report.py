@@ -87,6 +87,11 @@ NOTES: dict[str, dict[str, str]] = {
         "Heave levels in about 3 s. The roll mode takes longer than 5 s to come back within 10 % (its "
         "slowest closed-loop pole has tau = 2.6 s with the Table I gains, controller/README.md), pitch "
         "about 4.6 s; the paper's sentence is read as the heave levelling.")},
+    "4": {"PASS": (
+        "Inside the band, but at its upper edge: the air cab is about 20 % better than the steel cab (paper: "
+        "11 %), and with other road seeds the reduction reaches 20-22 % (see the sensitivity table), i.e. "
+        "just outside. Our passive cabs are DOMAIN.md §5 assumptions (steel 45 kN/m, 6.7 kN s/m; air "
+        "15 kN/m, 4 kN s/m, both with a 150 kN m/rad roll stabiliser); the paper's are not published.")},
     "5c": {"PASS": (
         "The 9 Hz peak (frame torsion) is strong in every configuration. The 20 Hz mode of our frame shows "
         "only as a weak resonance/anti-resonance pair in the roll acceleration.")},
@@ -111,6 +116,7 @@ class Report:
     figures: list[Path] = field(default_factory=list)
     wall_time: float = 0.0
     command: str = ""
+    seed_table: pd.DataFrame | None = None
 
 
 def _log(msg: str) -> None:
@@ -307,6 +313,17 @@ def write_markdown(report: Report) -> Path:
             if f"_{s}_" in name or io_figure:
                 lines.append(f"![{name}]({name})")
                 lines.append("")
+    if report.seed_table is not None and len(report.seed_table):
+        from .sensitivity import seed_table_markdown
+
+        lines.append("## Asphalt: sensitivity to the road realisation")
+        lines.append("")
+        lines.append("The asphalt run rests on one ISO 8608 class A realisation (seed 8608). The same scenario "
+                     "with other seeds (`python -m scenarios.sensitivity`) shows how much the RCI reductions "
+                     "(percent, + = lower RCI) depend on it:")
+        lines.append("")
+        lines += seed_table_markdown(report.seed_table)
+        lines.append("")
     lines.append("## Files")
     lines.append("")
     lines.append("* `metrics.csv`: every metric of every run; `claims.json`: the table above as data.")
@@ -345,12 +362,33 @@ def finish(report: Report) -> Report:
     return report
 
 
+def _seed_study(report: Report, extra_seeds: int, quiet: bool) -> None:
+    from .definitions import ASPHALT_SEED
+    from .sensitivity import COLUMNS, asphalt_seed_study
+
+    configs = SCENARIOS["asphalt_85kmh"].configurations
+    if not all(("asphalt_85kmh", c) in report.metrics for c in configs):
+        return
+    main = {"seed": ASPHALT_SEED, **{c: report.metrics[("asphalt_85kmh", c)]["rci"] for c in configs}}
+    for col, (before, after) in COLUMNS.items():
+        main[col] = reduction(main[before], main[after])
+    seeds = [ASPHALT_SEED + k for k in range(1, extra_seeds + 1)]
+    others = asphalt_seed_study(seeds, report.out / "runs" / "asphalt_seeds", quiet=quiet)
+    report.seed_table = pd.concat([pd.DataFrame([main]), others], ignore_index=True)
+
+
 def run_report(out: Path | str, scenarios: list[str] | None = None, configurations: list[str] | None = None, *,
                stop_time: float | None = None, quiet: bool = False, command: str = "",
-               systems_dir: Path | None = None) -> Report:
-    """Run the selected scenarios (default: all) and write the report into ``out``."""
+               systems_dir: Path | None = None, asphalt_seeds: int = 0) -> Report:
+    """Run the selected scenarios (default: all) and write the report into ``out``.
+
+    ``asphalt_seeds > 0`` reruns the asphalt scenario with that many other road seeds and adds the
+    spread of the RCI reductions to the report (only for full-length runs of all four configurations).
+    """
     out = Path(out)
     report = Report(out=out, command=command or "scenarios.report.run_report")
     run_cases(cases(scenarios, configurations), out, stop_time=stop_time, quiet=quiet,
               systems_dir=systems_dir or SYSTEMS_DIR, report=report)
+    if asphalt_seeds > 0 and stop_time is None:
+        _seed_study(report, asphalt_seeds, quiet)
     return finish(report)

@@ -191,3 +191,18 @@ def test_python_dash_m_scenarios_alias(tmp_path):
                            "--stop-time", "2", "--quiet"], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "passive air springs" in (tmp_path / "report.md").read_text()
+
+
+def test_seed_study_helpers():
+    from scenarios import sensitivity as se
+
+    a = se._scenario_for(1).inputs().plant["road_front_left"]
+    b = se._scenario_for(2).inputs().plant["road_front_left"]
+    assert a.shape == b.shape and not np.allclose(a, b)
+    table = pd.DataFrame([{"seed": 8608, "steel": 0.2, "air": 0.18, "active_ds0": 0.1, "active_ds4000": 0.12,
+                           "air_vs_steel": 10.0, "active_vs_air": 33.3, "ds4000_vs_ds0": -20.0},
+                          {"seed": 8609, "steel": 0.2, "air": 0.16, "active_ds0": 0.1, "active_ds4000": 0.12,
+                           "air_vs_steel": 20.0, "active_vs_air": 25.0, "ds4000_vs_ds0": -20.0}])
+    lines = se.seed_table_markdown(table)
+    assert "8608 (main run)" in lines[2]
+    assert "15.0 % (range 10.0 to 20.0 %)" in lines[-1]
