@@ -77,6 +77,15 @@ def _pct(x: float) -> str:
     return f"{x:.1f} %" if math.isfinite(x) else "n/a"
 
 
+def _cg_note(r: Results, scenario: str, before: str, after: str) -> str:
+    """The same comparison at the second evaluation point, for the reader (the band uses the RCI)."""
+    a = r.get((scenario, before), {}).get("a_wz_cg_rms")
+    b = r.get((scenario, after), {}).get("a_wz_cg_rms")
+    if a is None or b is None or not a:
+        return ""
+    return f"cabin CG, vertical only: {_pct(reduction(a, b))}"
+
+
 # ---- the checks ------------------------------------------------------------------------------------
 
 
@@ -121,7 +130,8 @@ def _bump_rci(r: Results) -> tuple[str, bool | None, str]:
     air = _get(r, "bump_20kmh", "air", "rci")
     act = _get(r, "bump_20kmh", "active_ds4000", "rci")
     red = reduction(air, act)
-    return f"{_pct(red)} lower (RCI air {air:.3f} -> active {act:.3f} m/s^2)", _in(red, 20.0, 45.0), ""
+    return (f"{_pct(red)} lower (RCI air {air:.3f} -> active {act:.3f} m/s^2)", _in(red, 20.0, 45.0),
+            _cg_note(r, "bump_20kmh", "air", "active_ds4000"))
 
 
 def _bump_stops_touched(r: Results) -> tuple[str, bool | None, str]:
@@ -156,14 +166,16 @@ def _asphalt_air_steel(r: Results) -> tuple[str, bool | None, str]:
     steel = _get(r, "asphalt_85kmh", "steel", "rci")
     air = _get(r, "asphalt_85kmh", "air", "rci")
     red = reduction(steel, air)
-    return f"{_pct(red)} lower (RCI steel {steel:.4f} -> air {air:.4f} m/s^2)", _in(red, 5.0, 20.0), ""
+    return (f"{_pct(red)} lower (RCI steel {steel:.4f} -> air {air:.4f} m/s^2)", _in(red, 5.0, 20.0),
+            _cg_note(r, "asphalt_85kmh", "steel", "air"))
 
 
 def _asphalt_active_air(r: Results) -> tuple[str, bool | None, str]:
     air = _get(r, "asphalt_85kmh", "air", "rci")
     act = _get(r, "asphalt_85kmh", "active_ds4000", "rci")
     red = reduction(air, act)
-    return f"{_pct(red)} lower (RCI air {air:.4f} -> active {act:.4f} m/s^2)", _in(red, 15.0, 40.0), ""
+    return (f"{_pct(red)} lower (RCI air {air:.4f} -> active {act:.4f} m/s^2)", _in(red, 15.0, 40.0),
+            _cg_note(r, "asphalt_85kmh", "air", "active_ds4000"))
 
 
 def _asphalt_damping(r: Results) -> tuple[str, bool | None, str]:

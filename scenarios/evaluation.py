@@ -16,7 +16,7 @@ import scipy.signal as sg
 
 from . import comfort
 from .definitions import IO_STEP_TIMES, Configuration, Scenario
-from .metrics import compute_metrics
+from .metrics import compute_metrics, uniform_resample
 
 __all__ = ["P", "evaluate", "io_leakage", "settling_time", "roll_accel_psd", "psd_peak", "KEY_SIGNALS"]
 
@@ -210,6 +210,15 @@ def evaluate(scenario: Scenario, config: Configuration, frame: pd.DataFrame) -> 
             w0 = float(t[0])
         scenario = replace(scenario, window=(w0, w1))
     out = compute_metrics(frame, prefix=P, window=scenario.window)
+    # Second evaluation point (DOMAIN.md §2.5): Wk-weighted vertical acceleration at the cabin CG, which
+    # the paper's RCI may have used; the plant gives no x/y acceleration there.
+    z_cg = _col(frame, "cabin_accel_z")
+    if z_cg is not None:
+        fs = 1000.0
+        tu, zu = uniform_resample(t, z_cg, fs)   # identity on the 1 kHz records of the scenarios
+        aw = comfort.apply_weighting("Wk", zu, fs)
+        sel = (tu >= scenario.window[0] - 1e-12) & (tu <= scenario.window[1] + 1e-12)
+        out["a_wz_cg_rms"] = float(comfort.rms(aw[sel]))
     if clipped:
         out["window_clipped"] = 1.0
     name = scenario.name

@@ -217,7 +217,8 @@ def summary_lines(report: Report) -> list[str]:
     if ran:
         lines.append("Paper claims (DOMAIN.md §7):")
         for o in ran:
-            lines.append(f"  [{o.verdict:>4}] {o.claim.id:<3} {o.claim.test}: {o.ours}  (band: {o.claim.band})")
+            note = f"; {o.note}" if o.note and o.passed is not None else ""
+            lines.append(f"  [{o.verdict:>4}] {o.claim.id:<3} {o.claim.test}: {o.ours}{note}  (band: {o.claim.band})")
     for key, msg in report.failed.items():
         lines.append(f"  FAILED {key[0]}/{key[1]}: {msg}")
     return lines
