@@ -32,3 +32,20 @@ def test_scenario_matches_reference(scenario, config, tmp_path):
     assert result.complete
     fresh = subsample(result.df, scenario.name)
     assert_results_match(fresh, ref, plot_dir=tmp_path / "plots", **TUBE)
+
+
+def test_fmi3_variants_match_the_fmi2_reference(tmp_path):
+    """The same case with both FMUs in their FMI 3.0 variant stays in the FMI 2.0 reference's tube."""
+    import cosim
+    from scenarios.definitions import SCENARIOS
+    from scenarios.systems import system_path
+
+    scenario = SCENARIOS["bump_20kmh"]
+    system = cosim.load_system(system_path(scenario.name, "active_ds4000"))
+    for comp in system.spec.components.values():
+        comp.fmi_version = "3.0"
+    system.spec.outputs.variables = signals_for(scenario.name)
+    result = system.run(out=tmp_path)
+    assert all(c["fmi_version"].startswith("3") for c in result.meta["components"].values())
+    assert_results_match(subsample(result.df, scenario.name), reference_path(scenario.name, "active_ds4000"),
+                         **TUBE)
