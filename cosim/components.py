@@ -12,6 +12,7 @@ import logging
 import math
 import shutil
 import tempfile
+import weakref
 from abc import ABC, abstractmethod
 from ctypes import POINTER, byref, c_bool, c_double, c_int, c_int32, c_uint, c_void_p
 from pathlib import Path
@@ -297,27 +298,38 @@ class _FmuComponent(Component):
         }
 
 
-class Fmi2Component(_FmuComponent):
-    """FMI 2.0 co-simulation through fmpy's FMU2Slave, hot path on its raw ctypes functions."""
+#: FMI 2 instances by instance name, for the one process-wide logger below.
+_LIVE_FMI2: dict[str, list] = {}
+_FMI2_CALLBACKS = None
 
-    fmi_major = 2
 
-    def instantiate(self, start_time: float, stop_time: float) -> None:
-        from fmpy import extract
-        from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, \
-            fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
+def _fmi2_dispatch(env, instance_name, status, category, message) -> None:
+    name = (instance_name or b"").decode(errors="replace")
+    text = (message or b"").decode(errors="replace")
+    cat = (category or b"").decode(errors="replace")
+    refs = _LIVE_FMI2.get(name, [])
+    refs[:] = [r for r in refs if r() is not None and not r()._terminated]
+    if refs:
+        refs[-1]()._record_message(status, cat, text)
+    else:
+        log.log(logging.WARNING if status >= 1 else logging.DEBUG, "[%s] %s: %s", name, cat, text.strip())
+
+
+def _fmi2_callbacks():
+    """One callbacks struct for the whole process.
+
+    fmpy's logger proxy (which formats the printf-style message) keeps a single global pointer to
+    the Python logger; a logger per instance would leave it dangling once that instance is freed
+    and crash the next FMU that logs. So there is exactly one, kept alive forever, dispatching by
+    instance name.
+    """
+    global _FMI2_CALLBACKS
+    if _FMI2_CALLBACKS is None:
         from fmpy import calloc, free
-
-        extract(str(self.info.path), unzipdir=str(self._unzip_dir))
-        self.fmu = FMU2Slave(guid=self.info.token, unzipDirectory=str(self._unzip_dir),
-                             modelIdentifier=self.info.model_identifier, instanceName=self.name)
-
-        def logger(env, instance_name, status, category, message):
-            self._record_message(status, (category or b"").decode(errors="replace"),
-                                 (message or b"").decode(errors="replace"))
-
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                               fmi2CallbackLoggerTYPE)
         callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+        callbacks.logger = fmi2CallbackLoggerTYPE(_fmi2_dispatch)
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         try:
@@ -325,6 +337,25 @@ class Fmi2Component(_FmuComponent):
             addLoggerProxy(byref(callbacks))
         except Exception:  # without the proxy messages keep their printf placeholders
             pass
+        _FMI2_CALLBACKS = callbacks
+    return _FMI2_CALLBACKS
+
+
+class Fmi2Component(_FmuComponent):
+    """FMI 2.0 co-simulation through fmpy's FMU2Slave, hot path on its raw ctypes functions."""
+
+    fmi_major = 2
+
+    def instantiate(self, start_time: float, stop_time: float) -> None:
+        from fmpy import extract
+        from fmpy.fmi2 import FMU2Slave
+
+        extract(str(self.info.path), unzipdir=str(self._unzip_dir))
+        self.fmu = FMU2Slave(guid=self.info.token, unzipDirectory=str(self._unzip_dir),
+                             modelIdentifier=self.info.model_identifier, instanceName=self.name)
+
+        callbacks = _fmi2_callbacks()
+        _LIVE_FMI2.setdefault(self.name, []).append(weakref.ref(self))
         self._callbacks = callbacks
         try:
             self.fmu.instantiate(callbacks=callbacks, loggingOn=self.logging_on)
