@@ -229,8 +229,12 @@ def _braking_follow(r: Results) -> tuple[str, bool | None, str]:
 def _braking_standstill(r: Results) -> tuple[str, bool | None, str]:
     air = _get(r, "braking_85kmh", "air", "pitch_cabin_p2p_standstill")
     act = _get(r, "braking_85kmh", "active_ds4000", "pitch_cabin_p2p_standstill")
+    rb_air = r[("braking_85kmh", "air")].get("pitch_cabin_rockback", math.nan)
+    rb_act = r[("braking_85kmh", "active_ds4000")].get("pitch_cabin_rockback", math.nan)
     return (f"cabin pitch peak-to-peak in 3 s after standstill: air {math.degrees(air):.2f} deg, "
-            f"active {math.degrees(act):.2f} deg"), act < air, ""
+            f"active {math.degrees(act):.2f} deg"), act < air, \
+        (f"nose-up swing beyond the final rest attitude: air {math.degrees(rb_air):.2f} deg, "
+         f"active {math.degrees(rb_act):.2f} deg")
 
 
 def _dlc(scenario: str) -> Callable[[Results], tuple[str, bool | None, str]]:

@@ -159,6 +159,9 @@ def _braking(frame: pd.DataFrame, scenario: Scenario) -> dict[str, float]:
     if np.any(after):
         out["pitch_cabin_p2p_standstill"] = float(np.ptp(th[after]))
         out["pitch_chassis_p2p_standstill"] = float(np.ptp(thv[after]))
+        # rock-back: how far the nose swings up beyond its final rest attitude after the stop
+        out["pitch_cabin_rockback"] = float(th[-1] - np.min(th[after]))
+        out["pitch_chassis_rockback"] = float(thv[-1] - np.min(thv[after]))
     return out
 
 
