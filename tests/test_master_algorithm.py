@@ -143,3 +143,31 @@ def test_csv_is_round_trip_exact(tmp_path):
                            step=lambda t, h, i, s: {f"y{k}": v for k, v in enumerate(vals)})
     df = run([comp], [], tmp_path, stop=0.1, step=0.1).df
     assert df.iloc[-1].tolist() == vals
+
+
+def test_progress_bar_appears_only_on_long_runs():
+    import io
+    from cosim.cli import Progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    quick = Tty()
+    bar = Progress(stream=quick, delay=2.0)
+    for done in range(0, 1001, 100):
+        bar(done, 1000, elapsed=done / 1000)       # a one-second run: never shown
+    assert quick.getvalue() == ""
+    slow = Tty()
+    bar = Progress(stream=slow, delay=2.0)
+    bar.last = -1.0
+    bar(500, 1000, elapsed=3.0)
+    bar.last = -1.0
+    bar(1000, 1000, elapsed=6.0)
+    out = slow.getvalue()
+    assert "50.0%" in out and "100.0%" in out and out.endswith("\n")
+    plain = io.StringIO()                            # not a terminal: a few plain lines
+    bar = Progress(stream=plain, delay=0.0)
+    for done in range(0, 1001, 50):
+        bar(done, 1000, elapsed=1.0)
+    assert plain.getvalue().count("\n") == 11
