@@ -62,8 +62,8 @@ NOTES: dict[str, dict[str, str]] = {
     "3": {"MISS": (
         "Our active cab (d_s = 4000) does not reach its bump stops at either speed: the peak stroke is "
         "about 38 mm at 20 km/h and 32 mm at 30 km/h against 40 mm free travel. At 30 km/h the bump passes "
-        "in 0.25 s instead of 0.38 s, which is further above the cabin's 2 Hz modes, so the cab moves less "
-        "relative to the chassis. The paper's model touches its stops at 20 km/h already (spikes at 5.2 and "
+        "in 0.25 s instead of 0.38 s and the tyres, axles and chassis suspension filter more of it: the "
+        "chassis heave under the cab peaks at 41 mm instead of 53 mm, so the stroke is smaller too. The paper's model touches its stops at 20 km/h already (spikes at 5.2 and "
         "5.4 s), which depends on its unpublished stop travel and tyre/axle filtering. We did not shorten "
         "the plant's free travel to recreate the spikes (that would be tuning to the claim); with d_s = 0 the "
         "stops are hit at both speeds, as the paper says.")},
