@@ -369,7 +369,8 @@ def case_name(scenario: str, configuration: str) -> str:
     return f"{scenario}_{configuration}"
 
 
-def cases(scenarios: list[str] | None = None, configurations: list[str] | None = None) -> list[tuple[Scenario, Configuration]]:
+def cases(scenarios: list[str] | None = None,
+          configurations: list[str] | None = None) -> list[tuple[Scenario, Configuration]]:
     """Every (scenario, configuration) pair, optionally filtered, in table order."""
     chosen = [get_scenario(s) for s in scenarios] if scenarios else list(SCENARIOS.values())
     if configurations:

@@ -52,7 +52,8 @@ METRIC_COLUMNS: dict[str, list[tuple[str, str, float, str]]] = {
             ("roll_overshoot", "overshoot [%]", 100.0, ".1f"),
             ("roll_rel_peak_fraction", "peak cab-chassis [% of chassis]", 100.0, ".1f")],
     "asphalt": [("roll_accel_band_0p5_3hz", "roll acc. 0.5-3 Hz [rad/s²]", 1.0, ".4f"),
-                ("roll_psd_peak_9hz", "PSD peak ~9 Hz", 1.0, ".1f"), ("roll_psd_peak_20hz", "PSD peak ~20 Hz", 1.0, ".1f")],
+                ("roll_psd_peak_9hz", "PSD peak ~9 Hz", 1.0, ".1f"),
+                ("roll_psd_peak_20hz", "PSD peak ~20 Hz", 1.0, ".1f")],
 }
 
 #: What we found out about a claim's outcome, by claim id and verdict. Written from the runs of
@@ -63,16 +64,16 @@ NOTES: dict[str, dict[str, str]] = {
         "Our active cab (d_s = 4000) does not reach its bump stops at either speed: the peak stroke is "
         "about 38 mm at 20 km/h and 32 mm at 30 km/h against 40 mm free travel. At 30 km/h the bump passes "
         "in 0.25 s instead of 0.38 s and the tyres, axles and chassis suspension filter more of it: the "
-        "chassis heave under the cab peaks at 41 mm instead of 53 mm, so the stroke is smaller too. The paper's model touches its stops at 20 km/h already (spikes at 5.2 and "
-        "5.4 s), which depends on its unpublished stop travel and tyre/axle filtering. We did not shorten "
+        "chassis heave under the cab peaks at 41 mm instead of 53 mm, so the stroke is smaller too. The "
+        "paper's model touches its stops at 20 km/h already (spikes at 5.2 and 5.4 s), which depends on its unpublished stop travel and tyre/axle filtering. We did not shorten "
         "the plant's free travel to recreate the spikes (that would be tuning to the claim); with d_s = 0 the "
         "stops are hit at both speeds, as the paper says.")},
     "5b": {"MISS": (
         "In our plant the 9 Hz roll resonance is a chassis mode (frame torsion). The cabin sits on it as a "
         "passenger, so the passive damper d_s is mainly a path that carries the 7-25 Hz chassis motion into "
         "the cab (driver acceleration r.m.s. in 7-12 Hz: vertical 0.029 m/s^2 with d_s = 0 against "
-        "0.060 m/s^2 with d_s = 4000, lateral 0.077 against 0.097 m/s^2), while the actuators (10 Hz bandwidth) cannot damp it either way. In the paper's 44-DOF "
-        "model these resonances apparently involve the cab suspension itself, so damping them pays off; our "
+        "0.060 m/s^2 with d_s = 4000, lateral 0.077 against 0.097 m/s^2), while the actuators (10 Hz "
+        "bandwidth) cannot damp it either way. In the paper's 44-DOF model these resonances apparently involve the cab suspension itself, so damping them pays off; our "
         "reduced chassis cannot reproduce that without guessing its mode shapes. Both active variants beat "
         "the air cab clearly (claim 5), and on the bump d_s = 4000 is far better than d_s = 0 (claim 11).")},
     "6": {"PASS": (
