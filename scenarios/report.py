@@ -65,16 +65,16 @@ NOTES: dict[str, dict[str, str]] = {
         "about 38 mm at 20 km/h and 32 mm at 30 km/h against 40 mm free travel. At 30 km/h the bump passes "
         "in 0.25 s instead of 0.38 s and the tyres, axles and chassis suspension filter more of it: the "
         "chassis heave under the cab peaks at 41 mm instead of 53 mm, so the stroke is smaller too. The "
-        "paper's model touches its stops at 20 km/h already (spikes at 5.2 and 5.4 s), which depends on its unpublished stop travel and tyre/axle filtering. We did not shorten "
-        "the plant's free travel to recreate the spikes (that would be tuning to the claim); with d_s = 0 the "
+        "paper's model touches its stops at 20 km/h already (spikes at 5.2 and 5.4 s), which depends on "
+        "its unpublished stop travel and tyre/axle filtering. We did not shorten the plant's free travel to recreate the spikes (that would be tuning to the claim); with d_s = 0 the "
         "stops are hit at both speeds, as the paper says.")},
     "5b": {"MISS": (
         "In our plant the 9 Hz roll resonance is a chassis mode (frame torsion). The cabin sits on it as a "
         "passenger, so the passive damper d_s is mainly a path that carries the 7-25 Hz chassis motion into "
         "the cab (driver acceleration r.m.s. in 7-12 Hz: vertical 0.029 m/s^2 with d_s = 0 against "
         "0.060 m/s^2 with d_s = 4000, lateral 0.077 against 0.097 m/s^2), while the actuators (10 Hz "
-        "bandwidth) cannot damp it either way. In the paper's 44-DOF model these resonances apparently involve the cab suspension itself, so damping them pays off; our "
-        "reduced chassis cannot reproduce that without guessing its mode shapes. Both active variants beat "
+        "bandwidth) cannot damp it either way. In the paper's 44-DOF model these resonances apparently "
+        "involve the cab suspension itself, so damping them pays off; our reduced chassis cannot reproduce that without guessing its mode shapes. Both active variants beat "
         "the air cab clearly (claim 5), and on the bump d_s = 4000 is far better than d_s = 0 (claim 11).")},
     "6": {"PASS": (
         "Our asphalt peak power (about 0.5 kW, summed over the four actuators) is within the band but about "
