@@ -65,22 +65,24 @@ NOTES: dict[str, dict[str, str]] = {
         "about 38 mm at 20 km/h and 32 mm at 30 km/h against 40 mm free travel. At 30 km/h the bump passes "
         "in 0.25 s instead of 0.38 s and the tyres, axles and chassis suspension filter more of it: the "
         "chassis heave under the cab peaks at 41 mm instead of 53 mm, so the stroke is smaller too. The "
-        "paper's model touches its stops at 20 km/h already (spikes at 5.2 and 5.4 s), which depends on "
-        "its unpublished stop travel and tyre/axle filtering. We did not shorten the plant's free travel to recreate the spikes (that would be tuning to the claim); with d_s = 0 the "
-        "stops are hit at both speeds, as the paper says.")},
+        "paper's model touches its stops at 20 km/h already (spikes at 5.2 and 5.4 s), which depends on its"
+        " unpublished stop travel and tyre/axle filtering. We did not shorten the plant's free travel to "
+        "recreate the spikes (that would be tuning to the claim); with d_s = 0 the stops are hit at both "
+        "speeds, as the paper says.")},
     "5b": {"MISS": (
         "In our plant the 9 Hz roll resonance is a chassis mode (frame torsion). The cabin sits on it as a "
-        "passenger, so the passive damper d_s is mainly a path that carries the 7-25 Hz chassis motion into "
-        "the cab (driver acceleration r.m.s. in 7-12 Hz: vertical 0.029 m/s^2 with d_s = 0 against "
-        "0.060 m/s^2 with d_s = 4000, lateral 0.077 against 0.097 m/s^2), while the actuators (10 Hz "
-        "bandwidth) cannot damp it either way. In the paper's 44-DOF model these resonances apparently "
-        "involve the cab suspension itself, so damping them pays off; our reduced chassis cannot reproduce that without guessing its mode shapes. Both active variants beat "
-        "the air cab clearly (claim 5), and on the bump d_s = 4000 is far better than d_s = 0 (claim 11).")},
+        "passenger, so the passive damper d_s is mainly a path that carries the 7-25 Hz chassis motion into"
+        " the cab (driver acceleration r.m.s. in 7-12 Hz: vertical 0.029 m/s^2 with d_s = 0 against 0.060 "
+        "m/s^2 with d_s = 4000, lateral 0.077 against 0.097 m/s^2), while the actuators (10 Hz bandwidth) "
+        "cannot damp it either way. In the paper's 44-DOF model these resonances apparently involve the cab"
+        " suspension itself, so damping them pays off; our reduced chassis cannot reproduce that without "
+        "guessing its mode shapes. Both active variants beat the air cab clearly (claim 5), and on the bump"
+        " d_s = 4000 is far better than d_s = 0 (claim 11).")},
     "6": {"PASS": (
-        "Our asphalt peak power (about 0.5 kW, summed over the four actuators) is within the band but about "
-        "7 times below the paper's 3.5 kW. The paper's measured road is unknown; ISO class A is the smooth "
-        "end of real roads (DOMAIN.md §3.2), and power grows with the square of the road amplitude. On the "
-        "bump the peak is about 5 kW.")},
+        "Our asphalt peak power (about 0.5 kW, summed over the four actuators) is within the band but about"
+        " 7 times below the paper's 3.5 kW. The paper's measured road is unknown; ISO class A is the smooth"
+        " end of real roads (DOMAIN.md §3.2), and power grows with the square of the road amplitude. On the"
+        " bump the peak is about 5 kW.")},
     "2b": {"info": (
         "With d_s = 4000 the front stroke peaks at -37.7 mm at 5.20 s and +33.9 mm at 5.45 s, the times of "
         "the paper's spikes (5.2 and 5.4 s), but 2.3 mm short of our 40 mm free travel [assumption: "
@@ -90,10 +92,11 @@ NOTES: dict[str, dict[str, str]] = {
         "slowest closed-loop pole has tau = 2.6 s with the Table I gains, controller/README.md), pitch "
         "about 4.6 s; the paper's sentence is read as the heave levelling.")},
     "4": {"PASS": (
-        "Inside the band, but at its upper edge: the air cab is about 20 % better than the steel cab (paper: "
-        "11 %), and with other road seeds the reduction reaches 20-22 % (see the sensitivity table), i.e. "
-        "just outside. Our passive cabs are DOMAIN.md §5 assumptions (steel 45 kN/m, 6.7 kN s/m; air "
-        "15 kN/m, 4 kN s/m, both with a 150 kN m/rad roll stabiliser); the paper's are not published.")},
+        "Inside the band, but at its upper edge: the air cab is about 20 % better than the steel cab "
+        "(paper: 11 %), and with other road seeds the reduction reaches 20-22 % (see the sensitivity "
+        "table), i.e. just outside. Our passive cabs are DOMAIN.md §5 assumptions (steel 45 kN/m, 6.7 kN "
+        "s/m; air 15 kN/m, 4 kN s/m, both with a 150 kN m/rad roll stabiliser); the paper's are not "
+        "published.")},
     "5c": {"PASS": (
         "The 9 Hz peak (frame torsion) is strong in every configuration. The 20 Hz mode of our frame shows "
         "only as a weak resonance/anti-resonance pair in the roll acceleration.")},
