@@ -49,3 +49,25 @@ def test_fmi3_variants_match_the_fmi2_reference(tmp_path):
     assert all(c["fmi_version"].startswith("3") for c in result.meta["components"].values())
     assert_results_match(subsample(result.df, scenario.name), reference_path(scenario.name, "active_ds4000"),
                          **TUBE)
+
+
+def test_cosim_compare_cli_on_a_fresh_run(tmp_path):
+    """The same check as a user would run it: `cosim run` then `cosim compare` against the reference."""
+    import subprocess
+    import sys
+
+    import pandas as pd
+
+    from scenarios.systems import system_path
+
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "cosim", "run", str(system_path("braking_85kmh", "air")),
+                           "--out", str(out), "--quiet"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    fresh = subsample(pd.read_csv(out / "result.csv").set_index("time"), "braking_85kmh")
+    fresh.to_csv(tmp_path / "fresh.csv", index=False)
+    args = [f"--{k.replace('_', '-')}={v}" for k, v in TUBE.items()]
+    proc = subprocess.run([sys.executable, "-m", "cosim", "compare", str(tmp_path / "fresh.csv"),
+                           str(reference_path("braking_85kmh", "air")), *args],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
