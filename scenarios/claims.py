@@ -111,7 +111,12 @@ def _io_heave_interaction(r: Results) -> tuple[str, bool | None, str]:
         if max(small, large) > 1e-3:
             changes.append(abs(large - small) / max(small, large))
     change = max(changes) if changes else 0.0
-    return "; ".join(parts), change < 0.25, f"relative change between amplitudes {_pct(100 * change)}"
+    note = f"relative change between amplitudes {_pct(100 * change)}"
+    ds0 = r.get(("io_small", "active_ds0"), {}).get("io_leak_heave_pitch")
+    if ds0 is not None:
+        note += (f"; with d_s = 0 heave -> pitch is {_pct(100 * ds0)}: the leakage comes from the uncompensated "
+                 "off-diagonal damper term (DOMAIN.md §1.5 item 4)")
+    return "; ".join(parts), change < 0.25, note
 
 
 def _levelling(r: Results) -> tuple[str, bool | None, str]:

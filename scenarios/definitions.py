@@ -258,6 +258,8 @@ _IO_ASSUMPTIONS = (
     "step amplitudes not given in the paper: small 1 kN / 1 kN m, large 5 kN / 5 kN m (DOMAIN.md §7)",
     "steps are held (not pulses): the integral action levels them out, which is what Fig. 2 shows",
     "vehicle at standstill on a flat road: no road or manoeuvre input",
+    "the paper shows d_s = 4000; d_s = 0 is added to show where the heave -> pitch leakage comes from "
+    "(the uncompensated off-diagonal damper term, DOMAIN.md §1.5 item 4)",
 )
 
 SCENARIOS: dict[str, Scenario] = {
@@ -265,13 +267,13 @@ SCENARIOS: dict[str, Scenario] = {
     for s in (
         Scenario(
             "io_small", "I/O step test, small steps (1 kN, 1 kN m)", "§V-A, Fig. 2a", IO_DURATION,
-            ("active_ds4000",), _io_inputs(*IO_SMALL), (5.0, IO_DURATION),
+            ("active_ds4000", "active_ds0"), _io_inputs(*IO_SMALL), (5.0, IO_DURATION),
             assumptions=_IO_ASSUMPTIONS,
             events={"heave step": 10.0, "roll step": 15.0, "pitch step": 20.0},
         ),
         Scenario(
             "io_large", "I/O step test, large steps (5 kN, 5 kN m)", "§V-A, Fig. 2b", IO_DURATION,
-            ("active_ds4000",), _io_inputs(*IO_LARGE), (5.0, IO_DURATION),
+            ("active_ds4000", "active_ds0"), _io_inputs(*IO_LARGE), (5.0, IO_DURATION),
             assumptions=_IO_ASSUMPTIONS,
             events={"heave step": 10.0, "roll step": 15.0, "pitch step": 20.0},
         ),
