@@ -100,9 +100,19 @@ def test_asphalt_table_keeps_the_road_spectrum():
     assert np.corrcoef(a, b)[0, 1] > 0.99
 
 
+def _same(fresh, committed) -> bool:
+    if fresh.read_bytes() == committed.read_bytes():
+        return True
+    if fresh.suffix != ".csv":
+        return False
+    # a last-digit difference of the FFT road on another numpy build is not a stale file
+    a, b = read_road_csv(fresh), read_road_csv(committed)
+    return a.keys() == b.keys() and all(np.allclose(a[k], b[k], rtol=1e-6, atol=1e-12) for k in a)
+
+
 def test_committed_system_files_are_current(tmp_path):
     fresh = systems.write_systems(tmp_path)
-    stale = [p.name for p in fresh if (systems.SYSTEMS_DIR / p.name).read_bytes() != p.read_bytes()]
+    stale = [p.name for p in fresh if not _same(p, systems.SYSTEMS_DIR / p.name)]
     assert not stale, f"regenerate with `python -m scenarios.systems`: {stale}"
     committed = {p.name for p in systems.SYSTEMS_DIR.iterdir()}
     assert {p.name for p in fresh} == committed
