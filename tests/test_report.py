@@ -206,3 +206,13 @@ def test_seed_study_helpers():
     lines = se.seed_table_markdown(table)
     assert "8608 (main run)" in lines[2]
     assert "15.0 % (range 10.0 to 20.0 %)" in lines[-1]
+
+
+def test_a_failing_run_is_listed_not_hidden(tmp_path):
+    from scenarios.definitions import cases
+    from scenarios.report import run_cases
+
+    report = run_cases(cases(["bump_20kmh"], ["air"]), tmp_path, quiet=True, systems_dir=tmp_path / "nowhere")
+    assert list(report.failed) == [("bump_20kmh", "air")]
+    assert "system file not found" in report.failed[("bump_20kmh", "air")]
+    assert not report.metrics
