@@ -10,6 +10,7 @@ IDENTIFIER = "cabin_controller"
 DESCRIPTION = ("Modal cabin controller: I/O decoupling with anti-twist allocation, off-diagonal spring "
                "compensation, attitude feed-forward, and skyhook + stiffness + integral loop per mode")
 DEFAULT_EXPERIMENT = dict(startTime=0.0, stopTime=10.0, stepSize=1e-3)
+VARIABLE_COMMUNICATION_STEP = False   # a sampled controller: the step must equal sample_time
 HOOKS = ("exit_init",)
 
 _T1 = "paper: Table I"

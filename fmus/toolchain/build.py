@@ -22,7 +22,9 @@ from . import generate
 
 TOOLCHAIN_DIR = Path(__file__).resolve().parent
 GLUE_FILES = ("fmi_glue.c", "model_api.h")
-CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror")
+# -fvisibility=hidden: only the fmi* entry points (marked by the FMI headers) are exported, so two
+# of our FMUs loaded into one process (even RTLD_GLOBAL) never bind each other's model_* functions
+CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra", "-Werror")
 LDLIBS = ("-lm",)
 PLATFORM_DIR = {2: "linux64", 3: "x86_64-linux"}
 FMI_HEADERS = {

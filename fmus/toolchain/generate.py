@@ -31,6 +31,7 @@ class ModelSpec:
     sources: list[Path]  # the model's own .c and .h files
     hooks: tuple[str, ...] = ()
     default_experiment: dict = field(default_factory=dict)
+    variable_step: bool = True   # canHandleVariableCommunicationStepSize (False for sampled controllers)
 
     @property
     def c_sources(self) -> list[Path]:
@@ -87,7 +88,8 @@ def load_model(model_dir: Path) -> ModelSpec:
     if problems:
         raise CosimError(f"model {model_dir}: " + "; ".join(problems))
     return ModelSpec(model_dir, identifier, getattr(module, "DESCRIPTION", identifier), variables,
-                     sources, hooks, dict(getattr(module, "DEFAULT_EXPERIMENT", {})))
+                     sources, hooks, dict(getattr(module, "DEFAULT_EXPERIMENT", {})),
+                     bool(getattr(module, "VARIABLE_COMMUNICATION_STEP", True)))
 
 
 # -------------------------------------------------------------------------------------------------
@@ -250,7 +252,7 @@ def model_description_fmi2(m: ModelSpec, token: str, source_names: list[str]) ->
         f'<fmiModelDescription fmiVersion="2.0" modelName={quoteattr(m.identifier)} guid="{token}"'
         f" description={quoteattr(m.description)} generationTool={quoteattr(GENERATION_TOOL)}"
         ' variableNamingConvention="flat" numberOfEventIndicators="0">',
-        f'  <CoSimulation modelIdentifier="{m.identifier}" canHandleVariableCommunicationStepSize="true"'
+        f'  <CoSimulation modelIdentifier="{m.identifier}" canHandleVariableCommunicationStepSize="{"true" if m.variable_step else "false"}"'
         ' canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true">',
         "    <SourceFiles>",
     ]
@@ -302,7 +304,7 @@ def model_description_fmi3(m: ModelSpec, token: str) -> str:
         f'<fmiModelDescription fmiVersion="3.0" modelName={quoteattr(m.identifier)} instantiationToken="{token}"'
         f" description={quoteattr(m.description)} generationTool={quoteattr(GENERATION_TOOL)}"
         ' variableNamingConvention="flat">',
-        f'  <CoSimulation modelIdentifier="{m.identifier}" canHandleVariableCommunicationStepSize="true"'
+        f'  <CoSimulation modelIdentifier="{m.identifier}" canHandleVariableCommunicationStepSize="{"true" if m.variable_step else "false"}"'
         ' canGetAndSetFMUState="true" canSerializeFMUState="true" hasEventMode="false"'
         ' providesIntermediateUpdate="false" canReturnEarlyAfterIntermediateUpdate="false"/>',
     ]
