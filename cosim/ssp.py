@@ -3,19 +3,28 @@
 The route to other tools: an exported archive holds the FMUs (``resources/``), the components,
 their parameter values (inline ``ssv:ParameterSet`` named ``initialValues``), the connections
 (with ``ssc:LinearTransformation`` for scale/offset and unit conversion) and the default
-experiment. CSV input tables have no SSP 1.0 equivalent: export refuses systems that use them
-(turn the table into an FMU first), so an exported system runs the same everywhere.
+experiment. CSV input tables and constants have no SSP 1.0 equivalent: export turns each
+``[[inputs]]`` entry into a small generic table FMU (``cosim.table_fmu``) with connections to the
+inputs it drives, so an exported system runs the same everywhere.
+
+Timing of the table FMUs: after ``doStep(t, h)`` they output the table at ``t + h`` (during
+initialization: at the start time), and the exported Gauss-Seidel order steps them after every
+other component. So a component stepping from t_n sees the table's value at t_n, as with
+``[[inputs]]`` in cosim, both under Gauss-Seidel and under Jacobi (ecospy exchanges values at
+the communication points like Jacobi).
 """
 
 from __future__ import annotations
 
 import shutil
 import tempfile
+from dataclasses import dataclass
 import zipfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from .errors import CosimError
+from .fmu import FmuInfo, load_fmu_info
 from .system import (ComponentSpec, Connection, Experiment, Outputs, ResolvedSystem, SystemSpec, split_name)
 
 NS = {
@@ -151,24 +160,100 @@ def _value_element(parent: ET.Element, kind: str, value: object) -> None:
     ET.SubElement(parent, _q("ssv", tag), value=text)
 
 
-def export_ssp(resolved: ResolvedSystem, out: Path | str) -> Path:
-    """Write a resolved system as an .ssp archive (FMUs copied into resources/)."""
+@dataclass
+class _TableComponent:
+    """One [[inputs]] entry as a table FMU in the exported system."""
+
+    name: str
+    info: FmuInfo
+    connections: list[Connection]
+
+
+def _table_name(i: int, taken: set[str]) -> str:
+    name = f"inputs_{i}"
+    while name in taken:
+        name += "_"
+    taken.add(name)
+    return name
+
+
+def _input_tables(resolved: ResolvedSystem, build_dir: Path,
+                  start_values: dict[str, dict]) -> list[_TableComponent]:
+    """Every [[inputs]] entry as a table FMU in ``build_dir``, with its connections in the FMUs' own names.
+
+    A CSV table keeps its mapped columns (values exactly as cosim.inputs reads them) and its
+    interpolation; a real constant becomes a one-row table; an integer or boolean constant
+    becomes the start value of the input it drives (added to ``start_values``).
+    """
+    from .inputs import CsvSource
+    from .table_fmu import output_names, write_table_fmu
+
     spec = resolved.spec
-    if spec.inputs:
-        raise CosimError("this system uses [[inputs]] (CSV tables or constants), which SSP 1.0 cannot express; "
-                         "drive those inputs from an FMU to export it")
+    taken = set(spec.components)
+    tables: list[_TableComponent] = []
+
+    def target_of(full: str) -> tuple[str, float, float]:   # mapped (interface) name -> FMU's own
+        return resolved.input_targets.get(full, (full, 1.0, 0.0))
+
+    for i, table in enumerate(spec.inputs, start=1):
+        if table.file is not None:
+            cols = list(table.mapping)
+            src = CsvSource(table, cols)
+            names = output_names(cols)
+            time, columns = src.time, {n: src.values[:, j] for j, n in enumerate(names)}
+            interpolation = table.interpolation
+            targets = [table.mapping[c] for c in cols]
+            description = f"{table.label}: {table.file.name}"
+        elif table.target is not None:
+            real, scale, offset = target_of(table.target)
+            comp, var = split_name(real)
+            kind = resolved.infos[comp].variables[var].kind if comp in resolved.infos else "real"
+            if kind != "real":
+                value = int(table.constant) if kind == "int" else bool(table.constant)
+                start_values.setdefault(comp, {})[var] = value
+                continue
+            names, time, columns = ["value"], [spec.experiment.start], {"value": [float(table.constant)]}
+            interpolation, targets = "hold", [table.target]
+            description = f"{table.label}: constant {table.constant!r}"
+        else:
+            continue
+        name = _table_name(i, taken)
+        path = write_table_fmu(build_dir / f"{name}.fmu", time, columns, interpolation=interpolation,
+                               description=description)
+        connections = []
+        for out_name, target in zip(names, targets):
+            real, scale, offset = target_of(target)
+            connections.append(Connection(f"{name}.{out_name}", real, scale, offset))
+        tables.append(_TableComponent(name, load_fmu_info(path), connections))
+    return tables
+
+
+def export_ssp(resolved: ResolvedSystem, out: Path | str) -> Path:
+    """Write a resolved system as an .ssp archive (FMUs copied into resources/).
+
+    ``[[inputs]]`` become table FMUs (``inputs_1``, ...; see the module docstring for timing).
+    """
+    spec = resolved.spec
     for name, c in spec.components.items():
         if c.instance is not None or name not in resolved.infos:
             raise CosimError(f"component {name!r} is not an FMU; only FMU systems can be exported as SSP")
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="cosim-export-") as build_dir:
+        return _export(resolved, out, Path(build_dir))
+
+
+def _export(resolved: ResolvedSystem, out: Path, build_dir: Path) -> Path:
+    spec = resolved.spec
+    start_values = {name: dict(values) for name, values in resolved.start_values.items()}
+    tables = _input_tables(resolved, build_dir, start_values)
+    infos = {**{name: resolved.infos[name] for name in spec.components}, **{t.name: t.info for t in tables}}
     root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0",
                       name=(spec.path.stem if spec.path else "system"), generationTool="cabin-cosim")
     system = ET.SubElement(root, _q("ssd", "System"), name="root")
     elements = ET.SubElement(system, _q("ssd", "Elements"))
     files: dict[str, Path] = {}
-    for name in spec.components:
-        info = resolved.infos[name]
+    for name, info in infos.items():
         source = f"resources/{name}.fmu"
         files[source] = info.path
         comp = ET.SubElement(elements, _q("ssd", "Component"), name=name, source=source,
@@ -178,7 +263,7 @@ def export_ssp(resolved: ResolvedSystem, out: Path | str) -> Path:
             if var.causality in ("input", "output", "parameter") and var.kind in _TYPE_TAGS:
                 con = ET.SubElement(connectors, _q("ssd", "Connector"), name=var.name, kind=var.causality)
                 ET.SubElement(con, _q("ssc", _TYPE_TAGS[var.kind]))
-        values = resolved.start_values.get(name, {})
+        values = start_values.get(name, {})
         if values:
             bindings = ET.SubElement(comp, _q("ssd", "ParameterBindings"))
             binding = ET.SubElement(bindings, _q("ssd", "ParameterBinding"))
@@ -189,7 +274,7 @@ def export_ssp(resolved: ResolvedSystem, out: Path | str) -> Path:
                 p = ET.SubElement(params, _q("ssv", "Parameter"), name=var_name)
                 _value_element(p, info.variables[var_name].kind, value)
     conns = ET.SubElement(system, _q("ssd", "Connections"))
-    for c in resolved.connections:
+    for c in [*resolved.connections, *(c for t in tables for c in t.connections)]:
         sc, sv = split_name(c.source)
         tc, tv = split_name(c.target)
         el = ET.SubElement(conns, _q("ssd", "Connection"), startElement=sc, startConnector=sv, endElement=tc,
@@ -202,7 +287,8 @@ def export_ssp(resolved: ResolvedSystem, out: Path | str) -> Path:
     ann = ET.SubElement(annotations, _q("ssc", "Annotation"), type="org.cabin-cosim")
     ET.SubElement(ann, "step").text = repr(exp.step)
     ET.SubElement(ann, "algorithm").text = exp.algorithm
-    ET.SubElement(ann, "order").text = " ".join(resolved.order)
+    # the tables step last: their consumers see the value at t_n when stepping from t_n (module docstring)
+    ET.SubElement(ann, "order").text = " ".join([*resolved.order, *(t.name for t in tables)])
     ET.indent(root)
     tmp = out.with_suffix(out.suffix + ".tmp")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
