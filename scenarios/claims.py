@@ -30,7 +30,7 @@ class ClaimOutcome:
     @property
     def verdict(self) -> str:
         if self.passed is None:
-            return "not run" if self.ours == "not run" else "info"
+            return "not run" if self.ours.startswith("not run") else "info"
         return "PASS" if self.passed else "MISS"
 
 
@@ -47,6 +47,8 @@ class Claim:
             ours, passed, note = self.check(results)
         except _Missing as exc:
             return ClaimOutcome(self, "not run", None, f"needs {exc}")
+        except _Clipped as exc:
+            return ClaimOutcome(self, "not run in full", None, f"{exc} was cut short (--stop-time)")
         return ClaimOutcome(self, ours, passed, note)
 
 
@@ -54,10 +56,16 @@ class _Missing(Exception):
     pass
 
 
+class _Clipped(Exception):
+    pass
+
+
 def _get(results: Results, scenario: str, config: str, metric: str) -> float:
     row = results.get((scenario, config))
     if row is None:
         raise _Missing(f"{scenario}/{config}")
+    if row.get("window_clipped"):
+        raise _Clipped(f"{scenario}/{config}")
     value = row.get(metric)
     if value is None:
         raise _Missing(f"{scenario}/{config}: {metric}")

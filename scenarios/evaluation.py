@@ -87,13 +87,15 @@ def io_leakage(frame: pd.DataFrame) -> dict[str, float]:
     out: dict[str, float] = {}
     for inp, t_step in zip(IO_INPUTS, IO_STEP_TIMES):
         sel = (t >= t_step - 1e-12) & (t < t_step + IO_WINDOW - 1e-12)
+        if not np.any(sel):
+            continue    # run cut before this step
         before = np.flatnonzero(t < t_step - 1e-12)
         for resp, sig in IO_RESPONSES.items():
             y = _col(frame, sig)
             if y is None:
                 continue
             ref = y[before[-1]] if before.size else 0.0
-            out[f"io_peak_{inp}_{resp}"] = float(np.max(np.abs(y[sel] - ref))) if np.any(sel) else math.nan
+            out[f"io_peak_{inp}_{resp}"] = float(np.max(np.abs(y[sel] - ref)))
     for inp in IO_INPUTS:
         for resp in IO_INPUTS:
             own = out.get(f"io_peak_{resp}_{resp}")
@@ -108,8 +110,10 @@ def io_leakage(frame: pd.DataFrame) -> dict[str, float]:
         if pair[0] is None or pair[1] is None:
             continue
         rel = pair[0] - pair[1]
-        out[f"io_level_time_{inp}"] = settling_time(t, rel, t_step, t_step + IO_WINDOW)
         sel = (t >= t_step) & (t < t_step + IO_WINDOW)
+        if np.count_nonzero(sel) < 3:
+            continue    # run cut before this step
+        out[f"io_level_time_{inp}"] = settling_time(t, rel, t_step, t_step + IO_WINDOW)
         out[f"io_level_peak_{inp}"] = float(np.max(np.abs(rel[sel] - rel[sel][0])))
     return out
 
@@ -148,13 +152,16 @@ def _braking(frame: pd.DataFrame, scenario: Scenario) -> dict[str, float]:
     t_brake = scenario.events.get("brakes applied", 5.0)
     t_stop = scenario.events.get("standstill", 9.72)
     sel = t >= t_brake
+    if np.count_nonzero(sel) < 2:
+        return out      # run cut before the brakes are applied
     rel = th - thv
     out["pitch_rel_peak"] = float(np.max(np.abs(rel[sel])))
     out["pitch_rel_rms"] = float(np.sqrt(np.mean(rel[sel] ** 2)))
     out["pitch_chassis_peak"] = float(np.max(np.abs(thv[sel])))
     out["pitch_cabin_peak"] = float(np.max(np.abs(th[sel])))
     during = (t >= t_brake) & (t < t_stop)
-    out["pitch_rel_rms_braking"] = float(np.sqrt(np.mean(rel[during] ** 2)))
+    if np.any(during):
+        out["pitch_rel_rms_braking"] = float(np.sqrt(np.mean(rel[during] ** 2)))
     after = (t >= t_stop) & (t < t_stop + 3.0)
     if np.any(after):
         out["pitch_cabin_p2p_standstill"] = float(np.ptp(th[after]))
@@ -172,6 +179,8 @@ def _lane_change(frame: pd.DataFrame, scenario: Scenario) -> dict[str, float]:
     if phi is None or phiv is None:
         return out
     sel = (t >= scenario.window[0]) & (t <= scenario.window[1])
+    if np.count_nonzero(sel) < 2:
+        return out
     chassis_peak = float(np.max(np.abs(phiv[sel])))
     cabin_peak = float(np.max(np.abs(phi[sel])))
     rel = phi[sel] - phiv[sel]

@@ -176,8 +176,9 @@ def run_cases(selected: Iterable[tuple[Scenario, Configuration]], out: Path, *, 
             report.meta[key] = dict(result.meta)
             report.metrics[key] = evaluate(s, c, df)
             report.runs[key] = _keep(df)
-        except (CosimError, ValueError, KeyError) as exc:
-            report.failed[key] = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        except Exception as exc:  # noqa: BLE001 - a failed run or evaluation is listed, never hidden
+            text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            report.failed[key] = text if isinstance(exc, CosimError) else f"{type(exc).__name__}: {text}"
             if not quiet:
                 _log(f"    FAILED: {report.failed[key]}")
             continue
@@ -215,10 +216,13 @@ def summary_lines(report: Report) -> list[str]:
             m = report.metrics[(s, c)]
             if "rci" not in m:
                 continue
-            vs = f"  {-reduction(air, m['rci']):+6.1f} % vs air" if air and c != "air" else ""
+            vs = f"  {-reduction(air, m['rci']):+6.1f} % vs air" if air and air > 1e-6 and c != "air" else ""
             stops = f"  bump-stop contacts {m.get('bumpstop_contacts', 0):.0f}" if "bumpstop_contacts" in m else ""
             lines.append(f"  {c:<15} RCI {m['rci']:.4f} m/s^2{vs}{stops}")
     ran = [o for o in report.claims if o.verdict != "not run"]
+    cut = [o for o in report.claims if o.ours == "not run in full"]
+    if cut:
+        lines.append(f"{len(cut)} claim(s) not checked: their runs were cut short by --stop-time")
     if ran:
         lines.append("Paper claims (DOMAIN.md §7):")
         for o in ran:
@@ -248,12 +252,18 @@ def write_markdown(report: Report) -> Path:
     graded = [o for o in ran if o.passed is not None]
     lines.append("## The paper's claims against ours")
     lines.append("")
+    not_run = [o for o in report.claims if o.verdict == "not run" and o.ours == "not run"]
+    cut = [o for o in report.claims if o.ours == "not run in full"]
+    if cut:
+        lines.append(f"⚠ {len(cut)} claim(s) not checked because their runs were cut short with --stop-time "
+                     f"({', '.join(o.claim.id for o in cut)}).")
+        lines.append("")
     if graded:
         lines.append(f"**{sum(o.passed for o in graded)} of {len(graded)} bands met.**")
         lines.append("")
-    lines.append("| # | test | paper | band | ours | verdict |")
-    lines.append("|---|---|---|---|---|---|")
-    not_run = [o for o in report.claims if o.verdict == "not run"]
+    if ran:
+        lines.append("| # | test | paper | band | ours | verdict |")
+        lines.append("|---|---|---|---|---|---|")
     for o in ran:
         verdict = {"PASS": "✅ pass", "MISS": "❌ **missed**", "info": "info", "not run": "not run"}[o.verdict]
         ours = o.ours + (f" ({o.note})" if o.note else "")
