@@ -190,7 +190,9 @@ def test_python_dash_m_scenarios_alias(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "scenarios", "bump", "--config", "air", "--out", str(tmp_path),
                            "--stop-time", "2", "--quiet"], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
-    assert "passive air springs" in (tmp_path / "report.md").read_text()
+    text = (tmp_path / "report.md").read_text()
+    assert "passive air springs" in text
+    assert "not checked because their runs were cut short" in text and "bands met" not in text
 
 
 def test_seed_study_helpers():
