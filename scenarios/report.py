@@ -244,6 +244,13 @@ def write_markdown(report: Report) -> Path:
     lines = ["# cabin-cosim: reproduction of Evers et al., ACC 2009 (§V)", ""]
     lines.append(f"Generated {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} by `{report.command}` "
                  f"({len(report.metrics)} runs, {report.wall_time:.0f} s).")
+    fmus: dict[str, str] = {}
+    for meta in report.meta.values():
+        for name, comp in meta.get("components", {}).items():
+            fmus.setdefault(name, f"`{Path(str(comp.get('fmu', '?'))).name}` (FMI {comp.get('fmi_version', '?')}, "
+                                  f"GUID {comp.get('guid', '?')})")
+    if fmus:
+        lines.append("FMUs: " + "; ".join(f"{n} {d}" for n, d in fmus.items()) + ".")
     lines.append("Communication step and controller sample time 1 ms; comfort channels evaluated at 1 kHz. "
                  "Bands are the agreed reading of the paper's claims, not tuning targets: no parameter was "
                  "changed to meet them.")
