@@ -86,7 +86,10 @@ NOTES: dict[str, dict[str, str]] = {
     "2b": {"info": (
         "With d_s = 4000 the front stroke peaks at -37.7 mm at 5.20 s and +33.9 mm at 5.45 s, the times of "
         "the paper's spikes (5.2 and 5.4 s), but 2.3 mm short of our 40 mm free travel [assumption: "
-        "DOMAIN.md §5], so no contact; with d_s = 0 the stops are hit at 5.17 and 5.38 s.")},
+        "DOMAIN.md §5], so no contact; with d_s = 0 the stops are hit at 5.17 and 5.38 s. What-if, not used"
+        " for any band: with 36 mm free travel (`--set plant.bumpstop_free_travel=0.036`, the calibration "
+        "fmus/README.md mentions) the active cab touches its stops twice (68 ms), the air cab too (84 ms), "
+        "and the RCI reduction is 29.5 % instead of 31.8 %.")},
     "7": {"PASS": (
         "Heave levels in about 3 s. The roll mode takes longer than 5 s to come back within 10 % (its "
         "slowest closed-loop pole has tau = 2.6 s with the Table I gains, controller/README.md), pitch "
