@@ -45,6 +45,14 @@ _HEADER = struct.Struct("<IB")     # frame length (after the length field), kind
 _STEP = struct.Struct("<IBBdd")    # frame: length, kind, write inputs first?, t, h
 _READ = struct.Struct("<IBB")      # frame: length, kind, write inputs first?
 
+#: The child's entry: this package's modules without its __init__ (which imports pandas, the API, ...),
+#: so that the child starts in a fraction of the time.
+_BOOT = """import sys, types
+pkg = types.ModuleType("cosim"); pkg.__path__ = [sys.argv[1]]; sys.modules["cosim"] = pkg
+from cosim.isolation import _child_main
+_child_main(sys.argv[2:])
+"""
+
 CALL, STEP, READ, EXIT = 1, 2, 3, 4                      # parent -> child
 OK, RESULT, FAILED, USER_ERROR = 10, 11, 12, 13          # child -> parent
 
@@ -114,14 +122,11 @@ class IsolatedComponent(Component):
         self._shm = mmap.mmap(self._shm_file.fileno(), size)
         parent_sock, child_sock = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
         self._log_file = tempfile.TemporaryFile(prefix=f"cosim-{self.name}-", suffix=".log")
-        package_root = str(Path(__file__).resolve().parents[1])
-        env = dict(os.environ)
-        env["PYTHONPATH"] = package_root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
         fds = (child_sock.fileno(), self._shm_file.fileno())
         try:
             self.proc = subprocess.Popen(
-                [sys.executable, "-m", "cosim.isolation", str(fds[0]), str(fds[1]), str(size)],
-                pass_fds=fds, stdin=subprocess.DEVNULL, stdout=self._log_file, stderr=self._log_file, env=env)
+                [sys.executable, "-c", _BOOT, str(Path(__file__).resolve().parent), str(fds[0]), str(fds[1]), str(size)],
+                pass_fds=fds, stdin=subprocess.DEVNULL, stdout=self._log_file, stderr=self._log_file)
         except OSError as exc:
             raise CosimError(f"component {self.name!r}: cannot start the isolated process ({exc})") from None
         finally:

@@ -88,7 +88,8 @@ def check_options(name: str, spec: Any, info: FmuInfo) -> list[str]:
     if chosen_interface(info, interface) == "cs":
         given = [k for k in ("solver", "solver_step", "tolerance") if getattr(spec, k, None) is not None]
         if given:
-            problems.append(f"components.{name}: {', '.join(given)} only apply to Model Exchange FMUs; "
+            problems.append(f"components.{name}: {', '.join(given)} {'applies' if len(given) == 1 else 'apply'} "
+                            "only to Model Exchange FMUs; "
                             f"{info.path.name} runs as co-simulation (its own solver); remove the key(s) "
                             "or set interface = \"me\"")
     elif getattr(spec, "solver_step", None) is not None and getattr(spec, "solver", None) == "cvode":
