@@ -80,9 +80,11 @@ NOTES: dict[str, dict[str, str]] = {
         " d_s = 4000 is far better than d_s = 0 (claim 11).")},
     "6": {"PASS": (
         "Our asphalt peak power (about 0.5 kW, summed over the four actuators) is within the band but about"
-        " 7 times below the paper's 3.5 kW. The paper's measured road is unknown; ISO class A is the smooth"
-        " end of real roads (DOMAIN.md §3.2), and power grows with the square of the road amplitude. On the"
-        " bump the peak is about 5 kW.")},
+        " 7 times below the paper's 3.5 kW. The paper's measured road is unknown; ISO class A is the "
+        "smoothest ISO class (typical of good roads, DOMAIN.md §3.2). Because the actuators carry the "
+        "static weight (DOMAIN.md §1.4 option (a)), the power is dominated by that force times the stroke "
+        "rate and grows about linearly with the road amplitude: the same road at class B (twice as rough) "
+        "gives a 1.1 kW peak (RCI exactly twice). On the bump the peak is about 5 kW.")},
     "2b": {"info": (
         "With d_s = 4000 the front stroke peaks at -37.7 mm at 5.20 s and +33.9 mm at 5.45 s, the times of "
         "the paper's spikes (5.2 and 5.4 s), but 2.3 mm short of our 40 mm free travel [assumption: "
