@@ -1,0 +1,119 @@
+"""Process isolation (``isolate = true``): faulty FMUs end the run cleanly, healthy ones run unchanged.
+
+Every faulty case runs through the installed ``cosim run`` (all at once, to keep the suite fast):
+a segfault, an abort, a hang past the watchdog, the process exiting, an error status and a NaN
+output, each at t = 0.5 s of a 1 s run with 10 ms steps. Each must give exit code 2, one line
+``error: ...`` naming the component, the time and the step, no traceback, the CSV up to the
+failure and a sidecar with ``complete: false``.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+import cosim
+
+HERE = Path(__file__).resolve().parent
+
+SYSTEM = """[experiment]
+stop = 1.0
+step = 0.01
+
+[components.bad]
+fmu = "{fmu}"
+isolate = true
+timeout = {timeout}
+parameters = {{ fail_time = 0.5, mode = {mode} }}
+
+[[inputs]]
+constant = 1.0
+to = "bad.u"
+"""
+
+# case -> (FMU, mode, watchdog timeout, words the message must contain, time of the last CSV row)
+CASES = {
+    "segfault": ("crashy", 0, 10.0, ["crashed with SIGSEGV", "segmentation fault", "doStep from t=0.5 s"], 0.5),
+    "abort": ("crashy", 1, 10.0, ["crashed with SIGABRT", "abort", "doStep from t=0.5 s"], 0.5),
+    "hang": ("crashy", 2, 1.0, ["did not return within the watchdog time of 1 s", "doStep from t=0.5 s",
+                                "components.bad.timeout"], 0.5),
+    "exit": ("crashy", 3, 10.0, ["exited with code 3", "doStep from t=0.5 s"], 0.5),
+    "error_status": ("faulty", 0, 10.0, ["fmi2DoStep", "returned Discard", "deliberate failure"], 0.5),
+    "nan_output": ("faulty", 1, 10.0, ["output bad.y became nan at t=0.51 s"], 0.51),
+}
+
+
+def _cli() -> list[str]:
+    exe = shutil.which("cosim")
+    return [exe] if exe else [sys.executable, "-m", "cosim"]
+
+
+@pytest.fixture(scope="module")
+def faulty_runs(tmp_path_factory, third_party_fmus) -> dict[str, tuple[subprocess.CompletedProcess, Path, float]]:
+    """Run every faulty case at once; (process result, its directory, wall time) by case."""
+    root = tmp_path_factory.mktemp("isolation")
+    crashy = subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(HERE / "fmus" / "crashy.py"),
+                             "-d", str(root)], check=True, stdout=subprocess.DEVNULL)
+    assert crashy.returncode == 0
+    fmus = {"crashy": root / "crashy.fmu", "faulty": third_party_fmus["faulty"]}
+    procs = {}
+    for case, (fmu, mode, timeout, _, _) in CASES.items():
+        d = root / case
+        d.mkdir()
+        shutil.copy(fmus[fmu], d / f"{fmu}.fmu")
+        (d / "system.toml").write_text(SYSTEM.format(fmu=f"{fmu}.fmu", mode=mode, timeout=timeout))
+        procs[case] = (subprocess.Popen([*_cli(), "run", "system.toml", "--out", "out"], cwd=d, text=True,
+                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE), d, time.perf_counter())
+    results = {}
+    for case, (proc, d, t0) in procs.items():
+        out, err = proc.communicate(timeout=120)
+        results[case] = (subprocess.CompletedProcess(proc.args, proc.returncode, out, err), d,
+                         time.perf_counter() - t0)
+    return results
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_faulty_isolated_fmu_ends_the_run_cleanly(faulty_runs, case):
+    proc, d, _ = faulty_runs[case]
+    _, _, _, words, last_time = CASES[case]
+    assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
+    message = lines[0]
+    for needle in ["component 'bad'" if case != "nan_output" else "bad.y", "(step 51",
+                   "results so far kept in", "marked incomplete", *words]:
+        assert needle in message, (needle, message)
+    df = pd.read_csv(d / "out" / "result.csv")
+    assert df["time"].iloc[-1] == pytest.approx(last_time) and len(df) == round(last_time / 0.01) + 1
+    assert df["bad.y"].iloc[1] == pytest.approx(1.01)   # y = u + t before the failure
+    meta = json.loads((d / "out" / "result.json").read_text())
+    assert meta["complete"] is False
+    assert meta["steps_done"] == 50 + (case == "nan_output")
+    assert "step 51" in meta["error"]
+
+
+def test_watchdog_ends_a_hang_promptly(faulty_runs):
+    _, _, wall = faulty_runs["hang"]
+    assert wall < 30   # timeout 1 s; the FMU would sleep for an hour
+
+
+def test_isolated_components_give_identical_results(oscillator_dir):
+    text = (oscillator_dir / "system.toml").read_text()
+    inproc = cosim.run(oscillator_dir / "system.toml", out=oscillator_dir / "a")
+    isolated_toml = oscillator_dir / "isolated.toml"
+    isolated_toml.write_text(text.replace('fmu = "position.fmu"', 'fmu = "position.fmu"\nisolate = true')
+                             .replace('fmu = "velocity.fmu"', 'fmu = "velocity.fmu"\nisolate = true\ntimeout = 20.0'))
+    isolated = cosim.run(isolated_toml, out=oscillator_dir / "b")
+    assert isolated.complete
+    assert inproc.df.equals(isolated.df)   # bit for bit: same FMUs, same calls, another process
+    meta = isolated.meta["components"]
+    assert meta["position"]["isolated"] is True and meta["velocity"]["timeout"] == 20.0
+    assert meta["position"]["guid"] == inproc.meta["components"]["position"]["guid"]
