@@ -45,14 +45,19 @@ def test_ecospy_runs_the_exported_ssp_like_cosim_jacobi(oscillator_dir):
     assert np.allclose(xs, ours["position.x"].to_numpy()[1:], rtol=0, atol=1e-9)
 
 
-def test_export_refuses_csv_inputs(tmp_path, third_party_fmus):
+def test_export_turns_csv_inputs_into_table_fmus(tmp_path, third_party_fmus):
+    """SSP 1.0 cannot express CSV inputs: export packs them as table FMUs (tests/test_ssp_tables.py)."""
     import shutil
     shutil.copy(third_party_fmus["faulty"], tmp_path / "f.fmu")
     (tmp_path / "in.csv").write_text("time,u\n0,0\n1,1\n")
     (tmp_path / "s.toml").write_text('[experiment]\nstop = 1.0\nstep = 0.1\n[components.f]\nfmu = "f.fmu"\n'
                                      '[[inputs]]\nfile = "in.csv"\n[inputs.map]\nu = "f.u"\n')
     proc = cosim_cli("export", "s.toml", "s.ssp", cwd=tmp_path)
-    assert proc.returncode == 2 and "SSP 1.0 cannot express" in proc.stderr and "Traceback" not in proc.stderr
+    assert proc.returncode == 0, proc.stderr
+    assert "resources/inputs_1.fmu" in zipfile.ZipFile(tmp_path / "s.ssp").namelist()
+    a = cosim.run(tmp_path / "s.toml", out=tmp_path / "a").df
+    b = cosim.run(tmp_path / "s.ssp", out=tmp_path / "b").df
+    assert np.array_equal(a["f.y"].to_numpy(), b["f.y"].to_numpy())
 
 
 def test_ssp_without_step_asks_for_it(oscillator_dir):

@@ -1,0 +1,254 @@
+"""SSP export of systems with [[inputs]]: CSV tables and constants become generic table FMUs.
+
+Timing under test: a component stepping from t_n sees the table's value at t_n, as with
+[[inputs]] in cosim. The table FMU outputs the value at t + h after doStep(t, h) (at the start
+time during initialization) and steps after its consumers in the exported Gauss-Seidel order, so
+the exported system gives the same inputs under Gauss-Seidel and Jacobi, in cosim and in ecospy
+(which exchanges values at communication points, like Jacobi).
+"""
+
+from __future__ import annotations
+
+import shutil
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import cosim
+from conftest import cosim_cli
+from cosim.compare import assert_results_match
+from cosim.inputs import CsvSource
+from cosim.system import InputTable
+from cosim.table_fmu import write_table_fmu
+
+ROOT = Path(__file__).resolve().parents[1]
+BUMP = ROOT / "scenarios" / "systems" / "bump_20kmh_active_ds4000.toml"
+
+#: first row after the start (values held before it), an event at 0.25 (the later row wins),
+#: a last row before the stop (held after it)
+TABLE = "time,load,other\n0.15,0.5,7\n0.25,1.0,7\n0.25,3.0,8\n0.5,2.0,9\n0.8,-1.0,10\n"
+
+
+def _csv_source(path: Path, interpolation: str, columns=("load", "other")) -> CsvSource:
+    return CsvSource(InputTable(file=path, mapping={c: f"x.{c}" for c in columns}, interpolation=interpolation),
+                     list(columns))
+
+
+@pytest.mark.parametrize("interpolation", ["linear", "hold"])
+def test_table_fmu_plays_back_like_cosim_inputs(tmp_path, interpolation):
+    """Raw FMI calls: the outputs after doStep(t, h) are cosim.inputs' values at t + h, bit for bit."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.validation import validate_fmu
+
+    (tmp_path / "in.csv").write_text(TABLE)
+    src = _csv_source(tmp_path / "in.csv", interpolation)
+    fmu = write_table_fmu(tmp_path / "t.fmu", src.time, {"load": src.values[:, 0], "other": src.values[:, 1]},
+                          interpolation=interpolation)
+    assert validate_fmu(str(fmu)) == []
+    with zipfile.ZipFile(fmu) as z:
+        assert {"sources/table.c", "resources/table.csv", "modelDescription.xml"} <= set(z.namelist())
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    assert [v.name for v in md.modelVariables if v.causality == "output"] == ["load", "other"]
+    h, n = 0.01, 100
+    grid = h * np.arange(n + 1, dtype=float)
+    expected = src.sample(grid)
+    for accumulate in (False, True):   # ecospy passes t += h; the FMU snaps onto start + n*h
+        unzipped = extract(str(fmu), str(tmp_path / f"x{accumulate}"))
+        s = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier="cosim_table", instanceName="t")
+        s.instantiate()
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        got = [s.getReal([vr["load"], vr["other"]])]
+        s.exitInitializationMode()
+        t = 0.0
+        for k in range(n):
+            s.doStep(currentCommunicationPoint=t if accumulate else k * h, communicationStepSize=h)
+            t += h
+            got.append(s.getReal([vr["load"], vr["other"]]))
+        assert s.getReal([vr["time"]])[0] == grid[-1]
+        s.terminate()
+        s.freeInstance()
+        assert np.array_equal(np.array(got), expected), (interpolation, accumulate)
+    # the end values hold outside the table; at the event (0.25: 1.0, then 3.0) the later row wins
+    assert expected[0, 0] == 0.5 and expected[-1, 0] == -1.0
+    assert expected[25, 0] == 3.0
+    assert np.isclose(expected[26, 0], 3.0 if interpolation == "hold" else 2.96, rtol=0, atol=1e-12)
+    assert np.isclose(expected[20, 0], 0.5 if interpolation == "hold" else 0.75, rtol=0, atol=1e-12)
+
+
+SYSTEM = """
+[experiment]
+stop = 1.0
+step = 0.01
+algorithm = "{algorithm}"
+
+[components.f]
+fmu = "faulty.fmu"
+mapping = {{ variables = {{ load = {{ name = "u", scale = 0.5, offset = 1.0 }} }} }}
+
+[components.g]
+fmu = "faulty.fmu"
+
+[[inputs]]
+file = "in.csv"
+interpolation = "{interpolation}"
+[inputs.map]
+load = "f.load"
+
+[[inputs]]
+constant = 2.5
+to = "g.u"
+
+[outputs]
+variables = ["f.y", "g.y", "f.u", "g.u"]
+"""
+
+
+def _system(tmp_path: Path, fmus, interpolation: str, algorithm: str) -> Path:
+    """faulty.fmu (y = u + t + h) twice: f driven from a CSV column through a mapping
+    (f.u = 2 load - 2), g from a constant."""
+    shutil.copy(fmus["faulty"], tmp_path / "faulty.fmu")
+    (tmp_path / "in.csv").write_text(TABLE)
+    path = tmp_path / f"s_{algorithm}.toml"
+    path.write_text(SYSTEM.format(interpolation=interpolation, algorithm=algorithm))
+    return path
+
+
+@pytest.mark.parametrize("interpolation", ["linear", "hold"])
+def test_csv_system_exports_and_runs_identically_in_cosim_and_ecospy(tmp_path, third_party_fmus, interpolation):
+    system = _system(tmp_path, third_party_fmus, interpolation, "gauss-seidel")
+    proc = cosim_cli("export", system.name, "s.ssp", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    with zipfile.ZipFile(tmp_path / "s.ssp") as z:
+        assert {"resources/f.fmu", "resources/g.fmu", "resources/inputs_1.fmu", "resources/inputs_2.fmu"} \
+            <= set(z.namelist())
+        ssd = z.read("SystemStructure.ssd").decode()
+    # the mapping's affine transform travels as a LinearTransformation onto the FMU's own input
+    assert 'startElement="inputs_1" startConnector="load" endElement="f" endConnector="u"' in ssd
+    assert 'factor="2.0" offset="-2.0"' in ssd and "<order>f g inputs_1 inputs_2</order>" in ssd
+
+    # (1) cosim on the .ssp (Gauss-Seidel, tables last) == cosim on the TOML, bit for bit
+    ours = cosim.run(system, out=tmp_path / "toml").df
+    imported = cosim.load_system(tmp_path / "s.ssp")
+    imported.spec.outputs.variables = ["f.y", "g.y", "f.u", "g.u"]   # SSP carries no output list
+    ssp = imported.run(out=tmp_path / "ssp").df
+    assert np.array_equal(ours.index, ssp.index)
+    for col in ("f.y", "g.y", "f.u", "g.u"):
+        assert np.array_equal(ours[col].to_numpy(), ssp[col].to_numpy()), col
+    # the plant sees the table at t_n for the step from t_n: y(t_n+1) = u(t_n) + t_n+1
+    src = _csv_source(tmp_path / "in.csv", interpolation, ["load"])
+    t = ours.index.to_numpy()
+    assert np.allclose(ours["f.y"].to_numpy()[1:], 2 * src.sample(t[:-1])[:, 0] - 2 + t[1:], rtol=0, atol=1e-12)
+    assert np.allclose(ours["g.y"].to_numpy()[1:], 2.5 + t[1:], rtol=0, atol=1e-12)
+
+    # (2) ecospy on the .ssp == cosim Jacobi on the TOML: inputs bit for bit; y = u + t + h only up to
+    # round-off, because ecospy accumulates t += h where cosim counts t_n = n*h
+    ecospy = pytest.importorskip("ecospy")
+    jacobi = cosim.run(_system(tmp_path, third_party_fmus, interpolation, "jacobi"), out=tmp_path / "j").df
+    names = ["f::u", "g::u", "f::y", "g::y"]
+    rows = []
+    with ecospy.EcosSimulation(ssp_path=str(tmp_path / "s.ssp"), step_size=0.01) as sim:
+        sim.init(parameter_set="initialValues")
+        rows.append([sim.get_real(n) for n in names])
+        for _ in range(100):
+            sim.step(1)
+            rows.append([sim.get_real(n) for n in names])
+        sim.terminate()
+    eco = pd.DataFrame(rows, columns=[n.replace("::", ".") for n in names], index=jacobi.index)
+    for col in ("f.u", "g.u"):
+        assert np.array_equal(eco[col].to_numpy(), jacobi[col].to_numpy()), col
+    for col in ("f.y", "g.y"):
+        assert np.allclose(eco[col].to_numpy(), jacobi[col].to_numpy(), rtol=0, atol=1e-13), col
+
+
+def test_export_names_tables_clear_of_components(tmp_path, third_party_fmus):
+    """A component already called inputs_1 keeps its name; the table gets another."""
+    shutil.copy(third_party_fmus["faulty"], tmp_path / "faulty.fmu")
+    (tmp_path / "in.csv").write_text("time,u\n0,1\n1,2\n")
+    (tmp_path / "s.toml").write_text('[experiment]\nstop = 1.0\nstep = 0.1\n'
+                                     '[components.inputs_1]\nfmu = "faulty.fmu"\n'
+                                     '[[inputs]]\nfile = "in.csv"\n[inputs.map]\nu = "inputs_1.u"\n')
+    assert cosim_cli("export", "s.toml", "s.ssp", cwd=tmp_path).returncode == 0
+    with zipfile.ZipFile(tmp_path / "s.ssp") as z:
+        assert {"resources/inputs_1.fmu", "resources/inputs_1_.fmu"} <= set(z.namelist())
+    a = cosim.run(tmp_path / "s.toml", out=tmp_path / "a").df
+    b = cosim.run(tmp_path / "s.ssp", out=tmp_path / "b").df
+    assert np.array_equal(a["inputs_1.y"].to_numpy(), b["inputs_1.y"].to_numpy())
+
+
+#: the bump: front axle meets it at 5 s, the rear axle leaves it at 5.9 s
+BUMP_STOP = 6.5
+BUMP_SIGNALS = ["plant.stroke_fl", "plant.stroke_rl", "plant.cabin_pitch", "plant.cabin_heave",
+                "plant.driver_accel_z", "controller.force_cmd_fl", "controller.force_cmd_rl"]
+ROADS = ["plant.road_front_left", "plant.road_front_right", "plant.road_rear_left", "plant.road_rear_right"]
+
+
+def test_paper_scenario_exports_and_runs_in_ecospy(tmp_path):
+    """bump_20kmh_active_ds4000: plant and controller FMUs (builtin:), road from a CSV table.
+
+    The road reaches the plant bit for bit in all three runs. The plant and controller differ only
+    in the first few hundred milliseconds, from initialization: plant (force feed-through) and
+    controller form an algebraic loop that the masters' initialization passes do not solve
+    exactly, and the passes differ: cosim makes as many Gauss-Seidel passes as there are
+    components (one more with the table FMU), ecos as many Jacobi passes. Measured: cosim on the
+    .ssp vs cosim on the TOML <= 1.7e-5 of each signal's range (bit-identical when the TOML run gets
+    an idle third component, checked below); ecospy vs cosim Jacobi <= 4e-3 of the range near t = 0
+    (driver_accel_z), <= 2e-4 after 1 s.
+    """
+    ecospy = pytest.importorskip("ecospy")
+    proc = cosim_cli("export", str(BUMP), "bump.ssp", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    with zipfile.ZipFile(tmp_path / "bump.ssp") as z:
+        assert "<order>controller plant inputs_1</order>" in z.read("SystemStructure.ssd").decode()
+        z.extract("resources/inputs_1.fmu", tmp_path)
+
+    def toml_run(name: str, **kwargs) -> pd.DataFrame:
+        system = cosim.load_system(BUMP)
+        system.spec.outputs.variables = [*BUMP_SIGNALS, *ROADS]
+        return system.run(stop_time=BUMP_STOP, out=tmp_path / name, **kwargs).df
+
+    # cosim on the .ssp vs cosim on the TOML (Gauss-Seidel)
+    gs = toml_run("gs")
+    imported = cosim.load_system(tmp_path / "bump.ssp")
+    imported.spec.outputs.variables = [*BUMP_SIGNALS, *ROADS]
+    ssp = imported.run(stop_time=BUMP_STOP, out=tmp_path / "ssp").df
+    for col in ROADS:
+        assert np.array_equal(ssp[col].to_numpy(), gs[col].to_numpy()), col
+    assert ssp["plant.road_front_left"].max() == 0.06
+    assert_results_match(ssp, gs, BUMP_SIGNALS, value_margin=1e-4, rel_time_margin=0.0)
+    # ... and the only difference is the number of initialization passes: with an idle table FMU as a
+    # third component the TOML run is bit-identical to the .ssp run
+    system = cosim.load_system(BUMP)
+    system.spec.outputs.variables = [*BUMP_SIGNALS, *ROADS]
+    system.spec.components["idle"] = cosim.system.ComponentSpec(name="idle", fmu=str(tmp_path / "resources" /
+                                                                                     "inputs_1.fmu"))
+    system.spec.experiment.order = ["controller", "plant", "idle"]
+    idle = system.run(stop_time=BUMP_STOP, out=tmp_path / "idle").df
+    for col in BUMP_SIGNALS:
+        assert np.array_equal(ssp[col].to_numpy(), idle[col].to_numpy()), col
+
+    # ecospy on the .ssp vs cosim Jacobi on the TOML
+    jacobi = toml_run("jacobi", algorithm="jacobi")
+    names = [c.replace(".", "::", 1) for c in [*BUMP_SIGNALS, *ROADS]]
+    n = int(round(BUMP_STOP / 0.001))
+    rows = []
+    with ecospy.EcosSimulation(ssp_path=str(tmp_path / "bump.ssp"), step_size=0.001) as sim:
+        sim.init(parameter_set="initialValues")
+        rows.append([sim.get_real(v) for v in names])
+        for _ in range(n):
+            sim.step(1)
+            rows.append([sim.get_real(v) for v in names])
+        sim.terminate()
+    eco = pd.DataFrame(rows, columns=[*BUMP_SIGNALS, *ROADS])
+    eco.insert(0, "time", jacobi.index.to_numpy())
+    for col in ROADS:
+        assert np.array_equal(eco[col].to_numpy(), jacobi[col].to_numpy()), col
+    assert_results_match(eco, jacobi, BUMP_SIGNALS, value_margin=5e-3, rel_time_margin=0.0)
+    late = eco["time"].to_numpy() >= 1.0
+    assert_results_match(eco[late], jacobi[jacobi.index >= 1.0], BUMP_SIGNALS, value_margin=5e-4,
+                         rel_time_margin=0.0)
