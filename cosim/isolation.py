@@ -380,16 +380,6 @@ class _Child:
         body = b"" if kind == OK else pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
         self.sock.sendall(_HEADER.pack(len(body) + 1, kind) + body)
 
-    def recv_exact(self, n: int) -> bytes | None:
-        chunks, got = [], 0
-        while got < n:
-            data = self.sock.recv(n - got)
-            if not data:
-                return None
-            chunks.append(data)
-            got += len(data)
-        return b"".join(chunks)
-
     # -- calls ----------------------------------------------------------------------------------
     def create(self, name: str, path: str, opts: dict) -> None:
         from .fmu import load_fmu_info
@@ -414,14 +404,31 @@ class _Child:
         step = _STEP
         read = _READ
         ok = _HEADER.pack(1, OK)
+        buf = bytearray(1 << 16)
+        view = memoryview(buf)
+        sock = self.sock
         while True:
-            head = self.recv_exact(_HEADER.size)
-            if head is None:
+            # requests and answers alternate, so one read usually holds exactly one whole request
+            got = sock.recv_into(buf)
+            if got == 0:
                 return
-            length, kind = _HEADER.unpack(head)
-            body = self.recv_exact(length - 1) if length > 1 else b""
-            if body is None:
-                return
+            while got < 4:
+                k = sock.recv_into(view[got:])
+                if k == 0:
+                    return
+                got += k
+            total = struct.unpack_from("<I", buf)[0] + 4
+            if total > len(buf):   # a big pickled call: a bigger buffer, keeping what arrived
+                bigger = bytearray(total)
+                bigger[:got] = view[:got]
+                buf, view = bigger, memoryview(bigger)
+            while got < total:
+                k = sock.recv_into(view[got:total])
+                if k == 0:
+                    return
+                got += k
+            kind = buf[4]
+            body = view[_HEADER.size:total]
             try:
                 if kind == STEP:
                     write, t, h = struct.unpack_from("<Bdd", body)
@@ -437,7 +444,7 @@ class _Child:
                     self.adapter.read_outputs()
                     self.sock.sendall(ok)
                 elif kind == CALL:
-                    method, args = pickle.loads(body)
+                    method, args = pickle.loads(bytes(body))
                     if method in ("create", "bind"):
                         result = getattr(self, method)(*args)
                     else:
