@@ -14,8 +14,6 @@ from pathlib import Path
 from typing import Callable, NamedTuple
 
 import numpy as np
-import scipy.signal as sg
-import scipy.special as sp
 
 __all__ = [
     "WHEEL_COLUMNS",
@@ -211,6 +209,7 @@ def isotropic_correlation(
         raise ValueError(f"waviness must be positive, got {waviness}")
     x = 2.0 * math.pi * np.abs(n) * track_width
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        import scipy.special as sp   # imported here: keeps `cosim --help` fast
         rho = 2.0 ** (1.0 - nu) / sp.gamma(nu) * x**nu * sp.kv(nu, x)
     # x -> 0 limit is 1; for large x, K_nu underflows to 0 and the product to nan/0.
     rho = np.where(x == 0.0, 1.0, rho)
@@ -377,6 +376,7 @@ def filtered_noise_track(
     # record has no run-in transient of the 1/(2 pi n_c v) low-cut time constant.
     kicks[0] = math.sqrt(b * b * dt / (1.0 - pole * pole)) * rng.standard_normal()
     # z_{k+1} = pole z_k + kick_k, a first-order recursion; run it as a linear filter.
+    import scipy.signal as sg
     z = sg.lfilter([1.0], [1.0, -pole], kicks)
     return t, z
 
