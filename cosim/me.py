@@ -592,10 +592,12 @@ class Fmi3MeComponent(_MeMixin, Fmi3Component):
         self._update = self._fn["fmi3UpdateDiscreteStates"]
         self._bind_me_functions()
         counts = []
-        for what in ("ContinuousStates", "EventIndicators"):
+        for what, declared in (("ContinuousStates", md.numberOfContinuousStates),
+                               ("EventIndicators", md.numberOfEventIndicators)):
             n = c_size_t(0)
-            self._check(self._fn[f"fmi3GetNumberOf{what}"](self.instance, byref(n)), f"fmi3GetNumberOf{what}")
-            counts.append(n.value)
+            status = self._fn[f"fmi3GetNumberOf{what}"](self.instance, byref(n))
+            # the FMU's own count (arrays may be sized by parameters); the declared one if it refuses
+            counts.append(n.value if status <= 1 else declared)
         self._allocate(*counts)
 
     def _update_discrete(self):
