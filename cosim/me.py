@@ -142,10 +142,14 @@ class _MeMixin:
         self.nx, self.nz = nx, nz
         arr = lambda n: np.zeros(max(1, n), np.float64)  # noqa: E731  (never a zero-length pointer)
         self.x, self.xa, self.xs, self.xhi = arr(nx), arr(nx), arr(nx), arr(nx)
-        self.k1, self.k2, self.k3, self.k4 = arr(nx), arr(nx), arr(nx), arr(nx)
+        self.K = np.zeros((4, max(1, nx)), np.float64)          # RK4 stage derivatives k1..k4 as rows
+        self.k1, self.k2, self.k3, self.k4 = self.K
+        self._weights = np.zeros(4, np.float64)
+        self._weights_dt = None
         self.z, self.zpos, self.ztmp = arr(nz), np.zeros(max(1, nz), np.bool_), np.zeros(max(1, nz), np.bool_)
         if nx == 0:
             self.x, self.xa, self.xs, self.xhi = (a[:0] for a in (self.x, self.xa, self.xs, self.xhi))
+            self.K = self.K[:, :0]
         if nz == 0:
             self.z, self.zpos, self.ztmp = self.z[:0], self.zpos[:0], self.ztmp[:0]
         ptr = lambda a: a.ctypes.data_as(POINTER(c_double))  # noqa: E731
@@ -164,6 +168,8 @@ class _MeMixin:
         self._enter_event = f[p + "EnterEventMode"]
         self._enter_ct = f[p + "EnterContinuousTimeMode"]
         self._completed = f[p + "CompletedIntegratorStep"]
+        flag = getattr(self.info.model_description.modelExchange, "needsCompletedIntegratorStep", True)
+        self._needs_completed = flag in (True, "true", "1")
         boolean = c_int if self.fmi_major == 2 else c_bool
         self._enter_flag, self._term_flag = boolean(0), boolean(0)
         self._completed_refs = (byref(self._enter_flag), byref(self._term_flag))
@@ -285,8 +291,9 @@ class _MeMixin:
         inst = self.instance
         return self._set_time(inst, t) | self._set_x(inst, x_ptr, self.nx) | self._get_dx(inst, k_ptr, self.nx)
 
-    def _rk4(self, ta: float, dt: float, x_in: np.ndarray, x_in_ptr, x_out: np.ndarray, x_out_ptr) -> None:
-        """One classical RK4 step from (ta, x_in) to x_out; the FMU is left at (ta + dt, x_out)."""
+    def _rk4(self, ta: float, dt: float, x_in: np.ndarray, x_in_ptr, x_out: np.ndarray, x_out_ptr,
+             finish: bool = True) -> None:
+        """One classical RK4 step from (ta, x_in) to x_out; with ``finish`` the FMU is left at (ta + dt, x_out)."""
         k1, k2, k3, k4 = self.k1, self.k2, self.k3, self.k4
         p1, p2, p3, p4 = self._pk
         xs, pxs = self.xs, self._pxs
@@ -302,14 +309,14 @@ class _MeMixin:
         xs += x_in
         st |= self._derivatives(ta + dt, pxs, p4)
         # x_out = x_in + dt/6 (k1 + 2 k2 + 2 k3 + k4)
-        k2 += k3
-        k2 *= 2.0
-        k2 += k1
-        k2 += k4
-        k2 *= dt / 6.0
-        np.add(x_in, k2, out=x_out)
-        inst = self.instance
-        st |= self._set_time(inst, ta + dt) | self._set_x(inst, x_out_ptr, self.nx)
+        if dt != self._weights_dt:
+            self._weights[:] = (dt / 6.0, dt / 3.0, dt / 3.0, dt / 6.0)
+            self._weights_dt = dt
+        np.dot(self._weights, self.K, out=x_out)
+        x_out += x_in
+        if finish:
+            inst = self.instance
+            st |= self._set_time(inst, ta + dt) | self._set_x(inst, x_out_ptr, self.nx)
         if st > 1:
             self._check(st, self._prefix + "GetDerivatives/SetContinuousStates", f" (t={ta:.6g} s)")
 
@@ -333,20 +340,24 @@ class _MeMixin:
         span = tb - ta
         x, px, xa, pxa = self.x, self._px, self.xa, self._pxa
         nz = self.nz
+        # the FMU needs to be put at each substep's end only to look at it there
+        every_point = bool(nz) or self._needs_completed
         for i in range(n):
             t0 = ta + span * i / n
-            t1 = tb if i == n - 1 else ta + span * (i + 1) / n
+            last = i == n - 1
+            t1 = tb if last else ta + span * (i + 1) / n
             if self.nx:
                 xa[:] = x
-                self._rk4(t0, t1 - t0, xa, pxa, x, px)
-            else:
+                self._rk4(t0, t1 - t0, xa, pxa, x, px, every_point or last)
+            elif every_point or last:
                 self._status(self._set_time(self.instance, t1), "SetTime")
             self.n_substeps += 1
             if nz and self._crossed():
                 t_event = self._locate(t0, t1)
-                self._completed_step(t_event)
+                if self._needs_completed:
+                    self._completed_step(t_event)
                 return t_event, "state"
-            if self._completed_step(t1):
+            if self._needs_completed and self._completed_step(t1):
                 return t1, "step"
         return tb, None
 
@@ -448,9 +459,10 @@ class _MeMixin:
             self.x[:] = self._cvode_x
         self._status(status, "SetTime/SetContinuousStates")
         if state_event:
-            self._completed_step(t_ret)
+            if self._needs_completed:
+                self._completed_step(t_ret)
             return t_ret, "state"
-        if self._completed_step(t_ret):
+        if self._needs_completed and self._completed_step(t_ret):
             return t_ret, "step"
         return t_ret, None
 

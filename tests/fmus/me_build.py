@@ -76,7 +76,7 @@ def _md3(identifier: str) -> str:
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="3.0" modelName="{identifier}" instantiationToken="{{me-ball-3}}"
   generationTool="cabin-cosim tests">
-  <ModelExchange modelIdentifier="{identifier}"/>
+  <ModelExchange modelIdentifier="{identifier}" needsCompletedIntegratorStep="true"/>
   <ModelVariables>
 {chr(10).join(rows)}
   </ModelVariables>
