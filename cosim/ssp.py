@@ -11,7 +11,13 @@ Timing of the table FMUs: after ``doStep(t, h)`` they output the table at ``t + 
 initialization: at the start time), and the exported Gauss-Seidel order steps them after every
 other component. So a component stepping from t_n sees the table's value at t_n, as with
 ``[[inputs]]`` in cosim, both under Gauss-Seidel and under Jacobi (ecospy exchanges values at
-the communication points like Jacobi).
+the communication points like Jacobi). Measured on the paper scenarios: the inputs reach the
+plant bit for bit in cosim and in ecospy. Two things still differ between masters, neither from
+the tables: initialization of an algebraic loop (plant force feed-through with the controller;
+the masters make different numbers and kinds of passes, a transient of ~1e-3 of the range that
+decays in about a second), and ecospy's ``get_real`` after a step reads outputs after the next
+inputs were set, so a direct-feedthrough output (e.g. an acceleration fed by the manoeuvre
+input) shows the input at t_n+1 there, while the coupling itself is the same.
 """
 
 from __future__ import annotations
@@ -205,8 +211,7 @@ def _input_tables(resolved: ResolvedSystem, build_dir: Path,
             targets = [table.mapping[c] for c in cols]
             description = f"{table.label}: {table.file.name}"
         elif table.target is not None:
-            real, scale, offset = target_of(table.target)
-            comp, var = split_name(real)
+            comp, var = split_name(target_of(table.target)[0])
             kind = resolved.infos[comp].variables[var].kind if comp in resolved.infos else "real"
             if kind != "real":
                 value = int(table.constant) if kind == "int" else bool(table.constant)

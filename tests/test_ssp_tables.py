@@ -39,12 +39,14 @@ def _csv_source(path: Path, interpolation: str, columns=("load", "other")) -> Cs
 
 @pytest.mark.parametrize("interpolation", ["linear", "hold"])
 def test_table_fmu_plays_back_like_cosim_inputs(tmp_path, interpolation):
-    """Raw FMI calls: the outputs after doStep(t, h) are cosim.inputs' values at t + h, bit for bit."""
+    """Raw FMI calls: the outputs after doStep(t, h) are cosim.inputs' values at t + h, bit for bit,
+    also when the master accumulates t += h (10 000 steps: ~1e-12 s of round-off, snapped away)."""
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
     from fmpy.validation import validate_fmu
 
-    (tmp_path / "in.csv").write_text(TABLE)
+    # TABLE stretched tenfold: rows at 1.5, 2.5 (event), 5, 8 s
+    (tmp_path / "in.csv").write_text("time,load,other\n1.5,0.5,7\n2.5,1.0,7\n2.5,3.0,8\n5,2.0,9\n8,-1.0,10\n")
     src = _csv_source(tmp_path / "in.csv", interpolation)
     fmu = write_table_fmu(tmp_path / "t.fmu", src.time, {"load": src.values[:, 0], "other": src.values[:, 1]},
                           interpolation=interpolation)
@@ -54,11 +56,11 @@ def test_table_fmu_plays_back_like_cosim_inputs(tmp_path, interpolation):
     md = read_model_description(str(fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     assert [v.name for v in md.modelVariables if v.causality == "output"] == ["load", "other"]
-    h, n = 0.01, 100
+    h, n = 0.001, 10_000
     grid = h * np.arange(n + 1, dtype=float)
     expected = src.sample(grid)
+    unzipped = extract(str(fmu), str(tmp_path / "unzipped"))
     for accumulate in (False, True):   # ecospy passes t += h; the FMU snaps onto start + n*h
-        unzipped = extract(str(fmu), str(tmp_path / f"x{accumulate}"))
         s = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier="cosim_table", instanceName="t")
         s.instantiate()
         s.setupExperiment(startTime=0.0)
@@ -74,11 +76,11 @@ def test_table_fmu_plays_back_like_cosim_inputs(tmp_path, interpolation):
         s.terminate()
         s.freeInstance()
         assert np.array_equal(np.array(got), expected), (interpolation, accumulate)
-    # the end values hold outside the table; at the event (0.25: 1.0, then 3.0) the later row wins
+    # the end values hold outside the table; at the event (2.5 s: 1.0, then 3.0) the later row wins
     assert expected[0, 0] == 0.5 and expected[-1, 0] == -1.0
-    assert expected[25, 0] == 3.0
-    assert np.isclose(expected[26, 0], 3.0 if interpolation == "hold" else 2.96, rtol=0, atol=1e-12)
-    assert np.isclose(expected[20, 0], 0.5 if interpolation == "hold" else 0.75, rtol=0, atol=1e-12)
+    assert expected[2500, 0] == 3.0
+    assert np.isclose(expected[2600, 0], 3.0 if interpolation == "hold" else 2.96, rtol=0, atol=1e-12)
+    assert np.isclose(expected[2000, 0], 0.5 if interpolation == "hold" else 0.75, rtol=0, atol=1e-12)
 
 
 SYSTEM = """
@@ -181,8 +183,8 @@ def test_export_names_tables_clear_of_components(tmp_path, third_party_fmus):
     assert np.array_equal(a["inputs_1.y"].to_numpy(), b["inputs_1.y"].to_numpy())
 
 
-#: the bump: front axle meets it at 5 s, the rear axle leaves it at 5.9 s
-BUMP_STOP = 6.5
+#: the bump: front axle meets it at 5 s, the rear axle leaves it at 5.9 s; 2 s of settling
+BUMP_STOP = 8.0
 BUMP_SIGNALS = ["plant.stroke_fl", "plant.stroke_rl", "plant.cabin_pitch", "plant.cabin_heave",
                 "plant.driver_accel_z", "controller.force_cmd_fl", "controller.force_cmd_rl"]
 ROADS = ["plant.road_front_left", "plant.road_front_right", "plant.road_rear_left", "plant.road_rear_right"]

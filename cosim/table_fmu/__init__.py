@@ -89,7 +89,8 @@ def binary() -> Path:
 
 def _csv_text(time: np.ndarray, columns: Sequence[np.ndarray], names: Sequence[str]) -> str:
     """The table in shortest round-trip form: strtod reads back exactly these doubles."""
-    lines = [",".join(["time", *names])]
+    # the C side only counts the header's fields: keep separators out of the names
+    lines = [",".join(["time", *(n.replace(",", "_").replace("\n", "_").replace("\r", "_") for n in names)])]
     data = np.column_stack([np.asarray(time, float), *[np.asarray(c, float) for c in columns]])
     for row in data.tolist():
         lines.append(",".join(repr(v) for v in row))
@@ -170,7 +171,7 @@ def write_table_fmu(out: Path | str, time: Sequence[float], columns: dict[str, S
     code = INTERPOLATION_CODES[interpolation]
     h = hashlib.sha256(so.read_bytes())
     h.update(csv.encode())
-    h.update(f"{code}\0{description}".encode())
+    h.update(f"{code}\0{description}\0{chr(0).join(names)}".encode())
     guid = "{" + str(uuid.UUID(h.hexdigest()[:32])) + "}"
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -12,14 +12,16 @@
  *
  * Values: linear interpolation between rows, or hold (the last row with time <= t, within
  * 1e-12 relative); before the first row and after the last the end values are held; at a
- * repeated time stamp (an event) the later row wins. Times t + h within 1e-9 h of the grid
- * start + n h are snapped onto it, so masters that accumulate t += h sample the same instants.
+ * repeated time stamp (an event) the later row wins. Times t + h within 1e-4 h of the grid
+ * start + n h are snapped onto it, so masters that accumulate t += h (round-off grows with the
+ * step count: ~5e-12 s after 5000 steps of 1 ms) sample the same instants as start + n h.
  *
  * No model-specific code: the model description (generated per table) names the columns.
  */
 
 #include <ctype.h>
 #include <errno.h>
+#include <locale.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -165,6 +167,7 @@ static const char *parse_csv(Table *tb, char *text) {
     static char msg[256];
     char *line = text, *next;
     size_t ncols = 0, cap = 0, row, lineno = 1;
+    char sep = ',';
     /* header */
     next = strpbrk(line, "\r\n");
     if (next) *next = '\0';
@@ -176,6 +179,18 @@ static const char *parse_csv(Table *tb, char *text) {
     tb->ncols = ncols;
     tb->nrows = 0;
     line = next ? next + 1 : line + strlen(line);
+    {
+        /* strtod follows LC_NUMERIC: in a host with a decimal-comma locale "0.5" must still read as 0.5 */
+        const char dp = localeconv()->decimal_point[0];
+        char *c;
+        if (dp != '.' && dp != '\0') {
+            for (c = line; *c; c++) {
+                if (*c == ',') *c = ';';
+                else if (*c == '.') *c = dp;
+            }
+            sep = ';';
+        }
+    }
     for (;;) {
         char *p, *end;
         size_t k;
@@ -207,7 +222,7 @@ static const char *parse_csv(Table *tb, char *text) {
             }
             while (*end == ' ' || *end == '\t') end++;
             if (k < ncols) {
-                if (*end != ',') {
+                if (*end != sep) {
                     snprintf(msg, sizeof msg, "line %lu has %lu fields, the header %lu", (unsigned long)lineno,
                              (unsigned long)(k + 1), (unsigned long)(ncols + 1));
                     return msg;
@@ -507,7 +522,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     t = currentCommunicationPoint + communicationStepSize;
     n = floor((t - tb->t_start) / communicationStepSize + 0.5);
     on_grid = tb->t_start + n * communicationStepSize;
-    if (fabs(on_grid - t) <= 1e-9 * communicationStepSize) t = on_grid;
+    if (fabs(on_grid - t) <= 1e-4 * communicationStepSize) t = on_grid;
     evaluate(tb, t);
     return fmi2OK;
 }
