@@ -205,3 +205,26 @@ interface = "cs"
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert "components.p: solver applies only to Model Exchange FMUs" in proc.stderr, proc.stderr
     assert "components.b.interface = \"cs\": ball.fmu has no co-simulation interface" in proc.stderr, proc.stderr
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_discrete_input_change_is_an_event(tmp_path, me_fmus, version):
+    """An integer input steps 0 -> 2 at t = 0.5 s; the FMU accepts it in event mode only."""
+    from cosim.fmu import load_fmu_info
+    from cosim.me import fmu_adapter
+
+    def step(t, h, inputs, state):
+        return {"k": 2 if t + h > 0.5 + 1e-12 else 0}   # m steps from 0.5 s with 2 (Gauss-Seidel)
+
+    source = cosim.PythonComponent("src", outputs={"k": 0}, step=step)
+    plant = fmu_adapter("m", load_fmu_info(me_fmus[f"ball{version}"]))
+    system = cosim.System.from_components([source, plant], [("src.k", "m.boost")], stop=1.0, step=0.01,
+                                          outputs=["m.x"])
+    system.set("m.g", 0.0).set("m.t_switch", 100.0).set("m.u", 1.0)
+    df = system.run(out=tmp_path / "o").df
+    t = df.index.to_numpy()
+    # x' = (u + boost - x)/tau: towards 1, then from t = 0.5 s towards 3
+    x05 = 1 - math.exp(-0.5 / 0.1)
+    exact = np.where(t <= 0.5, 1 - np.exp(-t / 0.1), 3 + (x05 - 3) * np.exp(-(t - 0.5) / 0.1))
+    assert np.max(np.abs(df["m.x"].to_numpy() - exact)) < 1e-6
+    assert plant.n_events["input"] == 1

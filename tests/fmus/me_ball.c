@@ -3,7 +3,8 @@
  * States: a bouncing ball (h, v; state event on impact, e = restitution), a first-order lag
  * x' = (u - x)/tau (analytic solution for the convergence tests), and a ramp' = level where
  * level steps from 0 to 1 at the time event t_switch. step_every > 0 asks for event mode after
- * every step_every-th completed integrator step (step events, counted in step_events).
+ * every step_every-th completed integrator step (step events, counted in step_events). The integer
+ * input boost adds to u; like a strict FMU it may only be set in initialization or event mode.
  * The modelDescription.xml is written by me_build.py; value references are the VR_ constants.
  */
 #include <math.h>
@@ -14,7 +15,7 @@
 
 enum {
     VR_H = 0, VR_DER_H, VR_V, VR_DER_V, VR_X, VR_DER_X, VR_RAMP, VR_DER_RAMP, VR_U, VR_G, VR_E, VR_TAU,
-    VR_T_SWITCH, VR_LEVEL, VR_T_BOUNCE, VR_T_EVENT, VR_BOUNCES, VR_STEP_EVERY, VR_STEP_EVENTS, VR_Z, N_VR
+    VR_T_SWITCH, VR_LEVEL, VR_T_BOUNCE, VR_T_EVENT, VR_BOUNCES, VR_STEP_EVERY, VR_STEP_EVENTS, VR_Z, VR_BOOST, N_VR
 };
 #define NX 4
 #define NZ 1
@@ -25,6 +26,7 @@ typedef struct {
     int i[N_VR];
     long completed_steps;
     int step_event_pending;
+    int discrete_mode;  /* initialization or event mode: discrete inputs may change */
     void *logger;       /* FMI 2 callbacks or FMI 3 log function */
     void *env;
     char name[64];
@@ -39,6 +41,7 @@ static void reset(Model *m) {
     m->r[VR_U] = 1.0; m->r[VR_G] = 9.81; m->r[VR_E] = 0.7; m->r[VR_TAU] = 0.1; m->r[VR_T_SWITCH] = 0.3337;
     m->r[VR_T_BOUNCE] = -1.0; m->r[VR_T_EVENT] = -1.0;
     m->completed_steps = 0; m->step_event_pending = 0;
+    m->discrete_mode = 1;   /* instantiated: inputs may be set */
 }
 
 static double get_real(Model *m, int vr) {
@@ -46,7 +49,7 @@ static double get_real(Model *m, int vr) {
     switch (vr) {
     case VR_DER_H: return r[VR_V];
     case VR_DER_V: return -r[VR_G];
-    case VR_DER_X: return (r[VR_U] - r[VR_X]) / r[VR_TAU];
+    case VR_DER_X: return (r[VR_U] + m->i[VR_BOOST] - r[VR_X]) / r[VR_TAU];
     case VR_DER_RAMP: return r[VR_LEVEL];
     case VR_Z: return (r[VR_V] < 0 || r[VR_H] < 0) ? r[VR_H] : 1.0;
     default: return r[vr];
@@ -86,8 +89,8 @@ static int completed(Model *m) {
     return 0;
 }
 
-static int is_real(int vr) { return vr >= 0 && vr < N_VR && vr != VR_BOUNCES && vr != VR_STEP_EVERY && vr != VR_STEP_EVENTS; }
-static int is_int(int vr) { return vr == VR_BOUNCES || vr == VR_STEP_EVERY || vr == VR_STEP_EVENTS; }
+static int is_int(int vr) { return vr == VR_BOUNCES || vr == VR_STEP_EVERY || vr == VR_STEP_EVENTS || vr == VR_BOOST; }
+static int is_real(int vr) { return vr >= 0 && vr < N_VR && !is_int(vr); }
 
 #if FMI_VERSION == 2
 /* ------------------------------------------------------------------------------------------ */
@@ -118,7 +121,7 @@ EXPORT void fmi2FreeInstance(fmi2Component c) { free(c); }
 EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real start, fmi2Boolean sd, fmi2Real stop) {
     ((Model *) c)->time = start; return OK;
 }
-EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return OK; }
+EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) { ((Model *) c)->discrete_mode = 1; return OK; }
 EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) { return OK; }
 EXPORT fmi2Status fmi2Terminate(fmi2Component c) { return OK; }
 EXPORT fmi2Status fmi2Reset(fmi2Component c) { reset((Model *) c); return OK; }
@@ -149,6 +152,9 @@ EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], si
 EXPORT fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) {
     for (size_t k = 0; k < n; k++) {
         if (!is_int((int) vr[k])) { log_error(c, "fmi2SetInteger: not an Integer"); return ERR; }
+        if (vr[k] == VR_BOOST && !((Model *) c)->discrete_mode) {
+            log_error(c, "fmi2SetInteger: boost is a discrete input, set it in event mode"); return ERR;
+        }
         ((Model *) c)->i[vr[k]] = v[k];
     }
     return OK;
@@ -164,7 +170,7 @@ EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], s
 EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
                                                const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[]) { return ERR; }
 
-EXPORT fmi2Status fmi2EnterEventMode(fmi2Component c) { return OK; }
+EXPORT fmi2Status fmi2EnterEventMode(fmi2Component c) { ((Model *) c)->discrete_mode = 1; return OK; }
 EXPORT fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *ei) {
     int defined; double next;
     ei->valuesOfContinuousStatesChanged = update((Model *) c, &defined, &next) ? fmi2True : fmi2False;
@@ -175,7 +181,7 @@ EXPORT fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *ei) {
     ei->nextEventTime = next;
     return OK;
 }
-EXPORT fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { return OK; }
+EXPORT fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { ((Model *) c)->discrete_mode = 0; return OK; }
 EXPORT fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSet, fmi2Boolean *enter, fmi2Boolean *term) {
     *enter = completed((Model *) c) ? fmi2True : fmi2False;
     *term = fmi2False;
@@ -233,10 +239,10 @@ EXPORT fmi3Instance fmi3InstantiateModelExchange(fmi3String name, fmi3String tok
 EXPORT void fmi3FreeInstance(fmi3Instance c) { free(c); }
 EXPORT fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean td, fmi3Float64 tol, fmi3Float64 start,
                                               fmi3Boolean sd, fmi3Float64 stop) {
-    ((Model *) c)->time = start; return OK;
+    ((Model *) c)->time = start; ((Model *) c)->discrete_mode = 1; return OK;
 }
 EXPORT fmi3Status fmi3ExitInitializationMode(fmi3Instance c) { return OK; }
-EXPORT fmi3Status fmi3EnterEventMode(fmi3Instance c) { return OK; }
+EXPORT fmi3Status fmi3EnterEventMode(fmi3Instance c) { ((Model *) c)->discrete_mode = 1; return OK; }
 EXPORT fmi3Status fmi3Terminate(fmi3Instance c) { return OK; }
 EXPORT fmi3Status fmi3Reset(fmi3Instance c) { reset((Model *) c); return OK; }
 EXPORT fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Float64 v[], size_t nv) {
@@ -263,6 +269,9 @@ EXPORT fmi3Status fmi3GetInt32(fmi3Instance c, const fmi3ValueReference vr[], si
 EXPORT fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Int32 v[], size_t nv) {
     for (size_t k = 0; k < n; k++) {
         if (!is_int((int) vr[k])) { log_error(c, "fmi3SetInt32: not an Int32"); return ERR; }
+        if (vr[k] == VR_BOOST && !((Model *) c)->discrete_mode) {
+            log_error(c, "fmi3SetInt32: boost is a discrete input, set it in event mode"); return ERR;
+        }
         ((Model *) c)->i[vr[k]] = v[k];
     }
     return OK;
@@ -276,7 +285,7 @@ EXPORT fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *need, fm
     *next = t;
     return OK;
 }
-EXPORT fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) { return OK; }
+EXPORT fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) { ((Model *) c)->discrete_mode = 0; return OK; }
 EXPORT fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean noSet, fmi3Boolean *enter, fmi3Boolean *term) {
     *enter = completed((Model *) c) ? fmi3True : fmi3False;
     *term = fmi3False;

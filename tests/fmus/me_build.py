@@ -34,6 +34,7 @@ BALL_VARIABLES = [
     ("step_every", "parameter", "fixed", "int", 0, "exact", None),
     ("step_events", "output", "discrete", "int", None, "calculated", None),
     ("z", "local", "continuous", "real", None, "calculated", None),
+    ("boost", "input", "discrete", "int", 0, None, None),
 ]
 
 
