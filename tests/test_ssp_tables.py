@@ -197,10 +197,10 @@ def test_paper_scenario_exports_and_runs_in_ecospy(tmp_path):
     in the first few hundred milliseconds, from initialization: plant (force feed-through) and
     controller form an algebraic loop that the masters' initialization passes do not solve
     exactly, and the passes differ: cosim makes as many Gauss-Seidel passes as there are
-    components (one more with the table FMU), ecos as many Jacobi passes. Measured: cosim on the
-    .ssp vs cosim on the TOML <= 1.7e-5 of each signal's range (bit-identical when the TOML run gets
-    an idle third component, checked below); ecospy vs cosim Jacobi <= 4e-3 of the range near t = 0
-    (driver_accel_z), <= 2e-4 after 1 s.
+    components (one more with the table FMU), ecos as many Jacobi passes. Measured (8 s, fraction of
+    each signal's range): cosim on the .ssp vs cosim on the TOML <= 4.6e-5 (force_cmd_rl; bit-identical
+    when the TOML run gets an idle third component, checked below); ecospy vs cosim Jacobi <= 3.9e-3
+    at t = 0 (driver_accel_z), <= 1.7e-4 after 1 s, <= 2.3e-5 over the bump (4.9 to 6.5 s).
     """
     ecospy = pytest.importorskip("ecospy")
     proc = cosim_cli("export", str(BUMP), "bump.ssp", cwd=tmp_path)
@@ -254,3 +254,71 @@ def test_paper_scenario_exports_and_runs_in_ecospy(tmp_path):
     late = eco["time"].to_numpy() >= 1.0
     assert_results_match(eco[late], jacobi[jacobi.index >= 1.0], BUMP_SIGNALS, value_margin=5e-4,
                          rel_time_margin=0.0)
+    t = eco["time"].to_numpy()
+    for col in BUMP_SIGNALS:   # over the bump, relative to the whole run's range
+        y = jacobi[col].to_numpy()
+        window = (t >= 4.9) & (t <= 6.5)
+        assert np.max(np.abs(eco[col].to_numpy() - y)[window]) <= 1e-4 * np.ptp(y), col
+
+
+INT_SLAVE = '''
+from pythonfmu import Fmi2Causality, Fmi2Slave, Integer, Real
+
+
+class counter(Fmi2Slave):
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.n = 0
+        self.u = 0.0
+        self.y = 0.0
+        self.register_variable(Integer("n", causality=Fmi2Causality.input))
+        self.register_variable(Real("u", causality=Fmi2Causality.input))
+        self.register_variable(Real("y", causality=Fmi2Causality.output))
+
+    def do_step(self, current_time, step_size):
+        self.y = self.n * 10.0 + self.u
+        return True
+'''
+
+
+def test_integer_constant_becomes_a_start_value_and_real_constant_a_table(tmp_path):
+    """Table FMUs carry reals; an integer constant input travels as the input's start value."""
+    import subprocess
+    import sys
+    (tmp_path / "counter.py").write_text(INT_SLAVE)
+    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", "counter.py", "-d", "."], cwd=tmp_path,
+                   check=True, stdout=subprocess.DEVNULL)
+    (tmp_path / "s.toml").write_text('[experiment]\nstop = 0.5\nstep = 0.1\n[components.c]\nfmu = "counter.fmu"\n'
+                                     '[[inputs]]\nconstant = 3\nto = "c.n"\n'
+                                     '[[inputs]]\nconstant = 0.25\nto = "c.u"\n')
+    assert cosim_cli("export", "s.toml", "s.ssp", cwd=tmp_path).returncode == 0
+    with zipfile.ZipFile(tmp_path / "s.ssp") as z:
+        names = set(z.namelist())
+        ssd = z.read("SystemStructure.ssd").decode()
+    assert "resources/inputs_2.fmu" in names and "resources/inputs_1.fmu" not in names
+    assert 'name="n"' in ssd and 'value="3"' in ssd
+    a = cosim.run(tmp_path / "s.toml", out=tmp_path / "a").df
+    b = cosim.run(tmp_path / "s.ssp", out=tmp_path / "b").df
+    assert np.array_equal(a["c.y"].to_numpy(), b["c.y"].to_numpy()) and a["c.y"].iloc[-1] == 30.25
+    ecospy = pytest.importorskip("ecospy")
+    with ecospy.EcosSimulation(ssp_path=str(tmp_path / "s.ssp"), step_size=0.1) as sim:
+        sim.init(parameter_set="initialValues")
+        sim.step(5)
+        assert sim.get_real("c::y") == 30.25
+        sim.terminate()
+
+
+def test_table_fmu_rebuilds_from_its_sources(tmp_path):
+    """sources/table.c is enough for fmpy's build (cmake) to make the binary again."""
+    if shutil.which("cmake") is None:
+        pytest.skip("cmake not installed")
+    from fmpy import extract, simulate_fmu
+    from fmpy.build import build_platform_binary
+
+    fmu = write_table_fmu(tmp_path / "t.fmu", [0.0, 1.0], {"a": [0.0, 2.0]})
+    unzipped = Path(extract(str(fmu), str(tmp_path / "u")))
+    shutil.rmtree(unzipped / "binaries")
+    (tmp_path / "build").mkdir()
+    build_platform_binary(unzipped.resolve(), build_dir=tmp_path / "build")
+    result = simulate_fmu(str(unzipped), stop_time=1.0, output_interval=0.25)
+    assert np.allclose(result["a"], [0.0, 0.5, 1.0, 1.5, 2.0])
