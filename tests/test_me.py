@@ -11,6 +11,8 @@ import importlib.util
 import json
 import math
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +39,9 @@ def me_fmus(tmp_path_factory) -> dict[str, Path]:
         fmus["casadi"] = me_build.build_casadi_oscillator(dest)
     except ImportError:   # casadi is optional
         pass
+    subprocess.run([sys.executable, "-m", "pythonfmu3", "build", "-f", str(HERE / "fmus" / "lag_me3.py"),
+                    "-d", str(dest)], check=True, stdout=subprocess.DEVNULL)
+    fmus["pythonfmu3"] = dest / "lag_me3.fmu"
     return fmus
 
 
@@ -127,6 +132,16 @@ def test_casadi_fmi3_me_oscillator_with_rk4_and_cvode(tmp_path, me_fmus):
     meta = json.loads((tmp_path / "cvode" / "result.json").read_text())
     assert meta["complete"] and meta["components"]["m"]["interface"] == "model exchange"
     assert meta["components"]["m"]["solver"] == "cvode" and meta["components"]["m"]["fmi_version"] == "3.0"
+
+
+@pytest.mark.parametrize("solver", ["rk4", "cvode"])
+def test_pythonfmu3_me_lag(tmp_path, me_fmus, solver):
+    """A Model Exchange FMU written in Python (pythonfmu3, FMI 3.0): x' = (u - x)/tau, u = 1."""
+    df = run_cli(system(tmp_path, me_fmus["pythonfmu3"], stop=1.0, extra=f'solver = "{solver}"',
+                        inputs='[[inputs]]\nconstant = 1.0\nto = "m.u"'))
+    t = df["time"].to_numpy()
+    err = np.max(np.abs(df["m.x"] - (1 - np.exp(-t / 0.1))))
+    assert err < (1e-9 if solver == "rk4" else 1e-5), err
 
 
 # ---- events ------------------------------------------------------------------------------------
