@@ -285,7 +285,9 @@ def _export(resolved: ResolvedSystem, out: Path, build_dir: Path) -> Path:
         el = ET.SubElement(conns, _q("ssd", "Connection"), startElement=sc, startConnector=sv, endElement=tc,
                            endConnector=tv)
         if c.is_affine:
-            ET.SubElement(el, _q("ssc", "LinearTransformation"), factor=repr(c.scale), offset=repr(c.offset))
+            # + 0.0: an inverted mapping's -0.0 is written as 0.0
+            ET.SubElement(el, _q("ssc", "LinearTransformation"), factor=repr(c.scale + 0.0),
+                          offset=repr(c.offset + 0.0))
     exp = spec.experiment
     ET.SubElement(root, _q("ssd", "DefaultExperiment"), startTime=repr(exp.start), stopTime=repr(exp.stop))
     annotations = ET.SubElement(root, _q("ssd", "Annotations"))

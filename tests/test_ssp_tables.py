@@ -322,3 +322,45 @@ def test_table_fmu_rebuilds_from_its_sources(tmp_path):
     build_platform_binary(unzipped.resolve(), build_dir=tmp_path / "build")
     result = simulate_fmu(str(unzipped), stop_time=1.0, output_interval=0.25)
     assert np.allclose(result["a"], [0.0, 0.5, 1.0, 1.5, 2.0])
+
+
+def test_swapped_third_party_plant_exports_with_unit_conversion(tmp_path):
+    """examples/thirdparty: the pythonfmu plant (mm, own names) behind a mapping file. The road table
+    drives its own inputs through LinearTransformation factor 1000 (m -> mm); without a force
+    feed-through there is no algebraic loop, and ecospy matches cosim Jacobi bit for bit."""
+    import subprocess
+    import sys
+    ecospy = pytest.importorskip("ecospy")
+    tp = ROOT / "examples" / "thirdparty"
+    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(tp / "pythonfmu_plant.py"),
+                    "-d", str(tmp_path / "build")], check=True, stdout=subprocess.DEVNULL)
+    for name in ("bump_20kmh_pythonfmu.toml", "pythonfmu_plant_mapping.toml"):
+        shutil.copy(tp / name, tmp_path / name)
+    text = (tmp_path / "bump_20kmh_pythonfmu.toml").read_text()
+    csv = (ROOT / "scenarios" / "systems" / "bump_20kmh_inputs.csv").as_posix()
+    (tmp_path / "bump_20kmh_pythonfmu.toml").write_text(
+        text.replace('"../../scenarios/systems/bump_20kmh_inputs.csv"', f'"{csv}"'))
+    proc = cosim_cli("export", "bump_20kmh_pythonfmu.toml", "tp.ssp", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    ssd = zipfile.ZipFile(tmp_path / "tp.ssp").read("SystemStructure.ssd").decode()
+    assert 'startConnector="road_front_left" endElement="plant" endConnector="z_road_1"' in ssd
+    assert '<ssc:LinearTransformation factor="1000.0" offset="0.0" />' in ssd
+
+    stop = 7.0
+    system = cosim.load_system(tmp_path / "bump_20kmh_pythonfmu.toml")
+    signals = ["plant.z_road_1", "plant.z_road_3", "plant.defl_1", "plant.defl_3", "controller.force_cmd_fl",
+               "controller.force_cmd_rl"]
+    system.spec.outputs.variables = signals
+    jacobi = system.run(stop_time=stop, algorithm="jacobi", out=tmp_path / "j").df
+    assert jacobi["plant.z_road_1"].max() == 60.0   # mm
+    rows = []
+    with ecospy.EcosSimulation(ssp_path=str(tmp_path / "tp.ssp"), step_size=0.001) as sim:
+        sim.init(parameter_set="initialValues")
+        rows.append([sim.get_real(s.replace(".", "::", 1)) for s in signals])
+        for _ in range(int(round(stop / 0.001))):
+            sim.step(1)
+            rows.append([sim.get_real(s.replace(".", "::", 1)) for s in signals])
+        sim.terminate()
+    eco = np.array(rows)
+    for k, col in enumerate(signals):
+        assert np.array_equal(eco[:, k], jacobi[col].to_numpy()), col
