@@ -364,3 +364,38 @@ def test_swapped_third_party_plant_exports_with_unit_conversion(tmp_path):
     eco = np.array(rows)
     for k, col in enumerate(signals):
         assert np.array_equal(eco[:, k], jacobi[col].to_numpy()), col
+
+
+@pytest.mark.parametrize("scenario", ["asphalt_85kmh_active_ds4000", "braking_85kmh_active_ds4000",
+                                      "dlc_iso3888_32kmh_active_ds4000", "dlc_sine_85kmh_active_ds4000",
+                                      "io_small_active_ds4000"])
+def test_every_paper_scenario_family_exports_and_runs_in_ecospy(tmp_path, scenario):
+    """Whole runs: every plant input fed from a table reaches the plant bit for bit in ecospy and in
+    cosim Jacobi; the corner strokes (states) agree within 1e-2 of their range (measured <= 3.5e-3,
+    io_small, from the initialization transient; <= 6e-4 after 1 s). Outputs with a direct
+    feed-through of a table input (driver and chassis accelerations in braking) are not compared:
+    ecospy's get_real reads them after the next inputs are set (cosim.ssp docstring)."""
+    ecospy = pytest.importorskip("ecospy")
+    toml = ROOT / "scenarios" / "systems" / f"{scenario}.toml"
+    proc = cosim_cli("export", str(toml), "s.ssp", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    system = cosim.load_system(toml)
+    inputs = [t for table in system.spec.inputs for t in table.mapping.values()]
+    strokes = [f"plant.stroke_{c}" for c in ("fl", "fr", "rl", "rr")]
+    system.spec.outputs.variables = [*inputs, *strokes]
+    system.spec.outputs.interval = None
+    jacobi = system.run(algorithm="jacobi", out=tmp_path / "j").df
+    names = [v.replace(".", "::", 1) for v in [*inputs, *strokes]]
+    rows = []
+    with ecospy.EcosSimulation(ssp_path=str(tmp_path / "s.ssp"), step_size=system.spec.experiment.step) as sim:
+        sim.init(parameter_set="initialValues")
+        rows.append([sim.get_real(v) for v in names])
+        for _ in range(system.spec.experiment.n_steps):
+            sim.step(1)
+            rows.append([sim.get_real(v) for v in names])
+        sim.terminate()
+    eco = pd.DataFrame(rows, columns=[*inputs, *strokes])
+    for col in inputs:
+        assert np.array_equal(eco[col].to_numpy(), jacobi[col].to_numpy()), col
+    eco.insert(0, "time", jacobi.index.to_numpy())
+    assert_results_match(eco, jacobi, strokes, value_margin=1e-2, rel_time_margin=0.0)
