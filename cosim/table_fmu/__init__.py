@@ -73,7 +73,13 @@ def binary() -> Path:
     if shutil.which(cc) is None:
         raise CosimError(f"exporting CSV inputs as table FMUs needs a C compiler ({cc!r} not found); "
                          "install gcc or set CC")
-    target.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError:   # no writable cache (read-only home): build into the temp directory
+        target = Path(tempfile.gettempdir()) / f"cabin-cosim-table-{source_hash()}-{platform}" / target.name
+        if target.exists():
+            return target
+        target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=".build-", suffix=ext, dir=target.parent)
     os.close(fd)
     cmd = [cc, *CFLAGS, f"-I{_headers()}", "-o", tmp, str(SOURCE)]
