@@ -18,6 +18,7 @@ from __future__ import annotations
 import mmap
 import os
 import pickle
+import select
 import signal
 import socket
 import struct
@@ -40,6 +41,9 @@ from .me import AdapterOptions, fmu_adapter
 DEFAULT_TIMEOUT = 60.0
 #: instantiation also starts the child's interpreter and loads the FMU: it gets at least this long.
 MIN_START_TIMEOUT = 60.0
+#: Either side polls for the other's message this long before sleeping in the kernel: waking a
+#: process on another (virtual) CPU can cost tens of microseconds, more than a short step.
+SPIN_S = 1e-4
 
 _HEADER = struct.Struct("<IB")     # frame length (after the length field), kind
 _STEP = struct.Struct("<IBBdd")    # frame: length, kind, write inputs first?, t, h
@@ -125,14 +129,17 @@ class IsolatedComponent(Component):
         fds = (child_sock.fileno(), self._shm_file.fileno())
         try:
             self.proc = subprocess.Popen(
-                [sys.executable, "-c", _BOOT, str(Path(__file__).resolve().parent), str(fds[0]), str(fds[1]), str(size)],
+                [sys.executable, "-c", _BOOT, str(Path(__file__).resolve().parent), str(fds[0]), str(fds[1]), str(size),
+                 repr(SPIN_S)],
                 pass_fds=fds, stdin=subprocess.DEVNULL, stdout=self._log_file, stderr=self._log_file)
         except OSError as exc:
             raise CosimError(f"component {self.name!r}: cannot start the isolated process ({exc})") from None
         finally:
             child_sock.close()
-        self.sock = parent_sock
-        self.sock.settimeout(self.timeout)
+        self.sock = parent_sock   # blocking; the watchdog waits with poll()
+        self._poller = select.poll()
+        self._poller.register(self.sock, select.POLLIN)
+        self._wait_s = self.timeout
 
     def _child_output(self) -> str:
         """The last line the child printed (Python's fatal-error report, the FMU's last words)."""
@@ -187,18 +194,18 @@ class IsolatedComponent(Component):
             self.sock.sendall(data)
         except (BrokenPipeError, ConnectionResetError):
             raise self._died(what, t) from None
-        except socket.timeout:
-            raise self._hung(what, t, self.sock.gettimeout()) from None
 
     def _recv_exact(self, view: memoryview, what: str, t: float | None) -> None:
         got = 0
         n = len(view)
         sock = self.sock
+        deadline = _time.monotonic() + self._wait_s
         while got < n:
+            remaining = deadline - _time.monotonic()
+            if remaining <= 0 or not self._poller.poll(remaining * 1000.0):
+                raise self._hung(what, t, self._wait_s)
             try:
                 k = sock.recv_into(view[got:], n - got)
-            except socket.timeout:
-                raise self._hung(what, t, sock.gettimeout()) from None
             except ConnectionResetError:
                 k = 0
             if k == 0:
@@ -228,14 +235,12 @@ class IsolatedComponent(Component):
 
     def _call(self, method: str, *args, t: float | None = None, timeout: float | None = None) -> object:
         body = pickle.dumps((method, args), protocol=pickle.HIGHEST_PROTOCOL)
-        if timeout is not None:
-            self.sock.settimeout(timeout)
+        self._wait_s = self.timeout if timeout is None else timeout
         try:
             self._send(_HEADER.pack(len(body) + 1, CALL) + body, method, t)
             return self._answer(method, t)
         finally:
-            if timeout is not None and self._dead is None and self.sock is not None:
-                self.sock.settimeout(self.timeout)
+            self._wait_s = self.timeout
 
     # -- Component interface ------------------------------------------------------------------
     def instantiate(self, start_time: float, stop_time: float) -> None:
@@ -292,14 +297,31 @@ class IsolatedComponent(Component):
         self._fresh = True
         self.sim_time = t + h
 
+    def _wait_step_reply(self, head: memoryview, t: float, h: float) -> int:
+        """Spin briefly for the answer, then sleep in poll() until it comes or the watchdog fires."""
+        sock = self.sock
+        clock = _time.perf_counter
+        end = clock() + SPIN_S
+        try:
+            while clock() < end:   # (SPIN_S is read at each call: benchmarks change it)
+                try:
+                    return sock.recv_into(head, _HEADER.size, socket.MSG_DONTWAIT)
+                except BlockingIOError:
+                    os.sched_yield()   # the child may be waiting for this CPU
+            if not self._poller.poll(self.timeout * 1000.0):
+                raise self._hung(f"doStep from t={t:.6g} s (h={h:.6g} s)", t, self.timeout, say_time=False)
+            return sock.recv_into(head, _HEADER.size)
+        except ConnectionResetError:
+            return 0
+
     def _answer_step(self, t: float, h: float) -> None:
         # the common case (one byte frame "OK") without building the 'what' string
         head = self._reply_view[: _HEADER.size]
+        sock = self.sock
         try:
-            k = self.sock.recv_into(head, _HEADER.size)
-        except socket.timeout:
-            raise self._hung(f"doStep from t={t:.6g} s (h={h:.6g} s)", t, self.sock.gettimeout(),
-                             say_time=False) from None
+            k = sock.recv_into(head, _HEADER.size, socket.MSG_DONTWAIT)
+        except BlockingIOError:
+            k = self._wait_step_reply(head, t, h)
         except ConnectionResetError:
             k = 0
         if k == _HEADER.size:
@@ -407,9 +429,19 @@ class _Child:
         buf = bytearray(1 << 16)
         view = memoryview(buf)
         sock = self.sock
+        clock = _time.perf_counter
         while True:
             # requests and answers alternate, so one read usually holds exactly one whole request
-            got = sock.recv_into(buf)
+            end = clock() + SPIN_S
+            while True:
+                try:
+                    got = sock.recv_into(buf, 0, socket.MSG_DONTWAIT)
+                    break
+                except BlockingIOError:
+                    if clock() > end:
+                        got = sock.recv_into(buf)
+                        break
+                    os.sched_yield()
             if got == 0:
                 return
             while got < 4:
@@ -470,6 +502,8 @@ def _child_main(argv: list[str]) -> None:
         ctypes.CDLL(None).prctl(1, signal.SIGKILL)   # PR_SET_PDEATHSIG
     except Exception:
         pass
+    global SPIN_S
+    SPIN_S = float(argv[3]) if len(argv) > 3 else SPIN_S
     child = _Child(int(argv[0]), int(argv[1]), int(argv[2]))
     try:
         child.serve()
