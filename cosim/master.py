@@ -16,9 +16,10 @@ every n with n % k == 0, from t_n to t_n + k*step, and its outputs hold in betwe
 * External inputs (CSV, constants) are applied at t_n for the step from t_n: the value the
   table has at t_n (linear interpolation or hold).
 * Initialization: after start values are set and all components are in initialization mode,
-  outputs are read and inputs set along the order as many times as there are components, so
-  initial values propagate through any acyclic chain before the first step; the recorded row
-  at the start time is taken after exiting initialization.
+  outputs are read and inputs set along the order until the bus stops changing (at least as
+  many passes as there are components, at most 100), so initial values propagate through any
+  acyclic chain and algebraic loops reach their fixed point before the first step; the recorded
+  row at the start time is taken after exiting initialization.
 """
 
 from __future__ import annotations
@@ -289,6 +290,33 @@ class Execution:
                     return f"{comp}.{var}", float(real[i])
         return f"bus[{i}]", float(real[i])
 
+    INIT_MAX_PASSES = 100
+
+    def _propagate_initial_values(self, order: list[_Plan]) -> None:
+        """Set inputs / read outputs along the order until the bus stops changing.
+
+        An acyclic chain settles after as many passes as it has components; an algebraic loop
+        (direct feedthrough both ways) is iterated to its fixed point, so the result does not
+        depend on how many components the system happens to have.
+        """
+        previous = {k: v.copy() for k, v in self.bus.items()}
+        for n_pass in range(1, self.INIT_MAX_PASSES + 1):
+            for plan in order:
+                self._gather(plan)
+                plan.component.write_inputs()
+                plan.component.read_outputs()
+            if n_pass >= len(order) and all(np.array_equal(self.bus[k], previous[k], equal_nan=True)
+                                            for k in self.bus):
+                self.init_passes = n_pass
+                return
+            for k in self.bus:
+                previous[k][:] = self.bus[k]
+        self.init_passes = self.INIT_MAX_PASSES
+        import logging
+        logging.getLogger("cosim").warning(
+            "initial values did not settle after %d passes (an algebraic loop that does not converge?); "
+            "starting from the last pass", self.INIT_MAX_PASSES)
+
     # -- the run --------------------------------------------------------------------------------
     def run(self) -> Result:
         spec = self.spec
@@ -320,11 +348,7 @@ class Execution:
             self.external.apply_constants(self.bus["real"])
             for plan in order:
                 plan.component.read_outputs()
-            for _ in range(len(order)):
-                for plan in order:
-                    self._gather(plan)
-                    plan.component.write_inputs()
-                    plan.component.read_outputs()
+            self._propagate_initial_values(order)
             for plan in order:
                 plan.component.exit_initialization()
             for plan in order:
@@ -404,7 +428,8 @@ class Execution:
         wall = _time.perf_counter() - wall0
         if progress is not None:
             progress(n_steps, n_steps, wall)
-        meta = self.recorder.finish(complete=True, steps_done=n_steps, last_time=stop, wall_time_s=wall)
+        meta = self.recorder.finish(complete=True, steps_done=n_steps, last_time=stop, wall_time_s=wall,
+                                    init_passes=getattr(self, "init_passes", None))
         return Result(self.recorder.csv_path, meta)
 
     def _metadata(self) -> dict:
