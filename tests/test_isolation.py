@@ -117,3 +117,25 @@ def test_isolated_components_give_identical_results(oscillator_dir):
     meta = isolated.meta["components"]
     assert meta["position"]["isolated"] is True and meta["velocity"]["timeout"] == 20.0
     assert meta["position"]["guid"] == inproc.meta["components"]["position"]["guid"]
+
+
+def test_proxy_calls_larger_than_the_socket_buffer(third_party_fmus):
+    from cosim.fmu import load_fmu_info
+    from cosim.isolation import IsolatedComponent
+
+    comp = IsolatedComponent("f", load_fmu_info(third_party_fmus["faulty"]), timeout=20.0)
+    try:
+        comp.instantiate(0.0, 1.0)
+        comp.bind({}, {}, {})
+        comp.set_start_values({"fail_time": 0.25})
+        comp.enter_initialization()
+        comp.exit_initialization()
+        names = ["fail_time", "count"] * 40000       # a request and an answer of several 100 kB
+        values = comp.get_values(names)
+        assert values[:2] == [0.25, 0] and len(values) == len(names)
+        comp.do_step(0.0, 0.1)
+        assert comp.get_values(["count"]) == [1]
+    finally:
+        comp.terminate()
+        comp.terminate()   # twice is harmless
+    assert comp.proc.poll() is not None
