@@ -6,6 +6,11 @@ watchdog time (``timeout``, seconds, default ``DEFAULT_TIMEOUT``) kills the chil
 run with a ``SimulationError`` naming the component and the time; the master adds the step,
 keeps the results so far and marks them incomplete.
 
+System-file keys of a component::
+
+    isolate = true          # default false
+    timeout = 60.0          # s, watchdog per call (instantiation gets at least 60 s); only with isolate
+
 Data path: the exchanged values live in one shared-memory block (a memory-mapped temporary
 file, unlinked at creation, inherited by the child), so a communication step is one round trip
 on a Unix socket: the parent sends ``(t, h)``, the child writes the inputs it finds in shared

@@ -17,6 +17,13 @@ Events are handled the way the FMI ME state machine asks (FMI 2 §3.1, FMI 3 §3
 * **step events**: ``completedIntegratorStep`` after every accepted (sub)step may ask for event
   mode.
 
+System-file keys of a component (all optional)::
+
+    interface = "me"        # "cs" | "me"; default: co-simulation if the FMU has it, else Model Exchange
+    solver = "rk4"          # "rk4" (default) | "cvode"
+    solver_step = 1e-4      # rk4 substep [s]; default: the component's communication step / 10
+    tolerance = 1e-6        # cvode relative tolerance (absolute: tolerance x state nominal); default 1e-6
+
 At an event the FMU enters event mode, ``newDiscreteStates`` / ``updateDiscreteStates`` is
 iterated until no more discrete-state updates are needed, and continuous-time mode resumes with
 the (possibly re-initialised) states. A change of a discrete (integer or boolean) input at a
