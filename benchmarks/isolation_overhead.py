@@ -7,7 +7,7 @@ built by our toolchain) runs in-process, with one component isolated and with bo
 Set-up (instantiation, and for isolated components the child's start) is subtracted with a
 one-step run. Prints µs/step each way, the ratio, and the cost per isolated component-step
 (one socket round trip with the values in shared memory), with both sides polling briefly for
-the other's message (cosim.isolation.SPIN_S) and without (sleeping in the kernel at once).
+the other's message (cosim.isolation.SPIN_S, CHILD_SPIN_S) and without (sleeping in the kernel at once).
 Not a test: the numbers depend on the machine and its load; take the best of a few repeats.
 """
 
@@ -62,7 +62,7 @@ def main() -> None:
     base = min(per_step(integ, gain, args.steps, h, ()) for _ in range(args.repeat)) * 1e6
     print(f"  {'in-process':26s} {base:8.1f} µs/step")
     for spin in (args.spin_us, 0.0):
-        cosim.isolation.SPIN_S = spin * 1e-6
+        cosim.isolation.SPIN_S = cosim.isolation.CHILD_SPIN_S = spin * 1e-6
         one = min(per_step(integ, gain, args.steps, h, ("gain",)) for _ in range(args.repeat)) * 1e6
         two = min(per_step(integ, gain, args.steps, h, ("integ", "gain")) for _ in range(args.repeat)) * 1e6
         for label, us in ((f"gain isolated, spin {spin:g} µs", one), (f"both isolated, spin {spin:g} µs", two)):

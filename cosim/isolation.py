@@ -49,6 +49,8 @@ MIN_START_TIMEOUT = 60.0
 #: Either side polls for the other's message this long before sleeping in the kernel: waking a
 #: process on another (virtual) CPU can cost tens of microseconds, more than a short step.
 SPIN_S = 1e-4
+#: The same for the child waiting for its next request (the parent may be busy with the others).
+CHILD_SPIN_S = 1e-4
 
 _HEADER = struct.Struct("<IB")     # frame length (after the length field), kind
 _STEP = struct.Struct("<IBBdd")    # frame: length, kind, write inputs first?, t, h
@@ -135,7 +137,7 @@ class IsolatedComponent(Component):
         try:
             self.proc = subprocess.Popen(
                 [sys.executable, "-c", _BOOT, str(Path(__file__).resolve().parent), str(fds[0]), str(fds[1]), str(size),
-                 repr(SPIN_S)],
+                 repr(CHILD_SPIN_S)],
                 pass_fds=fds, stdin=subprocess.DEVNULL, stdout=self._log_file, stderr=self._log_file)
         except OSError as exc:
             raise CosimError(f"component {self.name!r}: cannot start the isolated process ({exc})") from None
@@ -437,7 +439,7 @@ class _Child:
         clock = _time.perf_counter
         while True:
             # requests and answers alternate, so one read usually holds exactly one whole request
-            end = clock() + SPIN_S
+            end = clock() + CHILD_SPIN_S
             while True:
                 try:
                     got = sock.recv_into(buf, 0, socket.MSG_DONTWAIT)
@@ -507,8 +509,8 @@ def _child_main(argv: list[str]) -> None:
         ctypes.CDLL(None).prctl(1, signal.SIGKILL)   # PR_SET_PDEATHSIG
     except Exception:
         pass
-    global SPIN_S
-    SPIN_S = float(argv[3]) if len(argv) > 3 else SPIN_S
+    global CHILD_SPIN_S
+    CHILD_SPIN_S = float(argv[3]) if len(argv) > 3 else CHILD_SPIN_S
     child = _Child(int(argv[0]), int(argv[1]), int(argv[2]))
     try:
         child.serve()
