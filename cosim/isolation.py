@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import mmap
 import os
+import logging
 import pickle
 import select
 import signal
@@ -41,6 +42,8 @@ from .components import BUS_DTYPE, KINDS, Component
 from .errors import CosimError, SimulationError
 from .fmu import FmuInfo
 from .me import AdapterOptions, fmu_adapter
+
+log = logging.getLogger("cosim.isolation")
 
 #: seconds a call may take before the watchdog kills the child (``timeout`` in the system file).
 DEFAULT_TIMEOUT = 60.0
@@ -374,6 +377,10 @@ class IsolatedComponent(Component):
                 self.proc.wait()
         self._release()
         if self._log_file is not None:
+            if log.isEnabledFor(logging.DEBUG):   # what the child printed: FMU messages, tracebacks
+                self._log_file.seek(0)
+                for line in self._log_file.read().decode(errors="replace").splitlines():
+                    log.debug("[%s, isolated] %s", self.name, line)
             self._log_file.close()
             self._log_file = None
 
@@ -504,6 +511,7 @@ class _Child:
 
 def _child_main(argv: list[str]) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's to handle
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     try:   # die with the parent even when hung inside the FMU (Linux)
         import ctypes
         ctypes.CDLL(None).prctl(1, signal.SIGKILL)   # PR_SET_PDEATHSIG
