@@ -35,10 +35,11 @@ T_SWITCH = 0.3337
 def me_fmus(tmp_path_factory) -> dict[str, Path]:
     dest = tmp_path_factory.mktemp("me_fmus")
     fmus = {"ball2": me_build.build_ball(dest, 2), "ball3": me_build.build_ball(dest, 3)}
-    try:
-        fmus["casadi"] = me_build.build_casadi_oscillator(dest)
-    except ImportError:   # casadi is optional
-        pass
+    if importlib.util.find_spec("casadi"):   # optional; built in its own process (keeps casadi out of this one)
+        subprocess.run([sys.executable, "-c", "import sys; sys.path.insert(0, sys.argv[1]); import me_build; "
+                        "from pathlib import Path; me_build.build_casadi_oscillator(Path(sys.argv[2]))",
+                        str(HERE / "fmus"), str(dest)], check=True, stdout=subprocess.DEVNULL)
+        fmus["casadi"] = dest / "casadi_osc.fmu"
     subprocess.run([sys.executable, "-m", "pythonfmu3", "build", "-f", str(HERE / "fmus" / "lag_me3.py"),
                     "-d", str(dest)], check=True, stdout=subprocess.DEVNULL)
     fmus["pythonfmu3"] = dest / "lag_me3.fmu"
