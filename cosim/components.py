@@ -301,6 +301,7 @@ class _FmuComponent(Component):
 #: FMI 2 instances by instance name, for the one process-wide logger below.
 _LIVE_FMI2: dict[str, list] = {}
 _FMI2_CALLBACKS = None
+_FMI2_LOGGER = None
 
 
 def _fmi2_dispatch(env, instance_name, status, category, message) -> None:
@@ -316,29 +317,36 @@ def _fmi2_dispatch(env, instance_name, status, category, message) -> None:
 
 
 def _fmi2_callbacks():
-    """One callbacks struct for the whole process.
+    """The one callbacks struct for every FMI 2 instance of the process, re-armed before each use.
 
     fmpy's logger proxy (which formats the printf-style message) keeps a single global pointer to
-    the Python logger; a logger per instance would leave it dangling once that instance is freed
-    and crash the next FMU that logs. So there is exactly one, kept alive forever, dispatching by
-    instance name.
+    a Python logger. A logger per instance leaves it dangling once that instance is freed, and so
+    does ``fmpy.simulate_fmu``, whose callbacks die when it returns: the next FMU that logs then
+    crashes the process. So there is exactly one logger, kept alive forever, dispatching by
+    instance name, and the proxy is pointed back at it every time an instance is created.
     """
-    global _FMI2_CALLBACKS
+    global _FMI2_CALLBACKS, _FMI2_LOGGER
+    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                           fmi2CallbackLoggerTYPE)
     if _FMI2_CALLBACKS is None:
         from fmpy import calloc, free
-        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
-                               fmi2CallbackLoggerTYPE)
+        _FMI2_LOGGER = fmi2CallbackLoggerTYPE(_fmi2_dispatch)
         callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(_fmi2_dispatch)
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-            addLoggerProxy(byref(callbacks))
-        except Exception:  # without the proxy messages keep their printf placeholders
-            pass
         _FMI2_CALLBACKS = callbacks
+    _FMI2_CALLBACKS.logger = _FMI2_LOGGER   # the proxy replaces it below; reset so it never proxies itself
+    try:
+        from fmpy.logging import addLoggerProxy
+        addLoggerProxy(byref(_FMI2_CALLBACKS))
+    except Exception:  # without the proxy messages keep their printf placeholders
+        pass
     return _FMI2_CALLBACKS
+
+
+def register_fmi2_instance(component: "Component") -> None:
+    """Route the FMU's log messages (by instance name) to ``component._record_message``."""
+    _LIVE_FMI2.setdefault(component.name, []).append(weakref.ref(component))
 
 
 class Fmi2Component(_FmuComponent):
@@ -355,7 +363,7 @@ class Fmi2Component(_FmuComponent):
                              modelIdentifier=self.info.model_identifier, instanceName=self.name)
 
         callbacks = _fmi2_callbacks()
-        _LIVE_FMI2.setdefault(self.name, []).append(weakref.ref(self))
+        register_fmi2_instance(self)
         self._callbacks = callbacks
         try:
             self.fmu.instantiate(callbacks=callbacks, loggingOn=self.logging_on)

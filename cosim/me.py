@@ -505,28 +505,18 @@ class Fmi2MeComponent(_MeMixin, Fmi2Component):
         self._me_init(options)
 
     def instantiate(self, start_time: float, stop_time: float) -> None:
-        from fmpy import calloc, extract, free
-        from fmpy.fmi2 import FMU2Model, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, \
-            fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2EventInfo
+        from fmpy import extract
+        from fmpy.fmi2 import FMU2Model, fmi2EventInfo
 
         md = self.info.model_description
         extract(str(self.info.path), unzipdir=str(self._unzip_dir))
         self.fmu = FMU2Model(guid=self.info.token, unzipDirectory=str(self._unzip_dir),
                              modelIdentifier=md.modelExchange.modelIdentifier, instanceName=self.name)
 
-        def logger(env, instance_name, status, category, message):
-            self._record_message(status, (category or b"").decode(errors="replace"),
-                                 (message or b"").decode(errors="replace"))
-
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-            addLoggerProxy(byref(callbacks))
-        except Exception:
-            pass
+        # the process-wide callbacks: a per-instance logger would leave fmpy's proxy dangling
+        from .components import _fmi2_callbacks, register_fmi2_instance
+        callbacks = _fmi2_callbacks()
+        register_fmi2_instance(self)
         self._callbacks = callbacks
         try:
             self.fmu.instantiate(callbacks=callbacks, loggingOn=self.logging_on)
