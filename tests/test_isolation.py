@@ -107,7 +107,12 @@ def test_watchdog_ends_a_hang_promptly(faulty_runs):
 
 def test_isolated_components_give_identical_results(oscillator_dir):
     text = (oscillator_dir / "system.toml").read_text()
-    inproc = cosim.run(oscillator_dir / "system.toml", out=oscillator_dir / "a")
+    # the in-process reference runs in its own process too: pythonfmu FMUs loaded and freed many
+    # times in one process (the test process) have been seen to crash it
+    proc = subprocess.run([*_cli(), "run", "system.toml", "--out", "a", "--quiet"], cwd=oscillator_dir,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    inproc = cosim.Result(oscillator_dir / "a" / "result.csv")
     isolated_toml = oscillator_dir / "isolated.toml"
     isolated_toml.write_text(text.replace('fmu = "position.fmu"', 'fmu = "position.fmu"\nisolate = true')
                              .replace('fmu = "velocity.fmu"', 'fmu = "velocity.fmu"\nisolate = true\ntimeout = 20.0'))
