@@ -112,3 +112,28 @@ def test_fmu_nan_output_stops_run_naming_variable(tmp_path, third_party_fmus):
     msg = str(err.value)
     assert "f.y" in msg and "nan" in msg and "t=0.51" in msg
     assert json.loads((tmp_path / "o" / "result.json").read_text())["complete"] is False
+
+
+def test_fmu_logging_survives_fmpy_simulate_fmu_in_the_same_process(tmp_path, third_party_fmus):
+    """fmpy.simulate_fmu leaves fmpy's global logger proxy pointing at freed callbacks; cosim must
+    re-arm it, or the next FMU that logs crashes the process (run in a child to contain a crash)."""
+    import subprocess
+    import sys
+    script = f"""
+import gc, fmpy, cosim, pathlib
+fmu = r"{third_party_fmus['faulty']}"
+d = pathlib.Path(r"{tmp_path}")
+(d / "s.toml").write_text('[experiment]\\nstop = 1.0\\nstep = 0.01\\n[components.f]\\nfmu = "' + fmu +
+                          '"\\nparameters = {{ fail_time = 0.5 }}\\n')
+for attempt in range(2):   # cosim first (its callbacks exist), then fmpy, then cosim again
+    try:
+        cosim.run(d / "s.toml", out=d / "o")
+    except cosim.SimulationError as exc:
+        print("OK", exc)
+    fmpy.simulate_fmu(fmu, validate=False, stop_time=0.1, output_interval=0.01, logger=lambda *a: None,
+                      debug_logging=True)
+    gc.collect()
+"""
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.count("OK") == 2 and "fail_time reached" in proc.stdout
