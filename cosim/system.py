@@ -54,81 +54,6 @@ class ComponentSpec:
     solver_step: float | None = None       # rk4 substep [s]; None: communication step / 10
     tolerance: float | None = None         # cvode relative tolerance; None: 1e-6
     timeout: float | None = None           # isolate = true: watchdog per call [s]; None: 60 (cosim.isolation)
-    interface: str | None = None           # "cs" | "me"; None: co-simulation if the FMU has it (cosim.me)
-    solver: str | None = None              # Model Exchange: "rk4" (default) or "cvode"
-    solver_step: float | None = None       # rk4 substep [s]; None: communication step / 10
-    tolerance: float | None = None         # cvode relative tolerance; None: 1e-6
-    timeout: float | None = None           # isolate = true: watchdog per call [s]; None: 60 (cosim.isolation)
-    interface: str | None = None           # "cs" | "me"; None: co-simulation if the FMU has it (cosim.me)
-    solver: str | None = None              # Model Exchange: "rk4" (default) or "cvode"
-    solver_step: float | None = None       # rk4 substep [s]; None: communication step / 10
-    tolerance: float | None = None         # cvode relative tolerance; None: 1e-6
-    timeout: float | None = None           # isolate = true: watchdog per call [s]; None: 60 (cosim.isolation)
-    interface: str | None = None           # "cs" | "me"; None: co-simulation if the FMU has it (cosim.me)
-    solver: str | None = None              # Model Exchange: "rk4" (default) or "cvode"
-    solver_step: float | None = None       # rk4 substep [s]; None: communication step / 10
-    tolerance: float | None = None         # cvode relative tolerance; None: 1e-6
-    timeout: float | None = None           # isolate = true: watchdog per call [s]; None: 60 (cosim.isolation)
-    interface: str | None = None           # "cs" | "me"; None: co-simulation if the FMU has it (cosim.me)
-    solver: str | None = None              # Model Exchange: "rk4" (default) or "cvode"
-    solver_step: float | None = None       # rk4 substep [s]; None: communication step / 10
-    tolerance: float | None = None         # cvode relative tolerance; None: 1e-6
-    timeout: float | None = None           # isolate = true: watchdog per call [s]; None: 60 (cosim.isolation)
-    interface: str | None = None           # "cs" | "me"; None: co-simulation if the FMU has it (cosim.me)
-    solver: str | None = None              # Model Exchange: "rk4" (default) or "cvode"
-    solver_step: float | None = None       # rk4 substep [s]; None: communication step / 10
-    tolerance: float | None = None         # cvode relative tolerance; None: 1e-6
-    timeout: float | None = None           # isolate = true: watchdog per call [s]; None: 60 (cosim.isolation)
-    interface: str | None = None           # "cs" | "me"; None: co-simulation if the FMU has it (cosim.me)
-    solver: str | None = None              # Model Exchange: "rk4" (default) or "cvode"
-    solver_step: float | None = None       # rk4 substep [s]; None: communication step / 10
-    tolerance: float | None = None         # cvode relative tolerance; None: 1e-6
-    timeout: float | None = None           # isolate = true: watchdog per call [s]; None: 60 (cosim.isolation)
-    interface: str | None = None           # "cs" | "me"; None: co-simulation if the FMU has it (cosim.me)
-    solver: str | None = None              # Model Exchange: "rk4" (default) or "cvode"
-    solver_step: float | None = None       # rk4 substep [s]; None: communication step / 10
-    tolerance: float | None = None         # cvode relative tolerance; None: 1e-6
-    timeout: float | None = None           # isolate = true: watchdog per call [s]; None: 60 (cosim.isolation)
-    interface: str | None = None           # "cs" | "me"; None: co-simulation if the FMU has it (cosim.me)
-    solver: str | None = None              # Model Exchange: "rk4" (default) or "cvode"
-    solver_step: float | None = None       # rk4 substep [s]; None: communication step / 10
-    tolerance: float | None = None         # cvode relative tolerance; None: 1e-6
-    timeout: float | None = None           # isolate = true: watchdog per call [s]; None: 60 (cosim.isolation)
-    interface: str | None = None           # "cs" | "me"; None: co-simulation if the FMU has it (cosim.me)
-    solver: str | None = None              # Model Exchange: "rk4" (default) or "cvode"
-    solver_step: float | None = None       # rk4 substep [s]; None: communication step / 10
-    tolerance: float | None = None         # cvode relative tolerance; None: 1e-6
-    timeout: float | None = None           # isolate = true: watchdog per call [s]; None: 60 (cosim.isolation)
-    interface: str | None = None           # "cs" | "me"; None: co-simulation if the FMU has it (cosim.me)
-    solver: str | None = None              # Model Exchange: "rk4" (default) or "cvode"
-    solver_step: float | None = None       # rk4 substep [s]; None: communication step / 10
-    tolerance: float | None = None         # cvode relative tolerance; None: 1e-6
-    timeout: float | None = None           # isolate = true: watchdog per call [s]; None: 60 (cosim.isolation)
-    interface: str | None = None           # "cs" | "me"; None: co-simulation if the FMU has it (cosim.me)
-    solver: str | None = None              # Model Exchange: "rk4" (default) or "cvode"
-    solver_step: float | None = None       # rk4 substep [s]; None: communication step / 10
-    tolerance: float | None = None         # cvode relative tolerance; None: 1e-6
-    timeout: float | None = None           # isolate = true: watchdog per call [s]; None: 60 (cosim.isolation)
-    interface: str | None = None           # "cs" | "me"; None: co-simulation if the FMU has it (cosim.me)
-    solver: str | None = None              # Model Exchange: "rk4" (default) or "cvode"
-    solver_step: float | None = None       # rk4 substep [s]; None: communication step / 10
-    tolerance: float | None = None         # cvode relative tolerance; None: 1e-6
-    timeout: float | None = None           # isolate = true: watchdog per call [s]; None: 60 (cosim.isolation)
-    interface: str | None = None           # "cs" | "me"; None: co-simulation if the FMU has it (cosim.me)
-    solver: str | None = None              # Model Exchange: "rk4" (default) or "cvode"
-    solver_step: float | None = None       # rk4 substep [s]; None: communication step / 10
-    tolerance: float | None = None         # cvode relative tolerance; None: 1e-6
-    timeout: float | None = None           # isolate = true: watchdog per call [s]; None: 60 (cosim.isolation)
-    interface: str | None = None           # "cs" | "me"; None: co-simulation if the FMU has it (cosim.me)
-    solver: str | None = None              # Model Exchange: "rk4" (default) or "cvode"
-    solver_step: float | None = None       # rk4 substep [s]; None: communication step / 10
-    tolerance: float | None = None         # cvode relative tolerance; None: 1e-6
-    timeout: float | None = None           # isolate = true: watchdog per call [s]; None: 60 (cosim.isolation)
-    interface: str | None = None           # "cs" | "me"; None: co-simulation if the FMU has it (cosim.me)
-    solver: str | None = None              # Model Exchange: "rk4" (default) or "cvode"
-    solver_step: float | None = None       # rk4 substep [s]; None: communication step / 10
-    tolerance: float | None = None         # cvode relative tolerance; None: 1e-6
-    timeout: float | None = None           # isolate = true: watchdog per call [s]; None: 60 (cosim.isolation)
     mapping: str | dict | None = None      # interface names -> this FMU's names (cosim.mapping)
     instance: Component | None = None      # a ready component (Python API, tests)
     base_dir: Path = field(default_factory=Path.cwd)
@@ -314,36 +239,6 @@ def parse_system(data: dict, *, base_dir: Path, path: Path | None = None, text: 
                 problems.append(f"components.{name}.mapping must be a mapping file path or a table")
             else:
                 spec.mapping = c["mapping"]
-        from .me import parse_adapter_keys
-        parse_adapter_keys(name, c, spec, problems)
-        from .me import parse_adapter_keys
-        parse_adapter_keys(name, c, spec, problems)
-        from .me import parse_adapter_keys
-        parse_adapter_keys(name, c, spec, problems)
-        from .me import parse_adapter_keys
-        parse_adapter_keys(name, c, spec, problems)
-        from .me import parse_adapter_keys
-        parse_adapter_keys(name, c, spec, problems)
-        from .me import parse_adapter_keys
-        parse_adapter_keys(name, c, spec, problems)
-        from .me import parse_adapter_keys
-        parse_adapter_keys(name, c, spec, problems)
-        from .me import parse_adapter_keys
-        parse_adapter_keys(name, c, spec, problems)
-        from .me import parse_adapter_keys
-        parse_adapter_keys(name, c, spec, problems)
-        from .me import parse_adapter_keys
-        parse_adapter_keys(name, c, spec, problems)
-        from .me import parse_adapter_keys
-        parse_adapter_keys(name, c, spec, problems)
-        from .me import parse_adapter_keys
-        parse_adapter_keys(name, c, spec, problems)
-        from .me import parse_adapter_keys
-        parse_adapter_keys(name, c, spec, problems)
-        from .me import parse_adapter_keys
-        parse_adapter_keys(name, c, spec, problems)
-        from .me import parse_adapter_keys
-        parse_adapter_keys(name, c, spec, problems)
         from .me import parse_adapter_keys
         parse_adapter_keys(name, c, spec, problems)
         spec.isolate = bool(c.get("isolate", False))
@@ -555,36 +450,6 @@ def validate(spec: SystemSpec) -> ResolvedSystem:
             continue
         infos[name] = info
         variables[name] = info.variables
-        from .me import check_options
-        problems.extend(check_options(name, c, info))
-        from .me import check_options
-        problems.extend(check_options(name, c, info))
-        from .me import check_options
-        problems.extend(check_options(name, c, info))
-        from .me import check_options
-        problems.extend(check_options(name, c, info))
-        from .me import check_options
-        problems.extend(check_options(name, c, info))
-        from .me import check_options
-        problems.extend(check_options(name, c, info))
-        from .me import check_options
-        problems.extend(check_options(name, c, info))
-        from .me import check_options
-        problems.extend(check_options(name, c, info))
-        from .me import check_options
-        problems.extend(check_options(name, c, info))
-        from .me import check_options
-        problems.extend(check_options(name, c, info))
-        from .me import check_options
-        problems.extend(check_options(name, c, info))
-        from .me import check_options
-        problems.extend(check_options(name, c, info))
-        from .me import check_options
-        problems.extend(check_options(name, c, info))
-        from .me import check_options
-        problems.extend(check_options(name, c, info))
-        from .me import check_options
-        problems.extend(check_options(name, c, info))
         from .me import check_options
         problems.extend(check_options(name, c, info))
 
