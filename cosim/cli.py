@@ -8,7 +8,6 @@ Plugins add subcommands through the ``cosim.commands`` entry-point group: each e
 from __future__ import annotations
 
 import argparse
-import difflib
 import logging
 import sys
 import time
@@ -17,7 +16,7 @@ from importlib.metadata import entry_points
 from pathlib import Path
 
 from . import __version__
-from .errors import CosimError, SimulationError, ValidationError
+from .errors import CosimError, ValidationError
 
 
 class Progress:

@@ -14,7 +14,7 @@ import shutil
 import tempfile
 import weakref
 from abc import ABC, abstractmethod
-from ctypes import POINTER, byref, c_bool, c_double, c_int, c_int32, c_uint, c_void_p
+from ctypes import POINTER, byref, c_bool, c_double, c_int, c_int32, c_uint
 from pathlib import Path
 from typing import Callable, Iterable, Mapping
 

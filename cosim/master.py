@@ -32,8 +32,8 @@ from typing import Callable
 
 import numpy as np
 
-from .components import BUS_DTYPE, KINDS, Component, fmu_component
-from .errors import CosimError, SimulationError
+from .components import BUS_DTYPE, KINDS, Component
+from .errors import SimulationError
 from .fmu import Variable
 from .inputs import CsvSource, ExternalInputs
 from .recorder import CsvRecorder, Result
