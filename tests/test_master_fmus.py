@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -137,3 +138,11 @@ for attempt in range(2):   # cosim first (its callbacks exist), then fmpy, then 
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert proc.stdout.count("OK") == 2 and "fail_time reached" in proc.stdout
+
+
+def test_closed_loop_scenario_runs_are_bit_for_bit_deterministic(tmp_path):
+    """Same inputs, same outputs: two runs of a paper scenario write byte-identical CSVs."""
+    system = Path(__file__).resolve().parents[1] / "scenarios" / "systems" / "bump_20kmh_active_ds4000.toml"
+    a = cosim.load_system(system).run(stop_time=6.0, out=tmp_path / "a")
+    b = cosim.load_system(system).run(stop_time=6.0, out=tmp_path / "b")
+    assert a.csv_path.read_bytes() == b.csv_path.read_bytes()
