@@ -1,5 +1,8 @@
 """Per-step master overhead for two connected trivial FMUs, side by side in one process.
 
+cosim steps systems of CS FMUs in its compiled loop (cosim/kernel/); COSIM_KERNEL=0 rows show the
+Python loop it falls back to (Model Exchange, isolation, Python components, integer signals).
+
     python benchmarks/master_overhead.py [--steps 200000] [--repeat 3]
 
 The FMUs (built by our toolchain from benchmarks/models/) do almost nothing (an Euler substep,
@@ -14,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import os
 import statistics
 import sys
 import tempfile
@@ -57,7 +61,16 @@ interval = {stop!r}
 """
 
 
-def bench_cosim(integ: Path, gain: Path, steps: int, h: float, algorithm: str = "gauss-seidel") -> float:
+def bench_cosim(integ: Path, gain: Path, steps: int, h: float, algorithm: str = "gauss-seidel",
+                kernel: bool = True) -> float:
+    os.environ["COSIM_KERNEL"] = "1" if kernel else "0"
+    try:
+        return _bench_cosim(integ, gain, steps, h, algorithm)
+    finally:
+        os.environ.pop("COSIM_KERNEL", None)
+
+
+def _bench_cosim(integ: Path, gain: Path, steps: int, h: float, algorithm: str) -> float:
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / "s.toml"
         p.write_text(system_toml(integ, gain, steps, h, algorithm))
@@ -171,6 +184,8 @@ def main() -> None:
         "cosim Gauss-Seidel, FMI 2": lambda: bench_cosim(integ2, gain2, args.steps, h),
         "cosim Jacobi, FMI 2": lambda: bench_cosim(integ2, gain2, args.steps, h, "jacobi"),
         "cosim Gauss-Seidel, FMI 3": lambda: bench_cosim(integ3, gain3, args.steps, h),
+        "cosim Python loop (COSIM_KERNEL=0), FMI 2": lambda: bench_cosim(integ2, gain2, args.steps, h, kernel=False),
+        "cosim Python loop (COSIM_KERNEL=0), FMI 3": lambda: bench_cosim(integ3, gain3, args.steps, h, kernel=False),
         "raw ctypes loop, FMI 2 (floor)": lambda: bench_raw_ctypes(integ2, gain2, args.steps, h),
         "fmpy FMU2Slave get/set loop, FMI 2": lambda: bench_fmpy_slave(integ2, gain2, args.steps, h),
         "ecospy (C++), FMI 2": lambda: bench_ecospy(integ2, gain2, args.steps, h),
@@ -185,12 +200,12 @@ def main() -> None:
         results[name] = statistics.median(samples)
     ref = results["cosim Gauss-Seidel, FMI 2"]
     print(f"two connected trivial FMUs, {args.steps} steps of {h} s, median of {args.repeat}")
-    print(f"{'master':40} {'µs/step':>9} {'vs cosim':>9}")
+    print(f"{'master':44} {'µs/step':>9} {'vs cosim':>9}")
     for name, v in results.items():
         if v is None:
-            print(f"{name:40} {'n/a':>9}")
+            print(f"{name:44} {'n/a':>9}")
         else:
-            print(f"{name:40} {v * 1e6:9.2f} {v / ref:9.2f}")
+            print(f"{name:44} {v * 1e6:9.2f} {v / ref:9.2f}")
 
 
 if __name__ == "__main__":

@@ -36,6 +36,7 @@ from .components import BUS_DTYPE, KINDS, Component
 from .errors import SimulationError
 from .fmu import Variable
 from .inputs import CsvSource, ExternalInputs
+from .kernel import CHUNK as KERNEL_CHUNK, FAIL_NONFINITE, KernelLoop
 from .recorder import CsvRecorder, Result
 from .system import ResolvedSystem, split_name
 
@@ -210,6 +211,8 @@ class Execution:
         idx_by_kind: dict[str, list[int]] = {k: [] for k in KINDS}
         self.rec_inputs: list[tuple[int, np.ndarray, int]] = []
         self.rec_extra: dict[str, tuple[list[str], list[int]]] = {}
+        self.rec_static_names: dict[str, tuple[list[str], list[int]]] = {}
+        self.rec_static: list[tuple[int, float]] = []   # (column, value), read after initialization
         integer_cols = set()
         for col_i, full in enumerate(columns):
             comp, var_name = split_name(full)
@@ -238,6 +241,11 @@ class Execution:
                 # an input is recorded as the value it has at the row's time (its source's value now)
                 kind, i, scale, offset = self.routes[f"{comp}.{var_name}"]
                 self.rec_inputs.append((col_i + 1, self.bus[kind], i, scale, offset))
+            elif var.causality in ("input", "parameter") and var.kind != "string":
+                # an undriven input or a parameter cannot change during the run: read it once
+                names, cols = self.rec_static_names.setdefault(comp, ([], []))
+                names.append(var_name)
+                cols.append(col_i + 1)
             else:
                 names, cols = self.rec_extra.setdefault(comp, ([], []))
                 names.append(var_name)
@@ -274,9 +282,18 @@ class Execution:
             row[cols] = self.bus[k][idx]
         for col, bus, i, scale, offset in self.rec_inputs:
             row[col] = bus[i] * scale + offset
+        for col, value in self.rec_static:
+            row[col] = value
         for comp, (names, cols) in self.rec_extra.items():
             for col, value in zip(cols, self.components[comp].get_values(names)):
                 row[col] = float(value)
+
+    def _raise_nonfinite(self, step_done: int) -> None:
+        """The error for a NaN/inf output after ``step_done`` steps (the row is already recorded)."""
+        bad = self._nonfinite_output()
+        t = self.spec.experiment.start + step_done * self.spec.experiment.step
+        raise SimulationError(f"output {bad[0]} became {bad[1]} at t={t:.6g} s (step {step_done}); "
+                              "the run stopped there", component=bad[0].split(".")[0], time=t, step=step_done)
 
     def _nonfinite_output(self) -> tuple[str, float] | None:
         real = self.bus["real"][: self.n_component_real_outputs]
@@ -358,6 +375,8 @@ class Execution:
                 raise SimulationError(f"output {bad[0]} is {bad[1]} after initialization (t={t0:g} s); "
                                       "check its parameters and start values", component=bad[0].split('.')[0],
                                       time=t0, step=0)
+            for comp, (names, cols) in self.rec_static_names.items():
+                self.rec_static += [(col, float(v)) for col, v in zip(cols, self.components[comp].get_values(names))]
             self._record(t0)
 
             # ---- stepping ----
@@ -371,7 +390,25 @@ class Execution:
             progress = self.progress
             isfinite = math.isfinite
             has_external = bool(external.sources)
-            for n in range(n_steps):
+            kernel = KernelLoop.create(self) if n_steps else None
+            self.used_kernel = kernel is not None
+            n = 0
+            while kernel is not None and n < n_steps:   # the compiled loop, in chunks of steps
+                count = min(KERNEL_CHUNK, n_steps - n)
+                res = kernel.run(n, count)
+                if res.rows:
+                    self.recorder.extend(kernel.rows[: res.rows])
+                if res.what == FAIL_NONFINITE:
+                    step_done = res.steps_done
+                    self._raise_nonfinite(step_done)
+                if res.what:
+                    step_done = res.step
+                    kernel.raise_failure(res)
+                step_done = res.steps_done
+                n += count
+                if progress is not None:
+                    progress(step_done, n_steps, _time.perf_counter() - wall0)
+            for n in range(n_steps if kernel is None else 0):
                 t = t0 + n * h
                 if has_external:
                     external.apply(n, bus_real)
@@ -392,14 +429,10 @@ class Execution:
                         c.read_outputs()
                 step_done = n + 1
                 if not isfinite(real_out @ real_out):   # any NaN/inf (overflow is re-checked below)
-                    bad = self._nonfinite_output()
-                    if bad:
+                    if self._nonfinite_output():
                         external.apply(step_done, bus_real)
                         self._record(t0 + step_done * h)
-                        comp = bad[0].split(".")[0]
-                        raise SimulationError(
-                            f"output {bad[0]} became {bad[1]} at t={t0 + step_done * h:.6g} s (step {step_done}); "
-                            f"the run stopped there", component=comp, time=t0 + step_done * h, step=step_done)
+                        self._raise_nonfinite(step_done)
                 if step_done % record_every == 0:
                     external.apply(step_done, bus_real)
                     self._record(t0 + step_done * h)
@@ -412,7 +445,8 @@ class Execution:
                 exc.args = (f"{exc.args[0]} (step {step_done + 1} of {n_steps})",)
             if self.recorder is not None:
                 self.recorder.finish(complete=False, error=str(exc) or type(exc).__name__,
-                                     steps_done=step_done, last_time=t0 + step_done * h, wall_time_s=wall)
+                                     steps_done=step_done, last_time=t0 + step_done * h, wall_time_s=wall,
+                                     stepping="compiled" if getattr(self, "used_kernel", False) else "python")
                 if isinstance(exc, SimulationError):
                     exc.result_path = str(self.recorder.csv_path)
                     exc.args = (f"{exc.args[0]}; results so far kept in {exc.result_path} (marked incomplete)",)
@@ -429,7 +463,8 @@ class Execution:
         if progress is not None:
             progress(n_steps, n_steps, wall)
         meta = self.recorder.finish(complete=True, steps_done=n_steps, last_time=stop, wall_time_s=wall,
-                                    init_passes=getattr(self, "init_passes", None))
+                                    init_passes=getattr(self, "init_passes", None),
+                                    stepping="compiled" if getattr(self, "used_kernel", False) else "python")
         return Result(self.recorder.csv_path, meta)
 
     def _metadata(self) -> dict:

@@ -53,6 +53,17 @@ class CsvRecorder:
         self.fill += 1
         return r
 
+    def extend(self, rows: np.ndarray) -> None:
+        """Append whole rows (from the compiled stepping loop), flushing full blocks."""
+        i = 0
+        while i < len(rows):
+            if self.fill == BLOCK_ROWS:
+                self.flush()
+            take = min(BLOCK_ROWS - self.fill, len(rows) - i)
+            self.block[self.fill:self.fill + take] = rows[i:i + take]
+            self.fill += take
+            i += take
+
     def flush(self) -> None:
         if not self.fill:
             return

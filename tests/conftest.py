@@ -28,6 +28,7 @@ def third_party_fmus(tmp_path_factory) -> dict[str, Path]:
         "position": _build(EXAMPLE / "position.py", "pythonfmu", dest),
         "velocity": _build(EXAMPLE / "velocity.py", "pythonfmu3", dest),
         "faulty": _build(TEST_FMUS / "faulty.py", "pythonfmu", dest),
+        "faulty_real": _build(TEST_FMUS / "faulty_real.py", "pythonfmu", dest),
     }
 
 

@@ -16,10 +16,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import shutil
-import subprocess
-import sys
-import tempfile
 import uuid
 import xml.etree.ElementTree as ET
 import zipfile
@@ -47,50 +43,17 @@ def _headers() -> Path:
     return Path(os.path.dirname(fmpy.__file__)) / "c-code"
 
 
-def cache_dir() -> Path:
-    """Where compiled table binaries are kept ($COSIM_CACHE, else the user cache directory)."""
-    if os.environ.get("COSIM_CACHE"):
-        return Path(os.environ["COSIM_CACHE"]) / "table_fmu"
-    base = os.environ.get("XDG_CACHE_HOME") or (Path.home() / ".cache")
-    return Path(base) / "cabin-cosim" / "table_fmu"
-
-
-def source_hash() -> str:
-    h = hashlib.sha256(SOURCE.read_bytes())
-    h.update(" ".join(CFLAGS).encode())
-    for header in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"):
-        h.update((_headers() / header).read_bytes())
-    return h.hexdigest()[:16]
-
-
 def binary() -> Path:
     """The compiled table FMU binary for this platform, built on first use (cached by source hash)."""
-    platform, ext = _fmpy_platform()
-    target = cache_dir() / f"{source_hash()}-{platform}" / f"{MODEL_IDENTIFIER}{ext}"
-    if target.exists():
-        return target
-    cc = os.environ.get("CC", "gcc")
-    if shutil.which(cc) is None:
-        raise CosimError(f"exporting CSV inputs as table FMUs needs a C compiler ({cc!r} not found); "
-                         "install gcc or set CC")
+    from ..native import compile_shared
+    platform, _ext = _fmpy_platform()
+    headers = b"".join((_headers() / h).read_bytes()
+                       for h in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"))
     try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-    except OSError:   # no writable cache (read-only home): build into the temp directory
-        target = Path(tempfile.gettempdir()) / f"cabin-cosim-table-{source_hash()}-{platform}" / target.name
-        if target.exists():
-            return target
-        target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".build-", suffix=ext, dir=target.parent)
-    os.close(fd)
-    cmd = [cc, *CFLAGS, f"-I{_headers()}", "-o", tmp, str(SOURCE)]
-    if sys.platform != "win32":
-        cmd.append("-lm")
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        os.unlink(tmp)
-        raise CosimError(f"compiling the table FMU failed ({' '.join(cmd)}):\n{proc.stderr.strip()}")
-    os.replace(tmp, target)   # atomic: concurrent builds leave one complete file
-    return target
+        return compile_shared(SOURCE, MODEL_IDENTIFIER, CFLAGS, include_dirs=[_headers()],
+                              subdir=f"table_fmu/{platform}", extra_hash=headers)
+    except CosimError as exc:
+        raise CosimError(f"exporting CSV inputs as table FMUs needs the table FMU binary: {exc}") from None
 
 
 def _csv_text(time: np.ndarray, columns: Sequence[np.ndarray], names: Sequence[str]) -> str:

@@ -1,0 +1,30 @@
+"""Deliberately faulty test FMU (FMI 2.0 CS, pythonfmu): fails at ``fail_time`` in one of two ways.
+
+mode 0: doStep returns an error status; mode 1: output ``y`` turns NaN. Real outputs only,
+so the compiled stepping loop runs it.
+"""
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Status
+
+
+class faulty_real(Fmi2Slave):
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.fail_time = 1e9
+        self.mode = 0
+        self.u = 0.0
+        self.y = 0.0
+        self.register_variable(Real("fail_time", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
+        self.register_variable(Integer("mode", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
+        self.register_variable(Real("u", causality=Fmi2Causality.input))
+        self.register_variable(Real("y", causality=Fmi2Causality.output))
+
+    def do_step(self, current_time, step_size):
+        if current_time + step_size > self.fail_time + 1e-12:
+            if self.mode == 0:
+                self.log("deliberate failure: fail_time reached", Fmi2Status.error)
+                return False
+            self.y = float("nan")
+            return True
+        self.y = self.u + current_time + step_size
+        return True
