@@ -45,6 +45,7 @@ class CsvRecorder:
         self._file.write(",".join(self.columns) + "\n")
         self.meta: dict = {}
 
+
     def row(self) -> np.ndarray:
         """The next row to fill in place (flushes a full block first)."""
         if self.fill == BLOCK_ROWS:
@@ -74,7 +75,8 @@ class CsvRecorder:
             for r in rows:
                 cells = [repr(v) for v in r]
                 for i in ints:
-                    cells[i] = str(int(r[i])) if np.isfinite(r[i]) else repr(r[i])
+                    if abs(r[i]) < 9.0e15:   # integer-valued columns; beyond that floats print as floats
+                        cells[i] = str(int(r[i]))
                 lines.append(",".join(cells))
         else:
             lines = [",".join(map(repr, r)) for r in rows]
