@@ -45,7 +45,6 @@ class CsvRecorder:
         self._file.write(",".join(self.columns) + "\n")
         self.meta: dict = {}
 
-
     def row(self) -> np.ndarray:
         """The next row to fill in place (flushes a full block first)."""
         if self.fill == BLOCK_ROWS:
