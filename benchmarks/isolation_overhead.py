@@ -14,6 +14,7 @@ Not a test: the numbers depend on the machine and its load; take the best of a f
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -59,8 +60,12 @@ def main() -> None:
     integ, gain = build("2.0")
     h = 1e-3
     print(f"{args.steps} steps, 2 FMI 2.0 CS FMUs (integrator + gain), best of {args.repeat}")
+    compiled = min(per_step(integ, gain, args.steps, h, ()) for _ in range(args.repeat)) * 1e6
+    print(f"  {'in-process, compiled loop':26s} {compiled:8.2f} µs/step")
+    # an isolated component runs under the Python loop, so that is the baseline for the cost
+    os.environ["COSIM_KERNEL"] = "0"
     base = min(per_step(integ, gain, args.steps, h, ()) for _ in range(args.repeat)) * 1e6
-    print(f"  {'in-process':26s} {base:8.1f} µs/step")
+    print(f"  {'in-process, Python loop':26s} {base:8.1f} µs/step")
     for spin in (args.spin_us, 0.0):
         cosim.isolation.SPIN_S = cosim.isolation.CHILD_SPIN_S = spin * 1e-6
         one = min(per_step(integ, gain, args.steps, h, ("gain",)) for _ in range(args.repeat)) * 1e6
