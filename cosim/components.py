@@ -226,6 +226,18 @@ class _FmuComponent(Component):
             raise self.fail(f"component {self.name!r}: {function}{what} returned "
                             f"{STATUS_NAMES.get(status, status)}{where}{self._last_message()}")
 
+    def _open(self, fmpy_class, model_identifier: str) -> None:
+        """Extract the archive and load its library as fmpy's ``fmpy_class`` (FMU2Slave, FMU3Model, ...)."""
+        from fmpy import extract
+        extract(str(self.info.path), unzipdir=str(self._unzip_dir))
+        self.fmu = fmpy_class(guid=self.info.token, unzipDirectory=str(self._unzip_dir),
+                              modelIdentifier=model_identifier, instanceName=self.name)
+
+    def _fmi3_log(self, env, status, category, message) -> None:
+        """FMI 3 logMessage callback (not variadic, so no proxy: one per instance is safe)."""
+        self._record_message(status, (category or b"").decode(errors="replace"),
+                             (message or b"").decode(errors="replace"))
+
     # -- helpers ----------------------------------------------------------------------------
     def _vr_array(self, variables: list[Variable]):
         arr = (c_uint * max(1, len(variables)))(*[v.value_reference for v in variables])
@@ -355,12 +367,9 @@ class Fmi2Component(_FmuComponent):
     fmi_major = 2
 
     def instantiate(self, start_time: float, stop_time: float) -> None:
-        from fmpy import extract
         from fmpy.fmi2 import FMU2Slave
 
-        extract(str(self.info.path), unzipdir=str(self._unzip_dir))
-        self.fmu = FMU2Slave(guid=self.info.token, unzipDirectory=str(self._unzip_dir),
-                             modelIdentifier=self.info.model_identifier, instanceName=self.name)
+        self._open(FMU2Slave, self.info.model_identifier)
 
         callbacks = _fmi2_callbacks()
         register_fmi2_instance(self)
@@ -480,19 +489,11 @@ class Fmi3Component(_FmuComponent):
     fmi_major = 3
 
     def instantiate(self, start_time: float, stop_time: float) -> None:
-        from fmpy import extract
         from fmpy.fmi3 import FMU3Slave
 
-        extract(str(self.info.path), unzipdir=str(self._unzip_dir))
-        self.fmu = FMU3Slave(guid=self.info.token, unzipDirectory=str(self._unzip_dir),
-                             modelIdentifier=self.info.model_identifier, instanceName=self.name)
-
-        def log_message(env, status, category, message):
-            self._record_message(status, (category or b"").decode(errors="replace"),
-                                 (message or b"").decode(errors="replace"))
-
+        self._open(FMU3Slave, self.info.model_identifier)
         try:
-            self.fmu.instantiate(loggingOn=self.logging_on, logMessage=log_message)
+            self.fmu.instantiate(loggingOn=self.logging_on, logMessage=self._fmi3_log)
         except Exception as exc:
             raise self.fail(f"component {self.name!r}: fmi3InstantiateCoSimulation failed{self._last_message()} ({exc})") from exc
         self.instance = self.fmu.component

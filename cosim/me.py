@@ -505,13 +505,10 @@ class Fmi2MeComponent(_MeMixin, Fmi2Component):
         self._me_init(options)
 
     def instantiate(self, start_time: float, stop_time: float) -> None:
-        from fmpy import extract
         from fmpy.fmi2 import FMU2Model, fmi2EventInfo
 
         md = self.info.model_description
-        extract(str(self.info.path), unzipdir=str(self._unzip_dir))
-        self.fmu = FMU2Model(guid=self.info.token, unzipDirectory=str(self._unzip_dir),
-                             modelIdentifier=md.modelExchange.modelIdentifier, instanceName=self.name)
+        self._open(FMU2Model, md.modelExchange.modelIdentifier)
 
         # the process-wide callbacks: a per-instance logger would leave fmpy's proxy dangling
         from .components import _fmi2_callbacks, register_fmi2_instance
@@ -567,20 +564,12 @@ class Fmi3MeComponent(_MeMixin, Fmi3Component):
         self._me_init(options)
 
     def instantiate(self, start_time: float, stop_time: float) -> None:
-        from fmpy import extract
         from fmpy.fmi3 import FMU3Model
 
         md = self.info.model_description
-        extract(str(self.info.path), unzipdir=str(self._unzip_dir))
-        self.fmu = FMU3Model(guid=self.info.token, unzipDirectory=str(self._unzip_dir),
-                             modelIdentifier=md.modelExchange.modelIdentifier, instanceName=self.name)
-
-        def log_message(env, status, category, message):
-            self._record_message(status, (category or b"").decode(errors="replace"),
-                                 (message or b"").decode(errors="replace"))
-
+        self._open(FMU3Model, md.modelExchange.modelIdentifier)
         try:
-            self.fmu.instantiate(loggingOn=self.logging_on, logMessage=log_message)
+            self.fmu.instantiate(loggingOn=self.logging_on, logMessage=self._fmi3_log)
         except Exception as exc:
             raise self.fail(f"component {self.name!r}: fmi3InstantiateModelExchange failed"
                             f"{self._last_message()} ({exc})") from exc
