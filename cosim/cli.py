@@ -252,6 +252,12 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except OSError as exc:   # an output directory that cannot be written, a path that is a directory, ...
+        if debug:
+            raise
+        where = f": {exc.filename}" if getattr(exc, "filename", None) else ""
+        print(f"error: {exc.strerror or exc}{where} (check the path and its permissions)", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("interrupted; results so far are kept and marked incomplete", file=sys.stderr)
         return 130

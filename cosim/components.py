@@ -222,6 +222,8 @@ class _FmuComponent(Component):
 
     def _check(self, status: int, function: str, what: str = "") -> None:
         if status > 1:
+            if status >= 3:   # after Error only freeing is allowed, after Fatal nothing (FMI 2 §2.1.3)
+                self._failed_status = status
             where = f" at t={self.sim_time:.6g} s" if self._state == "stepping" else f" during {self._state}"
             raise self.fail(f"component {self.name!r}: {function}{what} returned "
                             f"{STATUS_NAMES.get(status, status)}{where}{self._last_message()}")
@@ -274,8 +276,14 @@ class _FmuComponent(Component):
             return
         self._terminated = True
         try:
-            if self.fmu is not None and self.instance is not None:
-                if self._state in ("initialization", "stepping"):
+            failed = getattr(self, "_failed_status", 0)
+            if self.fmu is not None and self.instance is None:
+                try:   # instantiation failed: the library is loaded all the same
+                    self.fmu.freeLibrary()
+                except Exception:
+                    pass
+            if self.fmu is not None and self.instance is not None and failed < 4:
+                if self._state == "stepping" and not failed:
                     try:
                         self._terminate_call()
                     except Exception:  # terminating a failed FMU may fail again; free it anyway

@@ -95,8 +95,14 @@ def _unit_of(v: ScalarVariable) -> str | None:
     return None
 
 
-def _to_variable(v: ScalarVariable) -> Variable:
+#: FMI 3 types the adapters exchange (others would need their own get/set calls).
+FMI3_TRANSFER = {"Float64", "Int32", "Boolean", "String"}
+
+
+def _to_variable(v: ScalarVariable, fmi3: bool = False) -> Variable:
     kind = TYPE_KIND.get(v.type, "other")
+    if fmi3 and v.type not in FMI3_TRANSFER:
+        kind = "other"   # Float32, Int8..Int64, UInt*, Enumeration: not exchanged (cannot be connected)
     start = v.start
     if isinstance(start, str) and kind in ("real", "int", "bool"):
         start = _parse_start(start, kind)
@@ -163,7 +169,7 @@ def _load_cached(path_str: str, mtime_ns: int, size: int) -> FmuInfo:
                          f"{SUPPORTED} (re-export it with co-simulation enabled)")
     variables: dict[str, Variable] = {}
     for v in md.modelVariables:
-        variables[v.name] = _to_variable(v)
+        variables[v.name] = _to_variable(v, fmi3=version.startswith("3"))
     return FmuInfo(path=path, model_description=md, variables=variables)
 
 

@@ -25,6 +25,7 @@ import os
 import logging
 import pickle
 import select
+import shutil
 import signal
 import socket
 import struct
@@ -137,11 +138,14 @@ class IsolatedComponent(Component):
         parent_sock, child_sock = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
         self._log_file = tempfile.TemporaryFile(prefix=f"cosim-{self.name}-", suffix=".log")
         fds = (child_sock.fileno(), self._shm_file.fileno())
+        # the child extracts the FMU below a directory the parent owns, so a crashed child leaves nothing
+        self._child_tmp = tempfile.mkdtemp(prefix=f"cosim-isolated-{self.name}-")
+        env = {**os.environ, "TMPDIR": self._child_tmp}
         try:
             self.proc = subprocess.Popen(
                 [sys.executable, "-c", _BOOT, str(Path(__file__).resolve().parent), str(fds[0]), str(fds[1]), str(size),
                  repr(CHILD_SPIN_S)],
-                pass_fds=fds, stdin=subprocess.DEVNULL, stdout=self._log_file, stderr=self._log_file)
+                pass_fds=fds, stdin=subprocess.DEVNULL, stdout=self._log_file, stderr=self._log_file, env=env)
         except OSError as exc:
             raise CosimError(f"component {self.name!r}: cannot start the isolated process ({exc})") from None
         finally:
@@ -387,6 +391,8 @@ class IsolatedComponent(Component):
     def _release(self) -> None:
         if self.sock is not None:
             self.sock.close()
+        if getattr(self, "_child_tmp", None) and (self.proc is None or self.proc.poll() is not None):
+            shutil.rmtree(self._child_tmp, ignore_errors=True)
         for attr in ("_in_shm", "_out_shm", "_copy_out"):
             if hasattr(self, attr):
                 delattr(self, attr)

@@ -16,6 +16,7 @@ connections, inputs, start values and recorded columns use them, converted on th
 from __future__ import annotations
 
 import difflib
+import math
 import tomllib
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
@@ -67,12 +68,16 @@ def load_interface(ref: str | Path, base_dir: Path | None = None) -> Interface:
             raise CosimError(f"unknown interface {ref_s!r}" + (f"; did you mean {near[0]!r}?" if near else "")
                              + f" (installed: {', '.join(known) or 'none'}; or give a path to an interface .toml)")
         path = p
+    if path.is_dir():
+        raise CosimError(f"{path} is a directory; give the interface .toml file")
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise CosimError(f"{path}: malformed TOML: {exc}") from None
     variables = {}
     for entry in data.get("variables", []):
+        if not isinstance(entry, dict) or not isinstance(entry.get("name"), str):
+            raise CosimError(f"{path}: every [[variables]] entry needs name = \"...\"")
         v = InterfaceVariable(name=entry["name"], causality=entry.get("causality", "output"),
                               unit=entry.get("unit"), type=entry.get("type", "Real"),
                               description=entry.get("description", ""), sign=entry.get("sign", ""),
@@ -105,6 +110,8 @@ def parse_mapping(data: dict, *, path: Path | None = None) -> Mapping:
     problems = []
     where = f"{path}: " if path else ""
     table = data.get("variables", {k: v for k, v in data.items() if k != "interface"})
+    if not isinstance(table, dict):
+        raise CosimError(f"{where}[variables] must be a table of interface_name = \"fmu_name\" entries")
     out: dict[str, MappedVariable] = {}
     for alias, spec in table.items():
         if isinstance(spec, str):
@@ -116,7 +123,8 @@ def parse_mapping(data: dict, *, path: Path | None = None) -> Mapping:
                                 "(known: name, scale, offset, unit)")
             scale = spec.get("scale", 1.0)
             offset = spec.get("offset", 0.0)
-            if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in (scale, offset)) or scale == 0:
+            if not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                       for x in (scale, offset)) or scale == 0:
                 problems.append(f"{where}mapping of {alias!r}: scale must be a non-zero number and offset a number")
                 continue
             out[alias] = MappedVariable(alias, spec["name"], float(scale), float(offset), spec.get("unit"))

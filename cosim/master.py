@@ -213,6 +213,7 @@ class Execution:
         self.rec_extra: dict[str, tuple[list[str], list[int]]] = {}
         self.rec_static_names: dict[str, tuple[list[str], list[int]]] = {}
         self.rec_static: list[tuple[int, float]] = []   # (column, value), read after initialization
+        self.rec_tf: dict[int, tuple[float, float]] = {}    # column -> mapping transform of a value read
         integer_cols = set()
         for col_i, full in enumerate(columns):
             comp, var_name = split_name(full)
@@ -232,6 +233,7 @@ class Execution:
                     self.rec_inputs.append((col_i + 1, self.bus[kind], i, alias.scale * s_,
                                             alias.scale * o_ + alias.offset))
                     continue
+                self.rec_tf[col_i + 1] = (alias.scale, alias.offset)   # read below, then converted
                 var_name = real
             if var_name in self.out_slots[comp]:
                 kind, i = self.out_slots[comp][var_name]
@@ -286,7 +288,8 @@ class Execution:
             row[col] = value
         for comp, (names, cols) in self.rec_extra.items():
             for col, value in zip(cols, self.components[comp].get_values(names)):
-                row[col] = float(value)
+                s, o = self.rec_tf.get(col, (1.0, 0.0))
+                row[col] = float(value) * s + o if col in self.rec_tf else float(value)
 
     def _raise_nonfinite(self, step_done: int) -> None:
         """The error for a NaN/inf output after ``step_done`` steps (the row is already recorded)."""
@@ -343,6 +346,8 @@ class Execution:
         wall0 = _time.perf_counter()
         step_done = 0
         self.recorder = None
+        for old in (self.out_dir / f"{self.result_name}.json", self.out_dir / f"{self.result_name}.csv"):
+            old.unlink(missing_ok=True)   # a failure before the first row must not leave an old result behind
         try:
             self._create_components()
             for name in spec.components:
@@ -376,7 +381,9 @@ class Execution:
                                       "check its parameters and start values", component=bad[0].split('.')[0],
                                       time=t0, step=0)
             for comp, (names, cols) in self.rec_static_names.items():
-                self.rec_static += [(col, float(v)) for col, v in zip(cols, self.components[comp].get_values(names))]
+                for col, v in zip(cols, self.components[comp].get_values(names)):
+                    s, o = self.rec_tf.get(col, (1.0, 0.0))
+                    self.rec_static.append((col, float(v) * s + o if col in self.rec_tf else float(v)))
             self._record(t0)
 
             # ---- stepping ----

@@ -22,6 +22,7 @@ input) shows the input at t_n+1 there, while the coupling itself is the same.
 
 from __future__ import annotations
 
+import atexit
 import shutil
 import tempfile
 import zipfile
@@ -63,7 +64,11 @@ def import_ssp(path: Path | str, *, extract_to: Path | None = None, step: float 
     else:
         if not zipfile.is_zipfile(path):
             raise CosimError(f"{path} is not an SSP archive (not a zip file)")
-        root_dir = Path(extract_to or tempfile.mkdtemp(prefix="cosim-ssp-"))
+        if extract_to is None:
+            root_dir = Path(tempfile.mkdtemp(prefix="cosim-ssp-"))
+            atexit.register(shutil.rmtree, root_dir, ignore_errors=True)   # the FMUs are used until exit
+        else:
+            root_dir = Path(extract_to)
         with zipfile.ZipFile(path) as z:
             if "SystemStructure.ssd" not in z.namelist():
                 raise CosimError(f"{path} has no SystemStructure.ssd at its top level (not an SSP archive)")

@@ -425,6 +425,11 @@ def validate(spec: SystemSpec) -> ResolvedSystem:
     if math.isnan(exp.step):
         problems.append("the experiment has no step size (SSP files carry none): give --step H")
         exp.step = 1.0
+    for key in ("start", "stop", "step"):
+        if not math.isfinite(getattr(exp, key)):
+            problems.append(f"experiment.{key} must be a finite number, got {getattr(exp, key)!r}")
+    if not all(math.isfinite(getattr(exp, k)) for k in ("start", "stop", "step")):
+        raise ValidationError([(f"{spec.path}: " if spec.path else "") + p for p in problems])
     if exp.step <= 0:
         problems.append(f"experiment.step must be > 0, got {exp.step}")
     if exp.stop <= exp.start:
@@ -434,6 +439,8 @@ def validate(spec: SystemSpec) -> ResolvedSystem:
         if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
             problems.append(f"experiment: stop - start = {exp.stop - exp.start:g} s is not a multiple of step "
                             f"{exp.step:g} s (choose a stop time on the step grid)")
+        elif round(ratio) < 1:
+            problems.append(f"experiment.step {exp.step:g} s is longer than the experiment ({exp.stop - exp.start:g} s)")
 
     variables: dict[str, dict[str, Variable]] = {}
     infos: dict[str, FmuInfo] = {}
@@ -567,7 +574,13 @@ def validate(spec: SystemSpec) -> ResolvedSystem:
             from .inputs import check_csv_table
             problems.extend(check_csv_table(t))
         elif t.target is not None:
-            check_target(t.target, f"{t.label} constant")
+            var = check_target(t.target, f"{t.label} constant")
+            if var is not None and var.kind not in ("real", "int", "bool"):
+                problems.append(f"{t.label}: constant -> {t.target!r}: a {var.type} input cannot take a numeric "
+                                "constant (set it under start instead)")
+            elif var is not None and var.kind != "real" and t.constant is not None and not float(t.constant).is_integer():
+                problems.append(f"{t.label}: constant {t.constant} -> {t.target!r}: an {var.type} input needs an "
+                                "integer value")
 
     # start values and input targets in the FMUs' own names (mapping transforms inverted)
     start_values: dict[str, dict] = {}
@@ -608,6 +621,12 @@ def validate(spec: SystemSpec) -> ResolvedSystem:
     all_names = [f"{c}.{v}" for c, vs in variables.items() for v in vs]
     for pattern in spec.outputs.variables:
         if pattern == "*":
+            continue
+        exact = split_name(pattern)
+        if exact and exact[0] in variables and exact[1] in variables[exact[0]] and \
+                variables[exact[0]][exact[1]].kind not in ("real", "int", "bool"):
+            problems.append(f"outputs.variables: {pattern!r} is of type {variables[exact[0]][exact[1]].type}, "
+                            "which cannot be recorded (record Real, Integer or Boolean variables)")
             continue
         if not any(fnmatch.fnmatchcase(n, pattern) for n in all_names) and len(variables) == len(spec.components):
             problems.append(f"outputs.variables: {pattern!r} matches no variable" + _suggest(pattern, all_names))
