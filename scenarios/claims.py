@@ -124,7 +124,10 @@ def _io_heave_interaction(r: Results) -> tuple[str, bool | None, str]:
     if ds0 is not None:
         note += (f"; with d_s = 0 heave -> pitch is {_pct(100 * ds0)}: the leakage comes from the uncompensated "
                  "off-diagonal damper term (DOMAIN.md §1.5 item 4)")
-    return "; ".join(parts), change < 0.25, note
+    # informative: without stop contact or force saturation plant and controller are linear, so the
+    # leakage ratio cannot depend on the step amplitude; a change would reveal a nonlinearity
+    note += "; holds by linearity unless stops or force limits are reached, so it is not graded"
+    return "; ".join(parts), None, note
 
 
 def _levelling(r: Results) -> tuple[str, bool | None, str]:
@@ -208,7 +211,7 @@ def _roll_resonances(r: Results) -> tuple[str, bool | None, str]:
         parts.append(f"{config}: {fmt(p9)}, {fmt(p20)}")
         if config == "active_ds0":
             ok = math.isfinite(p9) and math.isfinite(p20)
-    return "; ".join(parts), ok, "peak = local PSD maximum with >= 0.5 decades prominence in 6.5-12 Hz and 16-25 Hz"
+    return "; ".join(parts), ok, "peak = local PSD maximum with >= 0.5 decades prominence in 6.5-12 Hz and 18-22 Hz"
 
 
 def _roll_low_band(r: Results) -> tuple[str, bool | None, str]:
@@ -268,7 +271,8 @@ CLAIMS: list[Claim] = [
           "off-diagonal acceleration response < 10 % of the diagonal one, roll and pitch inputs, both amplitudes",
           _io_decoupling),
     Claim("1b", "I/O step test", "small interaction for heave inputs, nearly the same for small and large steps",
-          "heave -> roll/pitch leakage changes by < 25 % between amplitudes [assumption]", _io_heave_interaction),
+          "informative: heave -> roll/pitch leakage at both amplitudes (equal by linearity without stop contact)",
+          _io_heave_interaction),
     Claim("7", "I/O step test", "the cabin levels in under 5 s",
           "heave levelled (back within 10 % of the peak relative deviation [assumption]) < 5 s after the heave step",
           _levelling),

@@ -27,7 +27,7 @@ IO_WINDOW = 5.0          # s after each step (the step spacing)
 LEVEL_FRACTION = 0.10    # [assumption] "levelled" = back within 10 % of the peak deviation
 PSD_SEGMENT = 4.0        # s, Welch segment of the roll-acceleration PSD (0.25 Hz resolution)
 #: [assumption] "near 9 Hz" and "near 20 Hz" (paper §V-C): search bands for a PSD resonance peak.
-RESONANCE_BANDS = {"9hz": (6.5, 12.0), "20hz": (16.0, 25.0)}
+RESONANCE_BANDS = {"9hz": (6.5, 12.0), "20hz": (18.0, 22.0)}   # around the modelled 9 / 20 Hz modes
 #: [assumption] a resonance = a local maximum of the PSD with a prominence of at least 0.5 decades
 #: (factor 3.2 above the higher of the minima on either side). The Welch estimate with 4 s segments
 #: over 30 s (~14 averages) scatters by ~0.12 decades per bin, so smaller bumps are estimation noise.

@@ -63,7 +63,7 @@ NOTES: dict[str, dict[str, str]] = {
     "3": {"MISS": (
         "Our active cab (d_s = 4000) does not reach its bump stops at either speed: the peak stroke is "
         "about 38 mm at 20 km/h and 32 mm at 30 km/h against 40 mm free travel. At 30 km/h the bump passes "
-        "in 0.25 s instead of 0.38 s and the tyres, axles and chassis suspension filter more of it: the "
+        "in 0.17 s instead of 0.25 s and the tyres, axles and chassis suspension filter more of it: the "
         "chassis heave under the cab peaks at 41 mm instead of 53 mm, so the stroke is smaller too. The "
         "paper's model touches its stops at 20 km/h already (spikes at 5.2 and 5.4 s), which depends on its"
         " unpublished stop travel and tyre/axle filtering. We did not shorten the plant's free travel to "
@@ -102,9 +102,12 @@ NOTES: dict[str, dict[str, str]] = {
         "table), i.e. just outside. Our passive cabs are DOMAIN.md §5 assumptions (steel 45 kN/m, 6.7 kN "
         "s/m; air 15 kN/m, 4 kN s/m, both with a 150 kN m/rad roll stabiliser); the paper's are not "
         "published.")},
-    "5c": {"PASS": (
-        "The 9 Hz peak (frame torsion) is strong in every configuration. The 20 Hz mode of our frame shows "
-        "only as a weak resonance/anti-resonance pair in the roll acceleration.")},
+    "5c": {"MISS": (
+        "The 9 Hz peak (frame torsion, axle hop) is strong in every configuration. Near 20 Hz our frame's "
+        "modes (second torsion 20.0 Hz, bending 19.9 Hz) show in the active d_s = 0 cab roll acceleration "
+        "only as a weak bump (about 0.3 decades, below the 0.5-decade prominence the check asks for); the "
+        "air cab shows a clear 20.0 Hz peak. The active d_s = 0 spectrum has a peak near 23 Hz, outside the "
+        "18-22 Hz band, which we do not count as the paper's 20 Hz resonance.")},
 }
 
 

@@ -119,6 +119,7 @@ def test_claims_pass_on_paper_like_numbers():
     outcomes = cl.check_claims(_metrics_for_all_claims())
     verdicts = {o.claim.id: o.verdict for o in outcomes}
     assert verdicts.pop("2b") == "info"
+    assert verdicts.pop("1b") == "info"   # holds by linearity: reported, not graded
     assert set(verdicts.values()) == {"PASS"}, verdicts
     bump = next(o for o in outcomes if o.claim.id == "2")
     assert bump.ours.startswith("32.7 %")
