@@ -226,7 +226,7 @@ def _power(r: Results) -> tuple[str, bool | None, str]:
     mean = _get(r, "asphalt_85kmh", "active_ds4000", "power_mean_signed")
     pos = _get(r, "asphalt_85kmh", "active_ds4000", "power_mean_positive")
     return (f"peak {peak / 1000:.2f} kW, mean signed {mean:.0f} W, mean positive {pos:.0f} W",
-            _in(peak, 500.0, 10000.0), "sum of the four actuators [assumption]")
+            _in(peak, 500.0, 10000.0) and abs(mean) < 0.05 * peak, "sum of the four actuators [assumption]")
 
 
 def _braking_stops(r: Results) -> tuple[str, bool | None, str]:
@@ -295,7 +295,7 @@ CLAIMS: list[Claim] = [
     Claim("5d", "asphalt 85 km/h", "roll PSD much lower in 0.5-3 Hz (no roll bar, skyhook)",
           "active d_s = 4000 has less 0.5-3 Hz roll-acceleration content than air", _roll_low_band),
     Claim("6", "asphalt 85 km/h", "actuator power peaks of 3.5 kW, average about 0 W",
-          "peak of the order of kilowatts: 0.5-10 kW [assumption]", _power),
+          "peak of the order of kilowatts: 0.5-10 kW [assumption]; |signed mean| < 5 % of the peak", _power),
     Claim("8a", "emergency braking", "the air cab dives into its bump stops, the active cab does not",
           "air: >= 1 bump-stop contact; active d_s = 4000: none", _braking_stops),
     Claim("8b", "emergency braking", "the active cab smoothly follows the chassis pitch",
