@@ -224,21 +224,21 @@ def compute_metrics(
     strokes = {c: s[in_window] for c in CORNERS if (s := col(f"stroke_{c}")) is not None}
     if strokes:
         out.update(peak_strokes(strokes))
-    total_contacts, total_duration, any_stop = 0, 0.0, False
+    forces = []
     for c in CORNERS:
         f = col(f"bumpstop_force_{c}")
         if f is None:
             continue
-        any_stop = True
+        forces.append(np.abs(f[in_window]))
         count, duration = bump_stop_contacts(t[in_window], f[in_window], bump_stop_threshold)
         out[f"bumpstop_contacts_{c}"] = float(count)
         out[f"bumpstop_duration_{c}"] = duration
         out[f"bumpstop_force_peak_{c}"] = float(np.max(np.abs(f[in_window])))
-        total_contacts += count
-        total_duration += duration
-    if any_stop:
-        out["bumpstop_contacts"] = float(total_contacts)
-        out["bumpstop_duration"] = total_duration
+    if forces:
+        # contact events of the cab: any corner on its stop (both front corners hitting at once is one event)
+        count, duration = bump_stop_contacts(t[in_window], np.max(forces, axis=0), bump_stop_threshold)
+        out["bumpstop_contacts"] = float(count)
+        out["bumpstop_duration"] = duration
 
     # --- actuator power ---------------------------------------------------------------------------
     p = col("actuator_power")
