@@ -158,6 +158,7 @@ class Alias:
     target: Variable
     scale: float      # interface value = scale * fmu value + offset
     offset: float
+    unit: str | None = None   # a unit the mapping declares (used when there is no interface)
 
 
 def resolve_aliases(component: str, mapping: Mapping, variables: dict[str, Variable],
@@ -203,14 +204,18 @@ def resolve_aliases(component: str, mapping: Mapping, variables: dict[str, Varia
                 problems.append(f"{where}: the interface needs an {iface_var.causality}, {m.target!r} is a "
                                 f"{var.causality}")
                 continue
-        aliases[alias] = Alias(target=var, scale=scale, offset=offset)
+        aliases[alias] = Alias(target=var, scale=scale, offset=offset,
+                               unit=m.unit if iface_var is None else None)
     return aliases
 
 
 def alias_variable(alias: str, a: Alias, interface: Interface | None) -> Variable:
     """The Variable the rest of the system sees under the interface name."""
     v = a.target
-    unit = interface.variables[alias].unit if interface and alias in interface.variables else v.unit
+    if interface and alias in interface.variables:
+        unit = interface.variables[alias].unit
+    else:   # no interface: the unit the mapping declares for the FMU variable, else the FMU's own
+        unit = a.unit or v.unit
     return Variable(name=alias, value_reference=v.value_reference, type=v.type, kind=v.kind,
                     causality=v.causality, variability=v.variability, initial=v.initial, start=v.start,
                     unit=unit, description=v.description)

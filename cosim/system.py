@@ -657,8 +657,9 @@ def _effective_connection(c: Connection, src: Variable, dst: Variable, spec: Sys
     if a_src is not None:
         scale, offset = a_src.scale, a_src.offset
     if src.kind == "real" and src.unit and dst.unit and src.unit != dst.unit:
-        u_src = lookup(src.unit, infos[sc].units if sc in infos and a_src is None else None)
-        u_dst = lookup(dst.unit, infos[tc].units if tc in infos and tv not in aliases.get(tc, {}) else None)
+        # the FMU's own UnitDefinitions first (they also cover mapped names without an interface), then common units
+        u_src = lookup(src.unit, infos[sc].units if sc in infos else None)
+        u_dst = lookup(dst.unit, infos[tc].units if tc in infos else None)
         if u_src is None or u_dst is None:
             if not c.is_affine:
                 problems.append(f"connection {c.source!r} -> {c.target!r}{spec.where(c.target)}: cannot convert "

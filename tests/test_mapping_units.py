@@ -135,3 +135,11 @@ def test_cosim_check_reports_and_prints_starter_mapping(tmp_path, third_party_fm
 def test_cosim_check_bad_input(tmp_path):
     proc = cosim_cli("check", "nothing.fmu", "--interface", str(IFACE), cwd=tmp_path)
     assert proc.returncode == 2 and proc.stderr.startswith("error: FMU not found")
+
+
+def test_mapping_unit_without_interface_converts(tmp_path):
+    """A mapping may declare the FMU variable's unit even without an interface."""
+    a = PythonComponent("a", outputs={"y": 5.0}, initial=lambda i, s: {"y": 5.0}, step=lambda t, h, i, s: {"y": 5.0})
+    sys_ = System.from_components([a, sink("m")], [Connection("a.dist", "dst.u")], stop=0.2, step=0.1)
+    sys_.spec.components["a"].mapping = {"variables": {"dist": {"name": "y", "unit": "mm"}}}
+    assert sys_.run(out=tmp_path).df["dst.z"].iloc[-1] == pytest.approx(0.005)
