@@ -4,11 +4,11 @@ Everything here is plain numpy on a frozen :class:`CabinParameters`. The control
 and the Python reference implementation (:mod:`controller.reference`) take their matrices from this module,
 so the design and the implementation cannot drift apart.
 
-Sign convention (DOMAIN.md §0): x forward, y left, z up; roll phi > 0 lifts the left side; pitch theta > 0
+Sign convention (docs/assumptions.md §0): x forward, y left, z up; roll phi > 0 lifts the left side; pitch theta > 0
 puts the nose down. Corner order everywhere: fl, fr, rl, rr at (x, y) = (+l_f, +b_l), (+l_f, -b_r),
 (-l_r, +b_l), (-l_r, -b_r) from point S. Modal coordinates q = [z - z_v - h, phi_s - phi_v, theta_s - theta_v].
 
-Paper typos fixed here (DOMAIN.md §1.5), each also marked at the line where it matters:
+Paper typos fixed here (docs/assumptions.md §1.5), each also marked at the line where it matters:
 
 * eq. 7 / eq. 14, element (1,3): "2(l_r - l - f)" read as 2(l_r - l_f) (symmetry and G_s = sum r r^T).
 * eq. 18, roll stiffness: "2 c_s (l_l^2 + b_r^2)" read as 2 c_s (b_l^2 + b_r^2) (roll diagonal of c_s G_s).
@@ -37,7 +37,7 @@ class CabinParameters:
     N m/(rad s).
     """
 
-    # geometry: S to the front/rear mounts (DOMAIN §1.5-9: mounts, not cabin faces), S to left/right mounts
+    # geometry: S to the front/rear mounts (docs/assumptions.md §1.5-9: mounts, not cabin faces), S to left/right mounts
     l_f: float = 0.94
     l_r: float = 1.14
     b_l: float = 0.56
@@ -176,7 +176,7 @@ def feedforward_disturbance(p: CabinParameters, accel_x: float, accel_y: float) 
 
 
 def static_actuator_forces(p: CabinParameters) -> np.ndarray:
-    """Corner actuator forces at rest under DOMAIN §1.4 option (a): T~^-1 [m g, 0, 0, 0]."""
+    """Corner actuator forces at rest under docs/assumptions.md §1.4 option (a): T~^-1 [m g, 0, 0, 0]."""
     uA = -feedforward_disturbance(p, 0.0, 0.0)
     return allocation_matrix(p) @ np.r_[uA, 0.0]
 
@@ -200,7 +200,7 @@ def characteristic_polynomials(p: CabinParameters, d_s: float | None = None,
                                include_pendulum: bool = False) -> np.ndarray:
     """(3, 4) coefficients of M s^3 + (d_sky + d_pass) s^2 + c s + I per mode (chassis fixed).
 
-    ``include_pendulum`` lowers the roll/pitch stiffness by m g h (DOMAIN §1.1).
+    ``include_pendulum`` lowers the roll/pitch stiffness by m g h (docs/assumptions.md §1.1).
     """
     c = total_modal_stiffness(p) - (pendulum_stiffness(p) if include_pendulum else 0.0)
     return np.column_stack([modal_mass(p), skyhook_gains(p) + passive_modal_damping(p, d_s), c,

@@ -60,7 +60,7 @@ class ReferenceController:
     sample_time: float = 1e-3
     skyhook_on: bool = True
     feedforward_on: bool = True
-    carry_static_weight: bool = True     # DOMAIN §1.4 option (a); False for option (b) plants
+    carry_static_weight: bool = True     # docs/assumptions.md §1.4 option (a); False for option (b) plants
     compensate_damping: bool = False     # extension: also cancel the off-diagonal d_s terms
 
     def __post_init__(self):

@@ -1,4 +1,4 @@
-"""The paper's headline claims (DOMAIN.md §7) as checks with bands: what it says, what we get, pass/fail.
+"""The paper's headline claims (docs/assumptions.md §7) as checks with bands: what it says, what we get, pass/fail.
 
 Each band is the one agreed in issue 6 (item 5) or, where marked, an [assumption] that turns a
 qualitative sentence of the paper into a number. A band is a statement about the paper's claim, not a
@@ -123,7 +123,7 @@ def _io_heave_interaction(r: Results) -> tuple[str, bool | None, str]:
     ds0 = r.get(("io_small", "active_ds0"), {}).get("io_leak_heave_pitch")
     if ds0 is not None:
         note += (f"; with d_s = 0 heave -> pitch is {_pct(100 * ds0)}: the leakage comes from the uncompensated "
-                 "off-diagonal damper term (DOMAIN.md §1.5 item 4)")
+                 "off-diagonal damper term (docs/assumptions.md §1.5 item 4)")
     # informative: without stop contact or force saturation plant and controller are linear, so the
     # leakage ratio cannot depend on the step amplitude; a change would reveal a nonlinearity
     note += "; holds by linearity unless stops or force limits are reached, so it is not graded"
@@ -159,7 +159,7 @@ def _bump_stops_touched(r: Results) -> tuple[str, bool | None, str]:
     return (f"d_s = 4000: {n:.0f} contacts, {1000 * d:.0f} ms, peak stroke {1000 * s4:.1f} mm; "
             f"d_s = 0: {n0:.0f} contacts, {1000 * d0:.0f} ms",
             None, "informative: the paper's spikes at 5.2 and 5.4 s are a calibration target of the plant's "
-                  "bump stops (DOMAIN.md §5)")
+                  "bump stops (docs/assumptions.md §5)")
 
 
 def _bump_30(r: Results) -> tuple[str, bool | None, str]:

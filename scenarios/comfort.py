@@ -1,8 +1,8 @@
 """ISO 2631-1 whole-body vibration weightings and comfort measures (RCI, r.m.s., VDV, MTVV).
 
 The weightings are built from the analog definition of ISO 2631-1 Annex A (parameters as in ISO 8041,
-DOMAIN.md §2.1) so that every number can be re-derived from one table; the digital filters are
-per-section pre-warped bilinear biquads (DOMAIN.md §2.3, option 1), which also suit a streaming/FMU
+docs/assumptions.md §2.1) so that every number can be re-derived from one table; the digital filters are
+per-section pre-warped bilinear biquads (docs/assumptions.md §2.3, option 1), which also suit a streaming/FMU
 evaluator. All signals are uniformly sampled numpy arrays; time runs along the last axis.
 """
 
@@ -54,7 +54,7 @@ class WeightingParameters(NamedTuple):
 
 
 # [src: ISO 8041 parameter table as reproduced in the Larson Davis HVM200 manual and E. Zechmann's
-# whole_body_filter.m; transcribed in DOMAIN.md §2.1]. Wb is from ISO 2631-4 (rail), same source.
+# whole_body_filter.m; transcribed in docs/assumptions.md §2.1]. Wb is from ISO 2631-4 (rail), same source.
 WEIGHTINGS: dict[str, WeightingParameters] = {
     "Wk": WeightingParameters(0.4, 100.0, 12.5, 12.5, 0.63, 2.37, 0.91, 3.35, 0.91, 1.0),
     "Wd": WeightingParameters(0.4, 100.0, 2.0, 2.0, 0.63, None, None, None, None, 1.0),
@@ -66,7 +66,7 @@ WEIGHTINGS: dict[str, WeightingParameters] = {
 }
 
 # Multiplying factors k (x, y, z) of ISO 2631-1 clauses 7 and 8 [src: ISO 2631-1 values as coded in
-# Zechmann's whole_body_filter.m, transcribed in DOMAIN.md §2.4]. Rotational factors are in m/rad.
+# Zechmann's whole_body_filter.m, transcribed in docs/assumptions.md §2.4]. Rotational factors are in m/rad.
 K_FACTORS: dict[str, tuple[float, float, float]] = {
     "seated_health": (1.4, 1.4, 1.0),
     "seated_comfort": (1.0, 1.0, 1.0),
@@ -147,7 +147,7 @@ def weighting_sos(name: str, fs: float) -> np.ndarray:
 
     Each analog section goes through the bilinear transform pre-warped at its own characteristic
     frequency (f1, f2, f4, sqrt(f5 f6)); at fs = 1 kHz this stays within 0.1 dB of the analog curve
-    up to 63 Hz (DOMAIN.md §2.3). The gain K sits in the first section.
+    up to 63 Hz (docs/assumptions.md §2.3). The gain K sits in the first section.
     """
     if fs <= 0:
         raise ValueError(f"sample rate must be positive, got {fs}")
@@ -330,7 +330,7 @@ def rci(
     ``None`` counts as zero. The signals are weighted over the whole record and only then cut to the
     window, so the filter transient stays outside: ``window=(t0, t1)`` in seconds from the first sample,
     or else everything after the first ``discard`` seconds (0.4 Hz high-pass decays in ~0.56 s; 5 s
-    default [assumption: DOMAIN.md §2.3 recommends discarding 3-5 s]).
+    default [assumption: docs/assumptions.md §2.3 recommends discarding 3-5 s]).
     """
     channels = [(a_x, "Wd", k[0]), (a_y, "Wd", k[1]), (a_z, "Wk", k[2])]
     lengths = {np.asarray(a).shape[-1] for a, _, _ in channels if a is not None}
@@ -397,7 +397,7 @@ def band_rms(f: np.ndarray, psd: np.ndarray, f_lo: float, f_hi: float) -> float:
 
 
 def weighted_rms_from_psd(name: str, f: np.ndarray, psd: np.ndarray) -> float:
-    """Weighted r.m.s. by spectral integration, sqrt(integral |W(f)|^2 G(f) df) (DOMAIN.md §2.3 option 3).
+    """Weighted r.m.s. by spectral integration, sqrt(integral |W(f)|^2 G(f) df) (docs/assumptions.md §2.3 option 3).
 
     Independent of filter transients, so it is a cross-check of the time-domain path on long
     stationary runs such as the asphalt test.

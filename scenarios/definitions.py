@@ -6,7 +6,7 @@ d_s = 4000). ``scenarios.systems`` turns each (scenario, configuration) pair int
 ``cosim run`` executes; ``scenarios.report`` runs them and checks the paper's claims.
 
 Every number that the paper does not give is marked ``[assumption]`` with its reason, as in
-DOMAIN.md. Nothing here is tuned to hit a result.
+docs/assumptions.md. Nothing here is tuned to hit a result.
 """
 
 from __future__ import annotations
@@ -32,12 +32,12 @@ __all__ = [
     "cases",
 ]
 
-#: Communication step and controller sample time, 1 ms (DOMAIN.md §8: actuator lag 15.9 ms and the
+#: Communication step and controller sample time, 1 ms (docs/assumptions.md §8: actuator lag 15.9 ms and the
 #: 10 Hz feed-forward low-pass need <= 1 ms; the comfort channel is then logged at 1 kHz).
 STEP = 1e-3
 
 #: The plant parameter that selects the suspension (fmus/cabin_plant/variables.py): 1 steel, 2 air,
-#: 3 active (springs unloaded at nominal height, actuators carry the weight: DOMAIN.md §1.4 option (a)).
+#: 3 active (springs unloaded at nominal height, actuators carry the weight: docs/assumptions.md §1.4 option (a)).
 PLANT_CONFIGURATION_PARAMETER = "configuration"
 PLANT_STEEL, PLANT_AIR, PLANT_ACTIVE = 1, 2, 3
 #: The plant's corner damper of the active configuration (d_s in Table I).
@@ -182,7 +182,7 @@ def _bump_inputs(speed_kmh: float) -> Callable[[], ScenarioInputs]:
 
 
 def _bump_window(speed_kmh: float) -> tuple[float, float]:
-    """DOMAIN.md §2.5: from 1 s before the front axle meets the bump to 5 s after the rear axle leaves."""
+    """docs/assumptions.md §2.5: from 1 s before the front axle meets the bump to 5 s after the rear axle leaves."""
     v = speed_kmh / 3.6
     return (BUMP_T_FRONT - 1.0, BUMP_T_FRONT + (road.DEFAULT_WHEELBASE + 1.4) / v + 5.0)
 
@@ -195,13 +195,13 @@ def _bump_events(speed_kmh: float) -> dict[str, float]:
 # ---- asphalt ---------------------------------------------------------------------------------------
 
 ASPHALT_SPEED = 85.0 / 3.6   # [paper §V-C]
-ASPHALT_RUN_IN = 5.0         # [assumption] discarded: weighting filters and levelling settle (DOMAIN.md §2.3)
+ASPHALT_RUN_IN = 5.0         # [assumption] discarded: weighting filters and levelling settle (docs/assumptions.md §2.3)
 ASPHALT_DURATION = 35.0      # [assumption] 30 s evaluated: 0.1 Hz PSD resolution with 10 s segments, 3x averaged
 ASPHALT_SEED = 8608          # [assumption] fixed seed: the measured profile of the paper is not published
 
 
 def _asphalt_inputs() -> ScenarioInputs:
-    # [assumption: DOMAIN.md §3.2] "reasonably smooth asphalt" = ISO 8608 class A, w = 2, two tracks
+    # [assumption: docs/assumptions.md §3.2] "reasonably smooth asphalt" = ISO 8608 class A, w = 2, two tracks
     # 2.0 m apart with isotropic coherence, rear axle 3.6 m behind the front.
     wheels = road.iso8608_wheel_heights(ASPHALT_SPEED, duration=ASPHALT_DURATION, dt=STEP, road_class="A",
                                         seed=ASPHALT_SEED)
@@ -215,7 +215,7 @@ BRAKING_DURATION = 15.0
 
 def _braking_inputs() -> ScenarioInputs:
     # [paper §V-D] 85 km/h, brakes fully applied at t = 5 s, mean ~5 m/s^2; ramp and abrupt stop are
-    # [assumption: DOMAIN.md §4.3] (see manoeuvres.emergency_braking).
+    # [assumption: docs/assumptions.md §4.3] (see manoeuvres.emergency_braking).
     m = manoeuvres.emergency_braking(duration=BRAKING_DURATION, dt=STEP)
     return ScenarioInputs(time=m.time, plant={"manoeuvre_ax": m.accel_x})
 
@@ -232,7 +232,7 @@ DLC_SINE_DURATION = 20.0
 
 
 def _dlc_sine_inputs() -> ScenarioInputs:
-    # [assumption: DOMAIN.md §4.2] two mirrored one-period sine lane changes, 2 m/s^2, 3.5 m, 1.5 s hold.
+    # [assumption: docs/assumptions.md §4.2] two mirrored one-period sine lane changes, 2 m/s^2, 3.5 m, 1.5 s hold.
     m = manoeuvres.double_lane_change_sine(duration=DLC_SINE_DURATION, dt=STEP)
     return ScenarioInputs(time=m.time, plant={"manoeuvre_ay": m.accel_y})
 
@@ -242,7 +242,7 @@ def _dlc_iso_duration() -> float:
 
 
 def _dlc_iso_inputs() -> ScenarioInputs:
-    # [assumption: DOMAIN.md §4.2] the ISO 3888-1 course at 32 km/h (peaks 2.0 and 2.9 m/s^2).
+    # [assumption: docs/assumptions.md §4.2] the ISO 3888-1 course at 32 km/h (peaks 2.0 and 2.9 m/s^2).
     m = manoeuvres.double_lane_change_iso3888(dt=STEP)
     return ScenarioInputs(time=m.time, plant={"manoeuvre_ay": m.accel_y})
 
@@ -251,15 +251,15 @@ def _dlc_iso_inputs() -> ScenarioInputs:
 # The scenario table
 # ---------------------------------------------------------------------------------------------------
 
-IO_SMALL = (1000.0, 1000.0)   # [assumption: DOMAIN.md §7 item 1] 1 kN / 1 kN m
-IO_LARGE = (5000.0, 5000.0)   # [assumption: DOMAIN.md §7 item 1] 5 kN / 5 kN m
+IO_SMALL = (1000.0, 1000.0)   # [assumption: docs/assumptions.md §7 item 1] 1 kN / 1 kN m
+IO_LARGE = (5000.0, 5000.0)   # [assumption: docs/assumptions.md §7 item 1] 5 kN / 5 kN m
 
 _IO_ASSUMPTIONS = (
-    "step amplitudes not given in the paper: small 1 kN / 1 kN m, large 5 kN / 5 kN m (DOMAIN.md §7)",
+    "step amplitudes not given in the paper: small 1 kN / 1 kN m, large 5 kN / 5 kN m (docs/assumptions.md §7)",
     "steps are held (not pulses): the integral action levels them out, which is what Fig. 2 shows",
     "vehicle at standstill on a flat road: no road or manoeuvre input",
     "the paper shows d_s = 4000; d_s = 0 is added to show where the heave -> pitch leakage comes from "
-    "(the uncompensated off-diagonal damper term, DOMAIN.md §1.5 item 4)",
+    "(the uncompensated off-diagonal damper term, docs/assumptions.md §1.5 item 4)",
 )
 
 SCENARIOS: dict[str, Scenario] = {
@@ -282,7 +282,7 @@ SCENARIOS: dict[str, Scenario] = {
             PASSIVE_AND_ACTIVE, _bump_inputs(20.0), _bump_window(20.0),
             assumptions=(
                 "bump 1.4 m long, 6 cm high, 0.6 m ramps, same left and right [paper]",
-                "front axle meets the bump at t = 5 s; rear axle 3.6 m behind (DOMAIN.md §5)",
+                "front axle meets the bump at t = 5 s; rear axle 3.6 m behind (docs/assumptions.md §5)",
                 "no tyre enveloping filter (contact_patch = 0)",
                 "RCI window: 1 s before the front axle meets the bump to 5 s after the rear axle leaves it",
             ),
@@ -301,8 +301,8 @@ SCENARIOS: dict[str, Scenario] = {
             PASSIVE_AND_ACTIVE, _asphalt_inputs, (ASPHALT_RUN_IN, ASPHALT_DURATION),
             input_interval=2e-3, input_tolerance=math.inf, knot_threshold=None, test_stop_time=8.0,
             assumptions=(
-                "measured profile not published: ISO 8608 class A, G_d(n0) = 16e-6 m^3, w = 2 (DOMAIN.md §3.2)",
-                "two tracks 2.0 m apart, isotropic left/right coherence x K1(x) (DOMAIN.md §3.4)",
+                "measured profile not published: ISO 8608 class A, G_d(n0) = 16e-6 m^3, w = 2 (docs/assumptions.md §3.2)",
+                "two tracks 2.0 m apart, isotropic left/right coherence x K1(x) (docs/assumptions.md §3.4)",
                 f"rear axle 3.6 m behind the front axle; seed {ASPHALT_SEED}",
                 "input CSV sampled at 500 Hz (linear interpolation by the master; shortest wavelength passes at 67 Hz)",
                 "first 5 s discarded (filters and levelling), 30 s evaluated",
@@ -312,7 +312,7 @@ SCENARIOS: dict[str, Scenario] = {
             "braking_85kmh", "Emergency braking from 85 km/h", "§V-D, Fig. 7", BRAKING_DURATION,
             PASSIVE_AND_ACTIVE, _braking_inputs, (4.0, BRAKING_DURATION),
             assumptions=(
-                "brakes applied at t = 5 s, 0.4 s build-up to 5.5 m/s^2, mean 5 m/s^2 (DOMAIN.md §4.3)",
+                "brakes applied at t = 5 s, 0.4 s build-up to 5.5 m/s^2, mean 5 m/s^2 (docs/assumptions.md §4.3)",
                 "the deceleration drops abruptly at standstill (t = 9.72 s), which excites the rock-back",
                 "flat road",
             ),
@@ -324,7 +324,7 @@ SCENARIOS: dict[str, Scenario] = {
             input_interval=1e-2, input_tolerance=1e-3, knot_threshold=1e-4,
             assumptions=(
                 "two mirrored one-period sine lane changes, a_y,max = 2 m/s^2, 3.5 m offset, 1.5 s hold "
-                "(DOMAIN.md §4.2)",
+                "(docs/assumptions.md §4.2)",
                 "lateral acceleration imposed on the chassis at the cabin mounts; flat road",
             ),
             events={"lane change out": 5.0, "lane change back": 5.0 + math.sqrt(2 * math.pi * 3.5 / 2.0) + 1.5},
@@ -335,7 +335,7 @@ SCENARIOS: dict[str, Scenario] = {
             input_interval=1e-2, input_tolerance=1e-3, knot_threshold=1e-4,
             assumptions=(
                 "ISO 3888-1 course at 32 km/h, sine-acceleration transitions: 2.0 m/s^2 out, 2.9 m/s^2 back "
-                "(DOMAIN.md §4.2)",
+                "(docs/assumptions.md §4.2)",
                 "lateral acceleration imposed on the chassis at the cabin mounts; flat road",
             ),
         ),

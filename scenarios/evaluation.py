@@ -2,7 +2,7 @@
 
 ``evaluate(scenario, configuration, frame)`` returns one flat ``{metric: float}`` row per run:
 the generic comfort/stroke/bump-stop/power metrics in the scenario's window, plus what the paper's
-claim for that test needs (DOMAIN.md §7). Signal names are the plant interface's (``plant.`` prefix).
+claim for that test needs (docs/assumptions.md §7). Signal names are the plant interface's (``plant.`` prefix).
 """
 
 from __future__ import annotations
@@ -222,7 +222,7 @@ def evaluate(scenario: Scenario, config: Configuration, frame: pd.DataFrame) -> 
             w0 = float(t[0])
         scenario = replace(scenario, window=(w0, w1))
     out = compute_metrics(frame, prefix=P, window=scenario.window)
-    # Second evaluation point (DOMAIN.md §2.5): Wk-weighted vertical acceleration at the cabin CG, which
+    # Second evaluation point (docs/assumptions.md §2.5): Wk-weighted vertical acceleration at the cabin CG, which
     # the paper's RCI may have used; the plant gives no x/y acceleration there.
     z_cg = _col(frame, "cabin_accel_z")
     if z_cg is not None:

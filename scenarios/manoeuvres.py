@@ -2,7 +2,7 @@
 
 Each profile is defined analytically (piecewise-linear longitudinal acceleration, piecewise sine
 lateral acceleration) and integrated in closed form, so speed, distance, lateral velocity and offset
-are exact at every sample and independent of dt. Sign convention (DOMAIN.md §0): x forward, y left;
+are exact at every sample and independent of dt. Sign convention (docs/assumptions.md §0): x forward, y left;
 braking gives a_x < 0, a lane change to the left starts with a_y > 0.
 """
 
@@ -121,7 +121,7 @@ def emergency_braking(
     """Full braking from 85 km/h at t = 5 s (paper §V-D), stopping abruptly at standstill.
 
     The deceleration rises linearly over ``ramp`` seconds to ``peak_decel`` (pneumatic brake build-up,
-    0.3-0.5 s to about 5.5 m/s^2 [assumption: DOMAIN.md §4.3]) and then eases off linearly so that
+    0.3-0.5 s to about 5.5 m/s^2 [assumption: docs/assumptions.md §4.3]) and then eases off linearly so that
     the mean over the whole stop equals ``mean_decel`` (paper: "approximately 5 m/s^2"); with
     ``mean_decel=None`` it holds ``peak_decel`` instead. The stop then lasts v0 / mean_decel exactly
     (4.72 s, standstill at t = 9.72 s, 57.0 m after brake onset with the defaults; paper: standstill at
@@ -173,7 +173,7 @@ def constant_braking(
     stop_at_standstill: bool = True,
 ) -> LongitudinalManoeuvre:
     """Ramp to a constant deceleration and hold it: the steady state that the pitch feed-forward
-    must cancel (DOMAIN.md §1.5-5). Pick v0 large enough (or ``stop_at_standstill=False``) when the
+    must cancel (docs/assumptions.md §1.5-5). Pick v0 large enough (or ``stop_at_standstill=False``) when the
     test needs the deceleration to last."""
     if decel < 0:
         raise ValueError("decel is a deceleration magnitude, give it >= 0")
@@ -202,7 +202,7 @@ def sine_lane_change(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One-period sine of lateral acceleration, a_y = A sin(2 pi tau / T) for 0 <= tau <= T.
 
-    It ends with zero lateral velocity and an offset A T^2 / (2 pi) (DOMAIN.md §4.2), which is why
+    It ends with zero lateral velocity and an offset A T^2 / (2 pi) (docs/assumptions.md §4.2), which is why
     it is the building block of every lane change here. Returns (a_y, v_y, y), exact.
     """
     t = np.asarray(t, dtype=float)
@@ -225,7 +225,7 @@ def double_lane_change_sine(
     duration: float = 20.0,
     dt: float = 1e-3,
 ) -> LateralManoeuvre:
-    """Double lane change as two mirrored one-period sine-acceleration lane changes (DOMAIN.md §4.2).
+    """Double lane change as two mirrored one-period sine-acceleration lane changes (docs/assumptions.md §4.2).
 
     [assumption] The paper only gives a_y,max = 2 m/s^2. Each change lasts T = sqrt(2 pi Y / A)
     (3.32 s for 3.5 m at 2 m/s^2), the vehicle holds the side lane for ``hold`` seconds (1-2 s
@@ -243,7 +243,7 @@ def double_lane_change_sine(
 
 
 # ISO 3888-1 section lengths in m [src: cone layout in Project Chrono demo_VEH_HMMWV_DoubleLaneChange
-# and a CARLA/Mcity example, as transcribed in DOMAIN.md §4.1]: entry, transition, side lane,
+# and a CARLA/Mcity example, as transcribed in docs/assumptions.md §4.1]: entry, transition, side lane,
 # transition, exit (two 15 m exit sections merged).
 ISO3888_1_SECTIONS: dict[str, float] = {
     "entry": 15.0,
@@ -265,7 +265,7 @@ def double_lane_change_iso3888(
     """ISO 3888-1 course driven at constant speed with sine-acceleration transitions.
 
     The 3.5 m offset is taken between the right-hand lane edges of lanes 1 and 3 [assumption; one of the
-    two conventions in DOMAIN.md §4.1], so the centre line moves 3.5 + 0.05 b (3.63 m for a 2.55 m
+    two conventions in docs/assumptions.md §4.1], so the centre line moves 3.5 + 0.05 b (3.63 m for a 2.55 m
     wide truck [assumption: EU maximum width]). The truck enters section 1 at ``t_start``. Each
     transition of length L is a one-period sine of a_y with period L / v; at the default 32 km/h
     the 30 m transition peaks at 2.0 m/s^2 (the paper's value) and the 25 m return at 2.9 m/s^2.
@@ -293,7 +293,7 @@ def double_lane_change_iso3888(
 
 
 def double_lane_change(variant: str = "sine", **kwargs: float) -> LateralManoeuvre:
-    """Either DLC variant of DOMAIN.md §4.2 by name: ``"sine"`` (85 km/h) or ``"iso3888"`` (32 km/h)."""
+    """Either DLC variant of docs/assumptions.md §4.2 by name: ``"sine"`` (85 km/h) or ``"iso3888"`` (32 km/h)."""
     if variant == "sine":
         return double_lane_change_sine(**kwargs)
     if variant == "iso3888":

@@ -87,8 +87,8 @@ def actuator_power_metrics(time: np.ndarray, power: np.ndarray) -> dict[str, flo
     """Peak |P|, peak positive P, mean signed P and mean positive part of actuator power, in W.
 
     The signed mean is what an ideal regenerating actuator nets (the paper's "average 0 W"); the mean
-    of the positive part is what one without regeneration draws (DOMAIN.md §6). ``power`` is the
-    summed mechanical power of all actuators, +consumed [assumption: DOMAIN.md §7 item 6].
+    of the positive part is what one without regeneration draws (docs/assumptions.md §6). ``power`` is the
+    summed mechanical power of all actuators, +consumed [assumption: docs/assumptions.md §7 item 6].
     """
     t = np.asarray(time, dtype=float)
     p = np.asarray(power, dtype=float)
@@ -142,7 +142,7 @@ def compute_metrics(
     own time (absolute seconds); without it everything after ``t_first + discard`` is evaluated. The
     comfort channels are weighted over the whole record before windowing (filter transients stay out),
     at the record's own rate if the grid is uniform and at least 500 Hz, else after linear
-    interpolation onto ``fs`` (default 1 kHz; DOMAIN.md §2.3). Strokes, bump stops and power use the
+    interpolation onto ``fs`` (default 1 kHz; docs/assumptions.md §2.3). Strokes, bump stops and power use the
     same window. Bump-stop totals are summed over the corners.
     """
     t, frame = _time_and_frame(result)
@@ -182,7 +182,7 @@ def compute_metrics(
     # --- comfort (ISO 2631-1) -------------------------------------------------------------------
     own_rate = (t.size - 1) / (t[-1] - t[0])
     # Weight on the record's own grid when it is uniform and fast enough for the IIR weightings
-    # (>= 500 Hz, DOMAIN.md §2.3); otherwise interpolate onto a uniform grid at fs (1 kHz default).
+    # (>= 500 Hz, docs/assumptions.md §2.3); otherwise interpolate onto a uniform grid at fs (1 kHz default).
     # Upsampling a decimated record cannot restore what was lost above its Nyquist frequency.
     direct = _is_uniform(t) and (own_rate >= 500.0 or comfort_method == "fft")
     rate = own_rate if direct else float(fs or 1000.0)
@@ -209,7 +209,7 @@ def compute_metrics(
         out[f"a_w{axis}_mtvv"] = comfort.mtvv(aw, rate)
         out[f"a_w{axis}_crest"] = float(comfort.crest_factor(aw))
     if have_translational:
-        # RCI = paper eq. 17 corrected = ISO 2631-1 vibration total value with k = 1 (DOMAIN.md §2.5)
+        # RCI = paper eq. 17 corrected = ISO 2631-1 vibration total value with k = 1 (docs/assumptions.md §2.5)
         out["rci"] = math.sqrt(mean_square)
     for name in ("cabin_roll_accel", "cabin_pitch_accel"):
         a = col(name)

@@ -81,14 +81,14 @@ NOTES: dict[str, dict[str, str]] = {
     "6": {"PASS": (
         "Our asphalt peak power (about 0.5 kW, summed over the four actuators) is within the band but about"
         " 7 times below the paper's 3.5 kW. The paper's measured road is unknown; ISO class A is the "
-        "smoothest ISO class (typical of good roads, DOMAIN.md §3.2). Because the actuators carry the "
-        "static weight (DOMAIN.md §1.4 option (a)), the power is dominated by that force times the stroke "
+        "smoothest ISO class (typical of good roads, docs/assumptions.md §3.2). Because the actuators carry the "
+        "static weight (docs/assumptions.md §1.4 option (a)), the power is dominated by that force times the stroke "
         "rate and grows about linearly with the road amplitude: the same road at class B (twice as rough) "
         "gives a 1.1 kW peak (RCI exactly twice). On the bump the peak is about 5 kW.")},
     "2b": {"info": (
         "With d_s = 4000 the front stroke peaks at -37.7 mm at 5.20 s and +33.9 mm at 5.45 s, the times of "
         "the paper's spikes (5.2 and 5.4 s), but 2.3 mm short of our 40 mm free travel [assumption: "
-        "DOMAIN.md §5], so no contact; with d_s = 0 the stops are hit at 5.17 and 5.38 s. What-if, not used"
+        "docs/assumptions.md §5], so no contact; with d_s = 0 the stops are hit at 5.17 and 5.38 s. What-if, not used"
         " for any band: with 36 mm free travel (`--set plant.bumpstop_free_travel=0.036`, the calibration "
         "fmus/README.md mentions) the active cab touches its stops twice (68 ms), the air cab too (84 ms), "
         "and the RCI reduction is 29.5 % instead of 31.8 %.")},
@@ -99,7 +99,7 @@ NOTES: dict[str, dict[str, str]] = {
     "4": {"PASS": (
         "Inside the band, but at its upper edge: the air cab is about 20 % better than the steel cab "
         "(paper: 11 %), and with other road seeds the reduction reaches 20-22 % (see the sensitivity "
-        "table), i.e. just outside. Our passive cabs are DOMAIN.md §5 assumptions (steel 45 kN/m, 6.7 kN "
+        "table), i.e. just outside. Our passive cabs are docs/assumptions.md §5 assumptions (steel 45 kN/m, 6.7 kN "
         "s/m; air 15 kN/m, 4 kN s/m, both with a 150 kN m/rad roll stabiliser); the paper's are not "
         "published.")},
     "5c": {"MISS": (
@@ -232,7 +232,7 @@ def summary_lines(report: Report) -> list[str]:
     if cut:
         lines.append(f"{len(cut)} claim(s) not checked: their runs were cut short by --stop-time")
     if ran:
-        lines.append("Paper claims (DOMAIN.md §7):")
+        lines.append("Paper claims (docs/assumptions.md §7):")
         for o in ran:
             note = f"; {o.note}" if o.note and o.passed is not None else ""
             lines.append(f"  [{o.verdict:>4}] {o.claim.id:<3} {o.claim.test}: {o.ours}{note}  (band: {o.claim.band})")

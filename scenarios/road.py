@@ -43,14 +43,14 @@ WHEEL_COLUMNS: tuple[str, str, str, str] = (
     "road_rear_right",
 )
 
-# [assumption: DOMAIN.md §5, typical 4x2 tractor] distance front axle -> rear axle.
+# [assumption: docs/assumptions.md §5, typical 4x2 tractor] distance front axle -> rear axle.
 DEFAULT_WHEELBASE = 3.6
-# [assumption: DOMAIN.md §3.4 example] lateral distance between the left and right wheel tracks.
+# [assumption: docs/assumptions.md §3.4 example] lateral distance between the left and right wheel tracks.
 DEFAULT_TRACK_WIDTH = 2.0
 
-# ISO 8608 reference spatial frequency n0 = 0.1 cycles/m [src: ISO 8608 via DOMAIN.md §3.1].
+# ISO 8608 reference spatial frequency n0 = 0.1 cycles/m [src: ISO 8608 via docs/assumptions.md §3.1].
 N0 = 0.1
-# ISO 8608 class geometric means G_d(n0) in m^3 [src: ISO 8608 via DOMAIN.md §3.1].
+# ISO 8608 class geometric means G_d(n0) in m^3 [src: ISO 8608 via docs/assumptions.md §3.1].
 ISO8608_CLASSES: dict[str, float] = {
     "A": 16e-6,
     "B": 64e-6,
@@ -147,7 +147,7 @@ def bump_wheel_heights(
     before it); the rear axle follows ``wheelbase / speed`` later. ``t_front = 5 s`` is an
     [assumption] consistent with the paper's bump-stop spikes at 5.2 and 5.4 s at 20 km/h.
     ``contact_patch > 0`` averages the profile over a tyre footprint of that length (exact, from the
-    profile's integral), a simple stand-in for tyre enveloping; DOMAIN.md §3.5 suggests 0.2-0.3 m
+    profile's integral), a simple stand-in for tyre enveloping; docs/assumptions.md §3.5 suggests 0.2-0.3 m
     [assumption]. Off by default so the bump geometry reaches the plant exactly.
     """
     if speed <= 0:
@@ -199,7 +199,7 @@ def isotropic_correlation(
 ) -> np.ndarray:
     """Left/right correlation ratio of an isotropic surface, rho(n) = 2^(1-nu)/Gamma(nu) x^nu K_nu(x).
 
-    x = 2 pi n B and nu = w/2 (Dodds & Robson 1973; Kamash & Robson 1978, DOMAIN.md §3.4); for w = 2
+    x = 2 pi n B and nu = w/2 (Dodds & Robson 1973; Kamash & Robson 1978, docs/assumptions.md §3.4); for w = 2
     this is x K_1(x). The coherence is rho^2. Real roads are less coherent than isotropy predicts, which
     is why the generators take rho as a pluggable function.
     """
@@ -241,7 +241,7 @@ def iso8608_two_track(
 
     Lines sit on the harmonic grid n_k = k / L_p (L_p >= length, a whole number of dx), with amplitude
     A_k = sqrt(2 G_d(n_k) dn) and uniform random phase; the right track mixes the left phase and an
-    independent one as rho cos(.+phi) + sqrt(1-rho^2) cos(.+psi) (DOMAIN.md §3.4), so both keep G_d and
+    independent one as rho cos(.+phi) + sqrt(1-rho^2) cos(.+psi) (docs/assumptions.md §3.4), so both keep G_d and
     their cross-PSD is rho G_d. On that grid the sum of sinusoids is evaluated exactly by one inverse
     FFT. Only lines inside [n_min, n_max] (default: the ISO 8608 classification band) are used.
     ``correlation`` maps n (cycles/m) to rho; default isotropic with ``track_width`` and ``waviness``.
@@ -312,7 +312,7 @@ def iso8608_wheel_heights(
     The road is long enough that the rear axle starts on it at x = 0 while the front axle is at
     x = wheelbase; the rear wheels see z(x - L) of their own track, i.e. exactly what the front wheels
     saw L / v earlier. Default class A at 85 km/h is the paper's "reasonably smooth asphalt"
-    [assumption: DOMAIN.md §3.2, Múčka 2018].
+    [assumption: docs/assumptions.md §3.2, Múčka 2018].
     """
     if speed <= 0:
         raise ValueError(f"speed must be positive, got {speed}")
@@ -357,8 +357,8 @@ def filtered_noise_track(
 
     Model z' = -2 pi n_c v z + b xi, stepped by Euler-Maruyama with xi_k ~ N(0, 1) / sqrt(dt). For
     n >> n_c its one-sided PSD is 2 b^2 / (2 pi f)^2, which equals G_d(f/v)/v = G_d(n0) n0^2 v / f^2 only
-    for b = 2 pi n0 sqrt(G_d(n0) v / 2): the factor 2 that is often missed (DOMAIN.md §3.3). n_c =
-    0.01 c/m is a low-cut that keeps the profile bounded [src: DOMAIN.md §3.3]. This is the form to use
+    for b = 2 pi n0 sqrt(G_d(n0) v / 2): the factor 2 that is often missed (docs/assumptions.md §3.3). n_c =
+    0.01 c/m is a low-cut that keeps the profile bounded [src: docs/assumptions.md §3.3]. This is the form to use
     inside a streaming generator; the sinusoid sum is the more exact offline path.
     """
     if speed <= 0:

@@ -1,4 +1,4 @@
-"""ISO 2631-1 weightings and comfort measures against the numbers of DOMAIN.md §2.2 and §10."""
+"""ISO 2631-1 weightings and comfort measures against the numbers of docs/assumptions.md §2.2 and §10."""
 
 import math
 
@@ -10,7 +10,7 @@ from scenarios import comfort
 
 REF_100_RAD_S = {"Wk": 0.7718, "Wd": 0.1261, "We": 0.06287, "Wc": 0.5145, "Wj": 1.019, "Wb": 0.8126}
 
-# DOMAIN.md §2.2 one-third-octave table at nominal centres: f, Wk, Wd, We (x 1000).
+# docs/assumptions.md §2.2 one-third-octave table at nominal centres: f, Wk, Wd, We (x 1000).
 THIRD_OCTAVE = [
     (0.1, 31.2, 62.4, 62.5), (0.125, 48.6, 97.3, 97.5), (0.16, 79.0, 158.2, 158.9),
     (0.2, 121.2, 243.1, 244.6), (0.25, 181.7, 365.2, 368.4), (0.315, 262.9, 530.0, 536.3),

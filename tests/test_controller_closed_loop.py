@@ -194,7 +194,7 @@ def test_anti_windup_when_the_actuators_cannot_carry_the_cabin(tmp_path):
 # --------------------------------------------------------------------------------------------- comfort
 
 def wk_sos(fs):
-    """ISO 2631-1 Wk weighting (DOMAIN.md §2.1) as second-order sections, bilinear pre-warped per section."""
+    """ISO 2631-1 Wk weighting (docs/assumptions.md §2.1) as second-order sections, bilinear pre-warped per section."""
     w = lambda f: 2 * math.pi * f  # noqa: E731
     q = 1 / math.sqrt(2)
     secs = [([1, 0, 0], [1, w(0.4) / q, w(0.4) ** 2], 0.4),
@@ -291,7 +291,7 @@ def test_modal_step_moves_mainly_its_own_mode(tmp_path, amplitude):
 
 
 def test_heave_pitch_leakage_comes_from_passive_damping(tmp_path):
-    """DOMAIN §1.5-4: the uncompensated d_s G~_s qdot (0.4 d_s = 1600 N s/m) is the heave<->pitch leakage.
+    """docs/assumptions.md §1.5-4: the uncompensated d_s G~_s qdot (0.4 d_s = 1600 N s/m) is the heave<->pitch leakage.
 
     With d_s = 0 the leakage almost vanishes; compensating the damper terms through the 10 Hz actuators
     removes only part of it (the passive damper acts at once, the compensation lags).

@@ -1,4 +1,4 @@
-"""Design-module regression tests: every number here is a [derived] value of DOMAIN.md §1.4 / §10."""
+"""Design-module regression tests: every number here is a [derived] value of docs/assumptions.md §1.4 / §10."""
 
 import numpy as np
 import pytest

@@ -16,7 +16,7 @@ STATE_OUT = ["cabin_heave", "cabin_roll", "cabin_pitch", "chassis_heave", "chass
 
 
 def bump(t, t0=0.2, v=20 / 3.6, height=0.06, ramp=0.6, plateau=0.2):
-    """Trapezoidal bump (DOMAIN §3.5) under a wheel that reaches it at t0."""
+    """Trapezoidal bump (docs/assumptions.md §3.5) under a wheel that reaches it at t0."""
     s = (t - t0) * v
     return np.interp(s, [0.0, ramp, ramp + plateau, 2 * ramp + plateau], [0.0, height, height, 0.0], left=0.0, right=0.0)
 
@@ -141,7 +141,7 @@ def test_cornering_rolls_chassis_and_cab_outwards():
                          inputs=lambda k, t: {"manoeuvre_ay": 2.0} if k == 0 else None)
     # a_y > 0 (turning left): body leans right-side down = left side up = roll > 0
     assert res[-1, 1] > 0 and res[-1, 2] > res[-1, 1]
-    assert np.degrees(res[-1, 1]) == pytest.approx(1.4, abs=0.5)  # ~0.7 deg/(m/s2) (DOMAIN §4.4)
+    assert np.degrees(res[-1, 1]) == pytest.approx(1.4, abs=0.5)  # ~0.7 deg/(m/s2) (docs/assumptions.md §4.4)
 
 
 def test_halving_substep_rk4_order():

@@ -47,7 +47,7 @@ def test_bump_wheel_heights_timing_and_ramp_velocity():
     assert first == pytest.approx(5.0, abs=dt * 1.01)
     np.testing.assert_array_equal(w.front_left, w.front_right)
     np.testing.assert_array_equal(w.rear_left, w.rear_right)
-    # ramp-up 0.108 s, plateau 0.036 s, ramp-down 0.108 s (DOMAIN.md §3.5)
+    # ramp-up 0.108 s, plateau 0.036 s, ramp-down 0.108 s (docs/assumptions.md §3.5)
     on_plateau = t[w.front_left >= 0.06 - 1e-12]
     assert on_plateau[0] - 5.0 == pytest.approx(0.6 / V20, abs=2 * dt)
     assert on_plateau[-1] - on_plateau[0] == pytest.approx(0.2 / V20, abs=2 * dt)
@@ -106,7 +106,7 @@ def test_iso8608_classes_and_psd():
 def test_isotropic_correlation_values():
     n = np.array([0.0, 0.01, 0.03, 0.05, 0.1, 0.2, 0.3, 0.6])
     rho = road.isotropic_correlation(n, 2.0)
-    # DOMAIN.md §3.4: 0.98, 0.88, 0.77, 0.50, 0.18, 0.06, ~0 for B = 2 m
+    # docs/assumptions.md §3.4: 0.98, 0.88, 0.77, 0.50, 0.18, 0.06, ~0 for B = 2 m
     np.testing.assert_allclose(rho[:7], [1.0, 0.98, 0.88, 0.77, 0.50, 0.18, 0.06], atol=0.006)
     assert abs(rho[7]) < 0.005
     # general nu form reduces to x K1(x) for w = 2, and is finite for other waviness values
@@ -120,7 +120,7 @@ def test_isotropic_correlation_values():
 def test_sum_of_sinusoids_psd_and_rms_class_a():
     w = road.iso8608_wheel_heights(V85, duration=120.0, dt=1e-3, seed=3)
     fs = 1000.0
-    # r.m.s. height of class A over the classification band: 3.8 mm (DOMAIN.md §3.1)
+    # r.m.s. height of class A over the classification band: 3.8 mm (docs/assumptions.md §3.1)
     assert np.std(w.front_left) == pytest.approx(3.8e-3, rel=0.1)
     for series in (w.front_left, w.front_right, w.rear_left):
         f, p = welch_psd(series, fs, segment_seconds=20.0)
@@ -249,7 +249,7 @@ def test_filtered_noise_starts_stationary_and_checks_aliasing():
 
 
 def test_class_a_velocity_psd_is_white_at_85_kmh():
-    # DOMAIN.md §3.1: G_zdot = (2 pi n0)^2 G_d(n0) v = 1.49e-4 (m/s)^2/Hz for class A at 85 km/h
+    # docs/assumptions.md §3.1: G_zdot = (2 pi n0)^2 G_d(n0) v = 1.49e-4 (m/s)^2/Hz for class A at 85 km/h
     w = road.iso8608_wheel_heights(V85, duration=120.0, dt=1e-3, seed=6)
     zdot = np.gradient(w.front_left, w.time)
     f, p = welch_psd(zdot, 1000.0, segment_seconds=10.0)

@@ -92,7 +92,7 @@ def test_asphalt_table_keeps_the_road_spectrum():
     table = read_road_csv(systems.SYSTEMS_DIR / "asphalt_85kmh_inputs.csv")
     assert np.diff(table["time"]).max() == pytest.approx(2e-3)
     rms = float(np.std(table["road_front_left"]))
-    assert 1.5e-3 < rms < 8e-3    # class A, band-limited: a few mm (DOMAIN.md §3.1: 3.8 mm)
+    assert 1.5e-3 < rms < 8e-3    # class A, band-limited: a few mm (docs/assumptions.md §3.1: 3.8 mm)
     # the rear track is the front track delayed by wheelbase / v
     v = 85 / 3.6
     lag = int(round(3.6 / v / 2e-3))

@@ -306,7 +306,7 @@ def test_user_flow_from_the_command_line(tp_fmus, tmp_path, reference_df):
 
 
 def test_static_load_convention_of_the_plant_is_a_controller_parameter(tp_fmus, tmp_path, reference_df):
-    """A plant whose springs carry the weight (DOMAIN §1.4 option (b), `spring_preload = true`) runs
+    """A plant whose springs carry the weight (docs/assumptions.md §1.4 option (b), `spring_preload = true`) runs
     with the controller's `carry_static_weight = false`: the same motion, commands lower by m g split."""
     system = cosim.load_system(TP / "bump_20kmh_pythonfmu.toml")
     system.spec.components["plant"].fmu = str(tp_fmus["pythonfmu"])
@@ -322,7 +322,7 @@ def test_static_load_convention_of_the_plant_is_a_controller_parameter(tp_fmus, 
     _print_deviations("preloaded springs vs solve_ivp", shifted.set_index("time"), reference_df)
     assert_results_match(shifted, reference_df.reset_index(), signals=COMPARED + ["plant.actuator_force_*"], **TUBE)
     # both conventions at once (preloaded springs and a controller that also carries m g) is the
-    # mistake DOMAIN §1.4 warns about: the cab is pushed up by m g on springs (~53 mm) before the bump
+    # mistake docs/assumptions.md §1.4 warns about: the cab is pushed up by m g on springs (~53 mm) before the bump
     system.spec.components["controller"].parameters["carry_static_weight"] = True
     wrong = system.run(stop_time=1.0, out=tmp_path / "both").df
     lift = wrong["plant.cabin_heave"].iloc[-1]

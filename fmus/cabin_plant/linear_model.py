@@ -48,7 +48,7 @@ def corner_geometry(p: dict):
 
 
 def static_corner_loads(p: dict) -> np.ndarray:
-    """Closed form for a laterally symmetric cab: heave splits l_r : l_f front/rear (DOMAIN §1.2)."""
+    """Closed form for a laterally symmetric cab: heave splits l_r : l_f front/rear (docs/assumptions.md §1.2)."""
     mg = p["cab_mass"] * p["gravity"]
     L = p["cab_lf"] + p["cab_lr"]
     front, rear = mg * p["cab_lr"] / (2 * L), mg * p["cab_lf"] / (2 * L)
