@@ -36,3 +36,19 @@ class SimulationError(CosimError):
         self.step = step
         self.result_path = result_path
         super().__init__(message)
+
+
+class TerminationRequested(Exception):
+    """A component asked to end the simulation (FMI 2 Discard + fmi2Terminated, FMI 3 terminateSimulation).
+
+    Not an error: adapters raise it from ``do_step`` after the step completed and its outputs are
+    valid; the master records the last row, marks the run complete with
+    ``terminated: {component, time, reason}`` and exits 0 with a one-line note.
+    """
+
+    def __init__(self, component: str, time: float, reason: str = ""):
+        self.component = component
+        self.time = time
+        self.reason = reason
+        super().__init__(f"component {component!r} ended the simulation at t={time:.6g} s"
+                         + (f": {reason}" if reason else ""))
