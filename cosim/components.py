@@ -14,6 +14,7 @@ import shutil
 import tempfile
 import weakref
 from abc import ABC, abstractmethod
+from dataclasses import dataclass
 from ctypes import POINTER, byref, c_bool, c_double, c_int, c_int32, c_uint
 from pathlib import Path
 from typing import Callable, Iterable, Mapping
@@ -30,6 +31,17 @@ KINDS = ("real", "int", "bool")
 BUS_DTYPE = {"real": np.float64, "int": np.int32, "bool": np.int32}
 
 STATUS_NAMES = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
+
+
+@dataclass(frozen=True)
+class NativeStepping:
+    """What the compiled loop needs to step an FMU without Python: its instance and three C functions."""
+
+    fmi_major: int
+    instance: int      # the FMU instance pointer
+    set_real: int      # fmi2SetReal / fmi3SetFloat64
+    get_real: int      # fmi2GetReal / fmi3GetFloat64
+    do_step: int       # fmi2DoStep / fmi3DoStep
 
 
 class Component(ABC):
@@ -92,6 +104,10 @@ class Component(ABC):
 
     def provenance(self) -> dict:
         return {"kind": type(self).__name__}
+
+    def native_stepping(self) -> "NativeStepping | None":
+        """C entry points for the compiled stepping loop, or None if this component cannot use it."""
+        return None
 
     def fail(self, message: str) -> SimulationError:
         return SimulationError(message, component=self.name, time=self.sim_time)
@@ -227,6 +243,21 @@ class _FmuComponent(Component):
             where = f" at t={self.sim_time:.6g} s" if self._state == "stepping" else f" during {self._state}"
             raise self.fail(f"component {self.name!r}: {function}{what} returned "
                             f"{STATUS_NAMES.get(status, status)}{where}{self._last_message()}")
+
+    def raise_status(self, status: int, function: str, detail: str = "") -> None:
+        """Raise the error a non-OK status of ``function`` means (public: the compiled loop reports through it)."""
+        self._check(status, function, detail)
+
+    def native_stepping(self) -> "NativeStepping | None":
+        f = getattr(self, "_fn", None)
+        if f is None or self.instance is None:
+            return None
+        names = (("fmi2SetReal", "fmi2GetReal", "fmi2DoStep") if self.fmi_major == 2
+                 else ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3DoStep"))
+        if f.get(names[2]) is None:
+            return None
+        addr = [ctypes.cast(f[n], ctypes.c_void_p).value for n in names]
+        return NativeStepping(self.fmi_major, int(ctypes.cast(self.instance, ctypes.c_void_p).value or 0), *addr)
 
     def _open(self, fmpy_class, model_identifier: str) -> None:
         """Extract the archive and load its library as fmpy's ``fmpy_class`` (FMU2Slave, FMU3Model, ...)."""
