@@ -1,28 +1,36 @@
-"""Component adapters: one interface for FMI 2 CS, FMI 3 CS and plain Python components.
+"""Component adapters: one interface for FMUs (FMI 2/3, co-simulation) and plain Python components.
 
-The master talks to every component through the same few calls; the FMU adapters turn each
-into exactly one FMI call per variable type, on buffers allocated once (no per-step objects).
+The master talks to every component through the same few calls (``Component``). The FMU adapters:
+
+* ``FmuComponent``: everything FMI 2 and FMI 3, co-simulation and Model Exchange share: extraction,
+  loading, instantiation, log messages, start values, the initialization calls, input/output
+  transfer and statuses. Every FMI call goes through ``cosim.fmi`` (prototypes, status rules,
+  ``--debug`` trace): ``call()`` outside the hot path, prebuilt ``(function, arguments)`` pairs on
+  buffers allocated once in the hot path, whose status is looked at only when it is not OK.
+* ``Fmi2Component`` / ``Fmi3Component``: co-simulation; only ``do_step`` (and the terminate
+  request it may carry) differs between the versions.
+* ``cosim.me.ModelExchangeComponent``: Model Exchange under the master's integrator.
 """
 
 from __future__ import annotations
 
 import collections
-import ctypes
 import logging
 import math
+import os
 import shutil
-import tempfile
-import weakref
 from abc import ABC, abstractmethod
+from ctypes import POINTER, byref, c_bool, c_double, c_int, c_uint
 from dataclasses import dataclass
-from ctypes import POINTER, byref, c_bool, c_double, c_int, c_int32, c_uint
 from pathlib import Path
-from typing import Callable, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
-from .errors import CosimError, SimulationError
-from .fmu import FmuInfo, Variable, check_binary
+from . import fmi
+from .errors import CosimError, SimulationError, TerminationRequested
+from .fmi import DISCARD, OK, WARNING, FmiLibrary, LogChannel, severity, status_name
+from .fmu import FmuInfo, Variable, binary_entry, check_binary, extract_fmu, owned_temp_dir, platforms_in
 
 log = logging.getLogger("cosim.fmu")
 
@@ -30,7 +38,7 @@ KINDS = ("real", "int", "bool")
 #: numpy dtype of the master's signal bus for each transfer kind.
 BUS_DTYPE = {"real": np.float64, "int": np.int32, "bool": np.int32}
 
-STATUS_NAMES = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
+STATUS_NAMES = fmi.STATUS_NAMES
 
 
 @dataclass(frozen=True)
@@ -72,7 +80,7 @@ class Component(ABC):
             self.out_buf[k] = output_views[k] if k in output_views else np.zeros(0, BUS_DTYPE[k])
         self._prepare_io()
 
-    def _prepare_io(self) -> None:
+    def _prepare_io(self) -> None:  # noqa: B027  (an optional hook, not an abstract method)
         """Hook for adapters to build ctypes pointers for the bound buffers."""
 
     @abstractmethod
@@ -99,7 +107,7 @@ class Component(ABC):
     @abstractmethod
     def get_values(self, names: Iterable[str]) -> list[object]: ...
 
-    def terminate(self) -> None:
+    def terminate(self) -> None:  # noqa: B027  (nothing to release by default)
         """Release the instance; must be safe to call in any state, twice."""
 
     def provenance(self) -> dict:
@@ -108,6 +116,24 @@ class Component(ABC):
     def native_stepping(self) -> "NativeStepping | None":
         """C entry points for the compiled stepping loop, or None if this component cannot use it."""
         return None
+
+    def raise_status(self, status: int, function: str, detail: str = "") -> None:
+        """Act on the status ``function`` returned: nothing for OK, a log line for Warning, else raise.
+
+        Raises ``TerminationRequested`` when the status carries the FMU's request to end the run
+        (FMI 2: ``fmi2DoStep`` Discard with ``fmi2Terminated``), ``SimulationError`` otherwise.
+        """
+        if severity(status) > WARNING:
+            raise self.fail(f"component {self.name!r}: {function}{detail} returned {status_name(status)} "
+                            f"at t={self.sim_time:.6g} s")
+
+    def termination(self, time: float) -> TerminationRequested:
+        """The exception for this component's request to end the run at ``time`` (reason: its last log message)."""
+        return TerminationRequested(self.name, time, self.last_log_message())
+
+    def last_log_message(self) -> str:
+        """The component's last log message ("" if none)."""
+        return ""
 
     def fail(self, message: str) -> SimulationError:
         return SimulationError(message, component=self.name, time=self.sim_time)
@@ -178,7 +204,7 @@ class PythonComponent(Component):
 
     def write_inputs(self) -> None:
         for k in KINDS:
-            for var, value in zip(self.in_vars[k], self.in_buf[k]):
+            for var, value in zip(self.in_vars[k], self.in_buf[k], strict=True):
                 self.values[var.name] = value.item()
 
     def read_outputs(self) -> None:
@@ -206,132 +232,304 @@ class PythonComponent(Component):
 # FMU adapters
 # ---------------------------------------------------------------------------------------------
 
-class _FmuComponent(Component):
-    """Shared part of the FMI 2 and FMI 3 adapters: extraction, logging, status checks."""
+@dataclass(frozen=True)
+class IoCall:
+    """One prebuilt transfer call of the hot path: ``function(*args)`` moves a whole kind's values."""
 
-    fmi_major = 0
+    function: Any            # ctypes function (or its trace wrapper under --debug)
+    args: tuple              # (instance, value references, n, values pointer[, n])
+    name: str                # FMI function name, for messages
+    detail: str              # " (var1, var2)", for messages
+    convert: tuple | None    # FMI 3 Boolean: (bus buffer, C bool buffer) converted around the call
+    kind: str
 
-    def __init__(self, name: str, info: FmuInfo, *, logging_on: bool = True) -> None:
+
+def _vr_array(variables: list[Variable]):
+    return (c_uint * max(1, len(variables)))(*[v.value_reference for v in variables])
+
+
+class FmuComponent(Component):
+    """An FMU instance: what every FMI version and interface shares (see the module docstring)."""
+
+    interface = "cs"    # "cs" | "me": which of the FMU's interfaces this adapter drives
+
+    def __init__(self, name: str, info: FmuInfo, *, logging_on: bool | str = True) -> None:
         super().__init__()
-        check_binary(info)
         self.name = name
         self.info = info
         self.variables = info.variables
-        self.logging_on = logging_on
-        self.messages: collections.deque[str] = collections.deque(maxlen=20)
-        self._unzip_dir = Path(tempfile.mkdtemp(prefix=f"cosim-{name}-"))
-        self.fmu = None
-        self.instance = None
+        self.fmi_major = 3 if info.fmi_version.startswith("3") else 2
+        self.identifier = self._interface_description().modelIdentifier
+        check_binary(info, self.identifier)
+        self.logging_on = logging_on   # True (warnings and errors) | "all" | False
+        self.messages: collections.deque[str] = collections.deque(maxlen=20)   # messages passed to the log
+        self._recent: collections.deque[tuple[int, int, str]] = collections.deque(maxlen=4)   # (number, status, text)
+        self._logger = logging.getLogger(f"cosim.fmu.{name}")
+        self._unzip_dir: Path | None = None
+        self._lib: FmiLibrary | None = None
+        self._log: LogChannel | None = None
+        self.instance: int | None = None
         self._terminated = False
         self._state = "loaded"
+        self._failed = 0        # severity of a failing status: 3 Error (only freeing allowed), 4 Fatal (nothing)
+        self._warned: set[str] = set()
+        self._start_time = self._stop_time = 0.0
 
-    # -- logging ----------------------------------------------------------------------------
-    def _record_message(self, status: int, category: str, message: str) -> None:
-        text = message.strip()
-        self.messages.append(text)
-        # errors are repeated in the SimulationError message, so they are not printed twice
-        level = logging.INFO if status >= 2 else logging.WARNING if status == 1 else logging.DEBUG
-        log.log(level, "[%s] %s: %s", self.name, category, text)
+    def _interface_description(self):
+        md = self.info.model_description
+        return md.coSimulation if self.interface == "cs" else md.modelExchange
 
-    def _last_message(self) -> str:
-        return f": {self.messages[-1]}" if self.messages else ""
-
-    def _check(self, status: int, function: str, what: str = "") -> None:
-        if status > 1:
-            if status >= 3:   # after Error only freeing is allowed, after Fatal nothing (FMI 2 §2.1.3)
-                self._failed_status = status
-            where = f" at t={self.sim_time:.6g} s" if self._state == "stepping" else f" during {self._state}"
-            raise self.fail(f"component {self.name!r}: {function}{what} returned "
-                            f"{STATUS_NAMES.get(status, status)}{where}{self._last_message()}")
+    # -- FMI calls ------------------------------------------------------------------------------
+    def call(self, function: str, *args, detail: str = "") -> int:
+        """One FMI call outside the hot path on this instance; a non-OK status is acted on (raise_status)."""
+        status = self._lib.function(function)(self.instance, *args)
+        if status:
+            self.raise_status(status, function, detail)
+        return status
 
     def raise_status(self, status: int, function: str, detail: str = "") -> None:
-        """Raise the error a non-OK status of ``function`` means (public: the compiled loop reports through it)."""
-        self._check(status, function, detail)
+        if function == "fmi2DoStep" and status == DISCARD:
+            request = self._fmi2_termination(self.sim_time, None)
+            if request is not None:
+                raise request
+        self._on_status(status, function, detail)
 
-    def native_stepping(self) -> "NativeStepping | None":
-        f = getattr(self, "_fn", None)
-        if f is None or self.instance is None:
+    def _on_status(self, status: int, function: str, detail: str) -> None:
+        """Warning: logged (once per function at WARNING); Discard, Error, Fatal: SimulationError."""
+        level = severity(status)
+        if level == OK:
+            return
+        where = f" at t={self.sim_time:.6g} s" if self._state == "stepping" else f" during {self._state}"
+        if level == WARNING:
+            first = function not in self._warned
+            self._warned.add(function)
+            self._logger.log(logging.WARNING if first else logging.DEBUG, "component %r: %s%s returned Warning%s%s%s",
+                             self.name, function, detail, where, self._last_message(),
+                             " (later Warnings of this call are logged at debug level)" if first else "")
+            return
+        if level >= 3:   # after Error only freeing is allowed, after Fatal nothing (FMI 2 §2.1.3, FMI 3 §2.3.1)
+            self._failed = max(self._failed, level)
+        raise self.fail(f"component {self.name!r}: {function}{detail} returned {status_name(status)}{where}"
+                        f"{self._last_message()}")
+
+    def _fmi2_termination(self, t0: float, t1: float | None) -> TerminationRequested | None:
+        """After fmi2DoStep returned Discard: the FMU's request to end the run, if that is what it means."""
+        flag, reached = c_int(0), c_double(math.nan)
+        get_bool = self._lib.function("fmi2GetBooleanStatus")
+        if get_bool is None or get_bool(self.instance, 3, byref(flag)) != OK or not flag.value:   # fmi2Terminated
             return None
-        names = (("fmi2SetReal", "fmi2GetReal", "fmi2DoStep") if self.fmi_major == 2
-                 else ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3DoStep"))
-        if f.get(names[2]) is None:
-            return None
-        addr = [ctypes.cast(f[n], ctypes.c_void_p).value for n in names]
-        return NativeStepping(self.fmi_major, int(ctypes.cast(self.instance, ctypes.c_void_p).value or 0), *addr)
+        get_real = self._lib.function("fmi2GetRealStatus")
+        end = t0 if t1 is None else t1
+        if get_real is not None and get_real(self.instance, 2, byref(reached)) == OK:   # fmi2LastSuccessfulTime
+            if math.isfinite(reached.value) and t0 <= reached.value <= (math.inf if t1 is None else t1):
+                end = reached.value
+        self.sim_time = end
+        return self.termination(end)
 
-    def _open(self, fmpy_class, model_identifier: str) -> None:
-        """Extract the archive and load its library as fmpy's ``fmpy_class`` (FMU2Slave, FMU3Model, ...)."""
-        from fmpy import extract
-        extract(str(self.info.path), unzipdir=str(self._unzip_dir))
-        self.fmu = fmpy_class(guid=self.info.token, unzipDirectory=str(self._unzip_dir),
-                              modelIdentifier=model_identifier, instanceName=self.name)
+    def last_log_message(self) -> str:
+        return " ".join(self._log.last_message.split()) if self._log is not None else ""
 
-    def _fmi3_log(self, env, status, category, message) -> None:
-        """FMI 3 logMessage callback (not variadic, so no proxy: one per instance is safe)."""
-        self._record_message(status, (category or b"").decode(errors="replace"),
-                             (message or b"").decode(errors="replace"))
+    def _last_message(self) -> str:
+        """': <the FMU's last message>' for error reports, with an error message it logged just before."""
+        text = self.last_log_message()
+        if not text:
+            return ""
+        n = self._log.counts[0]
+        before = [t for number, status, t in self._recent if status >= fmi.ERROR and n - 2 <= number < n and t != text]
+        return ": " + "; ".join(before[-1:] + [text])
 
-    # -- helpers ----------------------------------------------------------------------------
-    def _vr_array(self, variables: list[Variable]):
-        arr = (c_uint * max(1, len(variables)))(*[v.value_reference for v in variables])
-        return arr
+    # -- log messages ---------------------------------------------------------------------------
+    def _on_message(self, status: int, category: str, text: str) -> None:
+        text = " ".join(text.split())
+        self.messages.append(text)
+        self._recent.append((self._log.counts[0], status, text))
+        # errors are repeated in the SimulationError message, so by default they are not printed twice
+        level = logging.INFO if status >= DISCARD else logging.WARNING if status == WARNING else logging.DEBUG
+        self._logger.log(level, "[%s] %s: %s", self.name, category, text)
 
-    def _group_start_values(self, values: Mapping[str, object]) -> dict[str, list[tuple[Variable, object]]]:
-        groups: dict[str, list[tuple[Variable, object]]] = {"real": [], "int": [], "bool": [], "string": []}
+    def _set_log_categories(self, categories: list[str] | None) -> None:
+        if not categories:
+            return
+        fn = self._lib.function(f"fmi{self.fmi_major}SetDebugLogging")
+        if fn is None:
+            return
+        arr = (fmi.c_char_p * len(categories))(*[c.encode() for c in categories])
+        status = fn(self.instance, True, len(categories), arr)
+        if status:   # a logging nicety must not end the run
+            self._logger.debug("[%s] SetDebugLogging(%s) returned %s", self.name, categories, status_name(status))
+
+    # -- lifecycle ------------------------------------------------------------------------------
+    def _load(self) -> None:
+        """Extract the archive into a folder of our own and load the binary for this interface."""
+        self._unzip_dir = owned_temp_dir(f"fmu-{self.name}")
+        extract_fmu(self.info.path, self._unzip_dir)
+        entry = binary_entry(self.info, self.identifier)
+        self._lib = FmiLibrary(self._unzip_dir / entry, self.fmi_major, fmu_name=self.info.path.name, entry=entry,
+                               platforms=platforms_in(self.info.path), owner=self.name)
+        self._lib.require(self.interface)
+
+    def instantiate(self, start_time: float, stop_time: float) -> None:
+        self._load()
+        self._start_time, self._stop_time = start_time, stop_time
+        self.sim_time = start_time
+        debug = self._logger.isEnabledFor(logging.DEBUG)
+        declared = [c.name for c in self.info.model_description.logCategories]
+        logging_on, categories, threshold = fmi.log_plan(self.logging_on, declared, debug)
+        if self.logging_on == "all":
+            self._logger.setLevel(logging.DEBUG)   # the user asked for this FMU's every message
+        self._log = LogChannel(self._on_message, threshold)
+        function, args = self._instantiate_args(logging_on)
+        inst = self._lib.function(function)(*args)
+        if not inst:
+            raise self.fail(f"component {self.name!r}: {function} failed (returned NULL){self._last_message()}")
+        self.instance = inst
+        self._state = "instantiated"
+        self._set_log_categories(categories)
+        if self.fmi_major == 2:
+            self.call("fmi2SetupExperiment", 0, 0.0, start_time, 1, stop_time)
+        self._after_instantiate()
+
+    def _instantiate_args(self, logging_on: bool) -> tuple[str, tuple]:
+        name, token = self.name.encode(), self.info.token.encode()
+        resources = self._unzip_dir / "resources"
+        if self.fmi_major == 2:
+            kind = 1 if self.interface == "cs" else 0   # fmi2CoSimulation / fmi2ModelExchange
+            return "fmi2Instantiate", (name, kind, token, resources.as_uri().encode(),
+                                       byref(self._log.fmi2_callbacks), False, logging_on)
+        path = (str(resources) + os.sep).encode()
+        if self.interface == "cs":
+            return "fmi3InstantiateCoSimulation", (name, token, path, False, logging_on, False, False, None, 0,
+                                                   self._log.address, self._log.fmi3_logger, None)
+        return "fmi3InstantiateModelExchange", (name, token, path, False, logging_on, self._log.address,
+                                                self._log.fmi3_logger)
+
+    def _after_instantiate(self) -> None:
+        """Hook: per-interface set-up once the instance exists."""
+
+    def set_start_values(self, values: Mapping[str, object]) -> None:
+        groups: dict[str, list[tuple[Variable, object]]] = {}
         for name, value in values.items():
             var = self.variables.get(name)
             if var is None:
                 raise CosimError(f"component {self.name!r} has no variable {name!r}")
-            if var.kind not in groups:
+            fmi_type = fmi.transfer_type(self.fmi_major, var.type)
+            if fmi_type is None:
                 raise CosimError(f"{self.name}.{name}: type {var.type} is not supported for start values")
-            groups[var.kind].append((var, value))
-        return groups
+            groups.setdefault(fmi_type, []).append((var, value))
+        for fmi_type in fmi.TYPES[self.fmi_major]:   # a fixed order: Real/Float64 before Integer before Boolean
+            items = groups.get(fmi_type)
+            if items:
+                n = len(items)
+                ctype = fmi.TYPES[self.fmi_major][fmi_type]
+                values_c = (ctype * n)(*[_to_c(fmi_type, x) for _, x in items])
+                extra = (n,) if self.fmi_major == 3 else ()
+                self.call(f"fmi{self.fmi_major}Set{fmi_type}", _vr_array([v for v, _ in items]), n, values_c, *extra,
+                          detail=f" ({', '.join(v.name for v, _ in items)})")
+
+    def enter_initialization(self) -> None:
+        if self.fmi_major == 2:
+            self.call("fmi2EnterInitializationMode")
+        else:
+            self.call("fmi3EnterInitializationMode", False, 0.0, self._start_time, True, self._stop_time)
+        self._state = "initialization"
+
+    def exit_initialization(self) -> None:
+        self.call(f"fmi{self.fmi_major}ExitInitializationMode")
+        self._state = "stepping"
+
+    # -- transfer -------------------------------------------------------------------------------
+    def _io_calls(self, variables: Mapping[str, list[Variable]], buffers: Mapping[str, np.ndarray],
+                  verb: str) -> list[IoCall]:
+        calls = []
+        major = self.fmi_major
+        for kind in KINDS:
+            vs = variables[kind]
+            if not vs:
+                continue
+            fmi_type = fmi.KIND_TYPE[major][kind]
+            name = f"fmi{major}{verb}{fmi_type}"
+            buf = buffers[kind]
+            assert buf.flags["C_CONTIGUOUS"]
+            convert = None
+            if major == 3 and kind == "bool":   # the bus holds int32, FMI 3 Booleans are C bool
+                tmp = np.zeros(len(vs), np.bool_)
+                convert, ptr = (buf, tmp), tmp.ctypes.data_as(POINTER(c_bool))
+            else:
+                ptr = buf.ctypes.data_as(POINTER(fmi.TYPES[major][fmi_type]))
+            extra = (len(vs),) if major == 3 else ()
+            calls.append(IoCall(self._lib.function(name), (self.instance, _vr_array(vs), len(vs), ptr, *extra),
+                                name, f" ({', '.join(v.name for v in vs)})", convert, kind))
+        return calls
+
+    def _prepare_io(self) -> None:
+        self._writes = [(c.function, c.args, c.name, c.detail, c.convert)
+                        for c in self._io_calls(self.in_vars, self.in_buf, "Set")]
+        self._reads = [(c.function, c.args, c.name, c.detail, c.convert)
+                       for c in self._io_calls(self.out_vars, self.out_buf, "Get")]
+
+    def write_inputs(self) -> None:
+        for fn, args, name, detail, convert in self._writes:
+            if convert is not None:
+                np.not_equal(convert[0], 0, out=convert[1])
+            status = fn(*args)
+            if status:
+                self.raise_status(status, name, detail)
+
+    def read_outputs(self) -> None:
+        for fn, args, name, detail, convert in self._reads:
+            status = fn(*args)
+            if status:
+                self.raise_status(status, name, detail)
+            if convert is not None:
+                convert[0][:] = convert[1]
 
     def get_values(self, names: Iterable[str]) -> list[object]:
         names = list(names)
         out: list[object] = [None] * len(names)
-        by_kind: dict[str, list[int]] = {}
+        groups: dict[str | None, list[int]] = {}
         for i, n in enumerate(names):
-            by_kind.setdefault(self.variables[n].kind, []).append(i)
-        for kind, idx in by_kind.items():
-            values = self._get_kind(kind, [self.variables[names[i]] for i in idx])
-            for i, v in zip(idx, values):
+            groups.setdefault(fmi.transfer_type(self.fmi_major, self.variables[n].type), []).append(i)
+        for fmi_type, idx in groups.items():
+            variables = [self.variables[names[i]] for i in idx]
+            if fmi_type is None:
+                raise CosimError(f"{self.name}.{variables[0].name}: type {variables[0].type} cannot be read")
+            for i, v in zip(idx, self._get_typed(fmi_type, variables), strict=True):
                 out[i] = v
         return out
 
-    @abstractmethod
-    def _get_kind(self, kind: str, variables: list[Variable]) -> list[object]: ...
+    def _get_typed(self, fmi_type: str, variables: list[Variable]) -> list[object]:
+        n = len(variables)
+        buf = (fmi.TYPES[self.fmi_major][fmi_type] * n)()
+        extra = (n,) if self.fmi_major == 3 else ()
+        self.call(f"fmi{self.fmi_major}Get{fmi_type}", _vr_array(variables), n, buf, *extra)
+        if fmi_type == "String":
+            return [b.decode() if b else "" for b in buf]
+        if fmi_type == "Boolean":
+            return [bool(x) for x in buf]
+        return list(buf)
 
+    # -- the end --------------------------------------------------------------------------------
     def terminate(self) -> None:
         if self._terminated:
             return
         self._terminated = True
+        p = f"fmi{self.fmi_major}"
         try:
-            failed = getattr(self, "_failed_status", 0)
-            if self.fmu is not None and self.instance is None:
-                try:   # instantiation failed: the library is loaded all the same
-                    self.fmu.freeLibrary()
-                except Exception:
-                    pass
-            if self.fmu is not None and self.instance is not None and failed < 4:
-                if self._state == "stepping" and not failed:
-                    try:
-                        self._terminate_call()
-                    except Exception:  # terminating a failed FMU may fail again; free it anyway
-                        pass
-                try:
-                    self._free_call()
-                except Exception:
-                    pass
+            if self._lib is not None and self._failed < 4:   # after Fatal nothing may be called, not even free
+                if self.instance is not None:
+                    for function in ([p + "Terminate"] if self._state == "stepping" and not self._failed else []) \
+                            + [p + "FreeInstance"]:
+                        try:   # terminating a failed FMU may fail again; free it anyway
+                            self._lib.function(function)(self.instance)
+                        except Exception:
+                            pass
+                self._lib.close()
         finally:
             self.instance = None
-            shutil.rmtree(self._unzip_dir, ignore_errors=True)
-
-    @abstractmethod
-    def _terminate_call(self) -> None: ...
-
-    @abstractmethod
-    def _free_call(self) -> None: ...
+            if self._log is not None:
+                self._log.close()
+            if self._unzip_dir is not None:
+                shutil.rmtree(self._unzip_dir, ignore_errors=True)
 
     def provenance(self) -> dict:
         md = self.info.model_description
@@ -341,341 +539,106 @@ class _FmuComponent(Component):
             "fmi_version": md.fmiVersion,
             "guid" if self.fmi_major == 2 else "instantiation_token": md.guid,
             "generation_tool": md.generationTool,
-            "capabilities": {
-                k: getattr(md.coSimulation, k, None)
-                for k in ("canHandleVariableCommunicationStepSize", "canGetAndSetFMUstate",
-                          "canSerializeFMUstate", "canInterpolateInputs")
-            },
         }
 
+    # -- names the compiled loop used before native_stepping(); kept until cosim/kernel uses it --
+    @property
+    def _fn(self) -> dict:
+        p = f"fmi{self.fmi_major}"
+        names = [p + n for n in (("SetReal", "GetReal", "DoStep") if self.fmi_major == 2
+                                 else ("SetFloat64", "GetFloat64", "DoStep"))]
+        return {n: self._lib.raw(n) for n in names} if self._lib is not None else {}
 
-#: FMI 2 instances by instance name, for the one process-wide logger below.
-_LIVE_FMI2: dict[str, list] = {}
-_FMI2_CALLBACKS = None
-_FMI2_LOGGER = None
-
-
-def _fmi2_dispatch(env, instance_name, status, category, message) -> None:
-    name = (instance_name or b"").decode(errors="replace")
-    text = (message or b"").decode(errors="replace")
-    cat = (category or b"").decode(errors="replace")
-    refs = _LIVE_FMI2.get(name, [])
-    refs[:] = [r for r in refs if r() is not None and not r()._terminated]
-    if refs:
-        refs[-1]()._record_message(status, cat, text)
-    else:
-        log.log(logging.WARNING if status >= 1 else logging.DEBUG, "[%s] %s: %s", name, cat, text.strip())
+    def _check(self, status: int, function: str, what: str = "") -> None:
+        if status:
+            self.raise_status(status, function, what)
 
 
-def _fmi2_callbacks():
-    """The one callbacks struct for every FMI 2 instance of the process, re-armed before each use.
-
-    fmpy's logger proxy (which formats the printf-style message) keeps a single global pointer to
-    a Python logger. A logger per instance leaves it dangling once that instance is freed, and so
-    does ``fmpy.simulate_fmu``, whose callbacks die when it returns: the next FMU that logs then
-    crashes the process. So there is exactly one logger, kept alive forever, dispatching by
-    instance name, and the proxy is pointed back at it every time an instance is created.
-    """
-    global _FMI2_CALLBACKS, _FMI2_LOGGER
-    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
-                           fmi2CallbackLoggerTYPE)
-    if _FMI2_CALLBACKS is None:
-        from fmpy import calloc, free
-        _FMI2_LOGGER = fmi2CallbackLoggerTYPE(_fmi2_dispatch)
-        callbacks = fmi2CallbackFunctions()
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        _FMI2_CALLBACKS = callbacks
-    _FMI2_CALLBACKS.logger = _FMI2_LOGGER   # the proxy replaces it below; reset so it never proxies itself
-    try:
-        from fmpy.logging import addLoggerProxy
-        addLoggerProxy(byref(_FMI2_CALLBACKS))
-    except Exception:  # without the proxy messages keep their printf placeholders
-        pass
-    return _FMI2_CALLBACKS
+def _to_c(fmi_type: str, value: object) -> object:
+    if fmi_type in ("Real", "Float64", "Float32"):
+        return float(value)
+    if fmi_type == "Boolean":
+        return bool(value)
+    if fmi_type == "String":
+        return str(value).encode()
+    return int(value)
 
 
-def register_fmi2_instance(component: "Component") -> None:
-    """Route the FMU's log messages (by instance name) to ``component._record_message``."""
-    _LIVE_FMI2.setdefault(component.name, []).append(weakref.ref(component))
+class CoSimComponent(FmuComponent):
+    """A co-simulation FMU: it steps itself; ``do_step`` is the only per-version difference."""
+
+    interface = "cs"
+
+    def native_stepping(self) -> "NativeStepping | None":
+        # under --debug every call is traced: the Python loop makes them all visible
+        if self.instance is None or self._lib is None or fmi.log.isEnabledFor(logging.DEBUG):
+            return None
+        names = (("fmi2SetReal", "fmi2GetReal", "fmi2DoStep") if self.fmi_major == 2
+                 else ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3DoStep"))
+        return NativeStepping(self.fmi_major, int(self.instance), *[self._lib.address(n) for n in names])
+
+    def provenance(self) -> dict:
+        entry = super().provenance()
+        entry["capabilities"] = {
+            k: getattr(self.info.model_description.coSimulation, k, None)
+            for k in ("canHandleVariableCommunicationStepSize", "canGetAndSetFMUstate",
+                      "canSerializeFMUstate", "canInterpolateInputs")
+        }
+        return entry
 
 
-class Fmi2Component(_FmuComponent):
-    """FMI 2.0 co-simulation through fmpy's FMU2Slave, hot path on its raw ctypes functions."""
+class Fmi2Component(CoSimComponent):
+    """FMI 2.0 co-simulation."""
 
-    fmi_major = 2
-
-    def instantiate(self, start_time: float, stop_time: float) -> None:
-        from fmpy.fmi2 import FMU2Slave
-
-        self._open(FMU2Slave, self.info.model_identifier)
-
-        callbacks = _fmi2_callbacks()
-        register_fmi2_instance(self)
-        self._callbacks = callbacks
-        try:
-            self.fmu.instantiate(callbacks=callbacks, loggingOn=self.logging_on)
-        except Exception as exc:
-            raise self.fail(f"component {self.name!r}: fmi2Instantiate failed{self._last_message()} ({exc})") from exc
-        self.instance = self.fmu.component
-        self._state = "instantiated"
-        f = self.fmu._functions
-        self._fn = f
-        self._check(f["fmi2SetupExperiment"](self.instance, 0, 0.0, start_time, 1, stop_time),
-                    "fmi2SetupExperiment")
-        self.sim_time = start_time
-
-    def set_start_values(self, values: Mapping[str, object]) -> None:
-        groups = self._group_start_values(values)
-        f = self._fn
-        for kind, items in groups.items():
-            if not items:
-                continue
-            vrs = self._vr_array([v for v, _ in items])
-            n = len(items)
-            if kind == "real":
-                self._check(f["fmi2SetReal"](self.instance, vrs, n, (c_double * n)(*[float(x) for _, x in items])),
-                            "fmi2SetReal", f" ({', '.join(v.name for v, _ in items)})")
-            elif kind == "int":
-                self._check(f["fmi2SetInteger"](self.instance, vrs, n, (c_int * n)(*[int(x) for _, x in items])),
-                            "fmi2SetInteger", f" ({', '.join(v.name for v, _ in items)})")
-            elif kind == "bool":
-                self._check(f["fmi2SetBoolean"](self.instance, vrs, n, (c_int * n)(*[1 if x else 0 for _, x in items])),
-                            "fmi2SetBoolean", f" ({', '.join(v.name for v, _ in items)})")
-            else:
-                arr = (ctypes.c_char_p * n)(*[str(x).encode() for _, x in items])
-                self._check(f["fmi2SetString"](self.instance, vrs, n, arr), "fmi2SetString")
-
-    def enter_initialization(self) -> None:
-        self._check(self._fn["fmi2EnterInitializationMode"](self.instance), "fmi2EnterInitializationMode")
-        self._state = "initialization"
-
-    def exit_initialization(self) -> None:
-        self._check(self._fn["fmi2ExitInitializationMode"](self.instance), "fmi2ExitInitializationMode")
-        self._state = "stepping"
-
-    def _prepare_io(self) -> None:
-        f = self._fn
-        self._io = []
-        ptr = {"real": POINTER(c_double), "int": POINTER(c_int32), "bool": POINTER(c_int32)}
-        setters = {"real": f["fmi2SetReal"], "int": f["fmi2SetInteger"], "bool": f["fmi2SetBoolean"]}
-        getters = {"real": f["fmi2GetReal"], "int": f["fmi2GetInteger"], "bool": f["fmi2GetBoolean"]}
-        self._writes = []
-        self._reads = []
-        for k in KINDS:
-            if self.in_vars[k]:
-                buf = self.in_buf[k]
-                self._writes.append((setters[k], self._vr_array(self.in_vars[k]), len(buf),
-                                     buf.ctypes.data_as(ptr[k]), k))
-            if self.out_vars[k]:
-                buf = self.out_buf[k]
-                assert buf.flags["C_CONTIGUOUS"]
-                self._reads.append((getters[k], self._vr_array(self.out_vars[k]), len(buf),
-                                    buf.ctypes.data_as(ptr[k]), k))
-        self._do_step = f["fmi2DoStep"]
-
-    def write_inputs(self) -> None:
-        inst = self.instance
-        for fn, vrs, n, p, kind in self._writes:
-            status = fn(inst, vrs, n, p)
-            if status > 1:
-                self._check(status, f"fmi2Set{ {'real': 'Real', 'int': 'Integer', 'bool': 'Boolean'}[kind] }".replace(" ", ""),
-                            f" ({', '.join(v.name for v in self.in_vars[kind])})")
-
-    def read_outputs(self) -> None:
-        inst = self.instance
-        for fn, vrs, n, p, kind in self._reads:
-            status = fn(inst, vrs, n, p)
-            if status > 1:
-                self._check(status, "fmi2Get" + {"real": "Real", "int": "Integer", "bool": "Boolean"}[kind])
+    def _after_instantiate(self) -> None:
+        self._do_step_fn = self._lib.function("fmi2DoStep")
 
     def do_step(self, t: float, h: float) -> None:
-        status = self._do_step(self.instance, t, h, 1)
-        if status > 1:
-            self._check(status, "fmi2DoStep", f"(t={t:.6g}, h={h:.6g})")
+        status = self._do_step_fn(self.instance, t, h, 1)
+        if status:
+            self._step_status(status, t, h)
         self.sim_time = t + h
 
-    def _get_kind(self, kind: str, variables: list[Variable]) -> list[object]:
-        n = len(variables)
-        vrs = self._vr_array(variables)
-        if kind == "real":
-            buf = (c_double * n)()
-            self._check(self._fn["fmi2GetReal"](self.instance, vrs, n, buf), "fmi2GetReal")
-        elif kind in ("int", "bool"):
-            buf = (c_int * n)()
-            fn = "fmi2GetInteger" if kind == "int" else "fmi2GetBoolean"
-            self._check(self._fn[fn](self.instance, vrs, n, buf), fn)
-        else:
-            buf = (ctypes.c_char_p * n)()
-            self._check(self._fn["fmi2GetString"](self.instance, vrs, n, buf), "fmi2GetString")
-            return [b.decode() if b else "" for b in buf]
-        return list(buf) if kind != "bool" else [bool(x) for x in buf]
-
-    def _terminate_call(self) -> None:
-        self._fn["fmi2Terminate"](self.instance)
-
-    def _free_call(self) -> None:
-        self._fn["fmi2FreeInstance"](self.instance)
-        try:
-            self.fmu.freeLibrary()
-        except Exception:
-            pass
+    def _step_status(self, status: int, t: float, h: float) -> None:
+        if status == DISCARD:
+            request = self._fmi2_termination(t, t + h)
+            if request is not None:
+                raise request
+        self._on_status(status, "fmi2DoStep", f"(t={t:.6g}, h={h:.6g})")
 
 
-class Fmi3Component(_FmuComponent):
-    """FMI 3.0 co-simulation through fmpy's FMU3Slave, hot path on its raw ctypes functions."""
+class Fmi3Component(CoSimComponent):
+    """FMI 3.0 co-simulation (no event mode, no early return)."""
 
-    fmi_major = 3
-
-    def instantiate(self, start_time: float, stop_time: float) -> None:
-        from fmpy.fmi3 import FMU3Slave
-
-        self._open(FMU3Slave, self.info.model_identifier)
-        try:
-            self.fmu.instantiate(loggingOn=self.logging_on, logMessage=self._fmi3_log)
-        except Exception as exc:
-            raise self.fail(f"component {self.name!r}: fmi3InstantiateCoSimulation failed{self._last_message()} ({exc})") from exc
-        self.instance = self.fmu.component
-        self._fn = self.fmu._functions
-        self._state = "instantiated"
-        self._start_time = start_time
-        self._stop_time = stop_time
-        self.sim_time = start_time
-        self._event_needed = c_bool(False)
-        self._terminate_flag = c_bool(False)
-        self._early_return = c_bool(False)
+    def _after_instantiate(self) -> None:
+        self._do_step_fn = self._lib.function("fmi3DoStep")
+        self._event_needed, self._terminate_flag, self._early_return = c_bool(False), c_bool(False), c_bool(False)
         self._last_time = c_double(0.0)
-
-    def set_start_values(self, values: Mapping[str, object]) -> None:
-        groups = self._group_start_values(values)
-        f = self._fn
-        for kind, items in groups.items():
-            if not items:
-                continue
-            vrs = self._vr_array([v for v, _ in items])
-            n = len(items)
-            names = f" ({', '.join(v.name for v, _ in items)})"
-            if kind == "real":
-                for var, _ in items:
-                    if var.type != "Float64":
-                        raise CosimError(f"{self.name}.{var.name}: FMI 3 type {var.type} is not supported (Float64, Int32, Boolean are)")
-                self._check(f["fmi3SetFloat64"](self.instance, vrs, n, (c_double * n)(*[float(x) for _, x in items]), n),
-                            "fmi3SetFloat64", names)
-            elif kind == "int":
-                self._check(f["fmi3SetInt32"](self.instance, vrs, n, (c_int32 * n)(*[int(x) for _, x in items]), n),
-                            "fmi3SetInt32", names)
-            elif kind == "bool":
-                self._check(f["fmi3SetBoolean"](self.instance, vrs, n, (c_bool * n)(*[bool(x) for _, x in items]), n),
-                            "fmi3SetBoolean", names)
-            else:
-                arr = (ctypes.c_char_p * n)(*[str(x).encode() for _, x in items])
-                self._check(f["fmi3SetString"](self.instance, vrs, n, arr, n), "fmi3SetString", names)
-
-    def enter_initialization(self) -> None:
-        self._check(self._fn["fmi3EnterInitializationMode"](self.instance, False, 0.0, self._start_time,
-                                                           True, self._stop_time),
-                    "fmi3EnterInitializationMode")
-        self._state = "initialization"
-
-    def exit_initialization(self) -> None:
-        self._check(self._fn["fmi3ExitInitializationMode"](self.instance), "fmi3ExitInitializationMode")
-        self._state = "stepping"
-
-    def _prepare_io(self) -> None:
-        f = self._fn
-        self._writes = []
-        self._reads = []
-        self._bool_tmp_in = None
-        self._bool_tmp_out = None
-        for k in ("real", "int"):
-            ptr = POINTER(c_double) if k == "real" else POINTER(c_int32)
-            setter = f["fmi3SetFloat64"] if k == "real" else f["fmi3SetInt32"]
-            getter = f["fmi3GetFloat64"] if k == "real" else f["fmi3GetInt32"]
-            if self.in_vars[k]:
-                buf = self.in_buf[k]
-                self._writes.append((setter, self._vr_array(self.in_vars[k]), len(buf), buf.ctypes.data_as(ptr), k))
-            if self.out_vars[k]:
-                buf = self.out_buf[k]
-                self._reads.append((getter, self._vr_array(self.out_vars[k]), len(buf), buf.ctypes.data_as(ptr), k))
-        if self.in_vars["bool"]:
-            self._bool_tmp_in = np.zeros(len(self.in_vars["bool"]), np.bool_)
-            self._bool_in_args = (self._vr_array(self.in_vars["bool"]), len(self._bool_tmp_in),
-                                  self._bool_tmp_in.ctypes.data_as(POINTER(c_bool)))
-        if self.out_vars["bool"]:
-            self._bool_tmp_out = np.zeros(len(self.out_vars["bool"]), np.bool_)
-            self._bool_out_args = (self._vr_array(self.out_vars["bool"]), len(self._bool_tmp_out),
-                                   self._bool_tmp_out.ctypes.data_as(POINTER(c_bool)))
-        self._do_step_fn = f["fmi3DoStep"]
-        self._step_refs = (byref(self._event_needed), byref(self._terminate_flag),
-                           byref(self._early_return), byref(self._last_time))
-
-    def write_inputs(self) -> None:
-        inst = self.instance
-        for fn, vrs, n, p, kind in self._writes:
-            status = fn(inst, vrs, n, p, n)
-            if status > 1:
-                self._check(status, "fmi3SetFloat64" if kind == "real" else "fmi3SetInt32",
-                            f" ({', '.join(v.name for v in self.in_vars[kind])})")
-        if self._bool_tmp_in is not None:
-            np.not_equal(self.in_buf["bool"], 0, out=self._bool_tmp_in)
-            vrs, n, p = self._bool_in_args
-            self._check(self._fn["fmi3SetBoolean"](inst, vrs, n, p, n), "fmi3SetBoolean")
-
-    def read_outputs(self) -> None:
-        inst = self.instance
-        for fn, vrs, n, p, kind in self._reads:
-            status = fn(inst, vrs, n, p, n)
-            if status > 1:
-                self._check(status, "fmi3GetFloat64" if kind == "real" else "fmi3GetInt32")
-        if self._bool_tmp_out is not None:
-            vrs, n, p = self._bool_out_args
-            self._check(self._fn["fmi3GetBoolean"](inst, vrs, n, p, n), "fmi3GetBoolean")
-            self.out_buf["bool"][:] = self._bool_tmp_out
+        self._step_refs = (byref(self._event_needed), byref(self._terminate_flag), byref(self._early_return),
+                           byref(self._last_time))
 
     def do_step(self, t: float, h: float) -> None:
         a, b, c, d = self._step_refs
         status = self._do_step_fn(self.instance, t, h, True, a, b, c, d)
-        if status > 1:
-            self._check(status, "fmi3DoStep", f"(t={t:.6g}, h={h:.6g})")
-        if self._terminate_flag.value:
-            raise self.fail(f"component {self.name!r} asked to terminate the simulation at t={t + h:.6g} s"
-                            f"{self._last_message()}")
+        if status or self._terminate_flag.value:
+            self._step_status(status, t, h)
         self.sim_time = t + h
 
-    def _get_kind(self, kind: str, variables: list[Variable]) -> list[object]:
-        n = len(variables)
-        vrs = self._vr_array(variables)
-        if kind == "real":
-            buf = (c_double * n)()
-            self._check(self._fn["fmi3GetFloat64"](self.instance, vrs, n, buf, n), "fmi3GetFloat64")
-        elif kind == "int":
-            buf = (c_int32 * n)()
-            self._check(self._fn["fmi3GetInt32"](self.instance, vrs, n, buf, n), "fmi3GetInt32")
-        elif kind == "bool":
-            buf = (c_bool * n)()
-            self._check(self._fn["fmi3GetBoolean"](self.instance, vrs, n, buf, n), "fmi3GetBoolean")
-        else:
-            buf = (ctypes.c_char_p * n)()
-            self._check(self._fn["fmi3GetString"](self.instance, vrs, n, buf, n), "fmi3GetString")
-            return [b.decode() if b else "" for b in buf]
-        return list(buf)
-
-    def _terminate_call(self) -> None:
-        self._fn["fmi3Terminate"](self.instance)
-
-    def _free_call(self) -> None:
-        self._fn["fmi3FreeInstance"](self.instance)
-        try:
-            self.fmu.freeLibrary()
-        except Exception:
-            pass
+    def _step_status(self, status: int, t: float, h: float) -> None:
+        if self._terminate_flag.value and severity(status) <= DISCARD:   # terminateSimulation: outputs valid at t+h
+            self.sim_time = t + h
+            raise self.termination(t + h)
+        self._on_status(status, "fmi3DoStep", f"(t={t:.6g}, h={h:.6g})")
 
 
-def fmu_component(name: str, info: FmuInfo, *, logging_on: bool = True) -> _FmuComponent:
-    """The adapter for this FMU's FMI version."""
-    if info.fmi_version.startswith("3"):
-        return Fmi3Component(name, info, logging_on=logging_on)
-    return Fmi2Component(name, info, logging_on=logging_on)
+#: kept for code that names the shared base (cosim.me, the kernel)
+_FmuComponent = FmuComponent
+
+
+def fmu_component(name: str, info: FmuInfo, *, logging_on: bool | str = True) -> FmuComponent:
+    """The co-simulation adapter for this FMU's FMI version."""
+    cls = Fmi3Component if info.fmi_version.startswith("3") else Fmi2Component
+    return cls(name, info, logging_on=logging_on)
 
 
 def is_finite(x: float) -> bool:

@@ -2,10 +2,19 @@
 
 from __future__ import annotations
 
+import json
+import os
+import re
+import shutil
+import socket
+import stat
+import tempfile
 import zipfile
+import zlib
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from xml.etree import ElementTree
 
 import fmpy
 from fmpy.model_description import ModelDescription, ScalarVariable, read_model_description
@@ -135,6 +144,18 @@ def _parse_start(text: str, kind: str) -> object:
         return text
 
 
+def _entry_names(archive: zipfile.ZipFile) -> list[str]:
+    """Entry names with Windows separators normalised (archives zipped on Windows may use ``\\``)."""
+    return [n.replace("\\", "/") for n in archive.namelist()]
+
+
+def _open_archive(path: Path) -> zipfile.ZipFile:
+    try:
+        return zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
+        raise CosimError(f"{path}: the zip archive is damaged ({exc}); re-copy or re-export the FMU") from None
+
+
 def check_fmu_file(path: Path) -> None:
     """Raise a CosimError if ``path`` is not even a readable FMU archive."""
     if not path.exists():
@@ -143,16 +164,43 @@ def check_fmu_file(path: Path) -> None:
         raise CosimError(f"{path} is a directory, not an .fmu archive (zip it or point to the .fmu file)")
     if not zipfile.is_zipfile(path):
         raise CosimError(f"{path} is not an FMU: it is not a zip archive (an .fmu must be a zip file; was it copied completely?)")
-    with zipfile.ZipFile(path) as archive:
-        names = set(archive.namelist())
+    with _open_archive(path) as archive:
+        names = set(_entry_names(archive))
     if "modelDescription.xml" not in names:
         raise CosimError(f"{path} is a zip archive but has no modelDescription.xml at its top level (not an FMU; re-export it)")
+
+
+#: fmiVersion values cosim runs: "2.0", and "3.0" with optional minor/patch/suffix (FMI 3 schema).
+_FMI_VERSION = re.compile(r"^(2\.0|3\.(0|[1-9][0-9]*)(\.(0|[1-9][0-9]*))?(-.+)?)$")
+
+
+def _check_fmi_version(path: Path) -> None:
+    """A clear message for a missing or malformed fmiVersion before fmpy parses the rest."""
+    try:
+        with _open_archive(path) as archive:
+            data = archive.read(next(n for n in archive.namelist() if n.replace("\\", "/") == "modelDescription.xml"))
+        root = ElementTree.fromstring(data)
+    except (ElementTree.ParseError, zipfile.BadZipFile, zlib.error, EOFError, StopIteration, ValueError) as exc:
+        raise CosimError(f"{path}: cannot read modelDescription.xml ({exc}); the FMU is malformed, re-export it") from None
+    version = root.get("fmiVersion")
+    if root.tag != "fmiModelDescription":
+        raise CosimError(f"{path}: modelDescription.xml has root element <{root.tag}>, not <fmiModelDescription> "
+                         "(not an FMU model description; re-export it)")
+    if version is None:
+        raise CosimError(f"{path}: modelDescription.xml has no fmiVersion attribute (it must say \"2.0\" or \"3.0\"; "
+                         "re-export the FMU)")
+    if version.strip().startswith("1."):
+        raise CosimError(f"{path} is an FMI {version.strip()} FMU; cosim supports {SUPPORTED} (re-export as FMI 2.0 or 3.0)")
+    if not _FMI_VERSION.match(version):
+        raise CosimError(f"{path}: modelDescription.xml declares fmiVersion {version!r}, which is not an FMI version "
+                         f"cosim knows (\"2.0\" or \"3.0\"; cosim supports {SUPPORTED})")
 
 
 @lru_cache(maxsize=64)
 def _load_cached(path_str: str, mtime_ns: int, size: int) -> FmuInfo:
     path = Path(path_str)
     check_fmu_file(path)
+    _check_fmi_version(path)
     try:
         md = read_model_description(str(path), validate=False)
     except Exception as exc:  # fmpy raises plain Exceptions on broken XML
@@ -184,31 +232,176 @@ def load_fmu_info(path: Path | str) -> FmuInfo:
 
 def platforms_in(path: Path) -> list[str]:
     """The ``binaries/<platform>`` folders present in the archive (FMI 2 and FMI 3 names)."""
-    with zipfile.ZipFile(path) as archive:
-        found = {n.split("/")[1] for n in archive.namelist()
-                 if n.startswith("binaries/") and n.count("/") >= 2 and n.split("/")[1] and not n.endswith("/") }
+    with _open_archive(path) as archive:
+        found = {n.split("/")[1] for n in _entry_names(archive)
+                 if n.startswith("binaries/") and n.count("/") >= 2 and n.split("/")[1] and not n.endswith("/")}
     return sorted(found)
 
 
 def has_sources(path: Path) -> bool:
-    with zipfile.ZipFile(path) as archive:
-        return any(n.startswith("sources/") and not n.endswith("/") for n in archive.namelist())
+    with _open_archive(path) as archive:
+        return any(n.startswith("sources/") and not n.endswith("/") for n in _entry_names(archive))
 
 
-def check_binary(info: FmuInfo) -> None:
+def binary_entry(info: FmuInfo, identifier: str | None = None) -> str:
+    """The archive entry of this platform's binary (``binaries/<platform>/<identifier><ext>``)."""
+    return f"binaries/{_platform_dir(info.fmi_version)}/{identifier or info.model_identifier}{fmpy.sharedLibraryExtension}"
+
+
+def check_binary(info: FmuInfo, identifier: str | None = None) -> None:
     """Raise if the FMU has no binary for this machine's platform."""
     platform = _platform_dir(info.fmi_version)
-    identifier = info.model_identifier
-    ext = fmpy.sharedLibraryExtension
-    expected = f"binaries/{platform}/{identifier}{ext}"
-    with zipfile.ZipFile(info.path) as archive:
-        names = set(archive.namelist())
+    expected = binary_entry(info, identifier)
+    with _open_archive(info.path) as archive:
+        names = set(_entry_names(archive))
     if expected not in names:
         present = platforms_in(info.path) or ["none"]
         hint = " (it ships sources/: rebuild it with `fmpy compile`)" if has_sources(info.path) else ""
         raise CosimError(
             f"{info.path.name} has no binary for this platform ({platform}): expected {expected}, "
             f"platforms present: {', '.join(present)}{hint}")
+
+
+# ---------------------------------------------------------------------------------------------
+# extraction
+# ---------------------------------------------------------------------------------------------
+
+def _is_link(member: zipfile.ZipInfo) -> bool:
+    return stat.S_ISLNK(member.external_attr >> 16)
+
+
+def _safe_entry(path: Path, member: zipfile.ZipInfo) -> str:
+    """The normalised relative name of an entry; refuse anything that could land outside the folder."""
+    name = member.filename.replace("\\", "/")
+    parts = [p for p in name.split("/") if p not in ("", ".")]
+    if name.startswith("/") or re.match(r"^[A-Za-z]:", name) or ".." in parts:
+        raise CosimError(f"{path.name}: archive entry {member.filename!r} points outside the FMU (an absolute path "
+                         "or '..'); refusing to extract it (re-zip the FMU with relative paths)")
+    if _is_link(member):
+        raise CosimError(f"{path.name}: archive entry {member.filename!r} is a symbolic link; cosim does not extract "
+                         "links (re-zip the FMU with the files themselves)")
+    return "/".join(parts)
+
+
+def extract_fmu(path: Path, dest: Path) -> None:
+    """Unpack an FMU archive into ``dest``: names with ``\\`` normalised, nothing outside ``dest``.
+
+    Absolute entries, ``..`` components and symbolic links are refused with a one-line error
+    (zipfile alone would silently rewrite the first two and write links as small text files).
+    """
+    root = dest.resolve()
+    try:
+        with _open_archive(path) as archive:
+            for member in archive.infolist():
+                rel = _safe_entry(path, member)
+                if not rel:
+                    continue
+                target = root / rel
+                if root not in target.parents:   # cannot happen after _safe_entry; kept as the last line of defence
+                    raise CosimError(f"{path.name}: archive entry {member.filename!r} points outside the FMU")
+                if member.is_dir() or member.filename.endswith("\\"):
+                    target.mkdir(parents=True, exist_ok=True)
+                    continue
+                target.parent.mkdir(parents=True, exist_ok=True)
+                with archive.open(member) as src, open(target, "wb") as out:
+                    shutil.copyfileobj(src, out)
+    except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, RuntimeError) as exc:
+        raise CosimError(f"{path.name}: the archive cannot be unpacked ({exc}); it is damaged or uses a zip "
+                         "feature other tools do not support (encryption, an unusual compression): re-export it") from None
+
+
+# ---------------------------------------------------------------------------------------------
+# temporary folders: our own, marked with their owner, cleaned when the owner is gone
+# ---------------------------------------------------------------------------------------------
+
+TEMP_PREFIX = "cosim-"
+#: File in each of our temporary folders: who made it (pid, process start, host).
+OWNER_MARKER = ".cosim-owner"
+_STALE_CHECKED = False
+
+
+def _process_start(pid: int) -> int | None:
+    """The process's start time in clock ticks since boot (Linux), to tell a reused pid apart."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            fields = f.read().rsplit(b")", 1)[1].split()
+        return int(fields[19])
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def _owner_alive(owner: dict) -> bool:
+    pid = owner.get("pid")
+    if not isinstance(pid, int) or pid <= 0:
+        return True   # not ours to judge
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    start = owner.get("start")
+    return start is None or _process_start(pid) in (None, start)
+
+
+def _read_owner(folder: Path) -> dict | None:
+    """The marker of one of our folders, or None if this is not (recognisably) ours."""
+    marker = folder / OWNER_MARKER
+    try:
+        st = marker.lstat()
+        if not stat.S_ISREG(st.st_mode) or st.st_size > 4096:
+            return None
+        owner = json.loads(marker.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(owner, dict) or owner.get("tool") != "cabin-cosim" or owner.get("host") != socket.gethostname():
+        return None
+    return owner
+
+
+def clean_stale_temp_dirs(tmp: Path | None = None) -> list[Path]:
+    """Remove our temporary folders left by runs whose process is gone (killed): returns what was removed.
+
+    Only directories named ``cosim-*`` owned by this user, with a marker written by cabin-cosim on
+    this host whose process no longer exists (or whose pid now belongs to a later process).
+    """
+    base = Path(tmp or tempfile.gettempdir())
+    removed = []
+    try:
+        entries = list(os.scandir(base))
+    except OSError:
+        return removed
+    uid = os.getuid() if hasattr(os, "getuid") else None
+    for entry in entries:
+        try:
+            if not entry.name.startswith(TEMP_PREFIX) or not entry.is_dir(follow_symlinks=False):
+                continue
+            if uid is not None and entry.stat(follow_symlinks=False).st_uid != uid:
+                continue
+        except OSError:
+            continue
+        owner = _read_owner(Path(entry.path))
+        if owner is not None and not _owner_alive(owner):
+            shutil.rmtree(entry.path, ignore_errors=True)
+            removed.append(Path(entry.path))
+    return removed
+
+
+def owned_temp_dir(label: str) -> Path:
+    """A new temporary folder ``cosim-<label>-*`` marked with this process as its owner.
+
+    The first call of a process also removes stale folders of earlier, killed runs.
+    """
+    global _STALE_CHECKED
+    if not _STALE_CHECKED:
+        _STALE_CHECKED = True
+        clean_stale_temp_dirs()
+    safe = re.sub(r"[^A-Za-z0-9_.-]", "_", label)[:40]
+    folder = Path(tempfile.mkdtemp(prefix=f"{TEMP_PREFIX}{safe}-"))
+    pid = os.getpid()
+    owner = {"tool": "cabin-cosim", "pid": pid, "start": _process_start(pid), "host": socket.gethostname()}
+    (folder / OWNER_MARKER).write_text(json.dumps(owner))
+    return folder
 
 
 def describe(info: FmuInfo) -> str:

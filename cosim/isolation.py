@@ -40,8 +40,8 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from .components import BUS_DTYPE, KINDS, Component
-from .errors import CosimError, SimulationError
-from .fmu import FmuInfo
+from .errors import CosimError, SimulationError, TerminationRequested
+from .fmu import FmuInfo, owned_temp_dir
 from .me import AdapterOptions, fmu_adapter
 
 log = logging.getLogger("cosim.isolation")
@@ -69,7 +69,7 @@ _child_main(sys.argv[2:])
 """
 
 CALL, STEP, READ, EXIT = 1, 2, 3, 4                      # parent -> child
-OK, RESULT, FAILED, USER_ERROR = 10, 11, 12, 13          # child -> parent
+OK, RESULT, FAILED, USER_ERROR, TERMINATED = 10, 11, 12, 13, 14   # child -> parent
 
 
 def create_component(name: str, info: FmuInfo, spec: Any) -> Component:
@@ -138,13 +138,15 @@ class IsolatedComponent(Component):
         parent_sock, child_sock = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
         self._log_file = tempfile.TemporaryFile(prefix=f"cosim-{self.name}-", suffix=".log")
         fds = (child_sock.fileno(), self._shm_file.fileno())
-        # the child extracts the FMU below a directory the parent owns, so a crashed child leaves nothing
-        self._child_tmp = tempfile.mkdtemp(prefix=f"cosim-isolated-{self.name}-")
+        # the child extracts the FMU below a directory the parent owns (and marks: a later run removes
+        # it if this one is killed), so a crashed child leaves nothing
+        self._child_tmp = str(owned_temp_dir(f"isolated-{self.name}"))
         env = {**os.environ, "TMPDIR": self._child_tmp}
+        debug = "1" if logging.getLogger("cosim").isEnabledFor(logging.DEBUG) else "0"
         try:
             self.proc = subprocess.Popen(
                 [sys.executable, "-c", _BOOT, str(Path(__file__).resolve().parent), str(fds[0]), str(fds[1]), str(size),
-                 repr(CHILD_SPIN_S)],
+                 repr(CHILD_SPIN_S), debug],
                 pass_fds=fds, stdin=subprocess.DEVNULL, stdout=self._log_file, stderr=self._log_file, env=env)
         except OSError as exc:
             raise CosimError(f"component {self.name!r}: cannot start the isolated process ({exc})") from None
@@ -242,10 +244,19 @@ class IsolatedComponent(Component):
         payload = pickle.loads(body)
         if kind == RESULT:
             return payload
+        raise self._error_of(kind, payload, t)
+
+    def _error_of(self, kind: int, payload: tuple, t: float | None) -> Exception:
+        """The exception a FAILED / USER_ERROR / TERMINATED frame from the child stands for."""
+        if kind == TERMINATED:   # the child read the outputs after the step: they are in shared memory
+            end, reason = payload
+            self.sim_time = end
+            self._dirty, self._fresh = False, True
+            return TerminationRequested(self.name, end, reason)
         message, err_time = payload
         if kind == USER_ERROR:
-            raise CosimError(message)
-        raise SimulationError(message, component=self.name, time=err_time if err_time is not None else t)
+            return CosimError(message)
+        return SimulationError(message, component=self.name, time=err_time if err_time is not None else t)
 
     def _call(self, method: str, *args, t: float | None = None, timeout: float | None = None) -> object:
         body = pickle.dumps((method, args), protocol=pickle.HIGHEST_PROTOCOL)
@@ -261,6 +272,8 @@ class IsolatedComponent(Component):
         self.sim_time = start_time
         self._spawn()
         opts = {k: getattr(self.options, k) for k in ("interface", "solver", "solver_step", "tolerance", "logging")}
+        if self.options.logging == "all":
+            logging.getLogger(f"cosim.fmu.{self.name}").setLevel(logging.DEBUG)   # its messages, replayed here
         self._call("create", self.name, str(self.info.path), opts, timeout=max(self.timeout, MIN_START_TIMEOUT))
         self._call("instantiate", start_time, stop_time, timeout=max(self.timeout, MIN_START_TIMEOUT))
 
@@ -350,10 +363,7 @@ class IsolatedComponent(Component):
         length, kind = _HEADER.unpack_from(self._reply)
         body = self._reply_view[: length - 1]
         self._recv_exact(body, f"doStep(t={t:.6g}, h={h:.6g})", t)
-        message, err_time = pickle.loads(body)
-        if kind == USER_ERROR:
-            raise CosimError(message)
-        raise SimulationError(message, component=self.name, time=err_time if err_time is not None else t)
+        raise self._error_of(kind, pickle.loads(body), t)
 
     def get_values(self, names: Iterable[str]) -> list[object]:
         return self._call("get_values", list(names), t=self.sim_time)
@@ -381,12 +391,25 @@ class IsolatedComponent(Component):
                 self.proc.wait()
         self._release()
         if self._log_file is not None:
-            if log.isEnabledFor(logging.DEBUG):   # what the child printed: FMU messages, tracebacks
-                self._log_file.seek(0)
-                for line in self._log_file.read().decode(errors="replace").splitlines():
-                    log.debug("[%s, isolated] %s", self.name, line)
+            self._replay_child_log()
             self._log_file.close()
             self._log_file = None
+
+    def _replay_child_log(self) -> None:
+        """What the child logged, on the parent's loggers at the same levels; anything else at debug level."""
+        try:
+            self._log_file.seek(0)
+            text = self._log_file.read().decode(errors="replace")
+        except (OSError, ValueError):
+            return
+        for line in text.splitlines():
+            level_name, _, rest = line.partition(" ")
+            level = logging.getLevelName(level_name)
+            name, sep, message = rest.partition(": ")
+            if isinstance(level, int) and sep and name.startswith("cosim"):
+                logging.getLogger(name).log(level, "%s (isolated)", message)
+            elif line.strip():
+                log.debug("[%s, isolated] %s", self.name, line)
 
     def _release(self) -> None:
         if self.sock is not None:
@@ -442,68 +465,76 @@ class _Child:
             np.copyto(dst, src)
         self.adapter.write_inputs()
 
-    def serve(self) -> None:
-        step = _STEP
-        read = _READ
-        ok = _HEADER.pack(1, OK)
-        buf = bytearray(1 << 16)
-        view = memoryview(buf)
-        sock = self.sock
+    def _receive(self) -> memoryview | None:
+        """The next whole request frame (length field included), or None when the parent is gone."""
+        buf, view, sock = self._buf, self._view, self.sock
+        # requests and answers alternate, so one read usually holds exactly one whole request
         clock = _time.perf_counter
+        end = clock() + CHILD_SPIN_S
         while True:
-            # requests and answers alternate, so one read usually holds exactly one whole request
-            end = clock() + CHILD_SPIN_S
-            while True:
-                try:
-                    got = sock.recv_into(buf, 0, socket.MSG_DONTWAIT)
-                    break
-                except BlockingIOError:
-                    if clock() > end:
-                        got = sock.recv_into(buf)
-                        break
-                    os.sched_yield()
-            if got == 0:
-                return
-            while got < 4:
-                k = sock.recv_into(view[got:])
-                if k == 0:
-                    return
-                got += k
-            total = struct.unpack_from("<I", buf)[0] + 4
-            if total > len(buf):   # a big pickled call: a bigger buffer, keeping what arrived
-                bigger = bytearray(total)
-                bigger[:got] = view[:got]
-                buf, view = bigger, memoryview(bigger)
-            while got < total:
-                k = sock.recv_into(view[got:total])
-                if k == 0:
-                    return
-                got += k
-            kind = buf[4]
-            body = view[_HEADER.size:total]
             try:
-                if kind == STEP:
-                    write, t, h = struct.unpack_from("<Bdd", body)
-                    a = self.adapter
-                    if write:
-                        self.write()
-                    a.do_step(t, h)
-                    a.read_outputs()
-                    self.sock.sendall(ok)
-                elif kind == READ:
-                    if body[0]:
-                        self.write()
-                    self.adapter.read_outputs()
-                    self.sock.sendall(ok)
-                elif kind == CALL:
-                    method, args = pickle.loads(bytes(body))
-                    if method in ("create", "bind"):
-                        result = getattr(self, method)(*args)
-                    else:
-                        result = getattr(self.adapter, method)(*args)
-                    self.send(RESULT, result)
-                elif kind == EXIT:
+                got = sock.recv_into(buf, 0, socket.MSG_DONTWAIT)
+                break
+            except BlockingIOError:
+                if clock() > end:
+                    got = sock.recv_into(buf)
+                    break
+                os.sched_yield()
+        while 0 < got < 4:
+            k = sock.recv_into(view[got:])
+            got = got + k if k else 0
+        if got == 0:
+            return None
+        total = struct.unpack_from("<I", buf)[0] + 4
+        if total > len(buf):   # a big pickled call: a bigger buffer, keeping what arrived
+            bigger = bytearray(total)
+            bigger[:got] = view[:got]
+            self._buf, self._view = buf, view = bigger, memoryview(bigger)
+        while got < total:
+            k = sock.recv_into(view[got:total])
+            if k == 0:
+                return None
+            got += k
+        return view[:total]
+
+    def _handle(self, kind: int, body: memoryview) -> bool:
+        """Serve one request; False for EXIT."""
+        a = self.adapter
+        if kind == STEP:
+            write, t, h = struct.unpack_from("<Bdd", body)
+            if write:
+                self.write()
+            try:
+                a.do_step(t, h)
+            except TerminationRequested:   # a clean end: the outputs after the step are valid
+                a.read_outputs()
+                raise
+            a.read_outputs()
+            self.sock.sendall(self._ok)
+        elif kind == READ:
+            if body[0]:
+                self.write()
+            a.read_outputs()
+            self.sock.sendall(self._ok)
+        elif kind == CALL:
+            method, args = pickle.loads(bytes(body))
+            target = self if method in ("create", "bind") else a
+            self.send(RESULT, getattr(target, method)(*args))
+        return kind != EXIT
+
+    def serve(self) -> None:
+        self._ok = _HEADER.pack(1, OK)
+        self._buf = bytearray(1 << 16)
+        self._view = memoryview(self._buf)
+        while True:
+            frame = self._receive()
+            if frame is None:
+                return
+            try:
+                if not self._handle(frame[4], frame[_HEADER.size:]):
                     return
+            except TerminationRequested as request:
+                self.send(TERMINATED, (request.time, request.reason))
             except SimulationError as exc:
                 self.send(FAILED, (str(exc), exc.time))
             except CosimError as exc:
@@ -517,7 +548,8 @@ class _Child:
 
 def _child_main(argv: list[str]) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's to handle
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    debug = len(argv) > 4 and argv[4] == "1"   # the parent runs with --debug: trace and log everything here too
+    logging.basicConfig(level=logging.DEBUG if debug else logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     try:   # die with the parent even when hung inside the FMU (Linux)
         import ctypes
         ctypes.CDLL(None).prctl(1, signal.SIGKILL)   # PR_SET_PDEATHSIG

@@ -40,8 +40,10 @@ from typing import Any
 
 import numpy as np
 
-from .components import Fmi2Component, Fmi3Component, _FmuComponent, fmu_component
-from .errors import CosimError
+from . import fmi
+from .components import FmuComponent, fmu_component
+from .errors import CosimError, TerminationRequested
+from .fmi import WARNING, Fmi2EventInfo
 from .fmu import FmuInfo
 
 SOLVERS = ("rk4", "cvode")
@@ -105,13 +107,12 @@ def check_options(name: str, spec: Any, info: FmuInfo) -> list[str]:
     return problems
 
 
-def fmu_adapter(name: str, info: FmuInfo, options: AdapterOptions | None = None) -> _FmuComponent:
+def fmu_adapter(name: str, info: FmuInfo, options: AdapterOptions | None = None) -> FmuComponent:
     """The in-process adapter for this FMU: co-simulation (FMI 2/3) or Model Exchange under a solver."""
     options = options or AdapterOptions()
     if chosen_interface(info, options.interface) == "cs":
         return fmu_component(name, info, logging_on=options.logging)
-    cls = Fmi3MeComponent if info.fmi_version.startswith("3") else Fmi2MeComponent
-    return cls(name, info, options)
+    return ModelExchangeComponent(name, info, options)
 
 
 class _NoInput:
@@ -122,17 +123,18 @@ class _NoInput:
         return None
 
 
-class _MeMixin:
-    """The integration and event logic shared by the FMI 2 and FMI 3 ME adapters.
+class ModelExchangeComponent(FmuComponent):
+    """A Model Exchange FMU (FMI 2 or 3) integrated by the master between communication points.
 
-    Subclasses provide ``_me_functions()`` (raw ctypes functions and argument holders) and
-    ``_update_discrete()``; everything else is version independent.
+    The FMI versions differ only in a few calls, bound once in ``_after_instantiate``
+    (discrete-state update, state counts, the boolean type of the step flags).
     """
 
-    fmi_major: int
-    _prefix: str
+    interface = "me"
 
-    def _me_init(self, options: AdapterOptions) -> None:
+    def __init__(self, name: str, info: FmuInfo, options: AdapterOptions | None = None) -> None:
+        options = options or AdapterOptions()
+        super().__init__(name, info, logging_on=options.logging)
         if options.solver not in SOLVERS:
             raise CosimError(f"component {self.name!r}: solver {options.solver!r} is not known (use rk4 or cvode)")
         self.options = options
@@ -141,10 +143,50 @@ class _MeMixin:
         self._next_event = math.inf
         self._cvode = None
         self._cvode_needs_reset = False
+        self._mode = "initialization"
+        self._pending_termination: TerminationRequested | None = None
         self.n_events = {"time": 0, "state": 0, "step": 0, "input": 0}
         self.n_substeps = 0
 
     # -- set-up ---------------------------------------------------------------------------------
+    def _after_instantiate(self) -> None:
+        p = self._prefix = f"fmi{self.fmi_major}"
+        f = self._lib.function
+        self._set_time, self._set_x, self._get_x = f(p + "SetTime"), f(p + "SetContinuousStates"), \
+            f(p + "GetContinuousStates")
+        self._get_dx = f(p + ("GetDerivatives" if self.fmi_major == 2 else "GetContinuousStateDerivatives"))
+        self._get_z, self._get_nominals = f(p + "GetEventIndicators"), f(p + "GetNominalsOfContinuousStates")
+        self._enter_event, self._enter_ct = f(p + "EnterEventMode"), f(p + "EnterContinuousTimeMode")
+        self._completed = f(p + "CompletedIntegratorStep")
+        flag = getattr(self.info.model_description.modelExchange, "needsCompletedIntegratorStep", True)
+        self._needs_completed = flag in (True, "true", "1")
+        boolean = c_int if self.fmi_major == 2 else c_bool
+        self._enter_flag, self._term_flag = boolean(0), boolean(0)
+        self._completed_refs = (byref(self._enter_flag), byref(self._term_flag))
+        md = self.info.model_description
+        if self.fmi_major == 2:
+            self._event_info = Fmi2EventInfo()
+            self._event_info_ref = byref(self._event_info)
+            self._new_discrete = f("fmi2NewDiscreteStates")
+            self._update_discrete = self._update_discrete2
+            counts = [md.numberOfContinuousStates, md.numberOfEventIndicators]
+        else:
+            self._flags = [c_bool(False) for _ in range(5)]
+            self._next_time = c_double(0.0)
+            self._update_refs = tuple(byref(b) for b in self._flags) + (byref(self._next_time),)
+            self._update = f("fmi3UpdateDiscreteStates")
+            self._update_discrete = self._update_discrete3
+            counts = [self._fmu_count(what, declared) for what, declared in
+                      (("ContinuousStates", md.numberOfContinuousStates),
+                       ("EventIndicators", md.numberOfEventIndicators))]
+        self._allocate(*counts)
+
+    def _fmu_count(self, what: str, declared: int) -> int:
+        """FMI 3: the FMU's own count (arrays may be sized by parameters); the declared one if it refuses."""
+        fn = self._lib.function(f"fmi3GetNumberOf{what}")
+        n = c_size_t(0)
+        return n.value if fn is not None and fn(self.instance, byref(n)) <= 1 else declared
+
     def _allocate(self, nx: int, nz: int) -> None:
         self.nx, self.nz = nx, nz
         arr = lambda n: np.zeros(max(1, n), np.float64)  # noqa: E731  (never a zero-length pointer)
@@ -164,34 +206,24 @@ class _MeMixin:
         self._pk = [ptr(k) for k in (self.k1, self.k2, self.k3, self.k4)]
         self._pz = ptr(self.z)
 
-    def _bind_me_functions(self) -> None:
-        f, p = self._fn, self._prefix
-        self._set_time = f[p + "SetTime"]
-        self._set_x = f[p + "SetContinuousStates"]
-        self._get_x = f[p + "GetContinuousStates"]
-        self._get_dx = f[p + ("GetDerivatives" if self.fmi_major == 2 else "GetContinuousStateDerivatives")]
-        self._get_z = f[p + "GetEventIndicators"]
-        self._get_nominals = f[p + "GetNominalsOfContinuousStates"]
-        self._enter_event = f[p + "EnterEventMode"]
-        self._enter_ct = f[p + "EnterContinuousTimeMode"]
-        self._completed = f[p + "CompletedIntegratorStep"]
-        flag = getattr(self.info.model_description.modelExchange, "needsCompletedIntegratorStep", True)
-        self._needs_completed = flag in (True, "true", "1")
-        boolean = c_int if self.fmi_major == 2 else c_bool
-        self._enter_flag, self._term_flag = boolean(0), boolean(0)
-        self._completed_refs = (byref(self._enter_flag), byref(self._term_flag))
+    def _prepare_io(self) -> None:
+        super()._prepare_io()
+        real = fmi.KIND_TYPE[self.fmi_major]["real"]
+        self._real_writes = [w for w in self._writes if w[2].endswith(real)]
 
     # -- checks ---------------------------------------------------------------------------------
-    def _status(self, status: int, function: str) -> None:
-        if status > 1:
-            self._check(status, self._prefix + function)
+    def _status(self, status: int, function: str, detail: str = "") -> None:
+        if status:
+            self._on_status(status, self._prefix + function, detail)
 
     # -- initialization -------------------------------------------------------------------------
-    def _after_exit_initialization(self) -> None:
+    def exit_initialization(self) -> None:
         """FMI 2 and 3 ME: after exiting initialization the FMU is in event mode."""
-        self._event_iteration(self.sim_time)
+        self.call(self._prefix + "ExitInitializationMode")
+        self._event_iteration(self.sim_time)   # (a terminate request here is an error: still initializing)
         self._status(self._enter_ct(self.instance), "EnterContinuousTimeMode")
         self._mode = "continuous"
+        self._state = "stepping"
         self._refresh_states()
         self._last_discrete_in = {k: self.in_buf[k].copy() for k in ("int", "bool")}
         self._last_real_in = self.in_buf["real"].copy()
@@ -204,14 +236,33 @@ class _MeMixin:
             np.greater(self.z, 0.0, out=self.zpos)
 
     # -- events ---------------------------------------------------------------------------------
+    def _update_discrete2(self) -> tuple[bool, bool, bool, bool, float]:
+        ei = self._event_info
+        self._status(self._new_discrete(self.instance, self._event_info_ref), "NewDiscreteStates")
+        return (bool(ei.newDiscreteStatesNeeded), bool(ei.terminateSimulation),
+                bool(ei.valuesOfContinuousStatesChanged), bool(ei.nextEventTimeDefined), float(ei.nextEventTime))
+
+    def _update_discrete3(self) -> tuple[bool, bool, bool, bool, float]:
+        # fmi3UpdateDiscreteStates(instance, discreteStatesNeedUpdate, terminateSimulation,
+        #   nominalsOfContinuousStatesChanged, valuesOfContinuousStatesChanged, nextEventTimeDefined, nextEventTime)
+        self._status(self._update(self.instance, *self._update_refs), "UpdateDiscreteStates")
+        need, term, _nominals, values, defined = (b.value for b in self._flags)
+        return need, term, values, defined, self._next_time.value
+
+    def _terminate_request(self, t: float) -> Exception:
+        if self._state != "stepping":
+            return self.fail(f"component {self.name!r} asked to terminate the simulation during {self._state}"
+                             f"{self._last_message()}")
+        self.sim_time = t
+        return self.termination(t)
+
     def _event_iteration(self, t: float) -> bool:
         """Iterate the discrete-state update at t; True if the continuous states were changed."""
         changed = False
         for _ in range(MAX_EVENT_ITERATIONS):
             need_more, terminate, values_changed, next_defined, next_time = self._update_discrete()
             if terminate:
-                raise self.fail(f"component {self.name!r} asked to terminate the simulation at t={t:.6g} s"
-                                f"{self._last_message()}")
+                raise self._terminate_request(t)
             changed = changed or values_changed
             self._next_event = next_time if next_defined else math.inf
             if not need_more:
@@ -232,24 +283,19 @@ class _MeMixin:
 
     # -- inputs ---------------------------------------------------------------------------------
     def write_inputs(self) -> None:
-        if getattr(self, "_mode", None) != "continuous":
+        if self._mode != "continuous":
             super().write_inputs()   # initialization mode: everything may be set
             return
         discrete_changed = any(len(self.in_buf[k]) and not np.array_equal(self.in_buf[k], self._last_discrete_in[k])
                                for k in ("int", "bool"))
         if discrete_changed:
-            # discrete inputs may only change in event mode: a change at a communication point is an event
-            self.n_events["input"] += 1
-            self._status(self._enter_event(self.instance), "EnterEventMode")
-            super().write_inputs()
-            self._event_iteration(self.sim_time)
-            self._status(self._enter_ct(self.instance), "EnterContinuousTimeMode")
-            for k in ("int", "bool"):
-                self._last_discrete_in[k][:] = self.in_buf[k]
-            self._refresh_states()
-            self._cvode_needs_reset = True
+            if not self._discrete_input_event():
+                return
         else:
-            self._write_real_inputs()
+            for fn, args, name, detail, _ in self._real_writes:
+                status = fn(*args)
+                if status:
+                    self.raise_status(status, name, detail)
         if self.solver == "cvode" and len(self._last_real_in) and \
                 not np.array_equal(self.in_buf["real"], self._last_real_in):
             self._last_real_in[:] = self.in_buf["real"]
@@ -259,8 +305,30 @@ class _MeMixin:
             self._status(self._get_z(self.instance, self._pz, self.nz), "GetEventIndicators")
             np.greater(self.z, 0.0, out=self.zpos)
 
+    def _discrete_input_event(self) -> bool:
+        """Discrete inputs may only change in event mode: a change at a communication point is an event.
+
+        False if the FMU asked to end the run there (``do_step`` then raises the request).
+        """
+        self.n_events["input"] += 1
+        self._status(self._enter_event(self.instance), "EnterEventMode")
+        super().write_inputs()
+        try:
+            self._event_iteration(self.sim_time)
+        except TerminationRequested as request:
+            self._pending_termination = request
+            return False
+        self._status(self._enter_ct(self.instance), "EnterContinuousTimeMode")
+        for k in ("int", "bool"):
+            self._last_discrete_in[k][:] = self.in_buf[k]
+        self._refresh_states()
+        self._cvode_needs_reset = True
+        return True
+
     # -- stepping -------------------------------------------------------------------------------
     def do_step(self, t: float, h: float) -> None:
+        if self._pending_termination is not None:
+            raise self._pending_termination
         t_end = t + h
         if self._dt is None:
             self._dt = h / DEFAULT_SUBSTEPS
@@ -272,10 +340,7 @@ class _MeMixin:
             te = self._next_event
             if te <= time + eps:
                 # a time event now (also one at the end of the step: outputs are read after it)
-                events_here += 1
-                if events_here > MAX_EVENTS_PER_INSTANT:
-                    raise self.fail(f"component {self.name!r}: more than {MAX_EVENTS_PER_INSTANT} events at "
-                                    f"t={time:.6g} s (nextEventTime does not advance)")
+                events_here = self._count_event(events_here, time, "time")
                 self._status(self._set_time(self.instance, time), "SetTime")
                 self._handle_event(time, "time")
                 continue
@@ -287,34 +352,54 @@ class _MeMixin:
                 events_here = 0
             time = reached
             if kind is not None:
-                events_here += 1
-                if events_here > MAX_EVENTS_PER_INSTANT:
-                    raise self.fail(f"component {self.name!r}: more than {MAX_EVENTS_PER_INSTANT} {kind} events at "
-                                    f"t={time:.6g} s (the event indicators chatter)")
+                events_here = self._count_event(events_here, time, kind)
                 self._handle_event(time, kind)
         self.sim_time = t_end
 
-    def _derivatives(self, t: float, x_ptr, k_ptr) -> int:
+    def _count_event(self, events_here: int, time: float, kind: str) -> int:
+        if events_here + 1 > MAX_EVENTS_PER_INSTANT:
+            why = "nextEventTime does not advance" if kind == "time" else "the event indicators chatter"
+            raise self.fail(f"component {self.name!r}: more than {MAX_EVENTS_PER_INSTANT} {kind} events at "
+                            f"t={time:.6g} s ({why})")
+        return events_here + 1
+
+    def _derivatives(self, t: float, x_ptr, k_ptr) -> None:
         inst = self.instance
-        return self._set_time(inst, t) | self._set_x(inst, x_ptr, self.nx) | self._get_dx(inst, k_ptr, self.nx)
+        s1 = self._set_time(inst, t)
+        s2 = self._set_x(inst, x_ptr, self.nx)
+        s3 = self._get_dx(inst, k_ptr, self.nx)
+        if s1 or s2 or s3:   # each on its own: statuses are never combined with |
+            detail = f" (t={t:.6g} s)"
+            for status, fn in ((s1, "SetTime"), (s2, "SetContinuousStates"),
+                               (s3, "GetDerivatives" if self.fmi_major == 2 else "GetContinuousStateDerivatives")):
+                self._status(status, fn, detail)
+
+    def _put(self, t: float, x_ptr) -> None:
+        """Leave the FMU at (t, x)."""
+        inst = self.instance
+        s1 = self._set_time(inst, t)
+        s2 = self._set_x(inst, x_ptr, self.nx) if self.nx else 0
+        if s1 or s2:
+            self._status(s1, "SetTime", f" (t={t:.6g} s)")
+            self._status(s2, "SetContinuousStates", f" (t={t:.6g} s)")
 
     def _rk4(self, ta: float, dt: float, x_in: np.ndarray, x_in_ptr, x_out: np.ndarray, x_out_ptr,
              finish: bool = True) -> None:
         """One classical RK4 step from (ta, x_in) to x_out; with ``finish`` the FMU is left at (ta + dt, x_out)."""
-        k1, k2, k3, k4 = self.k1, self.k2, self.k3, self.k4
+        k1, k2, k3 = self.k1, self.k2, self.k3
         p1, p2, p3, p4 = self._pk
         xs, pxs = self.xs, self._pxs
         half = 0.5 * dt
-        st = self._derivatives(ta, x_in_ptr, p1)
+        self._derivatives(ta, x_in_ptr, p1)
         np.multiply(k1, half, out=xs)
         xs += x_in
-        st |= self._derivatives(ta + half, pxs, p2)
+        self._derivatives(ta + half, pxs, p2)
         np.multiply(k2, half, out=xs)
         xs += x_in
-        st |= self._derivatives(ta + half, pxs, p3)
+        self._derivatives(ta + half, pxs, p3)
         np.multiply(k3, dt, out=xs)
         xs += x_in
-        st |= self._derivatives(ta + dt, pxs, p4)
+        self._derivatives(ta + dt, pxs, p4)
         # x_out = x_in + dt/6 (k1 + 2 k2 + 2 k3 + k4)
         if dt != self._weights_dt:
             self._weights[:] = (dt / 6.0, dt / 3.0, dt / 3.0, dt / 6.0)
@@ -322,10 +407,7 @@ class _MeMixin:
         np.dot(self._weights, self.K, out=x_out)
         x_out += x_in
         if finish:
-            inst = self.instance
-            st |= self._set_time(inst, ta + dt) | self._set_x(inst, x_out_ptr, self.nx)
-        if st > 1:
-            self._check(st, self._prefix + "GetDerivatives/SetContinuousStates", f" (t={ta:.6g} s)")
+            self._put(ta + dt, x_out_ptr)
 
     def _crossed(self) -> bool:
         """Read the indicators at the FMU's current point: has any changed domain since zpos?"""
@@ -337,8 +419,7 @@ class _MeMixin:
         st = self._completed(self.instance, 1, *self._completed_refs)
         self._status(st, "CompletedIntegratorStep")
         if self._term_flag.value:
-            raise self.fail(f"component {self.name!r} asked to terminate the simulation at t={t:.6g} s"
-                            f"{self._last_message()}")
+            raise self._terminate_request(t)
         return bool(self._enter_flag.value)
 
     def _integrate_rk4(self, ta: float, tb: float) -> tuple[float, str | None]:
@@ -360,17 +441,42 @@ class _MeMixin:
                 self._status(self._set_time(self.instance, t1), "SetTime")
             self.n_substeps += 1
             if nz and self._crossed():
+                self._check_states(t0, t1)
                 t_event = self._locate(t0, t1)
                 if self._needs_completed:
                     self._completed_step(t_event)
                 return t_event, "state"
             if self._needs_completed and self._completed_step(t1):
+                self._check_states(t0, t1)
                 return t1, "step"
+        self._check_states(ta, tb)
         return tb, None
+
+    def _check_states(self, ta: float, tb: float) -> None:
+        """A non-finite state under rk4 is almost always a substep too large for a stiff model: say so."""
+        x = self.x
+        if not x.size or math.isfinite(float(np.dot(x, x))) or np.isfinite(x).all():
+            return
+        bad = int(np.flatnonzero(~np.isfinite(x))[0])
+        names = self._state_names()
+        which = f" {names[bad]!r}" if bad < len(names) else f" number {bad}"
+        default = self.options.solver_step is None
+        raise self.fail(
+            f"component {self.name!r}: continuous state{which} became {x[bad]} between t={ta:.6g} s and "
+            f"t={tb:.6g} s under solver = \"rk4\" with substep {self._dt:.3g} s"
+            f"{' (the default: communication step / ' + str(DEFAULT_SUBSTEPS) + ')' if default else ''}; "
+            f"the model is probably too stiff for that substep: set a smaller components.{self.name}.solver_step "
+            f"(e.g. {self._dt / 10:.3g}) or solver = \"cvode\"")
+
+    def _state_names(self) -> list[str]:
+        try:
+            return [d.variable.derivative.name for d in self.info.model_description.derivatives]
+        except AttributeError:
+            return []
 
     def _locate(self, t0: float, t1: float) -> float:
         """Bisect [t0, t1] (states xa at t0) to the first domain change; leave the FMU right of it."""
-        xa, pxa, xhi, pxhi, xs = self.xa, self._pxa, self.xhi, self._pxhi, self.x
+        xa, pxa, xhi, xs = self.xa, self._pxa, self.xhi, self.x
         xhi[:] = self.x
         lo, hi = t0, t1
         tol = max(1e-12, 4 * np.finfo(float).eps * abs(t1))
@@ -388,8 +494,7 @@ class _MeMixin:
             else:
                 lo = mid
         self.x[:] = xhi
-        inst = self.instance
-        self._status(self._set_time(inst, hi) | self._set_x(inst, self._px, self.nx), "SetTime/SetContinuousStates")
+        self._put(hi, self._px)
         return hi
 
     # -- CVODE ----------------------------------------------------------------------------------
@@ -434,7 +539,8 @@ class _MeMixin:
         return solver
 
     def _cb_status(self, status: int, function: str) -> None:
-        if status > 1 and self._cb_error is None:
+        # the first bad status inside a CVODE callback is raised once CVODE has returned
+        if status > WARNING and self._cb_error is None:
             self._cb_error = (status, function)
 
     def _integrate_cvode(self, ta: float, tb: float) -> tuple[float, str | None]:
@@ -454,17 +560,14 @@ class _MeMixin:
         if self._cb_error is not None:
             status, function = self._cb_error
             self._cb_error = None
-            self._check(status, self._prefix + function)
+            self._status(status, function)
         if not state_event and abs(t_ret - tb) <= 1e-12 * max(1.0, abs(tb)):
             t_ret = tb
-        inst = self.instance
         self.n_substeps += 1
         # CVODE's last right-hand side was not necessarily at t_ret: put the FMU there
-        status = self._set_time(inst, t_ret)
+        self._put(t_ret, self._cvode.px)
         if self.nx:
-            status |= self._set_x(inst, self._cvode.px, self.nx)
             self.x[:] = self._cvode_x
-        self._status(status, "SetTime/SetContinuousStates")
         if state_event:
             if self._needs_completed:
                 self._completed_step(t_ret)
@@ -475,16 +578,8 @@ class _MeMixin:
 
     # -- metadata -------------------------------------------------------------------------------
     def provenance(self) -> dict:
-        md = self.info.model_description
-        entry = {
-            "fmu": str(self.info.path),
-            "model_name": md.modelName,
-            "fmi_version": md.fmiVersion,
-            "guid" if self.fmi_major == 2 else "instantiation_token": md.guid,
-            "generation_tool": md.generationTool,
-            "interface": "model exchange",
-            "solver": self.solver,
-        }
+        entry = super().provenance()
+        entry.update({"interface": "model exchange", "solver": self.solver})
         if self.solver == "rk4":
             entry["solver_step"] = self._dt   # None: communication step / DEFAULT_SUBSTEPS
             if self._dt is None:
@@ -494,128 +589,8 @@ class _MeMixin:
         return entry
 
 
-class Fmi2MeComponent(_MeMixin, Fmi2Component):
-    """An FMI 2.0 Model Exchange FMU integrated by the master."""
-
-    _prefix = "fmi2"
-
-    def __init__(self, name: str, info: FmuInfo, options: AdapterOptions | None = None) -> None:
-        options = options or AdapterOptions()
-        super().__init__(name, info, logging_on=options.logging)
-        self._me_init(options)
-
-    def instantiate(self, start_time: float, stop_time: float) -> None:
-        from fmpy.fmi2 import FMU2Model, fmi2EventInfo
-
-        md = self.info.model_description
-        self._open(FMU2Model, md.modelExchange.modelIdentifier)
-
-        # the process-wide callbacks: a per-instance logger would leave fmpy's proxy dangling
-        from .components import _fmi2_callbacks, register_fmi2_instance
-        callbacks = _fmi2_callbacks()
-        register_fmi2_instance(self)
-        self._callbacks = callbacks
-        try:
-            self.fmu.instantiate(callbacks=callbacks, loggingOn=self.logging_on)
-        except Exception as exc:
-            raise self.fail(f"component {self.name!r}: fmi2Instantiate (Model Exchange) failed"
-                            f"{self._last_message()} ({exc})") from exc
-        self.instance = self.fmu.component
-        self._state = "instantiated"
-        # the co-simulation adapter's I/O set-up looks up fmi2DoStep, which an ME FMU does not have
-        self._fn = dict(self.fmu._functions)
-        self._fn.setdefault("fmi2DoStep", None)
-        self._check(self._fn["fmi2SetupExperiment"](self.instance, 0, 0.0, start_time, 1, stop_time),
-                    "fmi2SetupExperiment")
-        self.sim_time = start_time
-        self._event_info = fmi2EventInfo()
-        self._event_info_ref = byref(self._event_info)
-        self._new_discrete = self._fn["fmi2NewDiscreteStates"]
-        self._bind_me_functions()
-        self._allocate(md.numberOfContinuousStates, md.numberOfEventIndicators)
-
-    def _update_discrete(self):
-        ei = self._event_info
-        self._status(self._new_discrete(self.instance, self._event_info_ref), "NewDiscreteStates")
-        return (bool(ei.newDiscreteStatesNeeded), bool(ei.terminateSimulation),
-                bool(ei.valuesOfContinuousStatesChanged), bool(ei.nextEventTimeDefined), float(ei.nextEventTime))
-
-    def exit_initialization(self) -> None:
-        super().exit_initialization()
-        self._after_exit_initialization()
-
-    def _write_real_inputs(self) -> None:
-        inst = self.instance
-        for fn, vrs, n, p, kind in self._writes:
-            if kind == "real":
-                status = fn(inst, vrs, n, p)
-                if status > 1:
-                    self._check(status, "fmi2SetReal", f" ({', '.join(v.name for v in self.in_vars[kind])})")
-
-
-class Fmi3MeComponent(_MeMixin, Fmi3Component):
-    """An FMI 3.0 Model Exchange FMU integrated by the master."""
-
-    _prefix = "fmi3"
-
-    def __init__(self, name: str, info: FmuInfo, options: AdapterOptions | None = None) -> None:
-        options = options or AdapterOptions()
-        super().__init__(name, info, logging_on=options.logging)
-        self._me_init(options)
-
-    def instantiate(self, start_time: float, stop_time: float) -> None:
-        from fmpy.fmi3 import FMU3Model
-
-        md = self.info.model_description
-        self._open(FMU3Model, md.modelExchange.modelIdentifier)
-        try:
-            self.fmu.instantiate(loggingOn=self.logging_on, logMessage=self._fmi3_log)
-        except Exception as exc:
-            raise self.fail(f"component {self.name!r}: fmi3InstantiateModelExchange failed"
-                            f"{self._last_message()} ({exc})") from exc
-        self.instance = self.fmu.component
-        self._fn = dict(self.fmu._functions)
-        self._state = "instantiated"
-        self._start_time = start_time
-        self._stop_time = stop_time
-        self.sim_time = start_time
-        # used by the co-simulation adapter's I/O set-up (its fmi3DoStep arguments)
-        self._event_needed = c_bool(False)
-        self._terminate_flag = c_bool(False)
-        self._early_return = c_bool(False)
-        self._last_time = c_double(0.0)
-        self._flags = [c_bool(False) for _ in range(5)]
-        self._next_time = c_double(0.0)
-        self._update_refs = tuple(byref(b) for b in self._flags) + (byref(self._next_time),)
-        self._update = self._fn["fmi3UpdateDiscreteStates"]
-        self._bind_me_functions()
-        counts = []
-        for what, declared in (("ContinuousStates", md.numberOfContinuousStates),
-                               ("EventIndicators", md.numberOfEventIndicators)):
-            n = c_size_t(0)
-            status = self._fn[f"fmi3GetNumberOf{what}"](self.instance, byref(n))
-            # the FMU's own count (arrays may be sized by parameters); the declared one if it refuses
-            counts.append(n.value if status <= 1 else declared)
-        self._allocate(*counts)
-
-    def _update_discrete(self):
-        # fmi3UpdateDiscreteStates(instance, discreteStatesNeedUpdate, terminateSimulation,
-        #   nominalsOfContinuousStatesChanged, valuesOfContinuousStatesChanged, nextEventTimeDefined, nextEventTime)
-        self._status(self._update(self.instance, *self._update_refs), "UpdateDiscreteStates")
-        need, term, _nominals, values, defined = (b.value for b in self._flags)
-        return need, term, values, defined, self._next_time.value
-
-    def exit_initialization(self) -> None:
-        super().exit_initialization()
-        self._after_exit_initialization()
-
-    def _write_real_inputs(self) -> None:
-        inst = self.instance
-        for fn, vrs, n, p, kind in self._writes:
-            if kind == "real":
-                status = fn(inst, vrs, n, p, n)
-                if status > 1:
-                    self._check(status, "fmi3SetFloat64", f" ({', '.join(v.name for v in self.in_vars[kind])})")
+#: the names of the earlier per-version classes
+Fmi2MeComponent = Fmi3MeComponent = ModelExchangeComponent
 
 
 def parse_adapter_keys(name: str, table: dict, spec: Any, problems: list[str]) -> None:

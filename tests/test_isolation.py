@@ -45,7 +45,7 @@ CASES = {
     "hang": ("crashy", 2, 1.0, ["did not return within the watchdog time of 1 s", "doStep from t=0.5 s",
                                 "components.bad.timeout"], 0.5),
     "exit": ("crashy", 3, 10.0, ["exited with code 3", "doStep from t=0.5 s"], 0.5),
-    "error_status": ("faulty", 0, 10.0, ["fmi2DoStep", "returned Discard", "deliberate failure"], 0.5),
+    "error_status": ("faulty", 0, 10.0, ["fmi2DoStep", "returned Fatal", "deliberate failure"], 0.5),
     "nan_output": ("faulty", 1, 10.0, ["output bad.y became nan at t=0.51 s"], 0.51),
 }
 

@@ -1,7 +1,9 @@
-"""Deliberately faulty test FMU (FMI 2.0 CS, pythonfmu): fails at ``fail_time`` in one of two ways.
+"""Deliberately faulty test FMU (FMI 2.0 CS, pythonfmu): fails at ``fail_time`` in one of three ways.
 
-mode 0: doStep returns an error status; mode 1: output ``y`` turns NaN. Also has an Integer
-output ``count`` (steps taken) for type-mismatch tests.
+mode 0: doStep returns an error status (pythonfmu: fmi2Fatal, the step raises); mode 1: output ``y`` turns NaN;
+mode 2: doStep asks to end the simulation (pythonfmu: the step returns False, so fmi2DoStep returns
+Discard with fmi2Terminated = true). Also has an Integer output ``count`` (steps taken) for
+type-mismatch tests.
 """
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
@@ -26,6 +28,9 @@ class faulty(Fmi2Slave):
         if current_time + step_size > self.fail_time + 1e-12:
             if self.mode == 0:
                 self.log("deliberate failure: fail_time reached", Fmi2Status.error)
+                raise RuntimeError("deliberate failure: fail_time reached")
+            if self.mode == 2:
+                self.log("deliberate stop: fail_time reached", Fmi2Status.warning)
                 return False
             self.y = float("nan")
             return True

@@ -1,7 +1,8 @@
-"""Deliberately faulty test FMU (FMI 2.0 CS, pythonfmu): fails at ``fail_time`` in one of two ways.
+"""Deliberately faulty test FMU (FMI 2.0 CS, pythonfmu): fails at ``fail_time`` in one of three ways.
 
-mode 0: doStep returns an error status; mode 1: output ``y`` turns NaN. Real outputs only,
-so the compiled stepping loop runs it.
+mode 0: doStep returns an error status (pythonfmu: fmi2Fatal, the step raises); mode 1: output ``y``
+turns NaN; mode 2: doStep asks to end the simulation (Discard with fmi2Terminated). Real outputs
+only, so the compiled stepping loop runs it.
 """
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
@@ -21,8 +22,11 @@ class faulty_real(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         if current_time + step_size > self.fail_time + 1e-12:
-            if self.mode == 0:
+            if self.mode == 0:   # an error status (pythonfmu: fmi2Fatal when the step raises)
                 self.log("deliberate failure: fail_time reached", Fmi2Status.error)
+                raise RuntimeError("deliberate failure: fail_time reached")
+            if self.mode == 2:   # a terminate request (pythonfmu: Discard with fmi2Terminated when it returns False)
+                self.log("deliberate stop: fail_time reached", Fmi2Status.warning)
                 return False
             self.y = float("nan")
             return True
