@@ -274,6 +274,7 @@ class FmuComponent(Component):
         self._failed = 0        # severity of a failing status: 3 Error (only freeing allowed), 4 Fatal (nothing)
         self._warned: set[str] = set()
         self._start_time = self._stop_time = 0.0
+        self._saved_level: int | None = None
 
     def _interface_description(self):
         md = self.info.model_description
@@ -372,11 +373,12 @@ class FmuComponent(Component):
         self._load()
         self._start_time, self._stop_time = start_time, stop_time
         self.sim_time = start_time
-        debug = self._logger.isEnabledFor(logging.DEBUG)
+        debug = log.isEnabledFor(logging.DEBUG)   # --debug
         declared = [c.name for c in self.info.model_description.logCategories]
         logging_on, categories, threshold = fmi.log_plan(self.logging_on, declared, debug)
-        if self.logging_on == "all":
-            self._logger.setLevel(logging.DEBUG)   # the user asked for this FMU's every message
+        if self.logging_on == "all":   # the user asked for this FMU's every message: show them (until terminate)
+            self._saved_level = self._logger.level
+            self._logger.setLevel(logging.DEBUG)
         self._log = LogChannel(self._on_message, threshold)
         function, args = self._instantiate_args(logging_on)
         inst = self._lib.function(function)(*args)
@@ -528,6 +530,8 @@ class FmuComponent(Component):
             self.instance = None
             if self._log is not None:
                 self._log.close()
+            if self._saved_level is not None:
+                self._logger.setLevel(self._saved_level)
             if self._unzip_dir is not None:
                 shutil.rmtree(self._unzip_dir, ignore_errors=True)
 

@@ -56,7 +56,6 @@ MAX_EVENT_ITERATIONS = 100
 #: at most this many events at one instant (an event chattering in place would never advance).
 MAX_EVENTS_PER_INSTANT = 100
 
-
 @dataclass(frozen=True)
 class AdapterOptions:
     """How an FMU is wrapped: which interface, and for Model Exchange, which integrator."""
@@ -121,6 +120,11 @@ class _NoInput:
     @staticmethod
     def apply(t: float) -> None:
         return None
+
+
+#: a continuous state beyond this magnitude has diverged (no physical state gets near it, and its
+#: square would overflow the master's finiteness check).
+DIVERGED = 1e150
 
 
 class ModelExchangeComponent(FmuComponent):
@@ -329,9 +333,15 @@ class ModelExchangeComponent(FmuComponent):
     def do_step(self, t: float, h: float) -> None:
         if self._pending_termination is not None:
             raise self._pending_termination
-        t_end = t + h
         if self._dt is None:
             self._dt = h / DEFAULT_SUBSTEPS
+        # a diverging state is reported by _check_states in words, not by numpy's overflow warnings
+        with np.errstate(over="ignore", invalid="ignore"):
+            self._advance(t, t + h)
+        self.sim_time = t + h
+
+    def _advance(self, t: float, t_end: float) -> None:
+        """Integrate from t to t_end, handling every time, state and step event on the way."""
         eps = 1e-12 * max(1.0, abs(t_end))
         time = t
         events_here = 0
@@ -354,7 +364,6 @@ class ModelExchangeComponent(FmuComponent):
             if kind is not None:
                 events_here = self._count_event(events_here, time, kind)
                 self._handle_event(time, kind)
-        self.sim_time = t_end
 
     def _count_event(self, events_here: int, time: float, kind: str) -> int:
         if events_here + 1 > MAX_EVENTS_PER_INSTANT:
@@ -453,16 +462,21 @@ class ModelExchangeComponent(FmuComponent):
         return tb, None
 
     def _check_states(self, ta: float, tb: float) -> None:
-        """A non-finite state under rk4 is almost always a substep too large for a stiff model: say so."""
+        """A diverging state under rk4 is almost always a substep too large for a stiff model: say so."""
         x = self.x
-        if not x.size or math.isfinite(float(np.dot(x, x))) or np.isfinite(x).all():
+        if not x.size:
             return
-        bad = int(np.flatnonzero(~np.isfinite(x))[0])
+        lo, hi = float(x.min()), float(x.max())   # (NaN propagates through both)
+        if -DIVERGED < lo and hi < DIVERGED:
+            return
+        bad = int(np.flatnonzero(~(np.abs(x) < DIVERGED))[0])
         names = self._state_names()
         which = f" {names[bad]!r}" if bad < len(names) else f" number {bad}"
+        value = x[bad]
+        became = f"became {value}" if not math.isfinite(value) else f"reached {value:.3g} (it diverges)"
         default = self.options.solver_step is None
         raise self.fail(
-            f"component {self.name!r}: continuous state{which} became {x[bad]} between t={ta:.6g} s and "
+            f"component {self.name!r}: continuous state{which} {became} between t={ta:.6g} s and "
             f"t={tb:.6g} s under solver = \"rk4\" with substep {self._dt:.3g} s"
             f"{' (the default: communication step / ' + str(DEFAULT_SUBSTEPS) + ')' if default else ''}; "
             f"the model is probably too stiff for that substep: set a smaller components.{self.name}.solver_step "
