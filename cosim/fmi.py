@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import ctypes
 import logging
+import sys
 import time
 import weakref
 from ctypes import (POINTER, CFUNCTYPE, Structure, c_bool, c_char, c_char_p, c_double, c_float, c_int,
@@ -216,17 +217,52 @@ def _libc():
 _LIBC = None
 
 
+#: ELF e_machine numbers of common processors, for messages
+_MACHINES = {3: "x86 (32-bit)", 8: "MIPS", 20: "PowerPC", 21: "PowerPC 64", 40: "ARM (32-bit)", 62: "x86-64",
+             183: "AArch64 (ARM 64-bit)", 243: "RISC-V"}
+
+
+def _binary_kind(path: Path) -> tuple[str, int | None]:
+    """("elf", machine) / ("windows", None) / ("macos", None) / ("other", None) from a file's first bytes."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(20)
+    except OSError:
+        return "other", None
+    if head[:4] == b"\x7fELF" and len(head) >= 20:
+        return "elf", int.from_bytes(head[18:20], "little" if head[5] == 1 else "big")
+    if head[:2] == b"MZ":
+        return "windows", None
+    if head[:4] in (b"\xcf\xfa\xed\xfe", b"\xce\xfa\xed\xfe", b"\xca\xfe\xba\xbe"):
+        return "macos", None
+    return "other", None
+
+
+def _architecture_hint(binary: Path) -> str:
+    kind, machine = _binary_kind(binary)
+    if kind == "windows":
+        return "it is a Windows DLL"
+    if kind == "macos":
+        return "it is a macOS library"
+    own_kind, own = _binary_kind(Path(sys.executable))
+    if kind == "elf" and own_kind == "elf" and machine != own:
+        return (f"it is built for another processor: {_MACHINES.get(machine, f'ELF machine {machine}')}, "
+                f"this machine is {_MACHINES.get(own, f'ELF machine {own}')}")
+    return ""
+
+
 def _load_hint(text: str, binary: Path) -> str:
-    """A plain-words reason for a dlopen failure, from dlerror's text."""
+    """A plain-words reason for a dlopen failure, from dlerror's text (and the file's header)."""
     if "invalid ELF header" in text or "file too short" in text or "not a dynamic executable" in text:
-        return "the file is not a shared library for this platform (damaged, or built for another system)"
+        return _architecture_hint(binary) or \
+            "the file is not a shared library for this platform (damaged, or built for another system)"
     if "wrong ELF class" in text:
         return "it is built for a 32-bit/64-bit system other than this one"
-    if "machine" in text.lower() or "architecture" in text.lower():
-        return "it is built for another processor architecture"
     if "cannot open shared object file" in text:
         missing = text.split(":")[0].strip()
-        if missing and Path(missing).name != binary.name:
+        if missing and Path(missing).name == binary.name:   # glibc's words for a binary of another processor
+            return _architecture_hint(binary)
+        if missing:
             if (binary.parent / missing).exists():
                 return (f"a library it needs, {missing}, is in the same binaries folder but the binary does not "
                         "look there (rebuild it with -Wl,-rpath,'$ORIGIN')")

@@ -1,8 +1,9 @@
 """Model Exchange FMUs (FMI 2.0 and 3.0) integrated by the master: accuracy, events, options.
 
 FMUs: me_ball.c compiled here as FMI 2.0 and FMI 3.0 ME (bouncing ball with a state event, a
-first-order lag, a ramp started by a time event, optional step events), and a damped oscillator
-exported by CasADi's DaeBuilder as FMI 3.0 ME (a third-party exporter).
+first-order lag, a ramp started by a time event, optional step events), a damped oscillator
+exported by CasADi's DaeBuilder as FMI 3.0 ME (a third-party exporter), and me_stiff.c
+(x' = -1e4 (x - u), too stiff for rk4's default substep).
 """
 
 from __future__ import annotations
@@ -26,6 +27,10 @@ HERE = Path(__file__).resolve().parent
 _spec = importlib.util.spec_from_file_location("me_build", HERE / "fmus" / "me_build.py")
 me_build = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(me_build)
+_spec = importlib.util.spec_from_file_location("c_fmu", HERE / "fmus" / "c_fmu.py")
+c_fmu = importlib.util.module_from_spec(_spec)
+sys.modules["c_fmu"] = c_fmu
+_spec.loader.exec_module(c_fmu)
 
 G, E, H0 = 9.81, 0.7, 1.0
 T_SWITCH = 0.3337
@@ -244,3 +249,32 @@ def test_discrete_input_change_is_an_event(tmp_path, me_fmus, version):
     exact = np.where(t <= 0.5, 1 - np.exp(-t / 0.1), 3 + (x05 - 3) * np.exp(-(t - 0.5) / 0.1))
     assert np.max(np.abs(df["m.x"].to_numpy() - exact)) < 1e-6
     assert plant.n_events["input"] == 1
+
+
+# ---- stiff models ------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def stiff_fmus(tmp_path_factory) -> dict[int, Path]:
+    dest = tmp_path_factory.mktemp("stiff")
+    return {v: c_fmu.build_stiff(dest, v) for v in (2, 3)}
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_stiff_model_under_rk4_says_which_substep_and_what_to_do(tmp_path, stiff_fmus, version):
+    """x' = -1e4 (x - u): rk4 with the default 1 ms substep diverges; the error names the fixes, which work."""
+    inputs = '[[inputs]]\nconstant = 0.5\nto = "m.u"'
+    proc = cosim_cli("run", system(tmp_path, stiff_fmus[version], stop=1.0, inputs=inputs).name, "--out", "o",
+                     cwd=tmp_path)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr   # no numpy overflow warnings either
+    for needle in ("component 'm'", "continuous state 'x'", "solver = \"rk4\" with substep 0.001 s",
+                   "(the default: communication step / 10)", "smaller components.m.solver_step", "solver = \"cvode\"",
+                   "marked incomplete"):
+        assert needle in lines[0], (needle, lines[0])
+    # both suggestions give the exact solution x = u + (1 - u) exp(-1e4 t)
+    for i, extra in enumerate(("solver_step = 1e-4", 'solver = "cvode"')):
+        df = run_cli(system(tmp_path, stiff_fmus[version], stop=1.0, inputs=inputs, extra=extra, name=f"f{i}.toml"),
+                     f"f{i}")
+        t = df["time"].to_numpy()
+        assert np.max(np.abs(df["m.x"] - (0.5 + 0.5 * np.exp(-1e4 * t)))) < 1e-5, extra
