@@ -276,6 +276,19 @@ class FmuComponent(Component):
         self._start_time = self._stop_time = 0.0
         self._saved_level: int | None = None
 
+    @property
+    def lib(self) -> FmiLibrary:
+        """The loaded binary (after ``instantiate``)."""
+        if self._lib is None:
+            raise CosimError(f"component {self.name!r}: not instantiated")
+        return self._lib
+
+    @property
+    def log_channel(self) -> LogChannel:
+        if self._log is None:
+            raise CosimError(f"component {self.name!r}: not instantiated")
+        return self._log
+
     def _interface_description(self):
         md = self.info.model_description
         return md.coSimulation if self.interface == "cs" else md.modelExchange
@@ -283,7 +296,7 @@ class FmuComponent(Component):
     # -- FMI calls ------------------------------------------------------------------------------
     def call(self, function: str, *args, detail: str = "") -> int:
         """One FMI call outside the hot path on this instance; a non-OK status is acted on (raise_status)."""
-        status = self._lib.function(function)(self.instance, *args)
+        status = self.lib.function(function)(self.instance, *args)
         if status:
             self.raise_status(status, function, detail)
         return status
@@ -316,10 +329,10 @@ class FmuComponent(Component):
     def _fmi2_termination(self, t0: float, t1: float | None) -> TerminationRequested | None:
         """After fmi2DoStep returned Discard: the FMU's request to end the run, if that is what it means."""
         flag, reached = c_int(0), c_double(math.nan)
-        get_bool = self._lib.function("fmi2GetBooleanStatus")
+        get_bool = self.lib.function("fmi2GetBooleanStatus")
         if get_bool is None or get_bool(self.instance, 3, byref(flag)) != OK or not flag.value:   # fmi2Terminated
             return None
-        get_real = self._lib.function("fmi2GetRealStatus")
+        get_real = self.lib.function("fmi2GetRealStatus")
         end = t0 if t1 is None else t1
         if get_real is not None and get_real(self.instance, 2, byref(reached)) == OK:   # fmi2LastSuccessfulTime
             if math.isfinite(reached.value) and t0 <= reached.value <= (math.inf if t1 is None else t1):
@@ -335,7 +348,7 @@ class FmuComponent(Component):
         text = self.last_log_message()
         if not text:
             return ""
-        n = self._log.counts[0]
+        n = self.log_channel.counts[0]
         before = [t for number, status, t in self._recent if status >= fmi.ERROR and n - 2 <= number < n and t != text]
         return ": " + "; ".join(before[-1:] + [text])
 
@@ -343,7 +356,7 @@ class FmuComponent(Component):
     def _on_message(self, status: int, category: str, text: str) -> None:
         text = " ".join(text.split())
         self.messages.append(text)
-        self._recent.append((self._log.counts[0], status, text))
+        self._recent.append((self.log_channel.counts[0], status, text))
         # errors are repeated in the SimulationError message, so by default they are not printed twice
         level = logging.INFO if status >= DISCARD else logging.WARNING if status == WARNING else logging.DEBUG
         self._logger.log(level, "[%s] %s: %s", self.name, category, text)
@@ -351,7 +364,7 @@ class FmuComponent(Component):
     def _set_log_categories(self, categories: list[str] | None) -> None:
         if not categories:
             return
-        fn = self._lib.function(f"fmi{self.fmi_major}SetDebugLogging")
+        fn = self.lib.function(f"fmi{self.fmi_major}SetDebugLogging")
         if fn is None:
             return
         arr = (fmi.c_char_p * len(categories))(*[c.encode() for c in categories])
@@ -367,7 +380,7 @@ class FmuComponent(Component):
         entry = binary_entry(self.info, self.identifier)
         self._lib = FmiLibrary(self._unzip_dir / entry, self.fmi_major, fmu_name=self.info.path.name, entry=entry,
                                platforms=platforms_in(self.info.path), owner=self.name)
-        self._lib.require(self.interface)
+        self.lib.require(self.interface)
 
     def instantiate(self, start_time: float, stop_time: float) -> None:
         self._load()
@@ -381,7 +394,7 @@ class FmuComponent(Component):
             self._logger.setLevel(logging.DEBUG)
         self._log = LogChannel(self._on_message, threshold)
         function, args = self._instantiate_args(logging_on)
-        inst = self._lib.function(function)(*args)
+        inst = self.lib.function(function)(*args)
         if not inst:
             raise self.fail(f"component {self.name!r}: {function} failed (returned NULL){self._last_message()}")
         self.instance = inst
@@ -393,17 +406,18 @@ class FmuComponent(Component):
 
     def _instantiate_args(self, logging_on: bool) -> tuple[str, tuple]:
         name, token = self.name.encode(), self.info.token.encode()
+        assert self._unzip_dir is not None
         resources = self._unzip_dir / "resources"
         if self.fmi_major == 2:
             kind = 1 if self.interface == "cs" else 0   # fmi2CoSimulation / fmi2ModelExchange
             return "fmi2Instantiate", (name, kind, token, resources.as_uri().encode(),
-                                       byref(self._log.fmi2_callbacks), False, logging_on)
+                                       byref(self.log_channel.fmi2_callbacks), False, logging_on)
         path = (str(resources) + os.sep).encode()
         if self.interface == "cs":
             return "fmi3InstantiateCoSimulation", (name, token, path, False, logging_on, False, False, None, 0,
-                                                   self._log.address, self._log.fmi3_logger, None)
-        return "fmi3InstantiateModelExchange", (name, token, path, False, logging_on, self._log.address,
-                                                self._log.fmi3_logger)
+                                                   self.log_channel.address, self.log_channel.fmi3_logger, None)
+        return "fmi3InstantiateModelExchange", (name, token, path, False, logging_on, self.log_channel.address,
+                                                self.log_channel.fmi3_logger)
 
     def _after_instantiate(self) -> None:
         """Hook: per-interface set-up once the instance exists."""
@@ -459,7 +473,7 @@ class FmuComponent(Component):
             else:
                 ptr = buf.ctypes.data_as(POINTER(fmi.TYPES[major][fmi_type]))
             extra = (len(vs),) if major == 3 else ()
-            calls.append(IoCall(self._lib.function(name), (self.instance, _vr_array(vs), len(vs), ptr, *extra),
+            calls.append(IoCall(self.lib.function(name), (self.instance, _vr_array(vs), len(vs), ptr, *extra),
                                 name, f" ({', '.join(v.name for v in vs)})", convert, kind))
         return calls
 
@@ -522,7 +536,7 @@ class FmuComponent(Component):
                     for function in ([p + "Terminate"] if self._state == "stepping" and not self._failed else []) \
                             + [p + "FreeInstance"]:
                         try:   # terminating a failed FMU may fail again; free it anyway
-                            self._lib.function(function)(self.instance)
+                            self.lib.function(function)(self.instance)
                         except Exception:
                             pass
                 self._lib.close()
@@ -558,7 +572,7 @@ class FmuComponent(Component):
             self.raise_status(status, function, what)
 
 
-def _to_c(fmi_type: str, value: object) -> object:
+def _to_c(fmi_type: str, value: Any) -> object:
     if fmi_type in ("Real", "Float64", "Float32"):
         return float(value)
     if fmi_type == "Boolean":
@@ -595,7 +609,7 @@ class Fmi2Component(CoSimComponent):
     """FMI 2.0 co-simulation."""
 
     def _after_instantiate(self) -> None:
-        self._do_step_fn = self._lib.function("fmi2DoStep")
+        self._do_step_fn = self.lib.function("fmi2DoStep")
 
     def do_step(self, t: float, h: float) -> None:
         status = self._do_step_fn(self.instance, t, h, 1)
@@ -615,7 +629,7 @@ class Fmi3Component(CoSimComponent):
     """FMI 3.0 co-simulation (no event mode, no early return)."""
 
     def _after_instantiate(self) -> None:
-        self._do_step_fn = self._lib.function("fmi3DoStep")
+        self._do_step_fn = self.lib.function("fmi3DoStep")
         self._event_needed, self._terminate_flag, self._early_return = c_bool(False), c_bool(False), c_bool(False)
         self._last_time = c_double(0.0)
         self._step_refs = (byref(self._event_needed), byref(self._terminate_flag), byref(self._early_return),

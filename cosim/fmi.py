@@ -245,7 +245,7 @@ def _architecture_hint(binary: Path) -> str:
     if kind == "macos":
         return "it is a macOS library"
     own_kind, own = _binary_kind(Path(sys.executable))
-    if kind == "elf" and own_kind == "elf" and machine != own:
+    if kind == "elf" and own_kind == "elf" and machine is not None and own is not None and machine != own:
         return (f"it is built for another processor: {_MACHINES.get(machine, f'ELF machine {machine}')}, "
                 f"this machine is {_MACHINES.get(own, f'ELF machine {own}')}")
     return ""

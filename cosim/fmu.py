@@ -366,7 +366,7 @@ def clean_stale_temp_dirs(tmp: Path | None = None) -> list[Path]:
     this host whose process no longer exists (or whose pid now belongs to a later process).
     """
     base = Path(tmp or tempfile.gettempdir())
-    removed = []
+    removed: list[Path] = []
     try:
         entries = list(os.scandir(base))
     except OSError:

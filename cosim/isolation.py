@@ -126,7 +126,7 @@ class IsolatedComponent(Component):
         self._frame = bytearray(_STEP.size)
         self._reply = bytearray(1 << 16)
         self._reply_view = memoryview(self._reply)
-        self._log_file = None
+        self._log_file: Any = None
 
     # -- the child ------------------------------------------------------------------------------
     def _spawn(self) -> None:
@@ -440,6 +440,9 @@ class _Child:
         self.shm = mmap.mmap(shm_fd, size)
         self.adapter: Component | None = None
         self.in_shm: dict[str, np.ndarray] = {}
+        self._ok = _HEADER.pack(1, OK)
+        self._buf = bytearray(1 << 16)
+        self._view = memoryview(self._buf)
 
     def send(self, kind: int, payload: object = None) -> None:
         body = b"" if kind == OK else pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
@@ -499,7 +502,7 @@ class _Child:
 
     def _handle(self, kind: int, body: memoryview) -> bool:
         """Serve one request; False for EXIT."""
-        a = self.adapter
+        a: Any = self.adapter
         if kind == STEP:
             write, t, h = struct.unpack_from("<Bdd", body)
             if write:
@@ -523,9 +526,6 @@ class _Child:
         return kind != EXIT
 
     def serve(self) -> None:
-        self._ok = _HEADER.pack(1, OK)
-        self._buf = bytearray(1 << 16)
-        self._view = memoryview(self._buf)
         while True:
             frame = self._receive()
             if frame is None:

@@ -143,9 +143,10 @@ class ModelExchangeComponent(FmuComponent):
             raise CosimError(f"component {self.name!r}: solver {options.solver!r} is not known (use rk4 or cvode)")
         self.options = options
         self.solver = options.solver
-        self._dt = options.solver_step
+        self._dt: float = options.solver_step or 0.0   # 0: communication step / DEFAULT_SUBSTEPS, set at the first step
         self._next_event = math.inf
-        self._cvode = None
+        self._cvode: Any = None
+        self._cb_error: tuple[int, str] | None = None
         self._cvode_needs_reset = False
         self._mode = "initialization"
         self._pending_termination: TerminationRequested | None = None
@@ -155,7 +156,7 @@ class ModelExchangeComponent(FmuComponent):
     # -- set-up ---------------------------------------------------------------------------------
     def _after_instantiate(self) -> None:
         p = self._prefix = f"fmi{self.fmi_major}"
-        f = self._lib.function
+        f = self.lib.function
         self._set_time, self._set_x, self._get_x = f(p + "SetTime"), f(p + "SetContinuousStates"), \
             f(p + "GetContinuousStates")
         self._get_dx = f(p + ("GetDerivatives" if self.fmi_major == 2 else "GetContinuousStateDerivatives"))
@@ -187,7 +188,7 @@ class ModelExchangeComponent(FmuComponent):
 
     def _fmu_count(self, what: str, declared: int) -> int:
         """FMI 3: the FMU's own count (arrays may be sized by parameters); the declared one if it refuses."""
-        fn = self._lib.function(f"fmi3GetNumberOf{what}")
+        fn = self.lib.function(f"fmi3GetNumberOf{what}")
         n = c_size_t(0)
         return n.value if fn is not None and fn(self.instance, byref(n)) <= 1 else declared
 
@@ -198,7 +199,7 @@ class ModelExchangeComponent(FmuComponent):
         self.K = np.zeros((4, max(1, nx)), np.float64)          # RK4 stage derivatives k1..k4 as rows
         self.k1, self.k2, self.k3, self.k4 = self.K
         self._weights = np.zeros(4, np.float64)
-        self._weights_dt = None
+        self._weights_dt: float | None = None
         self.z, self.zpos, self.ztmp = arr(nz), np.zeros(max(1, nz), np.bool_), np.zeros(max(1, nz), np.bool_)
         if nx == 0:
             self.x, self.xa, self.xs, self.xhi = (a[:0] for a in (self.x, self.xa, self.xs, self.xhi))
@@ -333,7 +334,7 @@ class ModelExchangeComponent(FmuComponent):
     def do_step(self, t: float, h: float) -> None:
         if self._pending_termination is not None:
             raise self._pending_termination
-        if self._dt is None:
+        if not self._dt:
             self._dt = h / DEFAULT_SUBSTEPS
         # a diverging state is reported by _check_states in words, not by numpy's overflow warnings
         with np.errstate(over="ignore", invalid="ignore"):
@@ -595,8 +596,8 @@ class ModelExchangeComponent(FmuComponent):
         entry = super().provenance()
         entry.update({"interface": "model exchange", "solver": self.solver})
         if self.solver == "rk4":
-            entry["solver_step"] = self._dt   # None: communication step / DEFAULT_SUBSTEPS
-            if self._dt is None:
+            entry["solver_step"] = self._dt or None   # None: communication step / DEFAULT_SUBSTEPS
+            if not self._dt:
                 entry["substeps_per_step"] = DEFAULT_SUBSTEPS
         else:
             entry["tolerance"] = self.options.tolerance
