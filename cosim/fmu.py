@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import re
@@ -179,7 +180,7 @@ def _check_fmi_version(path: Path) -> None:
     try:
         with _open_archive(path) as archive:
             data = archive.read(next(n for n in archive.namelist() if n.replace("\\", "/") == "modelDescription.xml"))
-        root = ElementTree.fromstring(data)
+        _, root = next(ElementTree.iterparse(io.BytesIO(data), events=("start",)))   # the root element only
     except (ElementTree.ParseError, zipfile.BadZipFile, zlib.error, EOFError, StopIteration, ValueError) as exc:
         raise CosimError(f"{path}: cannot read modelDescription.xml ({exc}); the FMU is malformed, re-export it") from None
     version = root.get("fmiVersion")

@@ -127,6 +127,7 @@ class IsolatedComponent(Component):
         self._reply = bytearray(1 << 16)
         self._reply_view = memoryview(self._reply)
         self._log_file: Any = None
+        self._saved_level: int | None = None
 
     # -- the child ------------------------------------------------------------------------------
     def _spawn(self) -> None:
@@ -272,8 +273,10 @@ class IsolatedComponent(Component):
         self.sim_time = start_time
         self._spawn()
         opts = {k: getattr(self.options, k) for k in ("interface", "solver", "solver_step", "tolerance", "logging")}
-        if self.options.logging == "all":
-            logging.getLogger(f"cosim.fmu.{self.name}").setLevel(logging.DEBUG)   # its messages, replayed here
+        if self.options.logging == "all":   # its messages, replayed here (until terminate)
+            fmu_log = logging.getLogger(f"cosim.fmu.{self.name}")
+            self._saved_level = fmu_log.level
+            fmu_log.setLevel(logging.DEBUG)
         self._call("create", self.name, str(self.info.path), opts, timeout=max(self.timeout, MIN_START_TIMEOUT))
         self._call("instantiate", start_time, stop_time, timeout=max(self.timeout, MIN_START_TIMEOUT))
 
@@ -394,6 +397,8 @@ class IsolatedComponent(Component):
             self._replay_child_log()
             self._log_file.close()
             self._log_file = None
+        if self._saved_level is not None:
+            logging.getLogger(f"cosim.fmu.{self.name}").setLevel(self._saved_level)
 
     def _replay_child_log(self) -> None:
         """What the child logged, on the parent's loggers at the same levels; anything else at debug level."""

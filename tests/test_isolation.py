@@ -144,3 +144,37 @@ def test_proxy_calls_larger_than_the_socket_buffer(third_party_fmus):
         comp.terminate()
         comp.terminate()   # twice is harmless
     assert comp.proc.poll() is not None
+
+
+def test_isolated_fmu_warnings_reach_the_parents_log(tmp_path, caplog):
+    """What the child logs (here the FMU's own warning and the Warning status) is replayed in the parent."""
+    import importlib.util
+    import logging
+
+    import numpy as np
+
+    from cosim.fmu import load_fmu_info
+    from cosim.isolation import IsolatedComponent
+
+    spec = importlib.util.spec_from_file_location("c_fmu", HERE / "fmus" / "c_fmu.py")
+    c_fmu = importlib.util.module_from_spec(spec)
+    sys.modules["c_fmu"] = c_fmu
+    spec.loader.exec_module(c_fmu)
+    info = load_fmu_info(c_fmu.build_stepper(tmp_path, 2))
+    comp = IsolatedComponent("s", info, timeout=20.0)
+    with caplog.at_level(logging.WARNING, logger="cosim"):
+        try:
+            comp.instantiate(0.0, 1.0)
+            comp.bind({"real": [info.variables["u"]]}, {"real": [info.variables["y"]]}, {"real": np.zeros(1)})
+            comp.set_start_values({"stop_time": 0.05, "outcome": 1})
+            comp.enter_initialization()
+            comp.exit_initialization()
+            for n in range(10):
+                comp.write_inputs()
+                comp.do_step(n * 0.01, 0.01)
+                comp.read_outputs()
+        finally:
+            comp.terminate()
+    texts = [r.getMessage() for r in caplog.records]
+    assert any("stop_time reached: a warning (isolated)" in t for t in texts), texts
+    assert any("fmi2DoStep(t=0.04, h=0.01) returned Warning" in t for t in texts), texts

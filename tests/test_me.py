@@ -278,3 +278,38 @@ def test_stiff_model_under_rk4_says_which_substep_and_what_to_do(tmp_path, stiff
                      f"f{i}")
         t = df["time"].to_numpy()
         assert np.max(np.abs(df["m.x"] - (0.5 + 0.5 * np.exp(-1e4 * t)))) < 1e-5, extra
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_model_exchange_terminate_request_at_a_time_event(stiff_fmus, version):
+    """x' = -(x - u) asks to end the simulation at its time event t_stop = 0.305 s, between grid points."""
+    from fmpy import simulate_fmu
+
+    from cosim.errors import TerminationRequested
+    from cosim.fmu import load_fmu_info
+    from cosim.me import fmu_adapter
+
+    info = load_fmu_info(stiff_fmus[version])
+    comp = fmu_adapter("m", info)
+    comp.instantiate(0.0, 1.0)
+    bus = np.zeros(1)
+    comp.bind({"real": [info.variables["u"]]}, {"real": [info.variables["x"]]}, {"real": bus})
+    comp.set_start_values({"lambda": 1.0, "t_stop": 0.305, "u": 0.5})
+    comp.enter_initialization()
+    comp.exit_initialization()
+    comp.in_buf["real"][0] = 0.5
+    try:
+        with pytest.raises(TerminationRequested) as request:
+            for n in range(100):
+                comp.write_inputs()
+                comp.do_step(n * 0.01, 0.01)
+                comp.read_outputs()
+        comp.read_outputs()
+    finally:
+        comp.terminate()
+    assert n == 30 and request.value.time == pytest.approx(0.305, abs=1e-12)   # the event, not the grid
+    assert bus[0] == pytest.approx(0.5 + 0.5 * math.exp(-0.305), abs=1e-10)
+    # fmpy (its own solver) ends at the same event with the same state
+    ref = simulate_fmu(str(stiff_fmus[version]), stop_time=1.0, output_interval=0.01, output=["x"], validate=False,
+                       start_values={"lambda": 1.0, "t_stop": 0.305, "u": 0.5})
+    assert ref["time"][-1] == pytest.approx(0.305, abs=1e-9) and ref["x"][-1] == pytest.approx(bus[0], abs=1e-5)

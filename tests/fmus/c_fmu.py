@@ -114,6 +114,7 @@ STIFF = [
     Var("der(x)", 1, "local", "continuous", initial="calculated", derivative_of=0),
     Var("u", 2, "input", "continuous", start=0.0),
     Var("lambda", 3, "parameter", "fixed", start=10000.0, initial="exact"),
+    Var("t_stop", 4, "parameter", "fixed", start=1e9, initial="exact"),
 ]
 
 
@@ -123,5 +124,5 @@ def build_stepper(dest: Path, version: int) -> Path:
 
 
 def build_stiff(dest: Path, version: int) -> Path:
-    """me_stiff.c: x' = -lambda (x - u), Model Exchange, too stiff for rk4's default substep."""
+    """me_stiff.c: x' = -lambda (x - u), Model Exchange, too stiff for rk4's default substep; stops at t_stop."""
     return build(HERE / "me_stiff.c", dest, version, "me", STIFF)

@@ -3,14 +3,16 @@
  * With lambda = 1e4 explicit RK4 is stable only for substeps below about 2.8 / lambda = 0.28 ms:
  * the default substep of a 10 ms communication step (1 ms) makes x grow by a factor of about 290
  * per substep until it overflows. The exact solution is u + (1 - u) exp(-lambda t).
- * Value references: x 0, der(x) 1, u 2, lambda 3 (the model description is written by c_fmu.py).
+ * At the time event t_stop (default never) the model asks to end the simulation
+ * (terminateSimulation from fmi2NewDiscreteStates / fmi3UpdateDiscreteStates).
+ * Value references: x 0, der(x) 1, u 2, lambda 3, t_stop 4 (the model description is written by c_fmu.py).
  */
 #include <stdlib.h>
 #include <string.h>
 
 #define UNUSED(x) (void)(x)
 
-enum { VR_X = 0, VR_DX, VR_U, VR_LAMBDA, N_VR };
+enum { VR_X = 0, VR_DX, VR_U, VR_LAMBDA, VR_T_STOP, N_VR };
 
 typedef struct {
     double r[N_VR];
@@ -22,22 +24,32 @@ static Model *new_model(void) {
     if (!m) return NULL;
     m->r[VR_X] = 1.0;
     m->r[VR_LAMBDA] = 1e4;
+    m->r[VR_T_STOP] = 1e9;
     return m;
+}
+
+/* the event update: a time event at t_stop, where the model asks to end the simulation */
+static int update(const Model *m, int *next_defined, double *next_time) {
+    int stop = m->time >= m->r[VR_T_STOP] - 1e-12;
+    *next_defined = !stop;
+    *next_time = m->r[VR_T_STOP];
+    return stop;
 }
 
 static double value(const Model *m, unsigned vr) {
     return vr == VR_DX ? -m->r[VR_LAMBDA] * (m->r[VR_X] - m->r[VR_U]) : m->r[vr];
 }
 
+/* (the FunctionTypes headers, not fmi?Functions.h: the stubs at the end have no real prototypes) */
 #if FMI_VERSION == 2
 /* ------------------------------------------------------------------------------------------ */
-#include "fmi2Functions.h"
+#include "fmi2FunctionTypes.h"
 #define S fmi2Status
 #define OK fmi2OK
 #define ERR fmi2Error
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
-const char *fmi2GetVersion(void) { return fmi2Version; }
+const char *fmi2GetVersion(void) { return "2.0"; }
 S fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]) {
     UNUSED(c); UNUSED(on); UNUSED(n); UNUSED(cat);
     return OK;
@@ -89,8 +101,12 @@ S fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const
 }
 S fmi2EnterEventMode(fmi2Component c) { UNUSED(c); return OK; }
 S fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *ei) {
-    UNUSED(c);
+    int defined;
+    double next;
     memset(ei, 0, sizeof *ei);
+    ei->terminateSimulation = update((Model *)c, &defined, &next) ? fmi2True : fmi2False;
+    ei->nextEventTimeDefined = defined ? fmi2True : fmi2False;
+    ei->nextEventTime = next;
     return OK;
 }
 S fmi2EnterContinuousTimeMode(fmi2Component c) { UNUSED(c); return OK; }
@@ -122,14 +138,20 @@ S fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
     return OK;
 }
 
+/* everything else fmpy looks up but this model does not use: an error if ever called */
+#define STUB(name) int name(void) { return fmi2Error; }
+STUB(fmi2GetString) STUB(fmi2SetString) STUB(fmi2GetFMUstate) STUB(fmi2SetFMUstate) STUB(fmi2FreeFMUstate)
+STUB(fmi2SerializedFMUstateSize) STUB(fmi2SerializeFMUstate) STUB(fmi2DeSerializeFMUstate)
+STUB(fmi2GetDirectionalDerivative)
+
 #else
 /* ------------------------------------------------------------------------------------------ */
-#include "fmi3Functions.h"
+#include "fmi3FunctionTypes.h"
 #define S fmi3Status
 #define OK fmi3OK
 #define ERR fmi3Error
 
-const char *fmi3GetVersion(void) { return fmi3Version; }
+const char *fmi3GetVersion(void) { return "3.0"; }
 S fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean on, size_t n, const fmi3String cat[]) {
     UNUSED(c); UNUSED(on); UNUSED(n); UNUSED(cat);
     return OK;
@@ -186,9 +208,10 @@ S fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const 
 }
 S fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *need, fmi3Boolean *term, fmi3Boolean *nominals,
                            fmi3Boolean *values, fmi3Boolean *defined, fmi3Float64 *next) {
-    UNUSED(c);
-    *need = *term = *nominals = *values = *defined = fmi3False;
-    *next = 0.0;
+    int d;
+    *need = *nominals = *values = fmi3False;
+    *term = update((Model *)c, &d, next) ? fmi3True : fmi3False;
+    *defined = d ? fmi3True : fmi3False;
     return OK;
 }
 S fmi3EnterContinuousTimeMode(fmi3Instance c) { UNUSED(c); return OK; }
@@ -221,4 +244,18 @@ S fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 x[], size_t nx) 
 }
 S fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *n) { UNUSED(c); *n = 1; return OK; }
 S fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *n) { UNUSED(c); *n = 0; return OK; }
+
+#define STUB(name) int name(void) { return fmi3Error; }
+STUB(fmi3InstantiateCoSimulation) STUB(fmi3InstantiateScheduledExecution) STUB(fmi3EnterConfigurationMode)
+STUB(fmi3ExitConfigurationMode) STUB(fmi3EnterStepMode) STUB(fmi3DoStep) STUB(fmi3ActivateModelPartition)
+STUB(fmi3EvaluateDiscreteStates) STUB(fmi3GetFloat32) STUB(fmi3SetFloat32) STUB(fmi3GetInt8) STUB(fmi3SetInt8)
+STUB(fmi3GetUInt8) STUB(fmi3SetUInt8) STUB(fmi3GetInt16) STUB(fmi3SetInt16) STUB(fmi3GetUInt16) STUB(fmi3SetUInt16)
+STUB(fmi3GetUInt32) STUB(fmi3SetUInt32) STUB(fmi3GetInt64) STUB(fmi3SetInt64) STUB(fmi3GetUInt64) STUB(fmi3SetUInt64)
+STUB(fmi3GetString) STUB(fmi3SetString) STUB(fmi3GetBinary) STUB(fmi3SetBinary)
+STUB(fmi3GetClock) STUB(fmi3SetClock) STUB(fmi3GetIntervalDecimal) STUB(fmi3SetIntervalDecimal)
+STUB(fmi3GetIntervalFraction) STUB(fmi3SetIntervalFraction) STUB(fmi3GetShiftDecimal) STUB(fmi3SetShiftDecimal)
+STUB(fmi3GetShiftFraction) STUB(fmi3SetShiftFraction) STUB(fmi3GetFMUState) STUB(fmi3SetFMUState)
+STUB(fmi3FreeFMUState) STUB(fmi3SerializedFMUStateSize) STUB(fmi3SerializeFMUState) STUB(fmi3DeserializeFMUState)
+STUB(fmi3GetDirectionalDerivative) STUB(fmi3GetAdjointDerivative) STUB(fmi3GetOutputDerivatives)
+STUB(fmi3GetNumberOfVariableDependencies) STUB(fmi3GetVariableDependencies)
 #endif
