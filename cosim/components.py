@@ -20,7 +20,7 @@ import math
 import os
 import shutil
 from abc import ABC, abstractmethod
-from ctypes import POINTER, byref, c_bool, c_double, c_int, c_uint
+from ctypes import POINTER, byref, c_bool, c_char_p, c_double, c_int, c_uint
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
@@ -367,7 +367,7 @@ class FmuComponent(Component):
         fn = self.lib.function(f"fmi{self.fmi_major}SetDebugLogging")
         if fn is None:
             return
-        arr = (fmi.c_char_p * len(categories))(*[c.encode() for c in categories])
+        arr = (c_char_p * len(categories))(*[c.encode() for c in categories])
         status = fn(self.instance, True, len(categories), arr)
         if status:   # a logging nicety must not end the run
             self._logger.debug("[%s] SetDebugLogging(%s) returned %s", self.name, categories, status_name(status))
