@@ -543,7 +543,7 @@ class FmuComponent(Component):
         finally:
             self.instance = None
             if self._log is not None:
-                self._log.close()
+                self._log.close(instance_freed=self._failed < 4)
             if self._saved_level is not None:
                 self._logger.setLevel(self._saved_level)
             if self._unzip_dir is not None:

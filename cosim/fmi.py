@@ -504,9 +504,16 @@ class LogChannel:
         """(messages sent by the FMU, messages passed to the log)."""
         return int(self.env.n_messages), int(self.env.n_passed)
 
-    def close(self) -> None:
-        """Stop routing (after the instance is freed; the FMU cannot log any more)."""
+    def close(self, *, instance_freed: bool = True) -> None:
+        """Stop routing messages to the component. An instance that could not be freed (after Fatal)
+        may still call the logger: its environment then stays allocated for the life of the process."""
         _RECEIVERS.pop(self.address, None)
+        if not instance_freed:
+            _UNFREED.append(self)
+
+
+#: log channels of instances that were never freed (their FMU may still use the environment)
+_UNFREED: list[LogChannel] = []
 
 
 def log_plan(setting: bool | str, categories: list[str], debug: bool) -> tuple[bool, list[str] | None, int]:
