@@ -27,7 +27,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from fmus.toolchain.build import ensure_fmu  # noqa: E402
+from cosim.fmubuild import ensure_fmu  # noqa: E402
 
 import cosim  # noqa: E402
 

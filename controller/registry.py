@@ -9,6 +9,6 @@ MODEL_DIR = Path(__file__).resolve().parent / "fmu"
 
 def cabin_controller(fmi_version: str = "2.0") -> Path:
     """The modal cabin controller FMU (FMI "2.0" or "3.0"), built on first use and cached."""
-    from fmus.toolchain.build import ensure_fmu
+    from cosim.fmubuild import ensure_fmu
 
     return ensure_fmu(MODEL_DIR, fmi_version)

@@ -4,6 +4,8 @@ A value v in unit U is ``factor_U * v + offset_U`` in SI base units. Two units c
 other when their exponent vectors (kg, m, s, A, K, mol, cd, rad) are equal; otherwise it is a
 dimension mismatch, an error before time zero. Units an FMU names but does not define are looked
 up in a small table of common engineering units, so exports without UnitDefinitions still convert.
+The same table is the unit vocabulary of the FMUs built by ``cosim.fmubuild`` (their UnitDefinitions
+are written from it), so the master and our generator cannot disagree about a unit.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ class UnitDef:
     offset: float = 0.0
 
     def dimension_text(self) -> str:
-        parts = [f"{d}^{e}" if e != 1 else d for d, e in zip(DIMENSIONS, self.exponents) if e]
+        parts = [f"{d}^{e}" if e != 1 else d for d, e in zip(DIMENSIONS, self.exponents, strict=True) if e]
         return "·".join(parts) or "1"
 
 
@@ -53,7 +55,7 @@ KNOWN_UNITS: dict[str, UnitDef] = {u.name: u for u in [
     _u("W", kg=1, m=2, s=-3), _u("kW", 1e3, kg=1, m=2, s=-3), _u("J", kg=1, m=2, s=-2),
     _u("Pa", kg=1, m=-1, s=-2), _u("bar", 1e5, kg=1, m=-1, s=-2),
     _u("K", K=1), _u("degC", 1.0, 273.15, K=1),
-    _u("Hz", s=-1), _u("A", A=1), _u("V", kg=1, m=2, s=-3, A=-1),
+    _u("Hz", s=-1), _u("1/s", s=-1), _u("N/m2", kg=1, m=-1, s=-2), _u("A", A=1), _u("V", kg=1, m=2, s=-3, A=-1),
 ]}
 KNOWN_UNITS["m/s^2"] = _u("m/s^2", m=1, s=-2)
 KNOWN_UNITS["rad/s^2"] = _u("rad/s^2", rad=1, s=-2)

@@ -1,1 +1,1 @@
-"""cabin-cosim FMUs: C model sources, the FMI 2/3 toolchain and the built-in FMU registry."""
+"""cabin-cosim FMUs: the plant's C sources and table, the built-in FMU registry and `cosim build` (the toolchain is cosim.fmubuild)."""

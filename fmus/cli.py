@@ -7,9 +7,9 @@ import shutil
 from pathlib import Path
 
 from cosim.errors import CosimError
+from cosim.fmubuild import ensure_fmu
 
 from .registry import MODEL_DIRS
-from .toolchain.build import ensure_fmu
 
 
 def register(subparsers) -> None:

@@ -1,13 +1,14 @@
 """Built-in FMUs of cabin-cosim, resolved by the master through the ``cosim.fmus`` entry points.
 
-Each function builds its FMU on first use (cached in ``fmus/_build``) and returns its path.
+Each function builds its FMU on first use (``cosim.fmubuild``, cached in ``~/.cache/cabin-cosim/fmus``)
+and returns its path.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from .toolchain.build import ensure_fmu
+from cosim.fmubuild import ensure_fmu
 
 FMUS_DIR = Path(__file__).resolve().parent
 

@@ -1,1 +1,1 @@
-"""C sources and variable table of the controller FMU (built by fmus.toolchain; see controller/README.md)."""
+"""C sources and variable table of the controller FMU (built by cosim.fmubuild; see controller/README.md)."""

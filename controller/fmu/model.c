@@ -1,9 +1,10 @@
 /* Controller FMU model: binds the variable table to the algorithm in controller_core.c.
  *
- * One internal step = one controller sample = the communication step. model_step computes sample k
- * from the inputs at t_k and stores the command; model_outputs publishes the stored command (so
- * setting new inputs between steps does not change the outputs: no direct feedthrough within a step).
- * Before the first step, model_outputs previews sample 0 from the current inputs.
+ * One internal step = one controller sample = the communication step (the glue refuses any other
+ * step before it calls model_step: variables.py, COMMUNICATION_STEP = "internal"). model_step computes
+ * sample k from the inputs at t_k and stores the command; model_outputs publishes the stored command
+ * (so setting new inputs between steps does not change the outputs: no direct feedthrough within a
+ * step). Before the first step, model_outputs previews sample 0 from the current inputs.
  */
 #include <math.h>
 #include "model_api.h"
@@ -13,12 +14,9 @@ typedef struct {
     CtlMatrices mx;
     CtlState cs;
     double out[CTL_N_OUT];
-    int steps_since_outputs; /* > 1 within one doStep means the communication step != sample_time */
 } State;
 
 size_t model_state_size(void) { return sizeof(State); }
-
-double model_internal_step(const ModelContext *ctx) { return ctx->v.sample_time; }
 
 double *model_continuous_states(ModelContext *ctx, size_t *nx) {
     (void)ctx;
@@ -93,7 +91,7 @@ int model_validate_parameters(ModelContext *ctx) {
 }
 
 int model_validate_inputs(ModelContext *ctx) {
-    ((State *)ctx->state)->steps_since_outputs = 0;
+    (void)ctx; /* NaN/Inf inputs are rejected by the glue when they are set */
     return 0;
 }
 
@@ -106,12 +104,6 @@ int model_initialize(ModelContext *ctx) {
         return 1;
     }
     ctl_reset(&s->cs);
-    s->steps_since_outputs = 0;
-    return 0;
-}
-
-int model_exit_init(ModelContext *ctx) {
-    ((State *)ctx->state)->steps_since_outputs = 0;
     return 0;
 }
 
@@ -121,13 +113,6 @@ int model_step(ModelContext *ctx, double h) {
     double in[CTL_N_IN];
     int i;
     (void)h;
-    if (++s->steps_since_outputs > 1) {
-        model_log_error(ctx,
-                        "the communication step must equal the parameter 'sample_time' = %.17g s "
-                        "(the controller samples once per communication step); got a multiple of it",
-                        ctx->v.sample_time);
-        return 1;
-    }
     gather_inputs(&ctx->v, in);
     ctl_sample(&p, &s->mx, &s->cs, in, s->out, 1);
     for (i = 0; i < CTL_N_OUT; i++) {
@@ -144,7 +129,6 @@ void model_outputs(ModelContext *ctx) {
     ModelVars *v = &ctx->v;
     const double *o = s->out;
     double preview[CTL_N_OUT];
-    s->steps_since_outputs = 0;
     if (s->cs.first) {
         /* before the first sample: what sample 0 will command for the current inputs */
         CtlParams p = params_of(ctx);

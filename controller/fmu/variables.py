@@ -4,14 +4,17 @@ Defaults equal controller.design.CabinParameters (a test checks it). Inputs and 
 plant interface's names, so the master connects them name to name.
 """
 
-from fmus.toolchain.variables import Boolean, Real
+from cosim.fmubuild import Boolean, Real
 
 IDENTIFIER = "cabin_controller"
 DESCRIPTION = ("Modal cabin controller: I/O decoupling with anti-twist allocation, off-diagonal spring "
                "compensation, attitude feed-forward, and skyhook + stiffness + integral loop per mode")
 DEFAULT_EXPERIMENT = dict(startTime=0.0, stopTime=10.0, stepSize=1e-3)
-VARIABLE_COMMUNICATION_STEP = False   # a sampled controller: the step must equal sample_time
-HOOKS = ("exit_init",)
+# a sampled controller: one sample per communication step, which must equal sample_time (FMI 3
+# fixedInternalStepSize, canHandleVariableCommunicationStepSize = false); another step is refused
+# with Discard before anything is computed, so the next right step works
+INTERNAL_STEP = "sample_time"
+COMMUNICATION_STEP = "internal"
 
 _T1 = "paper: Table I"
 

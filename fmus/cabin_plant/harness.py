@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from fmus.registry import cabin_plant
-from fmus.toolchain.runner import FmuRunner
+from cosim.fmubuild.runner import FmuRunner
 
 CORNERS = ("fl", "fr", "rl", "rr")
 

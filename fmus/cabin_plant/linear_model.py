@@ -22,7 +22,7 @@ CONFIGURATIONS = {"steel": 1, "air": 2, "active": 3}
 
 def default_parameters() -> dict:
     """Parameter defaults from the plant's variable table."""
-    from fmus.toolchain.generate import load_model
+    from cosim.fmubuild import load_model
 
     spec = load_model(Path(__file__).resolve().parent)
     return {v.name: v.start for v in spec.variables if v.causality == "parameter"}

@@ -50,8 +50,6 @@ typedef struct {
 
 size_t model_state_size(void) { return sizeof(State); }
 
-double model_internal_step(const ModelContext *ctx) { return ctx->v.h_internal; }
-
 double *model_continuous_states(ModelContext *ctx, size_t *nx) {
     *nx = NX;
     return ((State *)ctx->state)->x;

@@ -4,7 +4,7 @@ Sign convention (docs/assumptions.md §0): x forward, y left, z up; roll > 0 lef
 down. Corners fl, fr, rl, rr. Every parameter records where its default comes from.
 """
 
-from fmus.toolchain.variables import Boolean, Integer, Real
+from cosim.fmubuild import Boolean, Integer, Real
 
 IDENTIFIER = "cabin_plant"
 DESCRIPTION = ("Tractor chassis (heave/pitch, three-section roll with frame torsion, first frame bending "
@@ -12,6 +12,9 @@ DESCRIPTION = ("Tractor chassis (heave/pitch, three-section roll with frame tors
                "on four corners with spring, damper, bump stop and 10 Hz actuator")
 DEFAULT_EXPERIMENT = dict(startTime=0.0, stopTime=10.0, stepSize=1e-3)
 HOOKS = ("begin_step",)
+# fixed RK4 substep; any communication step is taken (multiples of it as whole substeps, others
+# with a last shorter substep); FMI 3 declares it as fixedInternalStepSize
+INTERNAL_STEP = "h_internal"
 
 CORNERS = ("fl", "fr", "rl", "rr")
 CORNER_TEXT = {"fl": "front left", "fr": "front right", "rl": "rear left", "rr": "rear right"}
@@ -30,7 +33,7 @@ VARIABLES = [
                         "(springs unloaded at nominal height, actuators carry the weight, no stabiliser)",
             source="paper: three cabins compared in Sec. V"),
     Real("h_internal", P, start=1e-4, unit="s", min=1e-6, max=1e-3,
-         description="fixed internal RK4 substep; communication steps must be integer multiples",
+         description="fixed internal RK4 substep; a communication step that is not a multiple ends with a shorter substep",
          source="assumption: 0.1 ms resolves bump-stop contact (5 MN/m) with RK4 to <1e-6 relative"),
     Real("gravity", P, start=9.81, unit="m/s2", min=0.0, description="gravitational acceleration",
          source="src: standard gravity (rounded)"),

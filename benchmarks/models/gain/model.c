@@ -4,7 +4,6 @@
 typedef struct { double unused[1]; } State;
 
 size_t model_state_size(void) { return sizeof(State); }
-double model_internal_step(const ModelContext *ctx) { return ctx->v.h_internal; }
 double *model_continuous_states(ModelContext *ctx, size_t *nx) { *nx = 0; return ((State *)ctx->state)->unused; }
 int model_validate_parameters(ModelContext *ctx) { (void)ctx; return 0; }
 int model_validate_inputs(ModelContext *ctx) { (void)ctx; return 0; }

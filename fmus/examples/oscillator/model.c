@@ -8,8 +8,6 @@ typedef struct {
 
 size_t model_state_size(void) { return sizeof(State); }
 
-double model_internal_step(const ModelContext *ctx) { return ctx->v.h_internal; }
-
 double *model_continuous_states(ModelContext *ctx, size_t *nx) {
     *nx = 2;
     return ((State *)ctx->state)->x;

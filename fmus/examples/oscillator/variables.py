@@ -1,10 +1,11 @@
 """Variable table of the toolchain's example model: a damped mass-spring oscillator."""
 
-from fmus.toolchain.variables import Boolean, Integer, Real
+from cosim.fmubuild import Boolean, Integer, Real
 
 IDENTIFIER = "oscillator"
 DESCRIPTION = "Damped mass-spring oscillator driven by a force input (toolchain example)"
 DEFAULT_EXPERIMENT = dict(startTime=0.0, stopTime=2.0, stepSize=1e-3)
+INTERNAL_STEP = "h_internal"   # RK4 substep; any communication step (a last shorter substep if needed)
 
 VARIABLES = [
     Real("mass", "parameter", start=1.0, unit="kg", min=0.0, description="moving mass",

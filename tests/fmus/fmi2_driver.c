@@ -1,6 +1,7 @@
 /* Minimal FMI 2 co-simulation driver for memory checks (valgrind): loads a binary, runs a
  * simulation with one sinusoidal input, reads every Real variable each step, exercises FMU-state
- * snapshots and the error paths (NaN input, bad step size), then frees everything.
+ * snapshots, the error paths (NaN input, non-contiguous step) and a step that is not a multiple of the
+ * internal step, then frees everything.
  *
  * usage: fmi2_driver BINARY.so GUID FIRST_VR:N_READ N_STEPS DT SINE_VR AMPLITUDE [VR=VALUE ...]
  * (reads the N_READ Real variables FIRST_VR, FIRST_VR+1, ... after every step)
@@ -17,7 +18,7 @@
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
                    fmi2String message, ...) {
     (void)env; (void)name; (void)category;
-    if (status >= fmi2Error) fprintf(stderr, "[expected-or-not error] %s\n", message);
+    if (status >= fmi2Discard) fprintf(stderr, "[expected-or-not error] %s\n", message);
 }
 
 #define LOAD(T, name) T name = (T)dlsym(lib, #name); if (!name) { fprintf(stderr, "missing " #name "\n"); return 2; }
@@ -90,7 +91,9 @@ int main(int argc, char **argv) {
         }
         /* error paths must report, not crash */
         if (fmi2SetReal(c, &sine_vr, 1, &nan_value) != fmi2Error) return 16;
-        if (fmi2DoStep(c, t, dt * 0.37, fmi2True) != fmi2Error) return 17;
+        if (fmi2DoStep(c, t + 1.0, dt, fmi2True) != fmi2Discard) return 17; /* not contiguous: refused */
+        if (fmi2DoStep(c, t, dt * 0.37, fmi2True) != fmi2OK) return 18;     /* not a multiple: taken */
+        t += dt * 0.37;
         printf("final time %.6f last value %.17g\n", t, vals[nvars - 1]);
         fmi2Terminate(c);
         fmi2FreeInstance(c);

@@ -1,6 +1,7 @@
 /* Minimal FMI 3 co-simulation driver for memory checks (valgrind); the FMI 3 twin of
  * fmi2_driver.c: simulate with one sinusoidal input, read Float64 outputs each step, exercise
- * FMU-state snapshots and error paths (NaN input, bad step size), free everything.
+ * FMU-state snapshots, error paths (NaN input, non-contiguous step), a step that is not a multiple of
+ * the internal step, free everything.
  *
  * usage: fmi3_driver BINARY.so TOKEN FIRST_VR:N_READ N_STEPS DT SINE_VR AMPLITUDE [VR=VALUE ...]
  */
@@ -14,7 +15,7 @@
 
 static void logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message) {
     (void)env; (void)category;
-    if (status >= fmi3Error) fprintf(stderr, "[expected-or-not error] %s\n", message);
+    if (status >= fmi3Discard) fprintf(stderr, "[expected-or-not error] %s\n", message);
 }
 
 #define LOAD(T, name) T name = (T)dlsym(lib, #name); if (!name) { fprintf(stderr, "missing " #name "\n"); return 2; }
@@ -86,7 +87,9 @@ int main(int argc, char **argv) {
             }
         }
         if (fmi3SetFloat64(c, &sine_vr, 1, &nan_value, 1) != fmi3Error) return 16;
-        if (fmi3DoStep(c, t, dt * 0.37, fmi3True, &event, &term, &early, &last) != fmi3Error) return 17;
+        if (fmi3DoStep(c, t + 1.0, dt, fmi3True, &event, &term, &early, &last) != fmi3Discard) return 17;
+        if (fmi3DoStep(c, t, dt * 0.37, fmi3True, &event, &term, &early, &last) != fmi3OK) return 18;
+        t += dt * 0.37;
         printf("final time %.6f last value %.17g\n", t, vals[nvars - 1]);
         fmi3Terminate(c);
         fmi3FreeInstance(c);
