@@ -152,14 +152,14 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     from .api import load_system
-    from .ssp import export_ssp
+    from .ssp import export_ssp, ssp_summary
 
     system = load_system(args.system)
     for name, value in _parse_set(args.set).items():
         system.set(name, value)
     resolved = system.validate(stop_time=args.stop_time, step=args.step)
     out = export_ssp(resolved, args.out)
-    print(f"wrote {out} ({len(resolved.spec.components)} FMUs, {len(resolved.connections)} connections)")
+    print(f"wrote {out} ({ssp_summary(out)})")   # counted in the archive as written
     return 0
 
 

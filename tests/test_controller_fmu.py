@@ -6,6 +6,8 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from controller import design
+from cosim.errors import SimulationError
+from cosim.fmubuild.runner import FmuRunner
 from controller.reference import INPUTS, OUTPUTS, ReferenceController
 from controller.registry import MODEL_DIR, cabin_controller
 
@@ -18,17 +20,13 @@ def fmu(request):
 
 
 class Slave:
-    """Name-based access to one FMU instance (a thin layer over the toolchain's FmuRunner).
-
-    FmuRunner passes its own logger callbacks; fmpy's shared default callbacks route through one global
-    logger proxy that another master in the same process may have pointed at a freed callback.
-    """
+    """Name-based access to one FMU instance (a thin layer over the toolchain's FmuRunner, which drives
+    it through cosim's own adapters and their one process-wide FMI 2 logger)."""
 
     def __init__(self, path, version, params=None, start=0.0):
-        from fmus.toolchain.runner import FmuRunner
         self.version = version
-        self.r = FmuRunner(path, instance_name="ctl", logging_on=True)
-        self.r.enter_init(start, **(params or {}))
+        self.r = FmuRunner(path, instance_name="ctl", logging_on=True, start_time=start)
+        self.r.enter_init(**(params or {}))
 
     def set(self, values):
         self.r.set(**values)
@@ -58,7 +56,7 @@ def test_validate_fmu(fmu):
 
 
 def test_table_defaults_equal_design_defaults():
-    from fmus.toolchain.generate import load_model
+    from cosim.fmubuild import load_model
     spec = load_model(MODEL_DIR)
     start = {v.name: v.start for v in spec.variables if v.causality == "parameter"}
     p = design.CabinParameters()
@@ -132,24 +130,44 @@ def test_outputs_hold_between_steps(fmu):
         sl.close()
 
 
-@pytest.mark.parametrize("bad_step, expected", [(2e-3, "sample_time"), (5e-4, "integer multiple"),
-                                                (1.5e-3, "integer multiple")])
-def test_rejects_other_communication_step(fmu, bad_step, expected):
-    from fmus.toolchain.runner import FmuRunner
+def test_declares_its_only_step(fmu):
+    """The model description says what the FMU refuses: a fixed step (FMI 2 and 3), which one (FMI 3)."""
     version, path = fmu
-    with FmuRunner(path) as r:
-        r.initialize()
-        r.step(H)                      # the right step works
-        with pytest.raises(Exception):
-            r.step(bad_step)
-        errors = r.errors()
-        print(f"FMI {version}, step {bad_step}: {errors}")
-        assert any(expected in e for e in errors)
+    md = read_model_description(path)
+    assert md.coSimulation.canHandleVariableCommunicationStepSize is False
+    assert float(md.defaultExperiment.stepSize) == H
+    if version == "3.0":
+        assert float(md.coSimulation.fixedInternalStepSize) == H
+
+
+@pytest.mark.parametrize("bad_step", [2e-3, 5e-4, 1.5e-3])
+def test_refused_step_leaves_the_controller_usable(fmu, bad_step):
+    """A step other than sample_time is refused with Discard before anything is computed (FMI 3: "the
+    FMU is in the same state as before the call"; FMI 2: lastSuccessfulTime stays at the communication
+    point): the next right step works and gives exactly what an instance that never saw the wrong step gives."""
+    version, path = fmu
+    rng = np.random.default_rng(3)
+    x = _random_inputs(rng, 20)
+    with FmuRunner(path) as r, FmuRunner(path) as ref:
+        for m in (r, ref):
+            m.initialize()
+        for k in range(20):
+            for m in (r, ref):
+                m.set(**dict(zip(INPUTS, x[k])))
+            if k in (5, 6, 13):
+                with pytest.raises(SimulationError, match=r"returned Discard.*'sample_time' = 0.001"):
+                    r.step(bad_step)
+                if version == "2.0":
+                    assert r.fmu.getRealStatus(2) == pytest.approx(k * H)   # fmi2LastSuccessfulTime
+                    assert r.fmu.getBooleanStatus(3) is False              # fmi2Terminated: not a request to end
+            r.step(H)
+            ref.step(H)
+            assert r.get(*OUTPUTS) == ref.get(*OUTPUTS)
+        assert r.get1("time") == ref.get1("time") == pytest.approx(20 * H)
 
 
 def test_fmu_state_roundtrip(fmu):
     """Get/set FMU state (declared in the model description) restores filter and integrator states."""
-    from fmus.toolchain.runner import FmuRunner
     version, path = fmu
     rng = np.random.default_rng(2)
     x = _random_inputs(rng, 200)
@@ -173,7 +191,7 @@ def test_fmu_state_roundtrip(fmu):
 
 def test_rejects_lowpass_above_nyquist(fmu):
     version, path = fmu
-    with pytest.raises(Exception):
+    with pytest.raises(SimulationError, match="lowpass|Nyquist|cut"):
         sl = Slave(path, version, dict(lowpass_cutoff=600.0))
         try:
             sl.exit_init()

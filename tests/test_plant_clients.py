@@ -9,8 +9,8 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
 from cosim.compare import compare_signals
+from cosim.fmubuild.runner import FmuRunner
 from fmus.registry import cabin_plant
-from fmus.toolchain.runner import FmuRunner
 
 START = dict(configuration=2, initial_cabin_heave=0.01, initial_cabin_roll=0.01, manoeuvre_ax=-2.0,
              road_front_left=0.0)

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fmpy.fmi1 import FMICallException
+from fmpy import read_model_description, simulate_fmu
 
+from cosim.errors import SimulationError
+from cosim.fmubuild.runner import FmuRunner
 from fmus.cabin_plant import linear_model
 from fmus.cabin_plant.harness import open_plant
 from fmus.registry import cabin_plant
-from fmus.toolchain.runner import FmuRunner
 
 STATE_OUT = ["cabin_heave", "cabin_roll", "cabin_pitch", "chassis_heave", "chassis_roll", "chassis_pitch",
              "stroke_fl", "stroke_fr", "stroke_rl", "stroke_rr"]
@@ -167,12 +168,33 @@ def test_deterministic_bit_for_bit():
     np.testing.assert_array_equal(runs[0], runs[1])
 
 
-def test_communication_step_multiples():
-    with open_plant(3) as r:
-        a = r.simulate(10, 5e-3, ["cabin_heave"], inputs=road_inputs(bump, h=5e-3))
-        with pytest.raises(FMICallException):
-            r.fmu.doStep(r.time, 2.5e-4 + 1e-5)
-        assert any("integer multiple" in m and "0.0001" in m for m in r.errors())
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_any_communication_step_and_multiples_bit_identical(version):
+    """What the plant declares is what it does: any step is taken (canHandleVariableCommunicationStepSize;
+    FMI 3 fixedInternalStepSize = h_internal). Multiples of 0.1 ms are whole RK4 substeps, so 1 ms and
+    5 ms steps give the same bits at common instants; other steps end with a shorter substep and agree
+    with them to RK4 accuracy (also under fmpy's own master)."""
+    md = read_model_description(str(cabin_plant(version)))
+    assert md.coSimulation.canHandleVariableCommunicationStepSize
+    if version == "3.0":
+        assert float(md.coSimulation.fixedInternalStepSize) == 1e-4
+    start = dict(initial_cabin_heave=0.02, initial_cabin_roll=0.01, manoeuvre_ax=-1.0)
+    names = ["cabin_heave", "cabin_roll", "stroke_fl", "driver_accel_z"]
+    runs = {}
+    for h, n in ((1e-3, 300), (5e-3, 60), (2.5e-4 + 1e-5, 1000)):
+        with open_plant(2, version, **start) as r:
+            runs[h] = r.simulate(n, h, names)
+    np.testing.assert_array_equal(runs[1e-3][::5], runs[5e-3])
+    odd = runs[2.5e-4 + 1e-5]
+    for i, name in enumerate(names, start=1):   # the odd run at its own instants vs the 1 ms run, interpolated
+        ref = np.interp(odd[:, 0], runs[1e-3][:, 0], runs[1e-3][:, i])
+        grid = np.isclose(odd[:, 0] % 1e-3, 0.0, atol=1e-12) | np.isclose(odd[:, 0] % 1e-3, 1e-3, atol=1e-12)
+        scale = np.abs(runs[1e-3][:, i]).max()
+        assert grid.sum() == 21 and np.abs(odd[grid, i] - ref[grid]).max() < 1e-6 * scale, name
+    assert odd[-1, 0] == pytest.approx(0.26)
+    res = simulate_fmu(str(cabin_plant(version)), stop_time=0.26, step_size=2.6e-4, output_interval=2.6e-4,
+                       start_values=dict(start, configuration=2), output=["cabin_heave"])
+    np.testing.assert_allclose(res["cabin_heave"], odd[:, 1], rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
@@ -187,11 +209,11 @@ def test_communication_step_multiples():
 def test_bad_parameters_and_inputs_give_error_status(version, name, value, when, needle):
     with FmuRunner(cabin_plant(version)) as r:
         if when == "set":
-            with pytest.raises(FMICallException):
+            with pytest.raises(SimulationError):
                 r.set(**{name: value})
         else:
             r.set(**{name: value})
-            with pytest.raises(FMICallException):
+            with pytest.raises(SimulationError):
                 r.initialize()
         assert any(needle in m for m in r.errors()), r.errors()
 
@@ -200,7 +222,7 @@ def test_bad_parameters_and_inputs_give_error_status(version, name, value, when,
 def test_nan_input_during_run_is_rejected(version):
     with open_plant(3, version) as r:
         r.simulate(5, 1e-3, ["cabin_heave"])
-        with pytest.raises(FMICallException):
+        with pytest.raises(SimulationError):
             r.set(force_cmd_rr=float("nan"))
         assert any("'force_cmd_rr'" in m for m in r.errors())
         r.simulate(5, 1e-3, ["cabin_heave"])  # the bad value was not applied; still usable

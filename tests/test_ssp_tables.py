@@ -83,6 +83,89 @@ def test_table_fmu_plays_back_like_cosim_inputs(tmp_path, interpolation):
     assert np.isclose(expected[2000, 0], 0.5 if interpolation == "hold" else 0.75, rtol=0, atol=1e-12)
 
 
+def _tampered(src: Path, dest: Path, edit) -> Path:
+    """A copy of an FMU archive with ``edit(name, data) -> data`` applied to every entry."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w") as zout:
+        for item in zin.infolist():
+            zout.writestr(item, edit(item.filename, zin.read(item)))
+    return dest
+
+
+def test_table_fmu_checks_its_token_and_state_machine(tmp_path):
+    """One binary serves every table, so each archive carries its token in resources/instantiationToken.txt
+    and the binary compares the GUID it is given with it; calls out of order are refused (the one glue's
+    state machine), and a refused call leaves the table usable."""
+    import re
+
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    from cosim.errors import SimulationError
+    from cosim.fmubuild.runner import FmuRunner
+
+    fmu = write_table_fmu(tmp_path / "t.fmu", [0.0, 1.0], {"a": [0.0, 2.0]}, interpolation="linear")
+    md = read_model_description(str(fmu))
+    with zipfile.ZipFile(fmu) as z:
+        assert z.read("resources/instantiationToken.txt").decode().strip() == md.guid
+    # a wrong GUID: fmi2Instantiate returns NULL
+    unzipped = extract(str(fmu), str(tmp_path / "u"))
+    slave = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=unzipped,
+                      modelIdentifier="cosim_table", instanceName="t")
+    with pytest.raises(Exception, match="(?i)instantiat"):
+        slave.instantiate()
+    slave.freeLibrary()
+    # the model description's GUID edited (or the token file), through cosim's adapter: a clear message
+    wrong_md = _tampered(fmu, tmp_path / "wrong_md.fmu", lambda n, d: re.sub(
+        rb'guid="\{.', b'guid="{x', d) if n == "modelDescription.xml" else d)
+    with pytest.raises(SimulationError, match="does not match .*instantiationToken.txt"):
+        FmuRunner(wrong_md)
+    wrong_token = _tampered(fmu, tmp_path / "wrong_token.fmu",
+                            lambda n, d: b"{other}\n" if n == "resources/instantiationToken.txt" else d)
+    with pytest.raises(SimulationError, match="does not match"):
+        FmuRunner(wrong_token)
+    # the state machine
+    with FmuRunner(fmu) as r:
+        with pytest.raises(SimulationError, match="must not be called in state Instantiated"):
+            r.get1("a")
+        with pytest.raises(SimulationError, match="must not be called in state Instantiated"):
+            r.step(0.25)
+        r.enter_init()
+        assert r.get1("a") == 0.0
+        with pytest.raises(SimulationError, match="InitializationMode"):
+            r.step(0.25)
+        r.exit_init()
+        with pytest.raises(SimulationError, match="'interpolation'.*cannot be set in state StepMode"):
+            r.set(interpolation=1)
+        with FmuRunner(fmu) as fresh, pytest.raises(SimulationError, match="'interpolation'.*above its maximum"):
+            fresh.set(interpolation=2)
+        r.time = 0.5
+        with pytest.raises(SimulationError, match="Discard.*does not match the FMU time"):
+            r.step(0.25)
+        r.time = 0.0
+        assert r.simulate(4, 0.25, ["a"])[:, 1].tolist() == [0.0, 0.5, 1.0, 1.5, 2.0]   # still usable
+        r.fmu.terminate()
+        with pytest.raises(SimulationError, match="must not be called in state Terminated"):
+            r.step(0.25)
+
+
+def test_export_counts_what_it_writes(tmp_path):
+    """`cosim export` reports the components and connections of the archive it wrote, table FMUs and
+    their connections included (the bump scenario: plant, controller and the road table; 17 + 4)."""
+    import re
+
+    proc = cosim_cli("export", str(BUMP), "bump.ssp", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    with zipfile.ZipFile(tmp_path / "bump.ssp") as z:
+        ssd = z.read("SystemStructure.ssd").decode()
+        fmus = [n for n in z.namelist() if n.endswith(".fmu")]
+    components, connections = len(re.findall(r"<ssd:Component ", ssd)), len(re.findall(r"<ssd:Connection ", ssd))
+    resolved = cosim.load_system(BUMP).validate()
+    road_columns = sum(len(t.mapping) for t in resolved.spec.inputs)
+    assert (components, connections, len(fmus)) == (3, 21, 3)
+    assert connections == len(resolved.connections) + road_columns
+    assert f"({components} FMUs, 1 of them input tables, {connections} connections)" in proc.stdout, proc.stdout
+
+
 SYSTEM = """
 [experiment]
 stop = 1.0

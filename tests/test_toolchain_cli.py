@@ -1,4 +1,4 @@
-"""`cosim build` subcommand and concurrent builds of the FMU toolchain."""
+"""`cosim build` subcommand and concurrent builds of the FMU toolchain (cosim.fmubuild)."""
 
 from __future__ import annotations
 
@@ -54,7 +54,7 @@ def test_build_command_unknown_model(tmp_path, monkeypatch):
 
 def test_concurrent_builds_are_safe(tmp_path):
     env = dict(os.environ, COSIM_FMU_BUILD_DIR=str(tmp_path))
-    code = ("import sys; from pathlib import Path; from fmus.toolchain import ensure_fmu; "
+    code = ("import sys; from pathlib import Path; from cosim.fmubuild import ensure_fmu; "
             f"print(ensure_fmu(Path({str(EXAMPLE)!r}), '3.0', force=True))")
     procs = [subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, text=True)
              for _ in range(3)]

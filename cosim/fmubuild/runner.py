@@ -10,6 +10,7 @@ FMI 2 logger), status checks and error messages are the master's: a failed call 
 
 from __future__ import annotations
 
+import itertools
 import struct
 from pathlib import Path
 from typing import Callable, Mapping
@@ -25,16 +26,18 @@ SNAP_HEADER = struct.Struct("<8sQQQQddQQqdQd")
 _TIME, _NX, _X_OFFSET = 6, 7, 8
 
 Inputs = Callable[[int, float], "Mapping[str, float] | None"]
+_NAMES = itertools.count(1)
 
 
 class FmuRunner:
     """One co-simulation FMU instance: values by name, lifecycle, stepping, FMU-state snapshots."""
 
-    def __init__(self, fmu: str | Path, instance_name: str = "instance", logging_on: bool = False,
+    def __init__(self, fmu: str | Path, instance_name: str | None = None, logging_on: bool = False,
                  start_time: float = 0.0, stop_time: float = 1e9):
         self.path = Path(fmu)
         self.info = load_fmu_info(self.path)
-        self.comp = fmu_component(instance_name, self.info, logging_on=logging_on)
+        # a name of its own: FMI 2 log messages are routed to their instance by name
+        self.comp = fmu_component(instance_name or f"fmu{next(_NAMES)}", self.info, logging_on=logging_on)
         self.time = start_time
         self._closed = False
         try:
