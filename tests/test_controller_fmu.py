@@ -88,13 +88,13 @@ def test_fmu_matches_reference(fmu, options):
         "skyhook_on", "feedforward_on", "carry_static_weight", "compensate_damping")})
     sl = Slave(path, version, fmu_params)
     try:
-        sl.set(dict(zip(INPUTS, x[0])))
+        sl.set(dict(zip(INPUTS, x[0], strict=True)))
         sl.exit_init()
         preview = np.array(sl.get(OUTPUTS))
         worst = 0.0
         saturated = 0
         for k in range(len(x)):
-            u = dict(zip(INPUTS, x[k]))
+            u = dict(zip(INPUTS, x[k], strict=True))
             sl.set(u)
             if k == 0:   # the preview before the first step equals sample 0
                 pv = ref.preview(u)
@@ -153,7 +153,7 @@ def test_refused_step_leaves_the_controller_usable(fmu, bad_step):
             m.initialize()
         for k in range(20):
             for m in (r, ref):
-                m.set(**dict(zip(INPUTS, x[k])))
+                m.set(**dict(zip(INPUTS, x[k], strict=True)))
             if k in (5, 6, 13):
                 with pytest.raises(SimulationError, match=r"returned Discard.*'sample_time' = 0.001"):
                     r.step(bad_step)
@@ -174,17 +174,17 @@ def test_fmu_state_roundtrip(fmu):
     with FmuRunner(path) as r:
         r.initialize()
         for k in range(100):
-            r.set(**dict(zip(INPUTS, x[k])))
+            r.set(**dict(zip(INPUTS, x[k], strict=True)))
             r.step(H)
         blob = r.snapshot()
         first = []
         for k in range(100, 200):
-            r.set(**dict(zip(INPUTS, x[k])))
+            r.set(**dict(zip(INPUTS, x[k], strict=True)))
             r.step(H)
             first.append(r.get(*OUTPUTS))
         r.restore(blob)
         for k in range(100, 200):
-            r.set(**dict(zip(INPUTS, x[k])))
+            r.set(**dict(zip(INPUTS, x[k], strict=True)))
             r.step(H)
             assert r.get(*OUTPUTS) == first[k - 100]
 

@@ -107,7 +107,7 @@ def test_cabin_matches_independent_solve_ivp(configuration):
     edges = [0.0, 1.0, 1.2, 1.5, 2.0, N * H]
     Y = np.empty((N + 1, 10))
     Y[0] = y
-    for a, b in zip(edges[:-1], edges[1:]):
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
         ka, kb = round(a / H), round(b / H)
         segment_inputs["now"] = scenario(ka, ka * H, base)
         sol = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=1e-10, atol=1e-12, t_eval=t[ka:kb + 1],

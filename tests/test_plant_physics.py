@@ -240,7 +240,7 @@ def test_acceleration_outputs_are_consistent_with_velocities():
             d.update(manoeuvre_ax=-2.0 if t >= 0.1 else 0.0, manoeuvre_ay=1.0 if t >= 0.15 else 0.0)
             return d
         res = r.simulate(1500, 1e-3, names, inputs=inputs)
-        p = dict(zip(("x", "y", "z", "h"), r.get("driver_x", "driver_y", "driver_z", "cab_h")))
+        p = dict(zip(("x", "y", "z", "h"), r.get("driver_x", "driver_y", "driver_z", "cab_h"), strict=True))
     c = {n: res[:, i + 1] for i, n in enumerate(names)}
     t = res[:, 0]
     # accelerations = central differences of the velocities (away from the input switching instants)

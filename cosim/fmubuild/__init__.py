@@ -4,7 +4,7 @@ generator from one variable table, one build (through the one compiler wrapper, 
 A model is a directory with ``variables.py`` (the table, see :mod:`cosim.fmubuild.spec`) and its C
 file(s) implementing ``glue/model_api.h``. ``ensure_fmu(model_dir, "2.0" | "3.0")`` builds (once
 per source hash) and returns the ``.fmu``. The truck FMUs, the CSV-table FMU (``cosim.table_fmu``),
-the benchmark models and the test FMUs are all built this way. See ``fmus/TOOLCHAIN.md``.
+the benchmark models and the test FMUs are all built this way. See ``cosim/fmubuild/README.md``.
 """
 
 from ..native import CompileError

@@ -1,1 +1,1 @@
-"""Example models for the FMU toolchain (used by its tests and TOOLCHAIN.md)."""
+"""Example models for the FMU toolchain (used by its tests and cosim/fmubuild/README.md)."""
