@@ -459,31 +459,35 @@ static int do_step(Instance *inst, double t, double dt) {
 /* ------------------------------------------------------------------------------------------ */
 /* variable access */
 
-/* The table row of vr (a dynamic output synthesizes one) and where its value lives. */
-static int find_var(Instance *inst, unsigned vr, int type, const char *fname, ModelVarInfo *info, void **ptr) {
+/* The table row of vr (a dynamic output's is synthesized in *scratch) and where its value lives. */
+static const ModelVarInfo *find_var(Instance *inst, unsigned vr, int type, const char *fname, ModelVarInfo *scratch,
+                                    void **ptr) {
+    const ModelVarInfo *info;
     if (vr >= 1 && vr <= MODEL_N_VARIABLES) {
-        *info = model_var_info[vr - 1];
+        info = &model_var_info[vr - 1];
         *ptr = (char *)&inst->ctx.v + info->offset;
 #if MODEL_HAS_DYNAMIC_OUTPUTS
     } else if (vr > MODEL_N_VARIABLES && vr - MODEL_N_VARIABLES <= model_dynamic_count(&inst->ctx)) {
-        memset(info, 0, sizeof *info);
-        info->vr = vr;
-        info->name = "(an output)";
-        info->type = MV_REAL;
-        info->causality = MV_OUTPUT;
-        info->variability = MV_CONTINUOUS;
+        memset(scratch, 0, sizeof *scratch);
+        scratch->vr = vr;
+        scratch->name = "(an output)";
+        scratch->type = MV_REAL;
+        scratch->causality = MV_OUTPUT;
+        scratch->variability = MV_CONTINUOUS;
+        info = scratch;
         *ptr = model_dynamic_values(&inst->ctx) + (vr - MODEL_N_VARIABLES - 1);
 #endif
     } else {
+        UNUSED(scratch);
         glue_log(inst, GS_ERROR, "logStatusError", "%s: unknown value reference %u", fname, vr);
-        return 0;
+        return NULL;
     }
     if (info->type != type) {
         glue_log(inst, GS_ERROR, "logStatusError", "%s: variable '%s' (vr %u) has another type", fname,
                  info->name, vr);
-        return 0;
+        return NULL;
     }
-    return 1;
+    return info;
 }
 
 static int can_set(const Instance *inst, const ModelVarInfo *vi) {
@@ -556,12 +560,12 @@ static int set_begin(Instance *inst, size_t n, const void *vr, const void *value
 
 static int get_reals(Instance *inst, const unsigned *vr, size_t n, double *value, const char *fname) {
     size_t i;
-    ModelVarInfo vi;
+    ModelVarInfo scratch;
     void *p;
     if (get_begin(inst, n, vr, value, fname) != GS_OK) return GS_ERROR;
     for (i = 0; i < n; i++) {
         if (vr[i] == 0) { value[i] = inst->ctx.time; continue; }
-        if (!find_var(inst, vr[i], MV_REAL, fname, &vi, &p)) return GS_ERROR;
+        if (!find_var(inst, vr[i], MV_REAL, fname, &scratch, &p)) return GS_ERROR;
         value[i] = *(const double *)p;
     }
     return GS_OK;
@@ -570,28 +574,29 @@ static int get_reals(Instance *inst, const unsigned *vr, size_t n, double *value
 static int set_reals(Instance *inst, const unsigned *vr, size_t n, const double *value, const char *fname) {
     size_t i;
     int tunable = 0;
-    ModelVarInfo vi;
+    ModelVarInfo scratch;
+    const ModelVarInfo *vi;
     void *p;
     if (set_begin(inst, n, vr, value, fname) != GS_OK) return GS_ERROR;
     for (i = 0; i < n; i++) {
-        if (!find_var(inst, vr[i], MV_REAL, fname, &vi, &p) || !check_settable(inst, &vi, fname) ||
-            !check_range(inst, &vi, value[i], fname)) {
+        vi = find_var(inst, vr[i], MV_REAL, fname, &scratch, &p);
+        if (!vi || !check_settable(inst, vi, fname) || !check_range(inst, vi, value[i], fname)) {
             if (i > 0) after_set(inst, 0);
             return GS_ERROR;
         }
         *(double *)p = value[i];
-        tunable |= vi.causality == MV_PARAMETER;
+        tunable |= vi->causality == MV_PARAMETER;
     }
     return after_set(inst, tunable);
 }
 
 static int get_ints(Instance *inst, const unsigned *vr, size_t n, int32_t *value, const char *fname) {
     size_t i;
-    ModelVarInfo vi;
+    ModelVarInfo scratch;
     void *p;
     if (get_begin(inst, n, vr, value, fname) != GS_OK) return GS_ERROR;
     for (i = 0; i < n; i++) {
-        if (!find_var(inst, vr[i], MV_INTEGER, fname, &vi, &p)) return GS_ERROR;
+        if (!find_var(inst, vr[i], MV_INTEGER, fname, &scratch, &p)) return GS_ERROR;
         value[i] = *(const int32_t *)p;
     }
     return GS_OK;
@@ -600,35 +605,38 @@ static int get_ints(Instance *inst, const unsigned *vr, size_t n, int32_t *value
 static int set_ints(Instance *inst, const unsigned *vr, size_t n, const int32_t *value, const char *fname) {
     size_t i;
     int tunable = 0;
-    ModelVarInfo vi;
+    ModelVarInfo scratch;
+    const ModelVarInfo *vi;
     void *p;
     if (set_begin(inst, n, vr, value, fname) != GS_OK) return GS_ERROR;
     for (i = 0; i < n; i++) {
-        if (!find_var(inst, vr[i], MV_INTEGER, fname, &vi, &p) || !check_settable(inst, &vi, fname) ||
-            !check_range(inst, &vi, (double)value[i], fname)) {
+        vi = find_var(inst, vr[i], MV_INTEGER, fname, &scratch, &p);
+        if (!vi || !check_settable(inst, vi, fname) || !check_range(inst, vi, (double)value[i], fname)) {
             if (i > 0) after_set(inst, 0);
             return GS_ERROR;
         }
         *(int32_t *)p = value[i];
-        tunable |= vi.causality == MV_PARAMETER;
+        tunable |= vi->causality == MV_PARAMETER;
     }
     return after_set(inst, tunable);
 }
 
 static int get_bool_one(Instance *inst, unsigned vr, int *value, const char *fname) {
-    ModelVarInfo vi;
+    ModelVarInfo scratch;
     void *p;
-    if (!find_var(inst, vr, MV_BOOLEAN, fname, &vi, &p)) return GS_ERROR;
+    if (!find_var(inst, vr, MV_BOOLEAN, fname, &scratch, &p)) return GS_ERROR;
     *value = *(const int *)p ? 1 : 0;
     return GS_OK;
 }
 
 static int set_bool_one(Instance *inst, unsigned vr, int value, int *tunable, const char *fname) {
-    ModelVarInfo vi;
+    ModelVarInfo scratch;
+    const ModelVarInfo *vi;
     void *p;
-    if (!find_var(inst, vr, MV_BOOLEAN, fname, &vi, &p) || !check_settable(inst, &vi, fname)) return GS_ERROR;
+    vi = find_var(inst, vr, MV_BOOLEAN, fname, &scratch, &p);
+    if (!vi || !check_settable(inst, vi, fname)) return GS_ERROR;
     *(int *)p = value ? 1 : 0;
-    *tunable |= vi.causality == MV_PARAMETER;
+    *tunable |= vi->causality == MV_PARAMETER;
     return GS_OK;
 }
 
