@@ -1,11 +1,14 @@
-"""Helpers to drive the cabin plant FMU directly (tests, examples): rest start, linearisation."""
+"""Helpers to drive the cabin plant FMU directly (tests, examples): rest start, linearisation.
+
+The FMU is driven through ``cosim.fmubuild.runner.FmuRunner``, i.e. cosim's own adapters.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from fmus.registry import cabin_plant
 from cosim.fmubuild.runner import FmuRunner
+from fmus.registry import cabin_plant
 
 CORNERS = ("fl", "fr", "rl", "rr")
 
