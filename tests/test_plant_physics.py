@@ -190,7 +190,7 @@ def test_any_communication_step_and_multiples_bit_identical(version):
         ref = np.interp(odd[:, 0], runs[1e-3][:, 0], runs[1e-3][:, i])
         grid = np.isclose(odd[:, 0] % 1e-3, 0.0, atol=1e-12) | np.isclose(odd[:, 0] % 1e-3, 1e-3, atol=1e-12)
         scale = np.abs(runs[1e-3][:, i]).max()
-        assert grid.sum() == 21 and np.abs(odd[grid, i] - ref[grid]).max() < 1e-6 * scale, name
+        assert grid.sum() == 21 and np.abs(odd[grid, i] - ref[grid]).max() < 1e-9 * scale, name   # measured <= 7e-13
     assert odd[-1, 0] == pytest.approx(0.26)
     res = simulate_fmu(str(cabin_plant(version)), stop_time=0.26, step_size=2.6e-4, output_interval=2.6e-4,
                        start_values=dict(start, configuration=2), output=["cabin_heave"])
