@@ -20,7 +20,7 @@ import math
 import os
 import shutil
 from abc import ABC, abstractmethod
-from ctypes import POINTER, byref, c_bool, c_char_p, c_double, c_int, c_uint
+from ctypes import POINTER, byref, c_bool, c_char, c_char_p, c_double, c_int, c_size_t, c_uint, c_uint8, c_void_p
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
@@ -559,6 +559,11 @@ class FmuComponent(Component):
             "generation_tool": md.generationTool,
         }
 
+    @property
+    def fmu(self) -> "FmuCalls":
+        """The instance's less common FMI calls by fmpy's method names (FMU state, reset, status)."""
+        return FmuCalls(self)
+
     # -- names the compiled loop used before native_stepping(); kept until cosim/kernel uses it --
     @property
     def _fn(self) -> dict:
@@ -570,6 +575,68 @@ class FmuComponent(Component):
     def _check(self, status: int, function: str, what: str = "") -> None:
         if status:
             self.raise_status(status, function, what)
+
+
+class FmuCalls:
+    """FMI calls the stepping adapter does not make itself, named as fmpy's FMU objects name them.
+
+    For tools written against fmpy's ``FMU2Slave`` / ``FMU3Slave`` (cosim.fmubuild.FmuRunner, tests):
+    FMU-state snapshots, reset, terminate and the FMI 2 status queries. Every call goes through the
+    component's choke point (``FmuComponent.call``): a failing status raises ``SimulationError``.
+    """
+
+    def __init__(self, comp: FmuComponent) -> None:
+        self.comp = comp
+        self.p = f"fmi{comp.fmi_major}"
+
+    def reset(self) -> None:
+        self.comp.call(self.p + "Reset")
+        self.comp._state = "instantiated"
+
+    def terminate(self) -> None:
+        self.comp.call(self.p + "Terminate")
+        self.comp._state = "terminated"
+
+    def getRealStatus(self, kind: int) -> float:
+        value = c_double()
+        self.comp.call("fmi2GetRealStatus", kind, byref(value))
+        return value.value
+
+    def getBooleanStatus(self, kind: int) -> bool:
+        value = c_int()
+        self.comp.call("fmi2GetBooleanStatus", kind, byref(value))
+        return bool(value.value)
+
+    # FMI 2 names / FMI 3 names of the same calls
+    def getFMUstate(self) -> c_void_p:
+        state = c_void_p()
+        self.comp.call(self.p + ("GetFMUstate" if self.p == "fmi2" else "GetFMUState"), byref(state))
+        return state
+
+    def setFMUstate(self, state: c_void_p) -> None:
+        self.comp.call(self.p + ("SetFMUstate" if self.p == "fmi2" else "SetFMUState"), state)
+
+    def freeFMUstate(self, state: c_void_p) -> None:
+        self.comp.call(self.p + ("FreeFMUstate" if self.p == "fmi2" else "FreeFMUState"), byref(state))
+
+    def serializeFMUstate(self, state: c_void_p) -> bytes:
+        size = c_size_t()
+        v2 = self.p == "fmi2"
+        self.comp.call(self.p + ("SerializedFMUstateSize" if v2 else "SerializedFMUStateSize"), state, byref(size))
+        buf = ((c_char if v2 else c_uint8) * size.value)()
+        self.comp.call(self.p + ("SerializeFMUstate" if v2 else "SerializeFMUState"), state, buf, size.value)
+        return bytes(buf)
+
+    def deSerializeFMUstate(self, blob: bytes) -> c_void_p:
+        v2 = self.p == "fmi2"
+        buf = ((c_char if v2 else c_uint8) * len(blob)).from_buffer_copy(blob)
+        state = c_void_p()
+        self.comp.call(self.p + ("DeSerializeFMUstate" if v2 else "DeserializeFMUState"), buf, len(blob),
+                       byref(state))
+        return state
+
+    getFMUState, setFMUState, freeFMUState = getFMUstate, setFMUstate, freeFMUstate
+    serializeFMUState, deserializeFMUState = serializeFMUstate, deSerializeFMUstate
 
 
 def _to_c(fmi_type: str, value: Any) -> object:
