@@ -357,6 +357,8 @@ class FmuComponent(Component):
         text = " ".join(text.split())
         self.messages.append(text)
         self._recent.append((self.log_channel.counts[0], status, text))
+        if self.logging_on is False:   # kept for error reports only
+            return
         # errors are repeated in the SimulationError message, so by default they are not printed twice
         level = logging.INFO if status >= DISCARD else logging.WARNING if status == WARNING else logging.DEBUG
         self._logger.log(level, "[%s] %s: %s", self.name, category, text)

@@ -396,7 +396,7 @@ def _traced(name: str, fn, owner: str, restype: Any):
 # log messages
 # ---------------------------------------------------------------------------------------------
 
-#: min_status that passes nothing (``logging = false``).
+#: min_status that passes nothing.
 SILENT = 99
 #: The standard log categories of message statuses (FMI 2 §2.4.5 / FMI 3 §2.4.4 recommendations):
 #: the only ones enabled by default.
@@ -521,11 +521,11 @@ def log_plan(setting: bool | str, categories: list[str], debug: bool) -> tuple[b
 
     ``True`` (default): warnings and errors only: the FMU's status categories if it declares any,
     else everything is switched on and the threshold drops the rest before Python sees it.
-    ``"all"`` or ``--debug``: everything. ``False``: nothing reaches the log (the last message is
-    still kept for error reports).
+    ``"all"`` or ``--debug``: everything. ``False``: loggingOn = false; only errors still reach the
+    adapter (for its error reports, not the log), and the last message is kept as always.
     """
     if setting is False:
-        return False, None, SILENT
+        return False, None, ERROR
     if debug or setting == "all":
         return True, None, OK
     chosen = [c for c in categories if c in STATUS_CATEGORIES]
