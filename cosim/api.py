@@ -7,8 +7,9 @@
 
 from __future__ import annotations
 
-import copy
+import math
 import tempfile
+from dataclasses import replace
 from pathlib import Path
 from typing import Iterable
 
@@ -24,7 +25,7 @@ class System:
     """A system description plus the user's changes; each ``run`` is an independent execution."""
 
     def __init__(self, spec: SystemSpec) -> None:
-        self.spec = spec
+        self.spec = spec   # frozen; replace it with a changed copy, e.g. spec.with_outputs(variables=[...])
         self.overrides: dict[str, object] = {}
 
     @classmethod
@@ -55,25 +56,24 @@ class System:
         return self
 
     def _spec_for_run(self, stop_time: float | None, step: float | None, algorithm: str | None) -> SystemSpec:
-        spec = copy.copy(self.spec)
-        spec.experiment = copy.copy(self.spec.experiment)
-        if stop_time is not None:
-            spec.experiment.stop = float(stop_time)
-        if step is not None:
-            spec.experiment.step = float(step)
-        if algorithm is not None:
-            spec.experiment.algorithm = algorithm
-        spec.components = {n: copy.copy(c) for n, c in self.spec.components.items()}
+        """A new spec with this run's overrides (the loaded spec is frozen and stays as it is)."""
+        spec = self.spec
+        changes = {k: v for k, v in (("stop", stop_time), ("step", step), ("algorithm", algorithm)) if v is not None}
+        if changes:
+            changes = {k: v if k == "algorithm" else _number(v) for k, v in changes.items()}
+            spec = spec.replace(experiment=replace(spec.experiment, **changes),
+                                origins={**spec.origins, **{k: OVERRIDE_FLAGS[k] for k in changes}})
+        components = dict(spec.components)
+        problems = list(spec.extra_problems)
         for name, value in self.overrides.items():
             comp, var = name.split(".", 1)
-            if comp in spec.components:
-                spec.components[comp].start = {**spec.components[comp].start, var: value}
-                spec.components[comp].parameters = {k: v for k, v in spec.components[comp].parameters.items()
-                                                    if k != var}
+            if comp in components:
+                c = components[comp]
+                components[comp] = replace(c, start={**c.start, var: value},
+                                           parameters={k: v for k, v in c.parameters.items() if k != var})
             else:  # validation reports it with suggestions, alongside every other problem
-                spec.extra_problems = spec.extra_problems + [f"--set {name}: unknown component {comp!r}"
-                                                             + _near(comp, list(spec.components))]
-        return spec
+                problems.append(f"--set {name}: unknown component {comp!r}" + _near(comp, list(components)))
+        return spec.replace(components=components, extra_problems=problems) if self.overrides else spec
 
     def validate(self, *, stop_time: float | None = None, step: float | None = None) -> ResolvedSystem:
         return validate(self._spec_for_run(stop_time, step, None))
@@ -84,7 +84,20 @@ class System:
         """Validate and run; results stream to ``out`` (a temporary directory if not given)."""
         resolved = validate(self._spec_for_run(stop_time, step, algorithm))
         out_dir = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="cosim-result-"))
-        return Execution(resolved, out_dir, progress=progress, result_name=result_name).run()
+        return Execution(resolved, out_dir, overrides=dict(self.overrides), progress=progress,
+                         result_name=result_name).run()
+
+
+#: how messages name an experiment value that came from an override (the CLI options of the same name)
+OVERRIDE_FLAGS = {"stop": "--stop-time", "step": "--step", "algorithm": "--algorithm"}
+
+
+def _number(value: object) -> float:
+    """An override as a float; what is not a number stays NaN for validation to report."""
+    try:
+        return float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError, OverflowError):
+        return math.nan
 
 
 def _near(name: str, options: list[str]) -> str:

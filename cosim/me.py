@@ -17,7 +17,7 @@ Events are handled the way the FMI ME state machine asks (FMI 2 §3.1, FMI 3 §3
 * **step events**: ``completedIntegratorStep`` after every accepted (sub)step may ask for event
   mode.
 
-System-file keys of a component (all optional)::
+System-file keys of a component (all optional; their table is ``cosim.schema.COMPONENT``)::
 
     interface = "me"        # "cs" | "me"; default: co-simulation if the FMU has it, else Model Exchange
     solver = "rk4"          # "rk4" (default) | "cvode"
@@ -43,9 +43,8 @@ import numpy as np
 from .components import Fmi2Component, Fmi3Component, _FmuComponent, fmu_component
 from .errors import CosimError
 from .fmu import FmuInfo
+from .schema import INTERFACES, SOLVERS  # noqa: F401  (the system-file choices live in one table)
 
-SOLVERS = ("rk4", "cvode")
-INTERFACES = ("cs", "me")
 #: rk4's default number of substeps per communication step.
 DEFAULT_SUBSTEPS = 10
 DEFAULT_TOLERANCE = 1e-6
@@ -63,7 +62,7 @@ class AdapterOptions:
     solver: str = "rk4"
     solver_step: float | None = None  # rk4 substep [s]; None: communication step / DEFAULT_SUBSTEPS
     tolerance: float = DEFAULT_TOLERANCE
-    logging: bool = True
+    logging: bool | str = True        # True: warnings and errors; False: none; "all": every category
 
     @classmethod
     def of(cls, spec: Any) -> "AdapterOptions":
@@ -99,9 +98,6 @@ def check_options(name: str, spec: Any, info: FmuInfo) -> list[str]:
                             "only to Model Exchange FMUs; "
                             f"{info.path.name} runs as co-simulation (its own solver); remove the key(s) "
                             "or set interface = \"me\"")
-    elif getattr(spec, "solver_step", None) is not None and getattr(spec, "solver", None) == "cvode":
-        problems.append(f"components.{name}.solver_step applies to solver = \"rk4\" only "
-                        "(CVODE chooses its own steps; use tolerance)")
     return problems
 
 
@@ -617,32 +613,3 @@ class Fmi3MeComponent(_MeMixin, Fmi3Component):
                 if status > 1:
                     self._check(status, "fmi3SetFloat64", f" ({', '.join(v.name for v in self.in_vars[kind])})")
 
-
-def parse_adapter_keys(name: str, table: dict, spec: Any, problems: list[str]) -> None:
-    """The system-file keys of the adapter (interface, ME solver, isolation watchdog) into a ComponentSpec."""
-    if "interface" in table:
-        value = table["interface"]
-        if value not in INTERFACES:
-            problems.append(f"components.{name}.interface = {value!r} is not known (use \"cs\" for co-simulation "
-                            "or \"me\" for Model Exchange under the master's solver)")
-        else:
-            spec.interface = value
-    if "solver" in table:
-        value = table["solver"]
-        if value not in SOLVERS:
-            problems.append(f"components.{name}.solver = {value!r} is not known (use \"rk4\" for fixed substeps "
-                            "or \"cvode\" for the adaptive CVODE)")
-        else:
-            spec.solver = value
-    for key, what in (("solver_step", "the rk4 substep in seconds"), ("tolerance", "CVODE's relative tolerance"),
-                      ("timeout", "the watchdog time in seconds")):
-        if key not in table:
-            continue
-        value = table[key]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-            problems.append(f"components.{name}.{key} must be a positive number ({what}), got {value!r}")
-        else:
-            setattr(spec, key, float(value))
-    if "timeout" in table and not table.get("isolate", False):
-        problems.append(f"components.{name}.timeout only applies with isolate = true (the watchdog of the "
-                        "child process); add isolate = true or remove it")

@@ -23,6 +23,7 @@ input) shows the input at t_n+1 there, while the coupling itself is the same.
 from __future__ import annotations
 
 import atexit
+import math
 import shutil
 import tempfile
 import zipfile
@@ -30,7 +31,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import CosimError
+from .errors import CosimError, ValidationError
 from .fmu import FmuInfo, load_fmu_info
 from .system import (ComponentSpec, Connection, Experiment, Outputs, ResolvedSystem, SystemSpec, split_name)
 
@@ -55,105 +56,174 @@ def _q(prefix: str, tag: str) -> str:
 # ---------------------------------------------------------------------------------------------
 
 def import_ssp(path: Path | str, *, extract_to: Path | None = None, step: float | None = None) -> SystemSpec:
-    """Read an .ssp archive (or an unpacked directory with SystemStructure.ssd) into a SystemSpec."""
+    """Read an .ssp archive (or an unpacked directory with SystemStructure.ssd) into a SystemSpec.
+
+    Every value that is not what SSP 1.0 says it is (a number that is not one, an unknown
+    boolean) is reported at once, one line each, naming the file, the element and the attribute.
+    """
     path = Path(path)
-    if not path.exists():
-        raise CosimError(f"SSP file not found: {path}")
-    if path.is_dir():
-        root_dir = path
-    else:
-        if not zipfile.is_zipfile(path):
-            raise CosimError(f"{path} is not an SSP archive (not a zip file)")
-        if extract_to is None:
-            root_dir = Path(tempfile.mkdtemp(prefix="cosim-ssp-"))
-            atexit.register(shutil.rmtree, root_dir, ignore_errors=True)   # the FMUs are used until exit
-        else:
-            root_dir = Path(extract_to)
-        with zipfile.ZipFile(path) as z:
-            if "SystemStructure.ssd" not in z.namelist():
-                raise CosimError(f"{path} has no SystemStructure.ssd at its top level (not an SSP archive)")
-            z.extractall(root_dir)
+    root_dir = _unpack(path, extract_to)
     ssd = root_dir / "SystemStructure.ssd"
     if not ssd.exists():
         raise CosimError(f"{root_dir} has no SystemStructure.ssd")
-    try:
-        tree = ET.parse(ssd)
-    except ET.ParseError as exc:
-        raise CosimError(f"{ssd}: malformed XML: {exc}") from None
-    root = tree.getroot()
+    label = f"{path}/SystemStructure.ssd"
+    root = _parse_xml(ssd, label)
     system = root.find("ssd:System", NS)
     if system is None:
-        raise CosimError(f"{ssd}: no <ssd:System> element")
+        raise CosimError(f"{label}: no <ssd:System> element")
     if system.find("ssd:Elements/ssd:System", NS) is not None:
-        raise CosimError(f"{ssd}: nested sub-systems are not supported (flatten the system)")
-
-    components: dict[str, ComponentSpec] = {}
+        raise CosimError(f"{label}: nested sub-systems are not supported (flatten the system)")
+    problems: list[str] = []
+    components = {}
     for comp in system.findall("ssd:Elements/ssd:Component", NS):
-        name = comp.get("name")
-        source = comp.get("source")
-        if not name or not source:
-            raise CosimError(f"{ssd}: a Component needs name and source")
-        spec = ComponentSpec(name=name, fmu=source, base_dir=root_dir)
-        for binding in comp.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
-            values = binding.find("ssd:ParameterValues", NS)
-            if values is not None:
-                pset = values.find("ssv:ParameterSet", NS)
-            elif binding.get("source"):
-                pset = ET.parse(root_dir / binding.get("source")).getroot()
-            else:
-                pset = None
-            if pset is None:
-                continue
-            for p in pset.findall("ssv:Parameters/ssv:Parameter", NS):
-                for child in p:
-                    tag = child.tag.split("}")[1]
-                    raw = child.get("value")
-                    if raw is None:
-                        continue
-                    value: object
-                    if tag == "Real":
-                        value = float(raw)
-                    elif tag in ("Integer", "Enumeration"):
-                        value = int(raw)
-                    elif tag == "Boolean":
-                        value = raw.lower() in ("true", "1")
-                    else:
-                        value = raw
-                    spec.start[p.get("name")] = value
-        components[name] = spec
-
-    connections = []
-    for c in system.findall("ssd:Connections/ssd:Connection", NS):
-        scale, offset = 1.0, 0.0
-        lt = c.find("ssc:LinearTransformation", NS)
-        if lt is not None:
-            scale = float(lt.get("factor", 1.0))
-            offset = float(lt.get("offset", 0.0))
-        connections.append(Connection(f"{c.get('startElement')}.{c.get('startConnector')}",
-                                      f"{c.get('endElement')}.{c.get('endConnector')}", scale, offset))
-
-    experiment = Experiment()
-    de = root.find("ssd:DefaultExperiment", NS)
-    if de is not None:
-        experiment.start = float(de.get("startTime", 0.0))
-        experiment.stop = float(de.get("stopTime", experiment.start + 1.0))
-    annotation_step = None
-    for a in root.iter(_q("ssc", "Annotation")):
-        if a.get("type") == "org.cabin-cosim":   # our own export: keep the master settings too
-            annotation_step = a.find("step")
-            alg, order = a.find("algorithm"), a.find("order")
-            if alg is not None and alg.text:
-                experiment.algorithm = alg.text.strip()
-            if order is not None and order.text:
-                experiment.order = order.text.split()
-    if step is not None:
-        experiment.step = step
-    elif annotation_step is not None and annotation_step.text:
-        experiment.step = float(annotation_step.text)
-    else:
-        experiment.step = float("nan")   # SSP carries no step size: validation asks for --step
+        spec = _component(comp, root_dir, path, label, problems)
+        if spec is not None:
+            components[spec.name] = spec
+    connections = [c for el in system.findall("ssd:Connections/ssd:Connection", NS)
+                   if (c := _connection(el, label, problems)) is not None]
+    experiment = _experiment(root, label, step, problems)
+    if problems:
+        raise ValidationError(problems)
     return SystemSpec(experiment=experiment, components=components, connections=connections, outputs=Outputs(),
                       path=path)
+
+
+def _unpack(path: Path, extract_to: Path | None) -> Path:
+    """The directory holding SystemStructure.ssd: ``path`` itself, or the archive extracted."""
+    if not path.exists():
+        raise CosimError(f"SSP file not found: {path}")
+    if path.is_dir():
+        return path
+    if not zipfile.is_zipfile(path):
+        raise CosimError(f"{path} is not an SSP archive (not a zip file)")
+    if extract_to is None:
+        root_dir = Path(tempfile.mkdtemp(prefix="cosim-ssp-"))
+        atexit.register(shutil.rmtree, root_dir, ignore_errors=True)   # the FMUs are used until exit
+    else:
+        root_dir = Path(extract_to)
+    with zipfile.ZipFile(path) as z:
+        if "SystemStructure.ssd" not in z.namelist():
+            raise CosimError(f"{path} has no SystemStructure.ssd at its top level (not an SSP archive)")
+        z.extractall(root_dir)
+    return root_dir
+
+
+def _parse_xml(file: Path, label: str) -> ET.Element:
+    try:
+        return ET.parse(file).getroot()
+    except ET.ParseError as exc:
+        raise CosimError(f"{label}: malformed XML: {exc}") from None
+    except OSError as exc:
+        raise CosimError(f"{label}: cannot read it ({exc.strerror or exc})") from None
+
+
+def _tag(el: ET.Element) -> str:
+    """'<ssv:Real>' for messages."""
+    uri, _, local = el.tag.rpartition("}")
+    prefix = next((p for p, u in NS.items() if u == uri.lstrip("{")), None)
+    return f"<{prefix}:{local}>" if prefix else f"<{local}>"
+
+
+def _number(el: ET.Element, attr: str, default: float, where: str, problems: list[str]) -> float:
+    """A finite xs:double attribute; a bad one is reported with file, element and attribute."""
+    raw = el.get(attr)
+    return default if raw is None else _float(raw, f"{_tag(el)} {attr}={raw!r}", default, where, problems)
+
+
+def _float(raw: str, what: str, default: float, where: str, problems: list[str]) -> float:
+    try:
+        value = float(raw)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        problems.append(f"{where}: {what} is not a finite number")
+        return default
+    return value
+
+
+def _value(el: ET.Element, where: str, problems: list[str]) -> object | None:
+    """The value of an <ssv:Real/Integer/Boolean/String/Enumeration value="..."> element."""
+    tag, raw = el.tag.split("}")[-1], el.get("value")
+    if raw is None:
+        return None
+    if tag == "Real":
+        return _number(el, "value", math.nan, where, problems)
+    if tag in ("Integer", "Enumeration"):
+        try:
+            return int(raw.strip())
+        except ValueError:
+            problems.append(f"{where}: {_tag(el)} value={raw!r} is not an integer")
+            return None
+    if tag == "Boolean":
+        if raw.strip() not in ("true", "false", "1", "0"):
+            problems.append(f"{where}: {_tag(el)} value={raw!r} is not a boolean (true, false, 1 or 0)")
+            return None
+        return raw.strip() in ("true", "1")
+    return raw
+
+
+def _component(comp: ET.Element, root_dir: Path, path: Path, label: str, problems: list[str]) -> ComponentSpec | None:
+    name, source = comp.get("name"), comp.get("source")
+    if not name or not source:
+        problems.append(f"{label}: an <ssd:Component> needs name and source attributes")
+        return None
+    start: dict[str, object] = {}
+    for binding in comp.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+        values = binding.find("ssd:ParameterValues", NS)
+        where = f"{label}: component {name!r}"
+        if values is not None:
+            pset = values.find("ssv:ParameterSet", NS)
+        elif binding.get("source"):
+            where = f"{path}/{binding.get('source')}"
+            pset = _parse_xml(root_dir / str(binding.get("source")), where)
+        else:
+            pset = None
+        for p in (pset.findall("ssv:Parameters/ssv:Parameter", NS) if pset is not None else ()):
+            for child in p:
+                value = _value(child, f"{where}, parameter {p.get('name')!r}", problems)
+                if value is not None:
+                    start[str(p.get("name"))] = value
+    return ComponentSpec(name=name, fmu=source, base_dir=root_dir, start=start)
+
+
+def _connection(c: ET.Element, label: str, problems: list[str]) -> Connection | None:
+    ends = [c.get(a) for a in ("startElement", "startConnector", "endElement", "endConnector")]
+    if not all(ends):
+        problems.append(f"{label}: an <ssd:Connection> needs startElement, startConnector, endElement and "
+                        "endConnector (connectors of the system itself are not supported)")
+        return None
+    source, target = f"{ends[0]}.{ends[1]}", f"{ends[2]}.{ends[3]}"
+    scale, offset = 1.0, 0.0
+    lt = c.find("ssc:LinearTransformation", NS)
+    if lt is not None:
+        where = f"{label}: connection {source} -> {target}"
+        scale = _number(lt, "factor", 1.0, where, problems)
+        offset = _number(lt, "offset", 0.0, where, problems)
+    return Connection(source, target, scale, offset)
+
+
+def _experiment(root: ET.Element, label: str, step: float | None, problems: list[str]) -> Experiment:
+    start, stop = 0.0, 1.0
+    de = root.find("ssd:DefaultExperiment", NS)
+    if de is not None:
+        start = _number(de, "startTime", 0.0, label, problems)
+        stop = _number(de, "stopTime", start + 1.0, label, problems)
+    settings: dict = {}
+    for a in root.iter(_q("ssc", "Annotation")):
+        if a.get("type") == "org.cabin-cosim":   # our own export: keep the master settings too
+            alg, order, ann_step = a.find("algorithm"), a.find("order"), a.find("step")
+            if alg is not None and alg.text:
+                settings["algorithm"] = alg.text.strip()
+            if order is not None and order.text:
+                settings["order"] = order.text.split()
+            if step is None and ann_step is not None and ann_step.text:
+                raw = ann_step.text.strip()
+                settings["step"] = _float(raw, f"<step>{raw}</step>", math.nan,
+                                          f"{label}: annotation org.cabin-cosim", problems)
+    if step is not None:
+        settings["step"] = step
+    # SSP carries no step size: NaN, and validation asks for --step
+    return Experiment(start=start, stop=stop, **{"step": math.nan, **settings})
 
 
 # ---------------------------------------------------------------------------------------------
@@ -231,7 +301,7 @@ def _input_tables(resolved: ResolvedSystem, build_dir: Path,
         path = write_table_fmu(build_dir / f"{name}.fmu", time, columns, interpolation=interpolation,
                                description=description)
         connections = []
-        for out_name, target in zip(names, targets):
+        for out_name, target in zip(names, targets, strict=True):
             real, scale, offset = target_of(target)
             connections.append(Connection(f"{name}.{out_name}", real, scale, offset))
         tables.append(_TableComponent(name, load_fmu_info(path), connections))

@@ -1,8 +1,11 @@
-"""The system description: TOML (or Python) in, immutable-ish data out, every problem reported at once.
+"""The system description: TOML (or Python) in, immutable data out, every problem reported at once.
 
-Loading is separate from running: ``load_system`` parses and checks the file, ``validate``
-opens the FMUs and checks names, causalities, types and steps; the master only runs data that
-passed both.
+Loading is separate from running: ``load_system_spec`` parses and checks the file against the
+schema table (``cosim.schema``: every key, type and default), ``validate`` opens the FMUs and
+checks names, causalities, types and steps; the master only runs data that passed both. Specs
+are frozen: an override (``--set``, ``--step``, ``System.set``) makes a new spec
+(``spec.replace(...)``, ``with_experiment``, ``with_component``, ``with_outputs``), so a spec
+never changes under a run that uses it.
 """
 
 from __future__ import annotations
@@ -11,27 +14,42 @@ import difflib
 import fnmatch
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from importlib.metadata import entry_points
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping, Sequence
 
 from .components import Component
 from .errors import CosimError, ValidationError
 from .fmu import FmuInfo, Variable, check_binary, load_fmu_info
+from .schema import (ALGORITHMS, COMPONENT, CONNECTION, EXPERIMENT, INPUT, INTERPOLATIONS, MAX_STEPS, OUTPUT,
+                     SYSTEM_FILE, Bad, FrozenDict, Section, freeze, locate)
 
-ALGORITHMS = ("gauss-seidel", "jacobi")
-INTERPOLATIONS = ("linear", "hold")
+__all__ = ["ALGORITHMS", "INTERPOLATIONS", "BUILTIN_PREFIX", "MAX_STEPS", "Experiment", "ComponentSpec",
+           "Connection", "InputTable", "Outputs", "SystemSpec", "ResolvedSystem", "parse_system",
+           "load_system_spec", "validate", "derive_order", "split_name", "builtin_names", "resolve_builtin"]
+
 BUILTIN_PREFIX = "builtin:"
 
 
-@dataclass
+def _freeze(obj: Any, *names: str) -> None:
+    """Collections given to a frozen spec become read-only (lists -> tuples, dicts -> FrozenDict)."""
+    for name in names:
+        object.__setattr__(obj, name, freeze(getattr(obj, name)))
+
+
+@dataclass(frozen=True)
 class Experiment:
     start: float = 0.0
     stop: float = 1.0
-    step: float = 1e-3
+    step: float = 1e-3                       # NaN: not given (an SSP file carries none)
     algorithm: str = "gauss-seidel"
-    order: list[str] | None = None
+    order: Sequence[str] | None = None       # a tuple
+    max_steps: int = MAX_STEPS
+    extras: Mapping[str, Any] = field(default_factory=FrozenDict)   # schema keys without a field
+
+    def __post_init__(self) -> None:
+        _freeze(self, "order", "extras")
 
     @property
     def n_steps(self) -> int:
@@ -39,24 +57,28 @@ class Experiment:
         return int(round((self.stop - self.start) / self.step))
 
 
-@dataclass
+@dataclass(frozen=True)
 class ComponentSpec:
     name: str
     fmu: str | None = None                 # as written in the file
     fmi_version: str | None = None         # selects the variant of a builtin FMU
-    parameters: dict[str, Any] = field(default_factory=dict)
-    start: dict[str, Any] = field(default_factory=dict)
+    parameters: Mapping[str, Any] = field(default_factory=FrozenDict)
+    start: Mapping[str, Any] = field(default_factory=FrozenDict)
     step_multiple: int = 1
     isolate: bool = False
-    logging: bool = True
+    logging: bool | str = True             # True | False | "all" (cosim.schema LOGGING)
     interface: str | None = None           # "cs" | "me"; None: co-simulation if the FMU has it (cosim.me)
     solver: str | None = None              # Model Exchange: "rk4" (default) or "cvode"
     solver_step: float | None = None       # rk4 substep [s]; None: communication step / 10
     tolerance: float | None = None         # cvode relative tolerance; None: 1e-6
     timeout: float | None = None           # isolate = true: watchdog per call [s]; None: 60 (cosim.isolation)
-    mapping: str | dict | None = None      # interface names -> this FMU's names (cosim.mapping)
+    mapping: str | Mapping | None = None   # interface names -> this FMU's names (cosim.mapping)
     instance: Component | None = None      # a ready component (Python API, tests)
     base_dir: Path = field(default_factory=Path.cwd)
+    extras: Mapping[str, Any] = field(default_factory=FrozenDict)
+
+    def __post_init__(self) -> None:
+        _freeze(self, "parameters", "start", "mapping", "extras")
 
     def resolve_path(self) -> Path:
         """The FMU file: a path relative to the system file, or a builtin from an installed plugin."""
@@ -68,47 +90,64 @@ class ComponentSpec:
         return p if p.is_absolute() else (self.base_dir / p)
 
 
-@dataclass
+@dataclass(frozen=True)
 class Connection:
     source: str
     target: str
     scale: float = 1.0
     offset: float = 0.0
+    extras: Mapping[str, Any] = field(default_factory=FrozenDict)
+
+    def __post_init__(self) -> None:
+        _freeze(self, "extras")
 
     @property
     def is_affine(self) -> bool:
         return self.scale != 1.0 or self.offset != 0.0
 
 
-@dataclass
+@dataclass(frozen=True)
 class InputTable:
     """Either a CSV file with columns mapped onto inputs, or one constant driving one input."""
 
     file: Path | None = None
-    mapping: dict[str, str] = field(default_factory=dict)   # csv column -> component.variable
+    mapping: Mapping[str, str] = field(default_factory=FrozenDict)   # csv column -> component.variable
     time_column: str = "time"
     interpolation: str = "linear"
     constant: float | None = None
     target: str | None = None
     label: str = "inputs"
+    extras: Mapping[str, Any] = field(default_factory=FrozenDict)
+
+    def __post_init__(self) -> None:
+        _freeze(self, "mapping", "extras")
 
 
-@dataclass
+@dataclass(frozen=True)
 class Outputs:
-    variables: list[str] = field(default_factory=lambda: ["*"])
-    interval: float | None = None   # None: every base step
+    variables: Sequence[str] = ("*",)        # a tuple
+    interval: float | None = None            # None: every base step
+    extras: Mapping[str, Any] = field(default_factory=FrozenDict)
+
+    def __post_init__(self) -> None:
+        _freeze(self, "variables", "extras")
 
 
-@dataclass
+@dataclass(frozen=True)
 class SystemSpec:
     experiment: Experiment
-    components: dict[str, ComponentSpec]
-    connections: list[Connection] = field(default_factory=list)
-    inputs: list[InputTable] = field(default_factory=list)
+    components: Mapping[str, ComponentSpec]
+    connections: Sequence[Connection] = ()
+    inputs: Sequence[InputTable] = ()
     outputs: Outputs = field(default_factory=Outputs)
     path: Path | None = None
     source_text: str | None = None
-    extra_problems: list[str] = field(default_factory=list)   # found before validation (e.g. --set)
+    extra_problems: Sequence[str] = ()      # found before validation (e.g. --set)
+    #: experiment keys given by an override, and how messages call them: {"step": "--step"}
+    origins: Mapping[str, str] = field(default_factory=FrozenDict)
+
+    def __post_init__(self) -> None:
+        _freeze(self, "components", "connections", "inputs", "extra_problems", "origins")
 
     def where(self, needle: str) -> str:
         """' (line N)' of the first line in the system file mentioning ``needle``, for messages."""
@@ -118,6 +157,22 @@ class SystemSpec:
             if needle in line:
                 return f" (line {i})"
         return ""
+
+    # -- new specs from this one (specs are immutable) --------------------------------------------
+    def replace(self, **changes: Any) -> "SystemSpec":
+        return replace(self, **changes)
+
+    def with_experiment(self, **changes: Any) -> "SystemSpec":
+        return replace(self, experiment=replace(self.experiment, **changes))
+
+    def with_outputs(self, **changes: Any) -> "SystemSpec":
+        return replace(self, outputs=replace(self.outputs, **changes))
+
+    def with_component(self, name: str, **changes: Any) -> "SystemSpec":
+        """A spec with component ``name`` changed (``ComponentSpec`` fields as keywords)."""
+        if name not in self.components:
+            raise CosimError(f"no component {name!r}" + _suggest(name, list(self.components)))
+        return replace(self, components={**self.components, name: replace(self.components[name], **changes)})
 
 
 # ---------------------------------------------------------------------------------------------
@@ -141,192 +196,50 @@ def resolve_builtin(name: str, fmi_version: str) -> Path:
 
 
 # ---------------------------------------------------------------------------------------------
-# TOML parsing
+# TOML parsing: the schema table checks every key (cosim.schema); here the values become specs
 # ---------------------------------------------------------------------------------------------
 
-_TOP_KEYS = {"experiment", "components", "connections", "inputs", "outputs"}
-_COMPONENT_KEYS = {"fmu", "fmi_version", "parameters", "start", "step_multiple", "isolate", "logging", "mapping"}
-_COMPONENT_KEYS |= {"interface", "solver", "solver_step", "tolerance", "timeout"}   # cosim.me, cosim.isolation
-
-
-def _number(value: Any, what: str, problems: list[str]) -> float | None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        problems.append(f"{what} must be a number, got {value!r}")
-        return None
-    if not math.isfinite(value):
-        problems.append(f"{what} must be finite, got {value!r}")
-        return None
-    return float(value)
-
-
-def parse_system(data: dict, *, base_dir: Path, path: Path | None = None, text: str | None = None) -> SystemSpec:
+def parse_system(data: Any, *, base_dir: Path, path: Path | None = None, text: str | None = None) -> SystemSpec:
     """Turn parsed TOML into a SystemSpec; every structural problem is collected, then raised together."""
     problems: list[str] = []
-    for key in data:
-        if key not in _TOP_KEYS:
-            near = difflib.get_close_matches(key, _TOP_KEYS, n=1)
-            problems.append(f"unknown section [{key}]" + (f"; did you mean [{near[0]}]?" if near else "")
-                            + f" (sections: {', '.join(sorted(_TOP_KEYS))})")
+    name = str(path) if path else "system"
 
-    exp_data = data.get("experiment", {})
-    experiment = Experiment()
-    if not isinstance(exp_data, dict):
-        problems.append("[experiment] must be a table with start, stop, step")
-        exp_data = {}
-    for key in exp_data:
-        if key not in {"start", "stop", "step", "algorithm", "order"}:
-            problems.append(f"unknown key experiment.{key} (known: start, stop, step, algorithm, order)")
-    if "stop" not in exp_data:
-        problems.append("[experiment] needs 'stop' (the stop time in seconds)")
-    if "step" not in exp_data:
-        problems.append("[experiment] needs 'step' (the communication step in seconds)")
-    for key in ("start", "stop", "step"):
-        if key in exp_data:
-            v = _number(exp_data[key], f"experiment.{key}", problems)
-            if v is not None:
-                setattr(experiment, key, v)
-    alg = exp_data.get("algorithm", "gauss-seidel")
-    if alg not in ALGORITHMS:
-        problems.append(f"experiment.algorithm {alg!r} is not known (use one of: {', '.join(ALGORITHMS)})")
-    else:
-        experiment.algorithm = alg
-    if "order" in exp_data:
-        order = exp_data["order"]
-        if not (isinstance(order, list) and all(isinstance(o, str) for o in order)):
-            problems.append("experiment.order must be a list of component names")
-        else:
-            experiment.order = list(order)
+    def report(where: tuple, message: str) -> None:
+        line = locate(text, where)
+        problems.append(f"{name}:{line}: {message}" if line else f"{name}: {message}")
 
-    components: dict[str, ComponentSpec] = {}
-    comp_data = data.get("components", {})
-    if not isinstance(comp_data, dict) or not comp_data:
-        problems.append("the system has no components (add a [components.NAME] table with fmu = \"file.fmu\")")
-        comp_data = {}
-    for name, c in comp_data.items():
-        if not isinstance(c, dict):
-            problems.append(f"components.{name} must be a table")
-            continue
-        if "." in name:
-            problems.append(f"component name {name!r} must not contain '.'")
-        for key in c:
-            if key not in _COMPONENT_KEYS:
-                near = difflib.get_close_matches(key, _COMPONENT_KEYS, n=1)
-                problems.append(f"unknown key components.{name}.{key}" + (f"; did you mean {near[0]!r}?" if near else ""))
-        spec = ComponentSpec(name=name, base_dir=base_dir)
-        if "fmu" not in c:
-            problems.append(f"components.{name} needs fmu = \"path/to/file.fmu\" (relative to the system file)")
-        elif not isinstance(c["fmu"], str):
-            problems.append(f"components.{name}.fmu must be a string path")
-        else:
-            spec.fmu = c["fmu"]
-        if "fmi_version" in c:
-            spec.fmi_version = str(c["fmi_version"])
-        for table in ("parameters", "start"):
-            if table in c:
-                if not isinstance(c[table], dict):
-                    problems.append(f"components.{name}.{table} must be a table of name = value")
-                else:
-                    setattr(spec, table, dict(c[table]))
-        if "step_multiple" in c:
-            sm = c["step_multiple"]
-            if isinstance(sm, bool) or not isinstance(sm, int) or sm < 1:
-                problems.append(f"components.{name}.step_multiple must be a positive integer, got {sm!r} "
-                                "(the component steps every N base steps)")
-            else:
-                spec.step_multiple = sm
-        if "mapping" in c:
-            if not isinstance(c["mapping"], (str, dict)):
-                problems.append(f"components.{name}.mapping must be a mapping file path or a table")
-            else:
-                spec.mapping = c["mapping"]
-        from .me import parse_adapter_keys
-        parse_adapter_keys(name, c, spec, problems)
-        spec.isolate = bool(c.get("isolate", False))
-        spec.logging = bool(c.get("logging", True))
-        components[name] = spec
-
-    connections: list[Connection] = []
-    conn_data = data.get("connections", [])
-    if not isinstance(conn_data, list):
-        problems.append("connections must be an array of tables: [[connections]] from = \"a.y\" to = \"b.u\"")
-        conn_data = []
-    for i, c in enumerate(conn_data):
-        label = f"connection #{i + 1}"
-        if not isinstance(c, dict) or "from" not in c or "to" not in c:
-            problems.append(f"{label} needs both from = \"component.output\" and to = \"component.input\"")
-            continue
-        extra = set(c) - {"from", "to", "scale", "offset"}
-        if extra:
-            problems.append(f"{label}: unknown keys {', '.join(sorted(extra))} (known: from, to, scale, offset)")
-        scale = _number(c.get("scale", 1.0), f"{label} scale", problems)
-        offset = _number(c.get("offset", 0.0), f"{label} offset", problems)
-        connections.append(Connection(str(c["from"]), str(c["to"]), scale if scale is not None else 1.0,
-                                      offset if offset is not None else 0.0))
-
-    inputs: list[InputTable] = []
-    in_data = data.get("inputs", [])
-    if isinstance(in_data, dict):
-        in_data = [in_data]
-    if not isinstance(in_data, list):
-        problems.append("inputs must be an array of tables: [[inputs]] file = \"table.csv\" with [inputs.map]")
-        in_data = []
-    for i, t in enumerate(in_data):
-        label = f"inputs #{i + 1}"
-        if not isinstance(t, dict):
-            problems.append(f"{label} must be a table")
-            continue
-        extra = set(t) - {"file", "map", "time_column", "interpolation", "constant", "to"}
-        if extra:
-            problems.append(f"{label}: unknown keys {', '.join(sorted(extra))} "
-                            "(known: file, map, time_column, interpolation, constant, to)")
-        table = InputTable(label=label)
-        if "file" in t:
-            fp = Path(str(t["file"])).expanduser()
-            table.file = fp if fp.is_absolute() else base_dir / fp
-            table.label = f"{label} ({t['file']})"
-            mp = t.get("map", {})
-            if not isinstance(mp, dict) or not mp:
-                problems.append(f"{label}: a file input needs [inputs.map] with column = \"component.input\" entries")
-            else:
-                table.mapping = {str(k): str(v) for k, v in mp.items()}
-            table.time_column = str(t.get("time_column", "time"))
-            interp = t.get("interpolation", "linear")
-            if interp not in INTERPOLATIONS:
-                problems.append(f"{label}: interpolation {interp!r} is not known (use 'linear' or 'hold')")
-            else:
-                table.interpolation = interp
-        elif "constant" in t:
-            v = _number(t["constant"], f"{label} constant", problems)
-            table.constant = v
-            if "to" not in t:
-                problems.append(f"{label}: a constant input needs to = \"component.input\"")
-            else:
-                table.target = str(t["to"])
-        else:
-            problems.append(f"{label} needs either file = \"table.csv\" (with [inputs.map]) or constant = VALUE with to = \"c.u\"")
-        inputs.append(table)
-
-    outputs = Outputs()
-    out_data = data.get("outputs", {})
-    if not isinstance(out_data, dict):
-        problems.append("[outputs] must be a table with variables = [...] and optional interval")
-        out_data = {}
-    if "variables" in out_data:
-        vs = out_data["variables"]
-        if isinstance(vs, str):
-            vs = [vs]
-        if not (isinstance(vs, list) and all(isinstance(v, str) for v in vs)):
-            problems.append("outputs.variables must be a list of names or globs like \"plant.*\"")
-        else:
-            outputs.variables = list(vs)
-    if "interval" in out_data:
-        outputs.interval = _number(out_data["interval"], "outputs.interval", problems)
-
-    spec = SystemSpec(experiment=experiment, components=components, connections=connections,
-                      inputs=inputs, outputs=outputs, path=path, source_text=text)
+    sections = SYSTEM_FILE.check(data, report)
     if problems:
-        raise ValidationError([f"{path or 'system'}: {p}" for p in problems])
-    return spec
+        raise ValidationError(problems)
+    components = {n: _build(ComponentSpec, COMPONENT, v, name=n, base_dir=base_dir)
+                  for n, v in sections["components"].items()}
+    return SystemSpec(experiment=_build(Experiment, EXPERIMENT, sections["experiment"]),
+                      components=components,
+                      connections=tuple(_build(Connection, CONNECTION, v) for v in sections["connections"]),
+                      inputs=tuple(_input_table(v, i, base_dir) for i, v in enumerate(sections["inputs"])),
+                      outputs=_build(Outputs, OUTPUT, sections["outputs"]), path=path, source_text=text)
+
+
+def _build(cls: Any, section: Section, values: dict[str, Any], **fixed: Any) -> Any:
+    """A spec object from a section's checked values: a key fills the field of its name, else ``extras``."""
+    names = {f.name for f in fields(cls)}
+    kwargs, extras = dict(fixed), {}
+    for key in section.keys:
+        value = values[key.name]
+        if key.field in names:
+            kwargs[key.field] = value
+        elif value is not None:
+            extras[key.name] = value
+    return cls(**kwargs, extras=extras)
+
+
+def _input_table(values: dict[str, Any], index: int, base_dir: Path) -> InputTable:
+    label = f"inputs #{index + 1}"
+    if values["file"] is not None:
+        label += f" ({values['file']})"
+        fp = Path(values["file"]).expanduser()
+        values = {**values, "file": fp if fp.is_absolute() else base_dir / fp}
+    return _build(InputTable, INPUT, values, label=label)
 
 
 def load_system_spec(path: Path | str) -> SystemSpec:
@@ -351,7 +264,7 @@ def load_system_spec(path: Path | str) -> SystemSpec:
 # Semantic validation against the FMUs
 # ---------------------------------------------------------------------------------------------
 
-@dataclass
+@dataclass(frozen=True)
 class ResolvedSystem:
     """A spec whose names all resolve, ready for the master.
 
@@ -361,13 +274,16 @@ class ResolvedSystem:
     """
 
     spec: SystemSpec
-    variables: dict[str, dict[str, Variable]]
-    infos: dict[str, FmuInfo]
-    order: list[str]
-    connections: list[Connection] = field(default_factory=list)
-    aliases: dict[str, dict] = field(default_factory=dict)          # comp -> alias -> cosim.mapping.Alias
-    start_values: dict[str, dict] = field(default_factory=dict)     # comp -> real name -> value
-    input_targets: dict[str, tuple[str, float, float]] = field(default_factory=dict)  # full -> (real, s, o)
+    variables: Mapping[str, Mapping[str, Variable]]
+    infos: Mapping[str, FmuInfo]
+    order: Sequence[str]                                                          # a tuple
+    connections: Sequence[Connection] = ()
+    aliases: Mapping[str, Mapping[str, Any]] = field(default_factory=FrozenDict)   # comp -> alias -> Alias
+    start_values: Mapping[str, Mapping[str, Any]] = field(default_factory=FrozenDict)  # comp -> real name -> value
+    input_targets: Mapping[str, tuple[str, float, float]] = field(default_factory=FrozenDict)  # full -> (real, s, o)
+
+    def __post_init__(self) -> None:
+        _freeze(self, "variables", "infos", "order", "connections", "aliases", "start_values", "input_targets")
 
     def real_name(self, full: str) -> tuple[str, float, float]:
         """(component.real_variable, scale, offset) with interface value = scale * real + offset."""
@@ -381,6 +297,11 @@ class ResolvedSystem:
 def _suggest(name: str, options: list[str]) -> str:
     near = difflib.get_close_matches(name, options, n=3, cutoff=0.5)
     return f"; did you mean {', '.join(repr(n) for n in near)}?" if near else ""
+
+
+def _a(word: str) -> str:
+    """'an input', 'a parameter'."""
+    return f"{'an' if word[:1].lower() in 'aeiou' else 'a'} {word}"
 
 
 def split_name(full: str) -> tuple[str, str] | None:
@@ -411,232 +332,297 @@ def derive_order(spec: SystemSpec) -> list[str]:
     remaining = set(names)
     order: list[str] = []
     while remaining:
-        ready = sorted((n for n in remaining if not (indeg[n] & remaining)), key=index.get)
-        pick = ready[0] if ready else min(remaining, key=index.get)
+        ready = sorted((n for n in remaining if not (indeg[n] & remaining)), key=index.__getitem__)
+        pick = ready[0] if ready else min(remaining, key=index.__getitem__)
         order.append(pick)
         remaining.discard(pick)
     return order
 
 
 def validate(spec: SystemSpec) -> ResolvedSystem:
-    """Open every FMU and check the whole system; raise ValidationError listing every problem."""
-    problems: list[str] = list(spec.extra_problems)
+    """Open every FMU and check the whole system; raise ValidationError listing every problem.
+
+    The spec is not changed (it is frozen); the result holds it with everything resolved.
+    """
+    return _Validation(spec).run()
+
+
+def check_experiment(spec: SystemSpec, problems: list[str]) -> bool:
+    """Times and steps of the experiment (after overrides); True when the step grid is usable."""
     exp = spec.experiment
-    if math.isnan(exp.step):
-        problems.append("the experiment has no step size (SSP files carry none): give --step H")
-        exp.step = 1.0
-    for key in ("start", "stop", "step"):
-        if not math.isfinite(getattr(exp, key)):
-            problems.append(f"experiment.{key} must be a finite number, got {getattr(exp, key)!r}")
-    if not all(math.isfinite(getattr(exp, k)) for k in ("start", "stop", "step")):
-        raise ValidationError([(f"{spec.path}: " if spec.path else "") + p for p in problems])
-    if exp.step <= 0:
-        problems.append(f"experiment.step must be > 0, got {exp.step}")
+    origins = spec.origins
+
+    def name(key: str) -> str:
+        return origins.get(key, f"experiment.{key}")
+
+    if math.isnan(exp.step) and "step" not in origins:
+        problems.append("the experiment has no step size (an SSP file carries none): give --step H")
+        return False
+    ok = True
+    for key in ("start", "stop", "step", "max_steps"):
+        try:
+            EXPERIMENT.key(key).type.convert(getattr(exp, key))
+        except Bad as exc:
+            problems.append(f"{name(key)} {exc}")
+            ok = False
+    if not ok:
+        return False
     if exp.stop <= exp.start:
-        problems.append(f"experiment.stop ({exp.stop}) must be after experiment.start ({exp.start})")
-    if exp.step > 0 and exp.stop > exp.start:
-        ratio = (exp.stop - exp.start) / exp.step
-        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
-            problems.append(f"experiment: stop - start = {exp.stop - exp.start:g} s is not a multiple of step "
-                            f"{exp.step:g} s (choose a stop time on the step grid)")
-        elif round(ratio) < 1:
-            problems.append(f"experiment.step {exp.step:g} s is longer than the experiment ({exp.stop - exp.start:g} s)")
+        problems.append(f"{name('stop')} ({exp.stop:g}) must be after {name('start')} ({exp.start:g})")
+        return False
+    span = exp.stop - exp.start
+    ratio = span / exp.step
+    if not math.isfinite(ratio) or ratio > exp.max_steps + 0.5:
+        count = f"{ratio:.3g}" if math.isfinite(ratio) else "more than 1e308"
+        problems.append(f"experiment: {count} steps (stop - start = {span:g} s, step {exp.step:g} s) exceed the "
+                        f"limit of {exp.max_steps} steps per run (experiment.max_steps); choose a longer step "
+                        "or a shorter experiment, or raise max_steps")
+        return False
+    if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+        problems.append(f"experiment: stop - start = {span:g} s is not a multiple of step {exp.step:g} s "
+                        "(choose a stop time on the step grid)")
+        return False
+    if round(ratio) < 1:
+        problems.append(f"experiment.step {exp.step:g} s is longer than the experiment ({span:g} s)")
+        return False
+    return True
 
-    variables: dict[str, dict[str, Variable]] = {}
-    infos: dict[str, FmuInfo] = {}
-    for name, c in spec.components.items():
-        if c.instance is not None:
-            variables[name] = c.instance.variables
-            continue
-        try:
-            path = c.resolve_path()
-            info = load_fmu_info(path)
-            check_binary(info)
-        except CosimError as exc:
-            problems.append(f"component {name!r}{spec.where('components.' + name)}: {exc}")
-            continue
-        infos[name] = info
-        variables[name] = info.variables
+
+class _Validation:
+    """One validation: the FMUs' variables, mappings and every check, problems collected in order."""
+
+    def __init__(self, spec: SystemSpec) -> None:
+        self.spec = spec
+        self.problems: list[str] = list(spec.extra_problems)
+        self.variables: dict[str, dict[str, Variable]] = {}
+        self.infos: dict[str, FmuInfo] = {}
+        self.aliases: dict[str, dict] = {}
+        self.driven: dict[str, str] = {}
+
+    def run(self) -> ResolvedSystem:
+        spec = self.spec
+        grid_ok = check_experiment(spec, self.problems)
+        self.load_fmus()
+        self.load_mappings()
+        for name, c in spec.components.items():
+            if name in self.variables:
+                self.check_values(name, c)
+            if grid_ok and c.step_multiple > 1 and spec.experiment.n_steps % c.step_multiple:
+                self.problems.append(f"components.{name}.step_multiple = {c.step_multiple} does not divide the "
+                                     f"{spec.experiment.n_steps} base steps of the experiment (choose a stop "
+                                     "time on its step grid)")
+        connections = [eff for c in spec.connections if (eff := self.check_connection(c)) is not None]
+        for t in spec.inputs:
+            self.check_input(t)
+        self.check_order()
+        self.check_outputs(grid_ok)
+        if self.problems:
+            prefix = f"{spec.path}: " if spec.path else ""
+            raise ValidationError([prefix + p for p in self.problems])
+        return ResolvedSystem(spec=spec, variables=self.variables, infos=self.infos, order=derive_order(spec),
+                              connections=connections, aliases=self.aliases, start_values=self.start_values(),
+                              input_targets=self.input_targets())
+
+    # -- the FMUs and their mappings ----------------------------------------------------------------
+    def load_fmus(self) -> None:
         from .me import check_options
-        problems.extend(check_options(name, c, info))
+        for name, c in self.spec.components.items():
+            if c.instance is not None:
+                self.variables[name] = dict(c.instance.variables)
+                continue
+            try:
+                info = load_fmu_info(c.resolve_path())
+                check_binary(info)
+            except CosimError as exc:
+                self.problems.append(f"component {name!r}{self.spec.where('components.' + name)}: {exc}")
+                continue
+            self.infos[name] = info
+            self.variables[name] = dict(info.variables)
+            self.problems.extend(check_options(name, c, info))
 
-    from .mapping import alias_variable, load_interface, load_mapping, resolve_aliases
-    aliases: dict[str, dict] = {}
-    for name, c in spec.components.items():
-        if c.mapping is None or name not in variables:
-            continue
-        try:
-            mapping = load_mapping(c.mapping, c.base_dir)
-            interface = load_interface(mapping.interface, (mapping.path or c.base_dir / "x").parent) \
-                if mapping.interface else None
-        except CosimError as exc:
-            problems.append(f"component {name!r}: {exc}")
-            continue
-        units = infos[name].units if name in infos else {}
-        table = resolve_aliases(name, mapping, variables[name], units, interface, problems)
-        aliases[name] = table
-        variables[name] = {**variables[name], **{a: alias_variable(a, al, interface) for a, al in table.items()}}
+    def load_mappings(self) -> None:
+        from .mapping import alias_variable, load_interface, load_mapping, resolve_aliases
+        for name, c in self.spec.components.items():
+            if c.mapping is None or name not in self.variables:
+                continue
+            try:
+                mapping = load_mapping(c.mapping, c.base_dir)
+                interface = load_interface(mapping.interface, (mapping.path or c.base_dir / "x").parent) \
+                    if mapping.interface else None
+            except CosimError as exc:
+                self.problems.append(f"component {name!r}: {exc}")
+                continue
+            units = self.infos[name].units if name in self.infos else {}
+            table = resolve_aliases(name, mapping, self.variables[name], units, interface, self.problems)
+            self.aliases[name] = table
+            self.variables[name].update({a: alias_variable(a, al, interface) for a, al in table.items()})
 
-    def lookup(full: str, role: str) -> Variable | None:
+    # -- names -----------------------------------------------------------------------------------
+    def lookup(self, full: str, role: str) -> Variable | None:
+        spec, variables = self.spec, self.variables
         parts = split_name(full)
         if parts is None:
-            problems.append(f"{role} {full!r}{spec.where(full)}: write it as \"component.variable\"")
+            self.problems.append(f"{role} {full!r}{spec.where(full)}: write it as \"component.variable\"")
             return None
         comp, var = parts
         if comp not in spec.components:
-            problems.append(f"{role} {full!r}{spec.where(full)}: unknown component {comp!r}"
-                            + _suggest(comp, list(spec.components)))
+            self.problems.append(f"{role} {full!r}{spec.where(full)}: unknown component {comp!r}"
+                                 + _suggest(comp, list(spec.components)))
             return None
         if comp not in variables:
             return None  # its FMU failed to load: already reported
         if var not in variables[comp]:
-            problems.append(f"{role} {full!r}{spec.where(full)}: component {comp!r} has no variable {var!r}"
-                            + _suggest(var, list(variables[comp])))
+            self.problems.append(f"{role} {full!r}{spec.where(full)}: component {comp!r} has no variable {var!r}"
+                                 + _suggest(var, list(variables[comp])))
             return None
         return variables[comp][var]
 
-    for name, c in spec.components.items():
-        if name not in variables:
-            continue
+    def check_values(self, name: str, c: ComponentSpec) -> None:
+        """Parameters and start values: the variable exists, may take a value, and the value fits."""
         for table in ("parameters", "start"):
             for var_name, value in getattr(c, table).items():
-                var = lookup(f"{name}.{var_name}", f"components.{name}.{table}")
+                var = self.lookup(f"{name}.{var_name}", f"components.{name}.{table}")
                 if var is None:
                     continue
-                if table == "parameters" and var.causality not in ("parameter",):
-                    problems.append(f"components.{name}.parameters.{var_name}: {var_name!r} is a {var.causality}, "
-                                    "not a parameter (put start values of other variables under 'start')")
+                where = f"components.{name}.{table}.{var_name}"
+                if table == "parameters" and var.causality != "parameter":
+                    self.problems.append(f"{where}: {var_name!r} is {_a(var.causality)}, not a parameter (put start "
+                                         "values of other variables under 'start')")
                 elif var.variability == "constant" or var.causality in ("calculatedParameter", "independent"):
-                    problems.append(f"components.{name}.{table}.{var_name}: {var.causality} {var.variability} "
-                                    "variable cannot be given a value")
+                    self.problems.append(f"{where}: {_a(var.causality)} {var.variability} variable cannot be "
+                                         "given a value")
                 elif var.causality in ("output", "local") and var.initial not in ("exact", "approx"):
-                    problems.append(f"components.{name}.{table}.{var_name}: {var.causality} with initial="
-                                    f"{var.initial} cannot be given a start value")
+                    self.problems.append(f"{where}: {_a(var.causality)} with initial={var.initial} cannot be "
+                                         "given a start value")
                 if not _value_fits(var, value):
-                    problems.append(f"components.{name}.{table}.{var_name} = {value!r} does not fit its type {var.type}")
-        if c.step_multiple > 1 and exp.step > 0 and exp.n_steps % c.step_multiple:
-            problems.append(f"components.{name}.step_multiple = {c.step_multiple} does not divide the "
-                            f"{exp.n_steps} base steps of the experiment (choose a stop time on its step grid)")
+                    self.problems.append(f"{where} = {value!r} does not fit its type {var.type}")
 
-    driven: dict[str, str] = {}
-
-    def check_target(full: str, what: str) -> Variable | None:
-        var = lookup(full, what)
+    def check_target(self, full: str, what: str) -> Variable | None:
+        """An input that a connection or an external input drives, once."""
+        var = self.lookup(full, what)
         if var is None:
             return None
+        at = f"{what} -> {full!r}{self.spec.where(full)}"
         if var.causality == "output":
-            problems.append(f"{what} -> {full!r}{spec.where(full)}: {full!r} is an output; an output cannot be "
-                            "driven (connect outputs to inputs)")
-            return None
-        if var.causality in ("parameter", "calculatedParameter"):
-            problems.append(f"{what} -> {full!r}{spec.where(full)}: {full!r} is a parameter; parameters are set "
-                            "under [components.NAME.parameters], not connected")
-            return None
-        if var.causality != "input":
-            problems.append(f"{what} -> {full!r}{spec.where(full)}: {full!r} has causality {var.causality}; only "
-                            "inputs can be driven")
-            return None
-        if full in driven:
-            problems.append(f"input {full!r}{spec.where(full)} is driven twice: by {driven[full]} and by {what} "
-                            "(an input takes exactly one source)")
-            return None
-        driven[full] = what
-        return var
+            self.problems.append(f"{at}: {full!r} is an output; an output cannot be driven (connect outputs "
+                                 "to inputs)")
+        elif var.causality in ("parameter", "calculatedParameter"):
+            self.problems.append(f"{at}: {full!r} is a parameter; parameters are set under "
+                                 "[components.NAME.parameters], not connected")
+        elif var.causality != "input":
+            self.problems.append(f"{at}: {full!r} has causality {var.causality}; only inputs can be driven")
+        elif full in self.driven:
+            self.problems.append(f"input {full!r}{self.spec.where(full)} is driven twice: by {self.driven[full]} "
+                                 f"and by {what} (an input takes exactly one source)")
+        else:
+            self.driven[full] = what
+            return var
+        return None
 
-    resolved_connections: list[Connection] = []
-    for c in spec.connections:
-        what = f"connection {c.source!r}"
-        src = lookup(c.source, "connection from")
-        if src is not None and src.causality not in ("output",):
-            problems.append(f"connection from {c.source!r}{spec.where(c.source)}: {c.source!r} is a {src.causality}, "
-                            "not an output (connections go from an output to an input)")
+    # -- connections, inputs, order, outputs --------------------------------------------------------
+    def check_connection(self, c: Connection) -> Connection | None:
+        """The effective connection (FMU names, composed transforms), or None after reporting why not."""
+        where = self.spec.where
+        src = self.lookup(c.source, "connection from")
+        if src is not None and src.causality != "output":
+            self.problems.append(f"connection from {c.source!r}{where(c.source)}: {c.source!r} is "
+                                 f"{_a(src.causality)}, not an output (connections go from an output to an input)")
             src = None
-        dst = check_target(c.target, what)
-        if src is not None and dst is not None:
-            if src.kind != dst.kind:
-                problems.append(f"connection {c.source!r} -> {c.target!r}{spec.where(c.target)}: type mismatch, "
-                                f"{src.type} to {dst.type} (connect variables of the same type)")
-            elif src.kind not in ("real", "int", "bool"):
-                problems.append(f"connection {c.source!r} -> {c.target!r}: type {src.type} cannot be connected")
-            elif c.is_affine and src.kind != "real":
-                problems.append(f"connection {c.source!r} -> {c.target!r}: scale/offset only apply to real variables")
-            else:
-                eff = _effective_connection(c, src, dst, spec, infos, aliases, problems)
-                if eff is not None:
-                    resolved_connections.append(eff)
+        dst = self.check_target(c.target, f"connection {c.source!r}")
+        if src is None or dst is None:
+            return None
+        pair = f"connection {c.source!r} -> {c.target!r}"
+        if src.kind != dst.kind:
+            self.problems.append(f"{pair}{where(c.target)}: type mismatch, {src.type} to {dst.type} (connect "
+                                 "variables of the same type)")
+        elif src.kind not in ("real", "int", "bool"):
+            self.problems.append(f"{pair}: type {src.type} cannot be connected")
+        elif c.is_affine and src.kind != "real":
+            self.problems.append(f"{pair}: scale/offset only apply to real variables")
+        else:
+            return _effective_connection(c, src, dst, self.spec, self.infos, self.aliases, self.problems)
+        return None
 
-    for t in spec.inputs:
+    def check_input(self, t: InputTable) -> None:
         if t.file is not None:
             for col, target in t.mapping.items():
-                var = check_target(target, f"{t.label} column {col!r}")
+                var = self.check_target(target, f"{t.label} column {col!r}")
                 if var is not None and var.kind != "real":
-                    problems.append(f"{t.label} column {col!r} -> {target!r}: only real inputs can come from a CSV table")
+                    self.problems.append(f"{t.label} column {col!r} -> {target!r}: only real inputs can come "
+                                         "from a CSV table")
             from .inputs import check_csv_table
-            problems.extend(check_csv_table(t))
+            self.problems.extend(check_csv_table(t))
         elif t.target is not None:
-            var = check_target(t.target, f"{t.label} constant")
+            var = self.check_target(t.target, f"{t.label} constant")
             if var is not None and var.kind not in ("real", "int", "bool"):
-                problems.append(f"{t.label}: constant -> {t.target!r}: a {var.type} input cannot take a numeric "
-                                "constant (set it under start instead)")
-            elif var is not None and var.kind != "real" and t.constant is not None and not float(t.constant).is_integer():
-                problems.append(f"{t.label}: constant {t.constant} -> {t.target!r}: an {var.type} input needs an "
-                                "integer value")
+                self.problems.append(f"{t.label}: constant -> {t.target!r}: {_a(var.type)} input cannot take a "
+                                     "numeric constant (set it under start instead)")
+            elif var is not None and var.kind != "real" and t.constant is not None and \
+                    not float(t.constant).is_integer():
+                self.problems.append(f"{t.label}: constant {t.constant} -> {t.target!r}: {_a(var.type)} input "
+                                     "needs an integer value")
 
-    # start values and input targets in the FMUs' own names (mapping transforms inverted)
-    start_values: dict[str, dict] = {}
-    for name, c in spec.components.items():
-        values = {}
-        for var_name, value in {**c.parameters, **c.start}.items():
-            a = aliases.get(name, {}).get(var_name)
-            if a is None:
-                values[var_name] = value
-            elif a.target.kind == "real" and isinstance(value, (int, float)):
-                values[a.target.name] = (float(value) - a.offset) / a.scale
-            else:
-                values[a.target.name] = value
-        start_values[name] = values
-    input_targets: dict[str, tuple[str, float, float]] = {}
-    for full in driven:
-        comp, var = full.split(".", 1)
-        a = aliases.get(comp, {}).get(var)
-        if a is not None:   # fmu = (interface - offset) / scale
-            input_targets[full] = (f"{comp}.{a.target.name}", 1.0 / a.scale, -a.offset / a.scale)
-
-    order = derive_order(spec)
-    if exp.order:
-        unknown = [o for o in exp.order if o not in spec.components]
-        missing = [n for n in spec.components if n not in exp.order]
-        for o in unknown:
-            problems.append(f"experiment.order names unknown component {o!r}" + _suggest(o, list(spec.components)))
+    def check_order(self) -> None:
+        order, names = self.spec.experiment.order, list(self.spec.components)
+        if not order:
+            return
+        for o in order:
+            if o not in names:
+                self.problems.append(f"experiment.order names unknown component {o!r}" + _suggest(o, names))
+        missing = [n for n in names if n not in order]
         if missing:
-            problems.append(f"experiment.order misses {', '.join(missing)} (list every component once)")
-        if len(set(exp.order)) != len(exp.order):
-            problems.append("experiment.order lists a component twice")
+            self.problems.append(f"experiment.order misses {', '.join(missing)} (list every component once)")
+        if len(set(order)) != len(order):
+            self.problems.append("experiment.order lists a component twice")
 
-    if spec.outputs.interval is not None and exp.step > 0:
-        r = spec.outputs.interval / exp.step
-        if spec.outputs.interval <= 0 or abs(r - round(r)) > 1e-9 * max(1.0, r):
-            problems.append(f"outputs.interval {spec.outputs.interval:g} s is not a positive multiple of the step "
-                            f"{exp.step:g} s")
-    all_names = [f"{c}.{v}" for c, vs in variables.items() for v in vs]
-    for pattern in spec.outputs.variables:
-        if pattern == "*":
-            continue
-        exact = split_name(pattern)
-        if exact and exact[0] in variables and exact[1] in variables[exact[0]] and \
-                variables[exact[0]][exact[1]].kind not in ("real", "int", "bool"):
-            problems.append(f"outputs.variables: {pattern!r} is of type {variables[exact[0]][exact[1]].type}, "
-                            "which cannot be recorded (record Real, Integer or Boolean variables)")
-            continue
-        if not any(fnmatch.fnmatchcase(n, pattern) for n in all_names) and len(variables) == len(spec.components):
-            problems.append(f"outputs.variables: {pattern!r} matches no variable" + _suggest(pattern, all_names))
+    def check_outputs(self, grid_ok: bool) -> None:
+        spec, variables = self.spec, self.variables
+        interval, step = spec.outputs.interval, spec.experiment.step
+        if interval is not None and grid_ok:
+            r = interval / step
+            if interval <= 0 or abs(r - round(r)) > 1e-9 * max(1.0, r):
+                self.problems.append(f"outputs.interval {interval:g} s is not a positive multiple of the step "
+                                     f"{step:g} s")
+        all_names = [f"{c}.{v}" for c, vs in variables.items() for v in vs]
+        for pattern in spec.outputs.variables:
+            if pattern == "*":
+                continue
+            exact = split_name(pattern)
+            var = variables.get(exact[0], {}).get(exact[1]) if exact else None
+            if var is not None and var.kind not in ("real", "int", "bool"):
+                self.problems.append(f"outputs.variables: {pattern!r} is of type {var.type}, which cannot be "
+                                     "recorded (record Real, Integer or Boolean variables)")
+            elif var is None and not any(fnmatch.fnmatchcase(n, pattern) for n in all_names) and \
+                    len(variables) == len(spec.components):
+                self.problems.append(f"outputs.variables: {pattern!r} matches no variable"
+                                     + _suggest(pattern, all_names))
 
-    if problems:
-        prefix = f"{spec.path}: " if spec.path else ""
-        raise ValidationError([prefix + p for p in problems])
-    return ResolvedSystem(spec=spec, variables=variables, infos=infos, order=order,
-                          connections=resolved_connections, aliases=aliases, start_values=start_values,
-                          input_targets=input_targets)
+    # -- in the FMUs' own names ---------------------------------------------------------------------
+    def start_values(self) -> dict[str, dict]:
+        """Parameters and start values per component in the FMU's names (mapping transforms inverted)."""
+        out: dict[str, dict] = {}
+        for name, c in self.spec.components.items():
+            values = {}
+            for var_name, value in {**c.parameters, **c.start}.items():
+                a = self.aliases.get(name, {}).get(var_name)
+                if a is None:
+                    values[var_name] = value
+                elif a.target.kind == "real" and isinstance(value, (int, float)):
+                    values[a.target.name] = (float(value) - a.offset) / a.scale
+                else:
+                    values[a.target.name] = value
+            out[name] = values
+        return out
+
+    def input_targets(self) -> dict[str, tuple[str, float, float]]:
+        """Driven interface inputs -> (real input, scale, offset) with fmu = (interface - offset) / scale."""
+        out = {}
+        for full in self.driven:
+            comp, var = full.split(".", 1)
+            a = self.aliases.get(comp, {}).get(var)
+            if a is not None:
+                out[full] = (f"{comp}.{a.target.name}", 1.0 / a.scale, -a.offset / a.scale)
+        return out
 
 
 def _effective_connection(c: Connection, src: Variable, dst: Variable, spec: SystemSpec,

@@ -153,7 +153,8 @@ def run_case(scenario: Scenario, config: Configuration, out: Path, *, stop_time:
 
     system = cosim.load_system(system_path(scenario.name, config.name, systems_dir))
     if outputs is not None:
-        system.spec.outputs.variables = [o for o in outputs if o.split(".")[0] in system.spec.components]
+        system.spec = system.spec.with_outputs(variables=[o for o in outputs
+                                                          if o.split(".")[0] in system.spec.components])
     return system.run(out=Path(out) / "runs" / case_name(scenario.name, config.name), stop_time=stop_time,
                       progress=progress)
 

@@ -80,7 +80,7 @@ def controller():
 def mapped_system(mapping) -> System:
     sys_ = System.from_components([controller(), foreign_plant()], [Connection("ctrl.force", "plant.force")],
                                   stop=0.2, step=0.1, outputs=["plant.stroke", "plant.pitch", "plant.force"])
-    sys_.spec.components["plant"].mapping = mapping
+    sys_.spec = sys_.spec.with_component("plant", mapping=mapping)
     return sys_
 
 
@@ -98,7 +98,7 @@ def test_mapping_file_reused_and_problems_listed(tmp_path):
     (tmp_path / "map.toml").write_text(f'interface = "{IFACE}"\n[variables]\nforce = "ff"\nstrok = "s1"\n'
                                        'pitch = {{ name = "theta", scale = -1.0 }}\n'.replace("{{", "{").replace("}}", "}"))
     sys_ = mapped_system(str(tmp_path / "map.toml"))
-    sys_.spec.components["plant"].base_dir = tmp_path
+    sys_.spec = sys_.spec.with_component("plant", base_dir=tmp_path)
     with pytest.raises(ValidationError) as err:
         sys_.validate()
     text = str(err.value)
@@ -141,5 +141,5 @@ def test_mapping_unit_without_interface_converts(tmp_path):
     """A mapping may declare the FMU variable's unit even without an interface."""
     a = PythonComponent("a", outputs={"y": 5.0}, initial=lambda i, s: {"y": 5.0}, step=lambda t, h, i, s: {"y": 5.0})
     sys_ = System.from_components([a, sink("m")], [Connection("a.dist", "dst.u")], stop=0.2, step=0.1)
-    sys_.spec.components["a"].mapping = {"variables": {"dist": {"name": "y", "unit": "mm"}}}
+    sys_.spec = sys_.spec.with_component("a", mapping={"variables": {"dist": {"name": "y", "unit": "mm"}}})
     assert sys_.run(out=tmp_path).df["dst.z"].iloc[-1] == pytest.approx(0.005)

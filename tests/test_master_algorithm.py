@@ -62,7 +62,7 @@ def test_jacobi_sees_every_value_one_step_later_whatever_the_order(tmp_path, ord
 def test_derived_order_is_topological(tmp_path):
     # declared sampler first, but clock feeds it: derived GS order puts clock first
     system = System.from_components([sampler(), clock()], [Connection("clock.y", "sampler.u")], stop=0.5, step=0.1)
-    assert system.validate().order == ["clock", "sampler"]
+    assert system.validate().order == ("clock", "sampler")
     df = system.run(out=tmp_path).df
     assert np.allclose(df["sampler.z"].to_numpy()[1:], df.index.to_numpy()[1:])
 
@@ -71,7 +71,7 @@ def test_feedback_loop_is_broken_at_first_declared_component(tmp_path):
     a = PythonComponent("a", inputs={"u": 0.0}, outputs={"y": 0.0}, step=lambda t, h, i, s: {"y": i["u"] + 1})
     b = PythonComponent("b", inputs={"u": 0.0}, outputs={"y": 0.0}, step=lambda t, h, i, s: {"y": i["u"]})
     system = System.from_components([a, b], [Connection("a.y", "b.u"), Connection("b.y", "a.u")], stop=0.3, step=0.1)
-    assert system.validate().order == ["a", "b"]
+    assert system.validate().order == ("a", "b")
     df = system.run(out=tmp_path).df
     # a sees b one step late, b sees a in the same step: a.y = 1, 2, 3 ; b.y = a.y
     assert df["a.y"].tolist() == [0.0, 1.0, 2.0, 3.0]
@@ -92,7 +92,7 @@ def test_multirate_component_steps_every_k_base_steps_and_holds(tmp_path):
 def test_recording_interval_decimates(tmp_path):
     c = clock()
     system = System.from_components([c], [], stop=1.0, step=0.01)
-    system.spec.outputs.interval = 0.1
+    system.spec = system.spec.with_outputs(interval=0.1)
     df = system.run(out=tmp_path).df
     assert np.allclose(df.index.to_numpy(), np.arange(11) * 0.1)
     assert np.allclose(df["clock.y"].to_numpy(), df.index.to_numpy())

@@ -122,7 +122,7 @@ def test_system_toml_structure():
     s, c = d.SCENARIOS["io_small"], d.CONFIGURATIONS["active_ds4000"]
     spec = cosim.load_system(systems.system_path(s.name, c.name)).spec
     assert spec.experiment.step == 1e-3 and spec.experiment.stop == 25.0
-    assert spec.experiment.order == ["controller", "plant"]
+    assert spec.experiment.order == ("controller", "plant")
     targets = {conn.target for conn in spec.connections}
     assert {f"plant.force_cmd_{k}" for k in ("fl", "fr", "rl", "rr")} <= targets
     assert "controller.cabin_roll_rate" in targets
@@ -138,7 +138,7 @@ def test_system_toml_structure():
 def test_every_system_file_validates_against_the_fmus():
     for s, c in d.cases():
         resolved = cosim.load_system(systems.system_path(s.name, c.name)).validate()
-        assert resolved.order == (["controller", "plant"] if c.controlled else ["plant"])
+        assert resolved.order == (("controller", "plant") if c.controlled else ("plant",))
 
 
 def test_check_command_reports_stale_files(tmp_path, capsys):

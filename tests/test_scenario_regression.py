@@ -42,9 +42,9 @@ def test_fmi3_variants_match_the_fmi2_reference(tmp_path):
 
     scenario = SCENARIOS["bump_20kmh"]
     system = cosim.load_system(system_path(scenario.name, "active_ds4000"))
-    for comp in system.spec.components.values():
-        comp.fmi_version = "3.0"
-    system.spec.outputs.variables = signals_for(scenario.name)
+    for name in system.spec.components:
+        system.spec = system.spec.with_component(name, fmi_version="3.0")
+    system.spec = system.spec.with_outputs(variables=signals_for(scenario.name))
     result = system.run(out=tmp_path)
     assert all(c["fmi_version"].startswith("3") for c in result.meta["components"].values())
     assert_results_match(subsample(result.df, scenario.name), reference_path(scenario.name, "active_ds4000"),

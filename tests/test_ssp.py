@@ -21,11 +21,11 @@ def test_export_then_import_runs_identically(oscillator_dir):
     assert {"SystemStructure.ssd", "resources/position.fmu", "resources/velocity.fmu"} <= names
     assert NS["ssd"] in ssd and 'name="x0"' in ssd
     spec = import_ssp(oscillator_dir / "osc.ssp")
-    assert spec.experiment.step == 0.001 and spec.experiment.order == ["position", "velocity"]
+    assert spec.experiment.step == 0.001 and spec.experiment.order == ("position", "velocity")
     a = cosim.run(oscillator_dir / "osc.ssp", out=oscillator_dir / "a").df
     sys_ = cosim.load_system(oscillator_dir / "system.toml")
     sys_.set("position.x0", 2.0)
-    sys_.spec.outputs.interval = None
+    sys_.spec = sys_.spec.with_outputs(interval=None)
     b = sys_.run(out=oscillator_dir / "b").df
     assert a["position.x"].iloc[0] == 2.0
     assert np.array_equal(a["position.x"].to_numpy(), b["position.x"].to_numpy())

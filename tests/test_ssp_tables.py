@@ -137,7 +137,7 @@ def test_csv_system_exports_and_runs_identically_in_cosim_and_ecospy(tmp_path, t
     # (1) cosim on the .ssp (Gauss-Seidel, tables last) == cosim on the TOML, bit for bit
     ours = cosim.run(system, out=tmp_path / "toml").df
     imported = cosim.load_system(tmp_path / "s.ssp")
-    imported.spec.outputs.variables = ["f.y", "g.y", "f.u", "g.u"]   # SSP carries no output list
+    imported.spec = imported.spec.with_outputs(variables=["f.y", "g.y", "f.u", "g.u"])   # SSP carries no output list
     ssp = imported.run(out=tmp_path / "ssp").df
     assert np.array_equal(ours.index, ssp.index)
     for col in ("f.y", "g.y", "f.u", "g.u"):
@@ -211,13 +211,13 @@ def test_paper_scenario_exports_and_runs_in_ecospy(tmp_path):
 
     def toml_run(name: str, **kwargs) -> pd.DataFrame:
         system = cosim.load_system(BUMP)
-        system.spec.outputs.variables = [*BUMP_SIGNALS, *ROADS]
+        system.spec = system.spec.with_outputs(variables=[*BUMP_SIGNALS, *ROADS])
         return system.run(stop_time=BUMP_STOP, out=tmp_path / name, **kwargs).df
 
     # cosim on the .ssp vs cosim on the TOML (Gauss-Seidel)
     gs = toml_run("gs")
     imported = cosim.load_system(tmp_path / "bump.ssp")
-    imported.spec.outputs.variables = [*BUMP_SIGNALS, *ROADS]
+    imported.spec = imported.spec.with_outputs(variables=[*BUMP_SIGNALS, *ROADS])
     ssp = imported.run(stop_time=BUMP_STOP, out=tmp_path / "ssp").df
     for col in ROADS:
         assert np.array_equal(ssp[col].to_numpy(), gs[col].to_numpy()), col
@@ -226,10 +226,10 @@ def test_paper_scenario_exports_and_runs_in_ecospy(tmp_path):
     # ... and the only difference is the number of initialization passes: with an idle table FMU as a
     # third component the TOML run is bit-identical to the .ssp run
     system = cosim.load_system(BUMP)
-    system.spec.outputs.variables = [*BUMP_SIGNALS, *ROADS]
-    system.spec.components["idle"] = cosim.system.ComponentSpec(name="idle", fmu=str(tmp_path / "resources" /
-                                                                                     "inputs_1.fmu"))
-    system.spec.experiment.order = ["controller", "plant", "idle"]
+    idle_fmu = cosim.system.ComponentSpec(name="idle", fmu=str(tmp_path / "resources" / "inputs_1.fmu"))
+    system.spec = system.spec.with_outputs(variables=[*BUMP_SIGNALS, *ROADS]) \
+        .replace(components={**system.spec.components, "idle": idle_fmu}) \
+        .with_experiment(order=["controller", "plant", "idle"])
     idle = system.run(stop_time=BUMP_STOP, out=tmp_path / "idle").df
     for col in BUMP_SIGNALS:
         assert np.array_equal(ssp[col].to_numpy(), idle[col].to_numpy()), col
@@ -350,7 +350,7 @@ def test_swapped_third_party_plant_exports_with_unit_conversion(tmp_path):
     system = cosim.load_system(tmp_path / "bump_20kmh_pythonfmu.toml")
     signals = ["plant.z_road_1", "plant.z_road_3", "plant.defl_1", "plant.defl_3", "controller.force_cmd_fl",
                "controller.force_cmd_rl"]
-    system.spec.outputs.variables = signals
+    system.spec = system.spec.with_outputs(variables=signals)
     jacobi = system.run(stop_time=stop, algorithm="jacobi", out=tmp_path / "j").df
     assert jacobi["plant.z_road_1"].max() == 60.0   # mm
     rows = []
@@ -382,8 +382,7 @@ def test_every_paper_scenario_family_exports_and_runs_in_ecospy(tmp_path, scenar
     system = cosim.load_system(toml)
     inputs = [t for table in system.spec.inputs for t in table.mapping.values()]
     strokes = [f"plant.stroke_{c}" for c in ("fl", "fr", "rl", "rr")]
-    system.spec.outputs.variables = [*inputs, *strokes]
-    system.spec.outputs.interval = None
+    system.spec = system.spec.with_outputs(variables=[*inputs, *strokes], interval=None)
     jacobi = system.run(algorithm="jacobi", out=tmp_path / "j").df
     names = [v.replace(".", "::", 1) for v in [*inputs, *strokes]]
     rows = []

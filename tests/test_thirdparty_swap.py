@@ -62,11 +62,9 @@ def tp_fmus(tmp_path_factory) -> dict[str, Path]:
 
 def _run(system_file: Path, fmu: Path | None, out: Path, **changes) -> pd.DataFrame:
     system = cosim.load_system(system_file)
-    plant = system.spec.components["plant"]
     if fmu is not None:
-        plant.fmu = str(fmu)
-    for key, value in changes.items():
-        setattr(plant, key, value)
+        changes = {"fmu": str(fmu), **changes}
+    system.spec = system.spec.with_component("plant", **changes)
     result = system.run(stop_time=STOP, out=out)
     assert result.complete
     return result.df
@@ -309,10 +307,11 @@ def test_static_load_convention_of_the_plant_is_a_controller_parameter(tp_fmus, 
     """A plant whose springs carry the weight (docs/assumptions.md §1.4 option (b), `spring_preload = true`) runs
     with the controller's `carry_static_weight = false`: the same motion, commands lower by m g split."""
     system = cosim.load_system(TP / "bump_20kmh_pythonfmu.toml")
-    system.spec.components["plant"].fmu = str(tp_fmus["pythonfmu"])
-    system.spec.components["plant"].parameters = {"spring_preload": True}
-    system.spec.components["controller"].parameters = {**system.spec.components["controller"].parameters,
-                                                       "carry_static_weight": False}
+    system.spec = system.spec.with_component("plant", fmu=str(tp_fmus["pythonfmu"]),
+                                             parameters={"spring_preload": True})
+    controller = system.spec.components["controller"]
+    system.spec = system.spec.with_component("controller", parameters={**controller.parameters,
+                                                                       "carry_static_weight": False})
     df = system.run(stop_time=STOP, out=tmp_path / "b").df
     static = dict(zip(CORNERS, tp_reference.Params().static_loads()))
     shifted = df.reset_index().copy()
@@ -323,7 +322,8 @@ def test_static_load_convention_of_the_plant_is_a_controller_parameter(tp_fmus, 
     assert_results_match(shifted, reference_df.reset_index(), signals=COMPARED + ["plant.actuator_force_*"], **TUBE)
     # both conventions at once (preloaded springs and a controller that also carries m g) is the
     # mistake docs/assumptions.md §1.4 warns about: the cab is pushed up by m g on springs (~53 mm) before the bump
-    system.spec.components["controller"].parameters["carry_static_weight"] = True
+    system.spec = system.spec.with_component("controller", parameters={**controller.parameters,
+                                                                       "carry_static_weight": True})
     wrong = system.run(stop_time=1.0, out=tmp_path / "both").df
     lift = wrong["plant.cabin_heave"].iloc[-1]
     print(f"both conventions at once: cab heave after 1 s {lift * 1e3:.1f} mm")
@@ -336,8 +336,7 @@ def test_isolated_plant_gives_the_same_result(name, tp_fmus, tmp_path, request):
     Model Exchange: bit for bit the in-process result (first 150 ms of the bump)."""
     in_process = request.getfixturevalue(f"run_{name}")
     system = cosim.load_system(TP / f"bump_20kmh_{name}.toml")
-    system.spec.components["plant"].fmu = str(tp_fmus[name])
-    system.spec.components["plant"].isolate = True
+    system.spec = system.spec.with_component("plant", fmu=str(tp_fmus[name]), isolate=True)
     result = system.run(stop_time=5.15, out=tmp_path)
     assert result.complete
     df = result.df
