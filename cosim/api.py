@@ -11,7 +11,7 @@ import math
 import tempfile
 from dataclasses import replace
 from pathlib import Path
-from typing import Iterable
+from typing import Any, Iterable
 
 from .components import Component
 from .errors import CosimError
@@ -58,7 +58,8 @@ class System:
     def _spec_for_run(self, stop_time: float | None, step: float | None, algorithm: str | None) -> SystemSpec:
         """A new spec with this run's overrides (the loaded spec is frozen and stays as it is)."""
         spec = self.spec
-        changes = {k: v for k, v in (("stop", stop_time), ("step", step), ("algorithm", algorithm)) if v is not None}
+        changes: dict[str, Any] = {k: v for k, v in (("stop", stop_time), ("step", step), ("algorithm", algorithm))
+                                   if v is not None}
         if changes:
             changes = {k: v if k == "algorithm" else _number(v) for k, v in changes.items()}
             spec = spec.replace(experiment=replace(spec.experiment, **changes),

@@ -163,9 +163,8 @@ def _load_cached(path_str: str, mtime_ns: int, size: int) -> FmuInfo:
     if not (version.startswith("2") or version.startswith("3")):
         raise CosimError(f"{path} declares fmiVersion {version!r}; cosim supports {SUPPORTED}")
     if md.coSimulation is None and md.modelExchange is None:   # Model Exchange runs under cosim.me
-        kinds = [k for k, v in (("Scheduled Execution", getattr(md, "scheduledExecution", None)),) if v]
-        has = " and ".join(kinds) or "no interface"
-        raise CosimError(f"{path} has {has} but no co-simulation or Model Exchange interface; cosim supports "
+        only = " (only Scheduled Execution)" if getattr(md, "scheduledExecution", None) else ""
+        raise CosimError(f"{path} has no co-simulation or Model Exchange interface{only}; cosim supports "
                          f"{SUPPORTED} (re-export it with co-simulation enabled)")
     variables: dict[str, Variable] = {}
     for v in md.modelVariables:

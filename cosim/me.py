@@ -62,7 +62,7 @@ class AdapterOptions:
     solver: str = "rk4"
     solver_step: float | None = None  # rk4 substep [s]; None: communication step / DEFAULT_SUBSTEPS
     tolerance: float = DEFAULT_TOLERANCE
-    logging: bool | str = True        # True: warnings and errors; False: none; "all": every category
+    logging: bool = True   # the spec's True | False | "all" passes through ``of`` (the adapters' categories)
 
     @classmethod
     def of(cls, spec: Any) -> "AdapterOptions":

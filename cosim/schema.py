@@ -38,8 +38,7 @@ class FrozenDict(dict):
     def _refuse(self, *args: Any, **kwargs: Any) -> Any:
         raise TypeError("this mapping is read-only (specs are immutable: make a new one with dataclasses.replace)")
 
-    __setitem__ = __delitem__ = clear = pop = popitem = setdefault = update = _refuse  # type: ignore[assignment]
-    __ior__ = _refuse  # type: ignore[assignment]
+    __setitem__ = __delitem__ = clear = pop = popitem = setdefault = update = __ior__ = _refuse
 
     def __reduce__(self) -> tuple:
         return (FrozenDict, (dict(self),))
@@ -128,6 +127,10 @@ class Number(Type):
 class Integer(Type):
     doc: str = field(default="integer", kw_only=True)
     minimum: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.doc == "integer" and self.minimum is not None:
+            object.__setattr__(self, "doc", f"integer >= {self.minimum}")
 
     def convert(self, value: Any) -> int:
         if isinstance(value, bool) or not isinstance(value, int) or \
@@ -510,7 +513,7 @@ EXPERIMENT = Section("experiment", doc="the time grid and the coupling scheme", 
         "Gauss-Seidel: in order, each sees the values just computed; Jacobi: all from the last point"),
     Key("order", StringList(single_ok=False), None, "Gauss-Seidel order: every component once",
         default_doc="topological along the connections"),
-    Key("max_steps", Integer(doc="integer >= 1", minimum=1), MAX_STEPS,
+    Key("max_steps", Integer(minimum=1), MAX_STEPS,
         "refuse longer runs: a guard against a result that fills the disk (raise it on purpose)",
         default_doc="1000000000"),
 ))
@@ -538,7 +541,7 @@ COMPONENT = Section("components", form="named", rules=_component_rules,
     Key("parameters", Table(), FrozenDict(), "values of variables with causality = parameter", default_doc="{ }"),
     Key("start", Table(), FrozenDict(), "start values of other variables (inputs, exact/approx outputs, locals)",
         default_doc="{ }"),
-    Key("step_multiple", Integer(doc="integer >= 1", minimum=1), 1, "steps every N base steps (multi-rate)"),
+    Key("step_multiple", Integer(minimum=1), 1, "steps every N base steps (multi-rate)"),
     Key("logging", Choice(LOGGING), True,
         'true: the FMU\'s warnings and errors reach the log (and error messages); false: none; "all": every '
         "category, debug included"),

@@ -17,7 +17,7 @@ import tomllib
 from dataclasses import dataclass, field, fields, replace
 from importlib.metadata import entry_points
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, Sequence, cast
 
 from .components import Component
 from .errors import CosimError, ValidationError
@@ -373,7 +373,8 @@ def check_experiment(spec: SystemSpec, problems: list[str]) -> bool:
     span = exp.stop - exp.start
     ratio = span / exp.step
     if not math.isfinite(ratio) or ratio > exp.max_steps + 0.5:
-        count = f"{ratio:.3g}" if math.isfinite(ratio) else "more than 1e308"
+        count = "more than 1e308" if not math.isfinite(ratio) else f"{ratio:.3g}" if ratio > 1e12 else \
+            f"{round(ratio)}"
         problems.append(f"experiment: {count} steps (stop - start = {span:g} s, step {exp.step:g} s) exceed the "
                         f"limit of {exp.max_steps} steps per run (experiment.max_steps); choose a longer step "
                         "or a shorter experiment, or raise max_steps")
@@ -446,11 +447,15 @@ class _Validation:
             if c.mapping is None or name not in self.variables:
                 continue
             try:
-                mapping = load_mapping(c.mapping, c.base_dir)
+                mapping = load_mapping(cast(Any, c.mapping), c.base_dir)   # a str or a (frozen) dict
                 interface = load_interface(mapping.interface, (mapping.path or c.base_dir / "x").parent) \
                     if mapping.interface else None
             except CosimError as exc:
                 self.problems.append(f"component {name!r}: {exc}")
+                continue
+            except (OSError, UnicodeError) as exc:   # a directory, an unreadable or binary file
+                self.problems.append(f"component {name!r}: cannot read its mapping {c.mapping!r} "
+                                     f"({getattr(exc, 'strerror', None) or exc}); give a mapping .toml file")
                 continue
             units = self.infos[name].units if name in self.infos else {}
             table = resolve_aliases(name, mapping, self.variables[name], units, interface, self.problems)
@@ -636,8 +641,8 @@ def _effective_connection(c: Connection, src: Variable, dst: Variable, spec: Sys
     """
     from .units import UnitMismatch, conversion, lookup
 
-    sc, sv = split_name(c.source)
-    tc, tv = split_name(c.target)
+    sc, sv = c.source.split(".", 1)   # both resolved already
+    tc, tv = c.target.split(".", 1)
     scale, offset = 1.0, 0.0
     a_src = aliases.get(sc, {}).get(sv)
     if a_src is not None:
