@@ -1,4 +1,4 @@
-"""The system-file schema (cosim/schema.py) through the real CLI: every unknown key, wrong type, non-boolean
+"""The system-file schema (cosim/schema/) through the real CLI: every unknown key, wrong type, non-boolean
 boolean and impossible experiment is one line ``error: file:line: ...`` with exit 2; specs are frozen."""
 
 from __future__ import annotations
@@ -98,7 +98,7 @@ def test_line_numbers_point_at_the_key(oscillator_dir):
      "components.position.parameters must be a table, got 3 (an integer)"),
     ((('algorithm = "gauss-seidel"', 'algorithm = "gauss_seidel"'),),
      "experiment.algorithm = 'gauss_seidel' is not known; did you mean 'gauss-seidel'?"),
-    ((('from = "position.x"', "from = 1"),), 'connections #1.from must be a "component.variable", got 1'),
+    ((('from = "position.x"', "from = 1"),), 'connections #1.from must be a string "component.variable", got 1 (an integer)'),
     ((('fmu = "position.fmu"', 'fmu = "position.fmu"\nfmi_version = 2.0'),),
      "components.position.fmi_version = 2.0 is not known"),
     ((('order = ["position", "velocity"]', 'order = "position"'),), "experiment.order must be an array of strings"),

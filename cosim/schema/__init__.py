@@ -90,6 +90,13 @@ def toml_type(value: Any) -> str:
     return "a date/time" if type(value).__module__ == "datetime" else f"a {type(value).__name__}"
 
 
+def _a(noun: str) -> str:
+    """'an integer', 'a number', '"x"' (a quoted literal takes no article)."""
+    if noun[:1] in "\"'[{(":
+        return noun
+    return f"{'an' if noun[:1].lower() in 'aeiou' else 'a'} {noun}"
+
+
 def shown(value: Any) -> str:
     """A value as a message shows it: short, with its TOML type."""
     text = repr(value)
@@ -115,11 +122,11 @@ class Number(Type):
 
     def convert(self, value: Any) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise Bad(f"must be a {self.doc}, got {shown(value)}")
+            raise Bad(f"must be {_a(self.doc)}, got {shown(value)}")
         if not math.isfinite(value):
             raise Bad(f"must be a finite {self.doc}, got {value!r}")
         if self.positive and value <= 0:
-            raise Bad(f"must be a {self.doc}, got {value!r}")
+            raise Bad(f"must be {_a(self.doc)}, got {value!r}")
         return float(value)
 
 
@@ -135,7 +142,7 @@ class Integer(Type):
     def convert(self, value: Any) -> int:
         if isinstance(value, bool) or not isinstance(value, int) or \
                 (self.minimum is not None and value < self.minimum):
-            raise Bad(f"must be an {self.doc}, got {shown(value)}")
+            raise Bad(f"must be {_a(self.doc)}, got {shown(value)}")
         return value
 
 
@@ -155,7 +162,7 @@ class String(Type):
 
     def convert(self, value: Any) -> str:
         if not isinstance(value, str):
-            raise Bad(f"must be a {self.doc}, got {shown(value)}")
+            raise Bad(f"must be {_a(self.doc)}, got {shown(value)}")
         return value
 
 
@@ -206,7 +213,7 @@ class StringList(Type):
         if isinstance(value, str) and self.single_ok:
             return (value,)
         if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-            raise Bad(f"must be an {self.doc}, got {shown(value)}")
+            raise Bad(f"must be {_a(self.doc)}, got {shown(value)}")
         return tuple(value)
 
 
@@ -220,7 +227,7 @@ class Table(Type):
 
     def convert(self, value: Any) -> FrozenDict:
         if not isinstance(value, dict):
-            raise Bad(f"must be a {self.doc}, got {shown(value)}")
+            raise Bad(f"must be {_a(self.doc)}, got {shown(value)}")
         if self.nonempty and not value:
             raise Bad(f"must be a non-empty {self.doc}")
         if self.values is None:
@@ -251,7 +258,7 @@ class AnyOf(Type):
                 return t.convert(value)
             except Bad:
                 continue
-        raise Bad(f"must be a {self.doc}, got {shown(value)}")
+        raise Bad(f"must be {_a(self.doc)}, got {shown(value)}")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -503,7 +510,7 @@ LOGGING = (True, False, "all")
 MAX_STEPS = 1_000_000_000
 
 POSITIVE = Number(doc="positive number", positive=True)
-NAME = String(doc='"component.variable"')
+NAME = String(doc='string "component.variable"')
 
 EXPERIMENT = Section("experiment", doc="the time grid and the coupling scheme", keys=(
     Key("start", Number(), 0.0, "start time [s]"),
@@ -584,7 +591,7 @@ def _input_rules(values: dict, given: frozenset, path: tuple, report: Callable[[
 INPUT = Section("inputs", form="array", rules=_input_rules,
                 doc="a CSV table (file + map) or a constant (constant + to) driving inputs", keys=(
     Key("file", String(doc="CSV path"), None, "a table: a time column, then columns mapped onto inputs"),
-    Key("map", Table(doc='table column = "component.input"', values=String(), nonempty=True), None,
+    Key("map", Table(doc='table of column = "component.input"', values=String(), nonempty=True), None,
         "with file ([inputs.map]): the input each column drives", attr="mapping"),
     Key("time_column", String(), "time", "with file: the time column (case-insensitive)"),
     Key("interpolation", Choice(INTERPOLATIONS), "linear", "with file: linear, or hold (last row with time <= t)"),
@@ -601,7 +608,8 @@ OUTPUT = Section("outputs", doc="what the result records", keys=(
 SYSTEM_FILE = Document("system file", (EXPERIMENT, COMPONENT, CONNECTION, INPUT, OUTPUT))
 
 
-def _main(argv: list[str]) -> int:
+def main(argv: list[str]) -> int:
+    """``python -m cosim.schema --markdown``: print the system-file reference (the README's block)."""
     if argv != ["--markdown"]:
         print("usage: python -m cosim.schema --markdown   (the system-file reference of the README)",
               file=sys.stderr)
@@ -614,6 +622,3 @@ __all__ = ["FrozenDict", "freeze", "Bad", "Type", "Number", "Integer", "Boolean"
            "StringList", "Table", "AnyOf", "REQUIRED", "Key", "Section", "Document", "label", "locate",
            "markdown", "unknown", "shown", "toml_type", "SYSTEM_FILE", "EXPERIMENT", "COMPONENT", "CONNECTION",
            "INPUT", "OUTPUT", "MAX_STEPS"]
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(_main(sys.argv[1:]))
