@@ -23,7 +23,7 @@ from .components import Component
 from .errors import CosimError, ValidationError
 from .fmu import FmuInfo, Variable, check_binary, load_fmu_info
 from .schema import (ALGORITHMS, COMPONENT, CONNECTION, EXPERIMENT, INPUT, INTERPOLATIONS, MAX_STEPS, OUTPUT,
-                     SYSTEM_FILE, Bad, FrozenDict, Section, freeze, locate)
+                     SYSTEM_FILE, Bad, FrozenDict, Section, check_file, freeze)
 
 __all__ = ["ALGORITHMS", "INTERPOLATIONS", "BUILTIN_PREFIX", "MAX_STEPS", "Experiment", "ComponentSpec",
            "Connection", "InputTable", "Outputs", "SystemSpec", "ResolvedSystem", "parse_system",
@@ -201,16 +201,7 @@ def resolve_builtin(name: str, fmi_version: str) -> Path:
 
 def parse_system(data: Any, *, base_dir: Path, path: Path | None = None, text: str | None = None) -> SystemSpec:
     """Turn parsed TOML into a SystemSpec; every structural problem is collected, then raised together."""
-    problems: list[str] = []
-    name = str(path) if path else "system"
-
-    def report(where: tuple, message: str) -> None:
-        line = locate(text, where)
-        problems.append(f"{name}:{line}: {message}" if line else f"{name}: {message}")
-
-    sections = SYSTEM_FILE.check(data, report)
-    if problems:
-        raise ValidationError(problems)
+    sections = check_file(SYSTEM_FILE, data, name=str(path) if path else "system", text=text)
     components = {n: _build(ComponentSpec, COMPONENT, v, name=n, base_dir=base_dir)
                   for n, v in sections["components"].items()}
     return SystemSpec(experiment=_build(Experiment, EXPERIMENT, sections["experiment"]),

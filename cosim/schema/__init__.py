@@ -1,18 +1,20 @@
 """The system file's keys in one table (types, defaults, one-line docs); checking and the README derive from it.
 
 A file format is a :class:`Document` of :class:`Section` s; a section is a tuple of :class:`Key` s
-plus an optional ``rules`` function for checks across keys. ``Section.check(data, path, problems)``
-returns the converted values with defaults filled in and appends one line per problem: an
-unknown key (with a did-you-mean), a value of the wrong type, a missing required key. Nothing is
-guessed: booleans must be TOML booleans, numbers finite, choices spelled exactly.
+plus an optional ``rules`` function for checks across keys. ``Section.check(data, path, report)``
+returns the converted values with defaults filled in and calls ``report(path, message)`` once per
+problem: an unknown key (with a did-you-mean), a value of the wrong type, a missing required key.
+Nothing is guessed: booleans must be TOML booleans, numbers finite, choices spelled exactly.
 
-Adding a key is one line in a section's table::
+Adding a key is one line in its section's tuple below, e.g. in ``COMPONENT``::
 
-    COMPONENT = COMPONENT.with_key(Key("guards", Table(), None, "limits per variable"))   # or edit the tuple
+    Key("guards", Table(), None, "limits per variable"),
 
 The parsed value reaches the spec object's field of the same name (``Key.attr`` when the TOML
-name is not a Python name, e.g. ``from``), or its ``extras`` mapping when it has no such field.
-The README's system-file reference is ``python -m cosim.schema --markdown`` (a test compares).
+name is not a Python name, e.g. ``from``), or its ``extras`` mapping when it has no such field
+(``ComponentSpec.extras["guards"]``); the README reference and the unknown-key suggestions pick
+it up by themselves. ``Section.with_key`` / ``Document.with_section`` derive variants. The
+README's system-file reference is ``python -m cosim.schema --markdown`` (a test compares).
 Other files (mapping files, study files) declare their own sections and ``Document`` the same way.
 """
 
@@ -429,6 +431,21 @@ class Document:
         return {s.name: s.check_all(data.get(s.name), report) for s in self.sections}
 
 
+def check_file(document: Document, data: Any, *, name: str, text: str | None = None) -> dict[str, Any]:
+    """``document.check`` for one file; raise ValidationError with ``name:line: message`` lines if any."""
+    from ..errors import ValidationError
+    problems: list[str] = []
+
+    def report(where: tuple, message: str) -> None:
+        line = locate(text, where)
+        problems.append(f"{name}:{line}: {message}" if line else f"{name}: {message}")
+
+    values = document.check(data, report)
+    if problems:
+        raise ValidationError(problems)
+    return values
+
+
 # ---------------------------------------------------------------------------------------------
 # where in the file: line numbers for messages
 # ---------------------------------------------------------------------------------------------
@@ -619,6 +636,6 @@ def main(argv: list[str]) -> int:
 
 
 __all__ = ["FrozenDict", "freeze", "Bad", "Type", "Number", "Integer", "Boolean", "String", "Choice",
-           "StringList", "Table", "AnyOf", "REQUIRED", "Key", "Section", "Document", "label", "locate",
+           "StringList", "Table", "AnyOf", "REQUIRED", "Key", "Section", "Document", "check_file", "label", "locate",
            "markdown", "unknown", "shown", "toml_type", "SYSTEM_FILE", "EXPERIMENT", "COMPONENT", "CONNECTION",
            "INPUT", "OUTPUT", "MAX_STEPS"]
