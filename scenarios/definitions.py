@@ -282,7 +282,7 @@ SCENARIOS: dict[str, Scenario] = {
             PASSIVE_AND_ACTIVE, _bump_inputs(20.0), _bump_window(20.0),
             assumptions=(
                 "bump 1.4 m long, 6 cm high, 0.6 m ramps, same left and right [paper]",
-                "front axle meets the bump at t = 5 s; rear axle 3.6 m behind (docs/assumptions.md §5)",
+                "front axle meets the bump at t = 5 s; rear axle 3.6 m behind (docs/assumptions.md §3.5, §5)",
                 "no tyre enveloping filter (contact_patch = 0)",
                 "RCI window: 1 s before the front axle meets the bump to 5 s after the rear axle leaves it",
             ),
