@@ -2,8 +2,12 @@
 
 It assembles M, C, K from element influence vectors (a relative displacement delta = a . q gives
 K += k a a^T) around static equilibrium, adds the cab's inverted-pendulum term -m g h of the
-paper's T matrix, and the four first-order actuator lags. Used to check the FMU's linearised
-eigenfrequencies and to document the modes (``python -m fmus.cabin_plant.linear_model``).
+paper's T matrix, and the four first-order actuator lags. With ``cab_warp`` the cab's corner
+vectors also carry the warp coordinate (corners move +-(b_l + b_r)/4 per radian of twist, fl and rr
+against fr and rl) and the warp has its own structural stiffness and damping; without it the warp
+coordinate is a free, unexcited unit mass (two zero eigenvalues), as the FMU's frozen state.
+Used to check the FMU's linearised eigenfrequencies and to document the modes
+(``python -m fmus.cabin_plant.linear_model``).
 """
 
 from __future__ import annotations
@@ -14,9 +18,9 @@ import numpy as np
 
 COORDS = ("chassis heave", "chassis pitch", "front frame roll", "rear frame roll", "frame bending",
           "front axle heave", "front axle roll", "rear axle heave", "rear axle roll",
-          "cabin heave", "cabin roll", "cabin pitch", "middle frame roll")
+          "cabin heave", "cabin roll", "cabin pitch", "middle frame roll", "cabin warp")
 NQ = len(COORDS)
-(ZC, THC, PHF, PHR, BEND, ZAF, PHAF, ZAR, PHAR, ZS, PHS, THS, PHM) = range(NQ)
+(ZC, THC, PHF, PHR, BEND, ZAF, PHAF, ZAR, PHAR, ZS, PHS, THS, PHM, WARP) = range(NQ)
 CONFIGURATIONS = {"steel": 1, "air": 2, "active": 3}
 
 
@@ -55,6 +59,21 @@ def static_corner_loads(p: dict) -> np.ndarray:
     return np.array([front, front, rear, rear])
 
 
+def warp_shape(p: dict) -> np.ndarray:
+    """Corner displacement per radian of cab warp (fl, fr, rl, rr): the no-warp pattern of paper eq. 9."""
+    return 0.25 * (p["cab_bl"] + p["cab_br"]) * np.array([1.0, -1.0, -1.0, 1.0])
+
+
+def warp_from_strokes(p: dict, strokes: np.ndarray, mounts: np.ndarray) -> np.ndarray:
+    """Cab warp from the corner strokes and the frame heights at the mounts (both (..., 4)).
+
+    The rigid-body part of the cab corners is orthogonal to the warp pattern, so projecting the
+    corner heights (stroke + mount) onto it leaves the warp alone.
+    """
+    e = warp_shape(p)
+    return (np.asarray(strokes) + np.asarray(mounts)) @ e / (e @ e)
+
+
 def corner_rates(p: dict) -> tuple[float, float, float, bool]:
     cfg = int(p["configuration"])
     if cfg == 1:
@@ -65,11 +84,11 @@ def corner_rates(p: dict) -> tuple[float, float, float, bool]:
 
 
 def matrices(p: dict):
-    """Return M, C, K (13x13) and B (13x4: actuator forces -> generalised forces)."""
+    """Return M, C, K (14x14) and B (14x4: actuator forces -> generalised forces)."""
     M = np.diag([p["chassis_mass"], p["chassis_Jy"], p["chassis_Jx_front"], p["chassis_Jx_rear"],
                  p["frame_bending_modal_mass"], p["front_axle_mass"], p["front_axle_Jx"],
                  p["rear_axle_mass"], p["rear_axle_Jx"], p["cab_mass"], p["cab_Jx"], p["cab_Jy"],
-                 p["chassis_Jx_middle"]])
+                 p["chassis_Jx_middle"], p["cab_warp_inertia"] if p.get("cab_warp") else 1.0])
     K = np.zeros((NQ, NQ))
     C = np.zeros((NQ, NQ))
 
@@ -81,9 +100,13 @@ def matrices(p: dict):
     xc, yc, xm, psi = corner_geometry(p)
     B = np.zeros((NQ, 4))
     a_corner = []
+    warp = bool(p.get("cab_warp"))
+    ew = warp_shape(p)
     for i in range(4):
         section = PHF if i < 2 else PHM  # front mounts on the front section, rear on the middle
         a = _e(ZS) + yc[i] * _e(PHS) - xc[i] * _e(THS) - _frame(xm[i], yc[i], section, psi[i])
+        if warp:
+            a = a + ew[i] * _e(WARP)
         a_corner.append(a)
         element(a, cs, ds)
         B[:, i] = a  # actuator force: + on the cab corner, reaction on the frame mount
@@ -112,11 +135,14 @@ def matrices(p: dict):
     wb = 2 * np.pi * p["frame_bending_frequency"]
     mb = p["frame_bending_modal_mass"]
     element(_e(BEND), mb * wb**2, 2 * p["frame_bending_damping_ratio"] * mb * wb)
+    if warp:
+        kw, jw = p["cab_warp_stiffness"], p["cab_warp_inertia"]
+        element(_e(WARP), kw, 2 * p["cab_warp_damping_ratio"] * np.sqrt(kw * jw))
     return M, C, K, B
 
 
 def state_matrix(p: dict) -> np.ndarray:
-    """A of x' = A x with x = [q (13), q' (13), actuator forces (4)], the FMU's state order."""
+    """A of x' = A x with x = [q (14), q' (14), actuator forces (4)], the FMU's state order."""
     M, C, K, B = matrices(p)
     Mi = np.linalg.inv(M)
     tau = 1.0 / (2 * np.pi * p["actuator_bandwidth"])
@@ -155,13 +181,17 @@ def modes(p: dict | None = None, **overrides) -> list[dict]:
     return out
 
 
-def _table(config: str) -> str:
+def _table(config: str, **overrides) -> str:
     rows = [f"| {m['label']} | {m['natural_hz']:.2f} | {m['damped_hz']:.2f} | {m['damping_ratio']:.3f} |"
-            for m in modes(configuration=CONFIGURATIONS[config])]
-    return "\n".join([f"**{config}** (configuration = {CONFIGURATIONS[config]})", "",
+            for m in modes(configuration=CONFIGURATIONS[config], **overrides)]
+    extra = "".join(f", {k} = {str(v).lower()}" for k, v in overrides.items())
+    return "\n".join([f"**{config}** (configuration = {CONFIGURATIONS[config]}{extra})", "",
                       "| dominant coordinate | f_n [Hz] | f_d [Hz] | zeta |", "|---|---:|---:|---:|", *rows, ""])
 
 
 if __name__ == "__main__":
+    import sys
+
+    flags = {"cab_warp": True} if "--cab-warp" in sys.argv[1:] else {}
     for c in CONFIGURATIONS:
-        print(_table(c))
+        print(_table(c, **flags))

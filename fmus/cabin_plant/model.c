@@ -9,18 +9,20 @@
  *   6 front axle roll          7 rear axle heave         8 rear axle roll
  *   9 cabin CG heave          10 cabin roll             11 cabin pitch
  *  12 middle frame section roll (carries the rear cab mounts)
- * State x = [q(13), dq/dt(13), actuator forces(4)], integrated with classical RK4.
+ *  13 cabin warp (twist of the cab structure, front minus rear cross-member roll; parameter cab_warp,
+ *     frozen at 0 when it is off so the rigid cab of the paper's Assumption 1 is unchanged)
+ * State x = [q(14), dq/dt(14), actuator forces(4)], integrated with classical RK4.
  */
 #include <math.h>
 #include <string.h>
 #include "model_api.h"
 
-#define NQ 13
+#define NQ 14
 #define PI 3.14159265358979323846
 #define NX (2 * NQ + 4)
 
 enum { FL = 0, FR = 1, RL = 2, RR = 3 };
-enum { Q_ZC = 0, Q_THC, Q_PHF, Q_PHR, Q_BEND, Q_ZAF, Q_PHAF, Q_ZAR, Q_PHAR, Q_ZS, Q_PHS, Q_THS, Q_PHM };
+enum { Q_ZC = 0, Q_THC, Q_PHF, Q_PHR, Q_BEND, Q_ZAF, Q_PHAF, Q_ZAR, Q_PHAR, Q_ZS, Q_PHS, Q_THS, Q_PHM, Q_W };
 
 typedef struct {
     double x[NX];
@@ -34,6 +36,9 @@ typedef struct {
     double f_pre[4];      /* spring preload per corner (passive) */
     double f_static[4];   /* static corner load (m g split) */
     double xc[4], yc[4];  /* corner position relative to S */
+    int warp;             /* cab warp degree of freedom on */
+    double ew[4];         /* corner displacement per unit cab warp (m/rad) */
+    double kw, cw;        /* cab warp stiffness and damping */
     double xm[4];         /* mount x relative to the chassis CG */
     double psi_m[4];      /* bending mode shape at the mounts */
     int sec_m[4];         /* frame section (roll coordinate) of each mount */
@@ -88,6 +93,11 @@ int model_validate_parameters(ModelContext *ctx) {
     }
     if (!(v->cab_bl + v->cab_br > 0.0)) {
         model_log_error(ctx, "parameters 'cab_bl' + 'cab_br' must be > 0 (corner track)");
+        return 1;
+    }
+    if (v->cab_warp && !(v->cab_warp_inertia > 0.0)) {
+        model_log_error(ctx, "parameter 'cab_warp_inertia' must be > 0 when 'cab_warp' is on (got %g)",
+                        v->cab_warp_inertia);
         return 1;
     }
     return 0;
@@ -174,6 +184,13 @@ static void derive(ModelContext *ctx) {
     s->mass[Q_PHS] = v->cab_Jx;
     s->mass[Q_THS] = v->cab_Jy;
     s->mass[Q_PHM] = v->chassis_Jx_middle;
+    /* cab warp: the corners move by +-(b_l + b_r)/4 per radian of twist in the no-warp pattern of
+     * paper eq. 9 (fl, rr up; fr, rl down), which is orthogonal to heave, roll and pitch */
+    s->warp = v->cab_warp != 0;
+    for (i = 0; i < 4; i++) s->ew[i] = (i == FL || i == RR ? 0.25 : -0.25) * (v->cab_bl + v->cab_br);
+    s->mass[Q_W] = s->warp ? v->cab_warp_inertia : 1.0;
+    s->kw = v->cab_warp_stiffness;
+    s->cw = 2.0 * v->cab_warp_damping_ratio * sqrt(v->cab_warp_stiffness * v->cab_warp_inertia);
 }
 
 /* Progressive bump stop: zero inside +-free travel; beyond it the stiffness rises linearly from
@@ -239,6 +256,10 @@ static void deriv(const ModelContext *ctx, double t, const double *x, double *dx
     for (i = 0; i < 4; i++) {
         double cab = q[Q_ZS] + s->yc[i] * q[Q_PHS] - s->xc[i] * q[Q_THS];
         double cabd = qd[Q_ZS] + s->yc[i] * qd[Q_PHS] - s->xc[i] * qd[Q_THS];
+        if (s->warp) {
+            cab += s->ew[i] * q[Q_W];
+            cabd += s->ew[i] * qd[Q_W];
+        }
         mnt[i] = frame_at(q, s->xm[i], s->yc[i], s->sec_m[i], s->psi_m[i]);
         mntd[i] = frame_at(qd, s->xm[i], s->yc[i], s->sec_m[i], s->psi_m[i]);
         st[i] = cab - mnt[i];
@@ -262,6 +283,10 @@ static void deriv(const ModelContext *ctx, double t, const double *x, double *dx
     Q[Q_ZS] = sumF - m * v->gravity;
     Q[Q_PHS] = mx + h * (fyf + fyr) + q[Q_THS] * (lf * fyf - lr * fyr);
     Q[Q_THS] = my - (h + lf * q[Q_THS]) * fx + q[Q_PHS] * (lf * fyf - lr * fyr);
+    if (s->warp) { /* the corner forces twist the cab against its structural stiffness */
+        Q[Q_W] = -s->kw * q[Q_W] - s->cw * qd[Q_W];
+        for (i = 0; i < 4; i++) Q[Q_W] += s->ew[i] * F[i];
+    }
 
     /* axles: suspension (spring + damper per side), anti-roll bar, tyres */
     for (side = 0; side < 2; side++) {
@@ -436,6 +461,7 @@ static double energy(const ModelContext *ctx, const Aux *a) {
     e += 0.5 * v->frame_torsion_stiffness_front * (q[Q_PHF] - q[Q_PHM]) * (q[Q_PHF] - q[Q_PHM]);
     e += 0.5 * v->frame_torsion_stiffness_rear * (q[Q_PHM] - q[Q_PHR]) * (q[Q_PHM] - q[Q_PHR]);
     e += 0.5 * s->kb * q[Q_BEND] * q[Q_BEND];
+    if (s->warp) e += 0.5 * s->kw * q[Q_W] * q[Q_W];
     return e;
 }
 
@@ -471,6 +497,17 @@ void model_outputs(ModelContext *ctx) {
         v->driver_accel_x += -v->gravity * q[Q_THS];
         v->driver_accel_y += v->gravity * q[Q_PHS];
     }
+    if (s->warp) { /* the twisted cab: sections roll by warp * (x - x_c) / L about the mount plane */
+        double xr = (v->driver_x - 0.5 * (lf - lr)) / (lf + lr), yr = v->driver_y - 0.5 * (v->cab_bl - v->cab_br);
+        v->driver_accel_z += a.qdd[Q_W] * xr * yr;
+        v->driver_accel_y += -(h + v->driver_z) * a.qdd[Q_W] * xr;
+        if (v->driver_accel_gravity) {
+            v->driver_accel_x += v->gravity * q[Q_W] * yr / (lf + lr);
+            v->driver_accel_y += v->gravity * q[Q_W] * xr;
+        }
+    }
+    v->cabin_warp = q[Q_W];
+    v->cabin_warp_rate = qd[Q_W];
     v->cabin_accel_z = a.qdd[Q_ZS];
     v->cabin_roll_accel = a.qdd[Q_PHS];
     v->cabin_pitch_accel = a.qdd[Q_THS];

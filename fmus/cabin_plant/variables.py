@@ -74,6 +74,22 @@ VARIABLES = [
     Real("cab_stabiliser_rate", P, start=150000.0, unit="N.m/rad", min=0.0,
          description="front cab roll stabiliser (configurations 1 and 2 only)",
          source="assumption: docs/assumptions.md §5, range 100-200 kN m/rad"),
+    # ---------------------------------------------------------------- cab structure: warp (torsion)
+    Boolean("cab_warp", P, start=False,
+            description="cab warp (torsion) degree of freedom: the corners of a twisting cab move by "
+                        "+-(b_l + b_r)/4 per radian in the pattern fl, rr vs fr, rl (false: rigid cab, "
+                        "the paper's Assumption 1)",
+            source="assumption: docs/assumptions.md §5 cab warp; paper eq. 9 keeps the actuators from warping the cab"),
+    Real("cab_warp_stiffness", P, start=1.0e6, unit="N.m/rad", min=0.0,
+         description="torsional stiffness of the cab structure between its front and rear mount cross-members",
+         source="assumption: docs/assumptions.md §5 cab warp, low end of passenger-car body stiffness"),
+    Real("cab_warp_inertia", P, start=194.0, unit="kg.m2", min=0.0,
+         description="modal inertia of the cab warp coordinate",
+         source="derived: (J_x + m h^2)/12, roll inertia spread evenly along the cab, twist linear in x "
+                "about the mount plane (docs/assumptions.md §5 cab warp)"),
+    Real("cab_warp_damping_ratio", P, start=0.03, min=0.0,
+         description="structural damping ratio of the cab warp mode (without the corner dampers)",
+         source="assumption: docs/assumptions.md §5 cab warp, welded steel structure as the frame"),
     # ---------------------------------------------------------------- bump stops
     Real("bumpstop_free_travel", P, start=0.040, unit="m", min=0.0,
          description="free stroke either way before the stop is reached", source="assumption: docs/assumptions.md §5"),
@@ -247,4 +263,8 @@ VARIABLES = [
          description="kinetic + elastic + gravitational energy about static equilibrium (passive elements)"),
     Real("static_load_front", "output", unit="N", description="static load per front corner (m g split)"),
     Real("static_load_rear", "output", unit="N", description="static load per rear corner (m g split)"),
+    # ---------------------------------------------------------------- locals (recorded by exact name only)
+    Real("cabin_warp", "local", unit="rad",
+         description="cab warp: twist of the cab structure, front minus rear cross-member roll (0 with a rigid cab)"),
+    Real("cabin_warp_rate", "local", unit="rad/s", description="cab warp rate"),
 ]
