@@ -7,6 +7,11 @@ target: the parameters are never tuned to meet it, and a missed band is reported
 ``check_claims(results)`` takes ``{(scenario, configuration): metrics}`` (from
 ``scenarios.evaluation.evaluate``) and returns one ``ClaimOutcome`` per claim; a claim whose runs are
 missing is "not run" (``passed is None``).
+
+Claims on the random road are graded on the **mean over its road realisations** (the scenario and
+its ``<name>_seed<N>`` variants in ``results``, ``definitions.realisations``), with the spread shown;
+with fewer than ``MIN_REALISATIONS`` of them they are only informative, so one realisation of a random
+road never decides a claim (docs/assumptions.md §7).
 """
 
 from __future__ import annotations
@@ -14,6 +19,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from typing import Callable, Mapping
+
+import numpy as np
+
+from .definitions import MIN_REALISATIONS, base_scenario
 
 __all__ = ["Claim", "ClaimOutcome", "CLAIMS", "check_claims", "reduction"]
 
@@ -87,11 +96,71 @@ def _pct(x: float) -> str:
 
 def _cg_note(r: Results, scenario: str, before: str, after: str) -> str:
     """The same comparison at the second evaluation point, for the reader (the band uses the RCI)."""
-    a = r.get((scenario, before), {}).get("a_wz_cg_rms")
-    b = r.get((scenario, after), {}).get("a_wz_cg_rms")
-    if a is None or b is None or not a:
+    vals = []
+    for s in _realisations(r, scenario, (before, after)):
+        a = r[(s, before)].get("a_wz_cg_rms")
+        b = r[(s, after)].get("a_wz_cg_rms")
+        if a and b is not None:
+            vals.append(reduction(a, b))
+    if not vals:
         return ""
-    return f"cabin CG, vertical only: {_pct(reduction(a, b))}"
+    return f"cabin CG, vertical only: {_pct(float(np.mean(vals)))}" + (" (mean)" if len(vals) > 1 else "")
+
+
+# ---- random roads: every realisation, graded on the mean ----------------------------------------------
+
+
+def _realisations(r: Results, scenario: str, configs: tuple[str, ...]) -> list[str]:
+    """The scenario and its seed variants that have runs of all ``configs`` (the scenario first)."""
+    names = [scenario] + sorted({s for s, _ in r if s != scenario and base_scenario(s) == scenario})
+    return [s for s in names if all((s, c) in r for c in configs)]
+
+
+@dataclass(frozen=True)
+class _Spread:
+    values: tuple[float, ...]
+
+    @property
+    def mean(self) -> float:
+        return float(np.mean(self.values))
+
+    def text(self, fmt: Callable[[float], str]) -> str:
+        if len(self.values) == 1:
+            return fmt(self.values[0])
+        return (f"mean {fmt(self.mean)} (range {fmt(min(self.values))} to {fmt(max(self.values))}, "
+                f"{len(self.values)} road seeds)")
+
+    def count(self, ok: Callable[[float], bool]) -> str:
+        return f"{sum(bool(ok(v)) for v in self.values)} of {len(self.values)} seeds in the band"
+
+
+def _over_seeds(r: Results, scenario: str, configs: tuple[str, ...],
+                value: Callable[[Results, str], float]) -> _Spread:
+    """``value(r, realisation)`` for every realisation with all ``configs``; _Missing if there is none."""
+    names = _realisations(r, scenario, configs)
+    if not names:
+        _get(r, scenario, configs[0], "rci")        # raises the precise _Missing / _Clipped
+        raise _Missing(f"{scenario}: {', '.join(configs)}")
+    for s in names:
+        for c in configs:
+            if r[(s, c)].get("window_clipped"):
+                raise _Clipped(f"{s}/{c}")
+    return _Spread(tuple(value(r, s) for s in names))
+
+
+def _graded(spread: _Spread, ok: bool) -> bool | None:
+    """A band verdict on the mean, or informative (None) with too few realisations."""
+    return ok if len(spread.values) >= MIN_REALISATIONS else None
+
+
+def _few(spread: _Spread) -> str:
+    n = len(spread.values)
+    return "" if n >= MIN_REALISATIONS else (f"graded only over >= {MIN_REALISATIONS} road seeds "
+                                               f"(`cosim report` runs {MIN_REALISATIONS}); {n} here")
+
+
+def _join(*parts: str) -> str:
+    return "; ".join(p for p in parts if p)
 
 
 # ---- the checks ------------------------------------------------------------------------------------
@@ -131,15 +200,16 @@ def _io_heave_interaction(r: Results) -> tuple[str, bool | None, str]:
 
 
 def _levelling(r: Results) -> tuple[str, bool | None, str]:
-    times = {s: _get(r, s, "active_ds4000", "io_level_time_heave") for s in ("io_small", "io_large")}
-    ok = all(math.isfinite(v) and v < 5.0 for v in times.values())
-    text = ", ".join(f"{s}: {v:.2f} s" if math.isfinite(v) else f"{s}: > 5 s" for s, v in times.items())
-    extra = []
-    for mode in ("roll", "pitch"):
-        v = r.get(("io_small", "active_ds4000"), {}).get(f"io_level_time_{mode}")
-        if v is not None:
-            extra.append(f"{mode} {v:.2f} s" if math.isfinite(v) else f"{mode} > 5 s")
-    return f"heave {text}", ok, ("after the roll/pitch steps (small): " + ", ".join(extra)) if extra else ""
+    parts, ok, slow = [], True, []
+    for mode in ("heave", "roll", "pitch"):
+        times = {s: _get(r, s, "active_ds4000", f"io_level_time_{mode}") for s in ("io_small", "io_large")}
+        worst = max(times.values(), key=lambda v: v if math.isfinite(v) else math.inf)
+        ok = ok and math.isfinite(worst) and worst < 5.0
+        parts.append(f"{mode} {worst:.2f} s" if math.isfinite(worst) else f"{mode} not levelled in the run")
+        if not (math.isfinite(worst) and worst < 5.0):
+            slow.append(mode)
+    note = "slowest of the small and large steps" + (f"; over 5 s: {', '.join(slow)}" if slow else "")
+    return ", ".join(parts), ok, note
 
 
 def _bump_rci(r: Results) -> tuple[str, bool | None, str]:
@@ -178,55 +248,83 @@ def _bump_damping(r: Results) -> tuple[str, bool | None, str]:
     return f"RCI d_s = 0: {a0:.3f}, d_s = 4000: {a4:.3f} m/s^2", a4 < a0, ""
 
 
-def _asphalt_air_steel(r: Results) -> tuple[str, bool | None, str]:
-    steel = _get(r, "asphalt_85kmh", "steel", "rci")
-    air = _get(r, "asphalt_85kmh", "air", "rci")
-    red = reduction(steel, air)
-    return (f"{_pct(red)} lower (RCI steel {steel:.4f} -> air {air:.4f} m/s^2)", _in(red, 5.0, 20.0),
-            _cg_note(r, "asphalt_85kmh", "steel", "air"))
+ASPHALT = "asphalt_85kmh"
 
 
-def _asphalt_active_air(r: Results) -> tuple[str, bool | None, str]:
-    air = _get(r, "asphalt_85kmh", "air", "rci")
-    act = _get(r, "asphalt_85kmh", "active_ds4000", "rci")
-    red = reduction(air, act)
-    return (f"{_pct(red)} lower (RCI air {air:.4f} -> active {act:.4f} m/s^2)", _in(red, 15.0, 40.0),
-            _cg_note(r, "asphalt_85kmh", "air", "active_ds4000"))
+def _rci_reduction(before: str, after: str) -> Callable[[Results, str], float]:
+    return lambda r, s: reduction(_get(r, s, before, "rci"), _get(r, s, after, "rci"))
+
+
+def _rci_band(before: str, after: str, lo: float, hi: float) -> Callable[[Results], tuple[str, bool | None, str]]:
+    def check(r: Results) -> tuple[str, bool | None, str]:
+        red = _over_seeds(r, ASPHALT, (before, after), _rci_reduction(before, after))
+        mean_rci = {c: float(np.mean([_get(r, s, c, "rci") for s in _realisations(r, ASPHALT, (before, after))]))
+                    for c in (before, after)}
+        ours = (f"{red.text(_pct)} lower (RCI {before} {mean_rci[before]:.4f} -> {after} {mean_rci[after]:.4f} "
+                f"m/s^2{', means' if len(red.values) > 1 else ''})")
+        band = lambda v: _in(v, lo, hi)  # noqa: E731
+        return ours, _graded(red, band(red.mean)), _join(_few(red), red.count(band) if len(red.values) > 1 else "",
+                                                         _cg_note(r, ASPHALT, before, after))
+
+    return check
 
 
 def _asphalt_damping(r: Results) -> tuple[str, bool | None, str]:
-    air = _get(r, "asphalt_85kmh", "air", "rci")
-    a0 = _get(r, "asphalt_85kmh", "active_ds0", "rci")
-    a4 = _get(r, "asphalt_85kmh", "active_ds4000", "rci")
-    return (f"vs air: d_s = 0 {_pct(reduction(air, a0))}, d_s = 4000 {_pct(reduction(air, a4))}",
-            a4 < a0, "")
+    red = _over_seeds(r, ASPHALT, ("active_ds0", "active_ds4000"), _rci_reduction("active_ds0", "active_ds4000"))
+    vs_air = {c: _over_seeds(r, ASPHALT, ("air", c), _rci_reduction("air", c)).mean
+              for c in ("active_ds0", "active_ds4000")}
+    ours = (f"d_s = 4000 {red.text(_pct)} lower than d_s = 0 (vs air: d_s = 0 {_pct(vs_air['active_ds0'])}, "
+            f"d_s = 4000 {_pct(vs_air['active_ds4000'])})")
+    return ours, _graded(red, red.mean > 0.0), _join(_few(red), red.count(lambda v: v > 0.0)
+                                                     if len(red.values) > 1 else "")
 
 
 def _roll_resonances(r: Results) -> tuple[str, bool | None, str]:
-    parts, ok = [], True
-    for config in ("active_ds0", "air"):
-        p9 = _get(r, "asphalt_85kmh", config, "roll_psd_peak_9hz")
-        p20 = _get(r, "asphalt_85kmh", config, "roll_psd_peak_20hz")
-        fmt = lambda v: f"{v:.1f} Hz" if math.isfinite(v) else "none"  # noqa: E731
-        parts.append(f"{config}: {fmt(p9)}, {fmt(p20)}")
-        if config == "active_ds0":
-            ok = math.isfinite(p9) and math.isfinite(p20)
-    return "; ".join(parts), ok, "peak = local PSD maximum with >= 0.5 decades prominence in 6.5-12 Hz and 18-22 Hz"
+    parts, ok, spreads = [], True, []
+    for key, label in (("9hz", "9 Hz"), ("20hz", "20 Hz")):
+        prom = _over_seeds(r, ASPHALT, ("active_ds0",),
+                           lambda r, s, key=key: _get(r, s, "active_ds0", f"roll_psd_prominence_{key}"))
+        freqs = [r[(s, "active_ds0")].get(f"roll_psd_freq_{key}", math.nan)
+                 for s in _realisations(r, ASPHALT, ("active_ds0",))]
+        fin = [f for f in freqs if math.isfinite(f)]
+        where = f" at {min(fin):.1f}-{max(fin):.1f} Hz" if fin else ", no local maximum"
+        parts.append(f"{label}: prominence {prom.text(lambda v: f'{v:.2f} dec')}{where}")
+        ok = ok and prom.mean >= 0.5
+        spreads.append(prom)
+    air = [r[(s, "air")].get("roll_psd_prominence_20hz", math.nan) for s in _realisations(r, ASPHALT, ("air",))]
+    note = _join(_few(spreads[0]), "peak = local maximum of the active d_s = 0 roll-acceleration PSD in 6.5-12 Hz "
+                 "and 18-22 Hz; band: mean prominence >= 0.5 decades",
+                 f"air cab 20 Hz prominence {np.mean(air):.2f} dec" if air else "")
+    return "; ".join(parts), _graded(spreads[0], ok), note
 
 
 def _roll_low_band(r: Results) -> tuple[str, bool | None, str]:
-    air = _get(r, "asphalt_85kmh", "air", "roll_accel_band_0p5_3hz")
-    act = _get(r, "asphalt_85kmh", "active_ds4000", "roll_accel_band_0p5_3hz")
-    return f"r.m.s. 0.5-3 Hz: air {air:.4f}, active {act:.4f} rad/s^2 ({_pct(reduction(air, act))} lower)", \
-        act < air, ""
+    def red(r: Results, s: str) -> float:
+        return reduction(_get(r, s, "air", "roll_accel_band_0p5_3hz"),
+                         _get(r, s, "active_ds4000", "roll_accel_band_0p5_3hz"))
+
+    spread = _over_seeds(r, ASPHALT, ("air", "active_ds4000"), red)
+    return (f"r.m.s. roll acceleration 0.5-3 Hz {spread.text(_pct)} lower than air", _graded(spread, spread.mean > 0.0),
+            _few(spread))
 
 
 def _power(r: Results) -> tuple[str, bool | None, str]:
-    peak = _get(r, "asphalt_85kmh", "active_ds4000", "power_peak")
-    mean = _get(r, "asphalt_85kmh", "active_ds4000", "power_mean_signed")
-    pos = _get(r, "asphalt_85kmh", "active_ds4000", "power_mean_positive")
-    return (f"peak {peak / 1000:.2f} kW, mean signed {mean:.0f} W, mean positive {pos:.0f} W",
-            _in(peak, 500.0, 10000.0) and abs(mean) < 0.05 * peak, "sum of the four actuators [assumption]")
+    def metric(name: str) -> _Spread:
+        return _over_seeds(r, ASPHALT, ("active_ds4000",), lambda r, s: _get(r, s, "active_ds4000", name))
+
+    peak, mean, pos = metric("power_peak"), metric("power_mean_signed"), metric("power_mean_positive")
+    kw = lambda v: f"{v / 1000:.2f} kW"  # noqa: E731
+    ours = f"peak {peak.text(kw)}, mean signed {mean.mean:.0f} W, mean positive {pos.mean:.0f} W"
+    ok = _in(peak.mean, 500.0, 10000.0) and abs(mean.mean) < 0.05 * peak.mean
+    notes = [_few(peak), "sum of the four actuators [assumption]"]
+    try:
+        dyn, dyn_mean = metric("power_dyn_peak"), metric("power_dyn_mean_signed")
+        ours += f"; without the static weight (preloaded springs): peak {dyn.text(kw)}, mean {dyn_mean.mean:.0f} W"
+        ok = ok and _in(dyn.mean, 500.0, 10000.0) and abs(dyn_mean.mean) < 0.05 * dyn.mean
+        notes.append(f"sum of |P_i| peaks at {kw(metric('power_abs_sum_peak').mean)}")
+    except _Missing:
+        notes.append("the dynamic part needs the per-corner forces, stroke rates and static loads")
+    return ours, _graded(peak, ok), _join(*notes)
 
 
 def _braking_stops(r: Results) -> tuple[str, bool | None, str]:
@@ -274,8 +372,8 @@ CLAIMS: list[Claim] = [
           "informative: heave -> roll/pitch leakage at both amplitudes (equal by linearity without stop contact)",
           _io_heave_interaction),
     Claim("7", "I/O step test", "the cabin levels in under 5 s",
-          "heave levelled (back within 10 % of the peak relative deviation [assumption]) < 5 s after the heave step",
-          _levelling),
+          "heave, roll and pitch each levelled (back within 10 % of the peak relative deviation [assumption]) "
+          "< 5 s after their own step, both step sizes", _levelling),
     Claim("2", "bump 20 km/h", "RCI -32 % for active (d_s = 4000) vs passive air",
           "reduction between 20 % and 45 %", _bump_rci),
     Claim("2b", "bump 20 km/h", "bump stops just touched with d_s = 4000 (spikes at 5.2 and 5.4 s), "
@@ -285,17 +383,21 @@ CLAIMS: list[Claim] = [
     Claim("11", "bump 20 km/h", "passive damping is highly desirable",
           "active RCI with d_s = 4000 lower than with d_s = 0", _bump_damping),
     Claim("4", "asphalt 85 km/h", "air cab 11 % better RCI than steel cab",
-          "air better than steel by 5-20 %", _asphalt_air_steel),
+          "air better than steel by 5-20 % (mean over the road seeds)", _rci_band("steel", "air", 5.0, 20.0)),
     Claim("5", "asphalt 85 km/h", "active d_s = 4000 25 % better RCI than air",
-          "active d_s = 4000 better than air by 15-40 %", _asphalt_active_air),
+          "active d_s = 4000 better than air by 15-40 % (mean over the road seeds)",
+          _rci_band("air", "active_ds4000", 15.0, 40.0)),
     Claim("5b", "asphalt 85 km/h", "the improvement is largest with added passive damping",
-          "active d_s = 4000 better than active d_s = 0", _asphalt_damping),
+          "active d_s = 4000 better than active d_s = 0 (mean over the road seeds)", _asphalt_damping),
     Claim("5c", "asphalt 85 km/h", "vehicle resonances at 9 and 20 Hz in the roll acceleration",
-          "PSD peaks near 9 and 20 Hz in the active d_s = 0 roll acceleration", _roll_resonances),
+          "PSD peaks near 9 and 20 Hz in the active d_s = 0 roll acceleration (mean prominence over the road "
+          "seeds)", _roll_resonances),
     Claim("5d", "asphalt 85 km/h", "roll PSD much lower in 0.5-3 Hz (no roll bar, skyhook)",
-          "active d_s = 4000 has less 0.5-3 Hz roll-acceleration content than air", _roll_low_band),
+          "active d_s = 4000 has less 0.5-3 Hz roll-acceleration content than air (mean over the road seeds)",
+          _roll_low_band),
     Claim("6", "asphalt 85 km/h", "actuator power peaks of 3.5 kW, average about 0 W",
-          "peak of the order of kilowatts: 0.5-10 kW [assumption]; |signed mean| < 5 % of the peak", _power),
+          "peak of the order of kilowatts: 0.5-10 kW [assumption], |signed mean| < 5 % of the peak, both for "
+          "the power as measured and without the static weight (mean over the road seeds)", _power),
     Claim("8a", "emergency braking", "the air cab dives into its bump stops, the active cab does not",
           "air: >= 1 bump-stop contact; active d_s = 4000: none", _braking_stops),
     Claim("8b", "emergency braking", "the active cab smoothly follows the chassis pitch",

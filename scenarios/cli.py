@@ -16,7 +16,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from .definitions import CONFIGURATIONS, SCENARIOS
+from .definitions import CAB_MODELS, CONFIGURATIONS, MIN_REALISATIONS, SCENARIOS
 
 __all__ = ["ALIASES", "register", "register_scenario", "run", "run_scenario", "resolve_scenarios"]
 
@@ -92,17 +92,27 @@ def _prebuild(quiet: bool) -> None:
                   file=sys.stderr, flush=True)
 
 
-def _report(args: argparse.Namespace, scenarios: list[str] | None, out: Path, command: str) -> int:
-    from .report import run_report, summary_lines
+def _report(args: argparse.Namespace, scenarios: list[str] | None, out: Path, command: str,
+            seeds: int = MIN_REALISATIONS) -> int:
+    from .report import comparison_lines, run_comparison, run_report, summary_lines
 
     configs = _configs(args.configurations)
+    seeds = args.asphalt_seeds if args.asphalt_seeds is not None else seeds
     _prebuild(args.quiet)
-    report = run_report(out, scenarios, configs, stop_time=args.stop_time, quiet=args.quiet, command=command,
-                        asphalt_seeds=getattr(args, "asphalt_seeds", 0))
+    kwargs = dict(stop_time=args.stop_time, quiet=args.quiet, command=command, asphalt_seeds=seeds)
+    if args.cab == "both":
+        reports = run_comparison(out, scenarios, configs, **kwargs)
+        for report in reports.values():
+            print("\n".join(summary_lines(report)))
+        print("\n".join(comparison_lines(reports)))
+        print(f"report: {out / 'report.md'} (claims side by side); full reports in "
+              + ", ".join(str(out / m / "report.md") for m in reports))
+        return 1 if any(r.failed for r in reports.values()) else 0
+    report = run_report(out, scenarios, configs, cab_model=args.cab, **kwargs)
     for line in summary_lines(report):
         print(line)
     print(f"report: {out / 'report.md'}; figures: {len(report.figures)} PNG in {out}; "
-          f"results: {out / 'runs'}/<case>/result.csv")
+          f"results: {out / 'runs'}/<case>/result.csv; system files and inputs: {out / 'systems'}")
     return 1 if report.failed else 0
 
 
@@ -125,7 +135,8 @@ def run_scenario(args: argparse.Namespace) -> int:
     """``cosim scenario NAME``."""
     scenarios = resolve_scenarios([args.name])
     out = Path(args.out) if args.out else Path("results") / args.name
-    return _report(args, scenarios, out, f"cosim scenario {args.name}" + (f" --out {args.out}" if args.out else ""))
+    return _report(args, scenarios, out, f"cosim scenario {args.name}" + (f" --out {args.out}" if args.out else ""),
+                   seeds=1)
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -133,6 +144,12 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help=f"only these configurations (repeatable or comma list; {', '.join(CONFIGURATIONS)})")
     p.add_argument("--stop-time", type=float, help="cut every run at this time [s] (quick look; bands need full runs)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--cab", choices=[*CAB_MODELS, "both"], default="rigid",
+                   help="cab model: rigid (the paper's Assumption 1, default), warp (a cab that twists), or both "
+                        "(two reports and the claims side by side)")
+    p.add_argument("--asphalt-seeds", type=int, metavar="N",
+                   help=f"road realisations of the asphalt scenario, the main one included (report default "
+                        f"{MIN_REALISATIONS}, the number its claims are graded over; scenario default 1)")
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -145,9 +162,6 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help=f"only these scenarios (repeatable or comma list): {', '.join(SCENARIOS)}; "
                         f"aliases {', '.join(ALIASES)}")
     p.add_argument("--out", default="results", metavar="DIR", help="output directory (default: results)")
-    p.add_argument("--asphalt-seeds", type=int, default=3, metavar="N",
-                   help="rerun the asphalt scenario with N other road seeds and report the spread (default 3; "
-                        "0 to skip)")
     p.add_argument("--update-references", action="store_true",
                    help="instead of a report, regenerate the regression references in tests/data/reference/")
     _common(p)

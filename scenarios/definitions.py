@@ -12,7 +12,7 @@ docs/assumptions.md. Nothing here is tuned to hit a result.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -30,6 +30,12 @@ __all__ = [
     "get_scenario",
     "get_configuration",
     "cases",
+    "CAB_MODELS",
+    "ASPHALT_SEEDS",
+    "MIN_REALISATIONS",
+    "realisations",
+    "base_scenario",
+    "seed_of",
 ]
 
 #: Communication step and controller sample time, 1 ms (docs/assumptions.md §8: actuator lag 15.9 ms and the
@@ -42,6 +48,10 @@ PLANT_CONFIGURATION_PARAMETER = "configuration"
 PLANT_STEEL, PLANT_AIR, PLANT_ACTIVE = 1, 2, 3
 #: The plant's corner damper of the active configuration (d_s in Table I).
 PLANT_ACTIVE_DAMPING_PARAMETER = "active_damper_rate"
+
+#: Cab models the report can run, as plant parameters added to every configuration: the paper's rigid
+#: cab (Assumption 1; the plant's defaults) and a cab that twists (docs/assumptions.md §5, cab warp).
+CAB_MODELS: dict[str, dict[str, object]] = {"rigid": {}, "warp": {"cab_warp": True}}
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -176,7 +186,7 @@ BUMP_DURATION = 12.0        # [assumption] the rear axle leaves the bump before 
 def _bump_inputs(speed_kmh: float) -> Callable[[], ScenarioInputs]:
     def make() -> ScenarioInputs:
         wheels = road.bump_wheel_heights(speed_kmh / 3.6, duration=BUMP_DURATION, dt=STEP, t_front=BUMP_T_FRONT)
-        return ScenarioInputs(time=wheels.time, plant=dict(zip(road.WHEEL_COLUMNS, wheels.as_array().T)))
+        return ScenarioInputs(time=wheels.time, plant=dict(zip(road.WHEEL_COLUMNS, wheels.as_array().T, strict=True)))
 
     return make
 
@@ -198,14 +208,18 @@ ASPHALT_SPEED = 85.0 / 3.6   # [paper §V-C]
 ASPHALT_RUN_IN = 5.0         # [assumption] discarded: weighting filters and levelling settle (docs/assumptions.md §2.3)
 ASPHALT_DURATION = 35.0      # [assumption] 30 s evaluated: 0.1 Hz PSD resolution with 10 s segments, 3x averaged
 ASPHALT_SEED = 8608          # [assumption] fixed seed: the measured profile of the paper is not published
+#: [assumption] road realisations a claim on the random road is graded over (mean, spread shown): the
+#: main seed and four more; one realisation must not decide a claim (docs/assumptions.md §7).
+ASPHALT_SEEDS = tuple(ASPHALT_SEED + k for k in range(5))
+MIN_REALISATIONS = 5
 
 
-def _asphalt_inputs() -> ScenarioInputs:
+def _asphalt_inputs(seed: int = ASPHALT_SEED) -> ScenarioInputs:
     # [assumption: docs/assumptions.md §3.2] "reasonably smooth asphalt" = ISO 8608 class A, w = 2, two tracks
     # 2.0 m apart with isotropic coherence, rear axle 3.6 m behind the front.
     wheels = road.iso8608_wheel_heights(ASPHALT_SPEED, duration=ASPHALT_DURATION, dt=STEP, road_class="A",
-                                        seed=ASPHALT_SEED)
-    return ScenarioInputs(time=wheels.time, plant=dict(zip(road.WHEEL_COLUMNS, wheels.as_array().T)))
+                                        seed=seed)
+    return ScenarioInputs(time=wheels.time, plant=dict(zip(road.WHEEL_COLUMNS, wheels.as_array().T, strict=True)))
 
 
 # ---- emergency braking -----------------------------------------------------------------------------
@@ -298,7 +312,7 @@ SCENARIOS: dict[str, Scenario] = {
         ),
         Scenario(
             "asphalt_85kmh", "Smooth asphalt at 85 km/h (ISO 8608 class A)", "§V-C, Figs. 5-6", ASPHALT_DURATION,
-            PASSIVE_AND_ACTIVE, _asphalt_inputs, (ASPHALT_RUN_IN, ASPHALT_DURATION),
+            PASSIVE_AND_ACTIVE, lambda: _asphalt_inputs(ASPHALT_SEED), (ASPHALT_RUN_IN, ASPHALT_DURATION),
             input_interval=2e-3, input_tolerance=math.inf, knot_threshold=None, test_stop_time=8.0,
             assumptions=(
                 "measured profile not published: ISO 8608 class A, G_d(n0) = 16e-6 m^3, w = 2 (docs/assumptions.md §3.2)",
@@ -364,6 +378,41 @@ def get_configuration(name: str) -> Configuration:
         near = difflib.get_close_matches(name, list(CONFIGURATIONS), n=1)
         raise KeyError(f"unknown configuration {name!r}" + (f"; did you mean {near[0]!r}?" if near else "")
                        + f" (known: {', '.join(CONFIGURATIONS)})") from None
+
+
+#: Scenarios on a random road and the seeds of their realisations (the first is the scenario itself).
+STOCHASTIC: dict[str, tuple[int, ...]] = {"asphalt_85kmh": ASPHALT_SEEDS}
+_SEED_SUFFIX = "_seed"
+
+
+def realisations(name: str, count: int | None = None) -> list[Scenario]:
+    """The scenario and its other road realisations (``<name>_seed<N>``), ``count`` in all (default: all).
+
+    A deterministic scenario has one. The others differ only in the road seed: same class, speed,
+    coherence, window and assumptions (the seed named in them).
+    """
+    main = get_scenario(name)
+    seeds = STOCHASTIC.get(name, ())[: count if count is not None else None]
+    out = [main]
+    for seed in seeds[1:]:
+        text = tuple(a.replace(f"seed {seeds[0]}", f"seed {seed}") for a in main.assumptions)
+        out.append(replace(main, name=f"{name}{_SEED_SUFFIX}{seed}", assumptions=text,
+                           make_inputs=lambda seed=seed: _asphalt_inputs(seed)))
+    return out
+
+
+def base_scenario(name: str) -> str:
+    """``asphalt_85kmh_seed8609`` -> ``asphalt_85kmh``; any other name unchanged."""
+    head, sep, tail = name.rpartition(_SEED_SUFFIX)
+    return head if sep and tail.isdigit() and head in STOCHASTIC else name
+
+
+def seed_of(name: str) -> int | None:
+    """The road seed of a stochastic scenario or realisation, else None."""
+    base = base_scenario(name)
+    if base not in STOCHASTIC:
+        return None
+    return STOCHASTIC[base][0] if base == name else int(name.rpartition(_SEED_SUFFIX)[2])
 
 
 def case_name(scenario: str, configuration: str) -> str:

@@ -16,15 +16,21 @@ import scipy.signal as sg
 
 from . import comfort
 from .definitions import IO_STEP_TIMES, Configuration, Scenario
-from .metrics import compute_metrics, uniform_resample
+from .metrics import actuator_power_metrics, compute_metrics, uniform_resample
 
-__all__ = ["P", "evaluate", "io_leakage", "settling_time", "roll_accel_psd", "psd_peak", "KEY_SIGNALS"]
+__all__ = ["P", "evaluate", "io_leakage", "settling_time", "roll_accel_psd", "psd_peak", "psd_prominence",
+           "dynamic_power", "KEY_SIGNALS"]
 
 P = "plant."
 IO_INPUTS = ("heave", "roll", "pitch")
 IO_RESPONSES = {"heave": "cabin_accel_z", "roll": "cabin_roll_accel", "pitch": "cabin_pitch_accel"}
 IO_WINDOW = 5.0          # s after each step (the step spacing)
 LEVEL_FRACTION = 0.10    # [assumption] "levelled" = back within 10 % of the peak deviation
+#: Modes coupled to each other in the I/O test (heave <-> pitch through the uncompensated passive
+#: damper, docs/assumptions.md §1.5 item 4; roll is decoupled). A mode's levelling is measured from its own
+#: step until the next step of a mode coupled to it, or the end of the run, so a slow mode (roll)
+#: gets a measured time instead of "more than 5 s".
+IO_COUPLED = {"heave": ("pitch",), "roll": (), "pitch": ("heave",)}
 PSD_SEGMENT = 4.0        # s, Welch segment of the roll-acceleration PSD (0.25 Hz resolution)
 #: [assumption] "near 9 Hz" and "near 20 Hz" (paper §V-C): search bands for a PSD resonance peak.
 RESONANCE_BANDS = {"9hz": (6.5, 12.0), "20hz": (18.0, 22.0)}   # around the modelled 9 / 20 Hz modes
@@ -40,7 +46,8 @@ KEY_SIGNALS = [
     "cabin_heave", "chassis_heave", "cabin_roll", "chassis_roll", "cabin_pitch", "chassis_pitch",
     "stroke_fl", "stroke_fr", "stroke_rl", "stroke_rr",
     "bumpstop_force_fl", "bumpstop_force_fr", "bumpstop_force_rl", "bumpstop_force_rr",
-    "actuator_force_fl", "actuator_force_rr", "actuator_power",
+    "actuator_force_fl", "actuator_force_fr", "actuator_force_rl", "actuator_force_rr", "actuator_power",
+    "stroke_rate_fl", "stroke_rate_fr", "stroke_rate_rl", "stroke_rate_rr", "static_load_front", "static_load_rear",
 ]
 
 
@@ -85,7 +92,7 @@ def io_leakage(frame: pd.DataFrame) -> dict[str, float]:
     """
     t = _time(frame)
     out: dict[str, float] = {}
-    for inp, t_step in zip(IO_INPUTS, IO_STEP_TIMES):
+    for inp, t_step in zip(IO_INPUTS, IO_STEP_TIMES, strict=True):
         sel = (t >= t_step - 1e-12) & (t < t_step + IO_WINDOW - 1e-12)
         if not np.any(sel):
             continue    # run cut before this step
@@ -106,14 +113,16 @@ def io_leakage(frame: pd.DataFrame) -> dict[str, float]:
     z, zv = _col(frame, "cabin_heave"), _col(frame, "chassis_heave")
     phi, phiv = _col(frame, "cabin_roll"), _col(frame, "chassis_roll")
     th, thv = _col(frame, "cabin_pitch"), _col(frame, "chassis_pitch")
-    for inp, t_step, pair in zip(IO_INPUTS, IO_STEP_TIMES, ((z, zv), (phi, phiv), (th, thv))):
+    for inp, t_step, pair in zip(IO_INPUTS, IO_STEP_TIMES, ((z, zv), (phi, phiv), (th, thv)), strict=True):
         if pair[0] is None or pair[1] is None:
             continue
         rel = pair[0] - pair[1]
         sel = (t >= t_step) & (t < t_step + IO_WINDOW)
         if np.count_nonzero(sel) < 3:
             continue    # run cut before this step
-        out[f"io_level_time_{inp}"] = settling_time(t, rel, t_step, t_step + IO_WINDOW)
+        later = [ts for m, ts in zip(IO_INPUTS, IO_STEP_TIMES, strict=True) if ts > t_step and m in IO_COUPLED[inp]]
+        t_end = min(later) if later else float(t[-1]) + 1e-9
+        out[f"io_level_time_{inp}"] = settling_time(t, rel, t_step, t_end)
         out[f"io_level_peak_{inp}"] = float(np.max(np.abs(rel[sel] - rel[sel][0])))
     return out
 
@@ -132,15 +141,47 @@ def roll_accel_psd(frame: pd.DataFrame, window: tuple[float, float]) -> tuple[np
     return comfort.welch_psd(y[sel], fs, segment_seconds=min(PSD_SEGMENT, (tt[-1] - tt[0]) / 2))
 
 
+def psd_prominence(f: np.ndarray, psd: np.ndarray, band: tuple[float, float]) -> tuple[float, float]:
+    """(prominence in decades, frequency) of the most prominent local maximum of log10(PSD) inside
+    ``band``; (0, NaN) if the PSD has no local maximum there."""
+    logp = np.log10(np.maximum(psd, 1e-300))
+    peaks, props = sg.find_peaks(logp, prominence=0.0)
+    inside = [(props["prominences"][i], f[p]) for i, p in enumerate(peaks) if band[0] <= f[p] <= band[1]]
+    if not inside:
+        return 0.0, math.nan
+    prom, freq = max(inside)
+    return float(prom), float(freq)
+
+
 def psd_peak(f: np.ndarray, psd: np.ndarray, band: tuple[float, float],
              prominence: float = RESONANCE_PROMINENCE_DECADES) -> float:
     """Frequency of the most prominent local maximum of log10(PSD) inside ``band``; NaN if none."""
-    logp = np.log10(np.maximum(psd, 1e-300))
-    peaks, props = sg.find_peaks(logp, prominence=prominence)
-    inside = [(props["prominences"][i], f[p]) for i, p in enumerate(peaks) if band[0] <= f[p] <= band[1]]
-    if not inside:
-        return math.nan
-    return float(max(inside)[1])
+    prom, freq = psd_prominence(f, psd, band)
+    return freq if prom >= prominence else math.nan
+
+
+def dynamic_power(frame: pd.DataFrame, window: tuple[float, float]) -> dict[str, float]:
+    """Actuator power without the static weight, and the sum of the four |powers|.
+
+    ``power_dyn_*``: sum of (F_i - F_static,i) * stroke rate_i, the power the actuators would deliver if
+    a preloaded spring carried the static corner load (docs/assumptions.md §1.4 option (b)); the static
+    loads are the plant's ``static_load_front/rear``. ``power_abs_sum_peak``: peak of sum |F_i * stroke
+    rate_i| (no cancellation between corners), another way a "peak power" can be counted. Empty when
+    the record lacks the per-corner forces, stroke rates or static loads.
+    """
+    t = _time(frame)
+    corners = ("fl", "fr", "rl", "rr")
+    forces = [_col(frame, f"actuator_force_{c}") for c in corners]
+    rates = [_col(frame, f"stroke_rate_{c}") for c in corners]
+    static = [_col(frame, "static_load_front")] * 2 + [_col(frame, "static_load_rear")] * 2
+    if any(x is None for x in forces + rates + static):
+        return {}
+    sel = (t >= window[0] - 1e-12) & (t <= window[1] + 1e-12)
+    p_dyn = sum((f - f0) * v for f, f0, v in zip(forces, static, rates, strict=True))
+    p_abs = sum(np.abs(f * v) for f, v in zip(forces, rates, strict=True))
+    out = {f"power_dyn_{k[6:]}": v for k, v in actuator_power_metrics(t[sel], p_dyn[sel]).items()}
+    out["power_abs_sum_peak"] = float(np.max(p_abs[sel]))
+    return out
 
 
 def _braking(frame: pd.DataFrame, scenario: Scenario) -> dict[str, float]:
@@ -203,7 +244,10 @@ def _asphalt(frame: pd.DataFrame, scenario: Scenario) -> dict[str, float]:
     f, p = psd
     out["roll_accel_band_0p5_3hz"] = comfort.band_rms(f, p, 0.5, 3.0)
     for key, band in RESONANCE_BANDS.items():
-        out[f"roll_psd_peak_{key}"] = psd_peak(f, p, band)
+        prom, freq = psd_prominence(f, p, band)
+        out[f"roll_psd_prominence_{key}"] = prom
+        out[f"roll_psd_freq_{key}"] = freq
+        out[f"roll_psd_peak_{key}"] = freq if prom >= RESONANCE_PROMINENCE_DECADES else math.nan
     return out
 
 
@@ -231,6 +275,7 @@ def evaluate(scenario: Scenario, config: Configuration, frame: pd.DataFrame) -> 
         aw = comfort.apply_weighting("Wk", zu, fs)
         sel = (tu >= scenario.window[0] - 1e-12) & (tu <= scenario.window[1] + 1e-12)
         out["a_wz_cg_rms"] = float(comfort.rms(aw[sel]))
+    out.update(dynamic_power(frame, scenario.window))
     if clipped:
         out["window_clipped"] = 1.0
     name = scenario.name

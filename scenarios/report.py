@@ -1,13 +1,20 @@
 """Run the paper's scenarios, compute the metrics, draw the figures, write ``report.md``.
 
-``run_report(out, scenarios=None, configurations=None)`` is what ``cosim report`` and
-``cosim scenario NAME`` call. Layout of ``out``::
+``run_report(out, scenarios=None, configurations=None, cab_model="rigid", asphalt_seeds=5)`` is what
+``cosim report`` and ``cosim scenario NAME`` call; ``run_comparison(out)`` (``cosim report --cab both``)
+runs it for the rigid and the twisting cab and puts the claims side by side. Layout of ``out``::
 
     report.md           figures, metrics table per scenario, the paper's claims with bands and verdicts
-    metrics.csv         every metric of every run (one row per scenario and configuration)
+    metrics.csv         every metric of every run, road realisations included (columns seed, cab_model)
     claims.json         the claims table as data
     fig*.png            the figures (paper Figs. 2-8)
-    runs/<case>/result.csv (+ .json sidecar)   the raw co-simulation results, 1 kHz
+    systems/            the system files and input CSVs (roads, manoeuvres, test steps) that ran
+    runs/<case>/result.csv (+ .json sidecar)   every plant interface signal at 1 kHz
+
+Provenance: each run is a system file of ``systems/`` with the cab model's plant parameters and the
+recorded outputs written into it, its sidecar points at the input CSV next to it, and
+``cosim run systems/<case>.toml`` inside the report folder reproduces ``runs/<case>/result.csv`` bit for
+bit; every metric and figure can be recomputed from the folder alone.
 """
 
 from __future__ import annotations
@@ -16,18 +23,21 @@ import json
 import math
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Callable, Iterable, Mapping
+from typing import Callable, Iterable
 
 import pandas as pd
 
 from .claims import ClaimOutcome, check_claims, reduction
-from .definitions import CONFIGURATIONS, SCENARIOS, Configuration, Scenario, case_name, cases
+from .definitions import (CAB_MODELS, CONFIGURATIONS, MIN_REALISATIONS, SCENARIOS, Configuration, Scenario,
+                          base_scenario, case_name, cases, realisations, seed_of)
 from .evaluation import KEY_SIGNALS, P, evaluate
-from .systems import SYSTEMS_DIR, system_path
+from .systems import system_path, system_toml, write_inputs
 
-__all__ = ["Report", "run_case", "run_cases", "run_report", "write_markdown", "summary_lines", "METRIC_COLUMNS"]
+__all__ = ["Report", "run_case", "run_cases", "run_report", "run_comparison", "write_markdown", "write_comparison",
+           "summary_lines", "comparison_lines", "prepare_systems", "report_outputs", "REPORT_OUTPUTS",
+           "METRIC_COLUMNS"]
 
 #: Metrics shown in the per-scenario tables of report.md (all of them go to metrics.csv).
 METRIC_COLUMNS: dict[str, list[tuple[str, str, float, str]]] = {
@@ -36,7 +46,7 @@ METRIC_COLUMNS: dict[str, list[tuple[str, str, float, str]]] = {
                ("a_wz_rms", "a_wz", 1.0, ".4f"), ("a_wz_vdv", "VDV_z [m/s^1.75]", 1.0, ".3f"),
                ("stroke_peak", "peak stroke [mm]", 1000.0, ".1f"), ("bumpstop_contacts", "stop contacts", 1.0, ".0f"),
                ("bumpstop_duration", "stop time [ms]", 1000.0, ".0f"), ("power_peak", "P peak [kW]", 1e-3, ".2f"),
-               ("power_mean_signed", "P mean [W]", 1.0, ".0f")],
+               ("power_mean_signed", "P mean [W]", 1.0, ".0f"), ("power_dyn_peak", "P dyn. peak [kW]", 1e-3, ".3f")],
     "io": [("io_leak_heave_roll", "heave→roll", 100.0, ".1f"), ("io_leak_heave_pitch", "heave→pitch", 100.0, ".1f"),
            ("io_leak_roll_heave", "roll→heave", 100.0, ".1f"), ("io_leak_roll_pitch", "roll→pitch", 100.0, ".1f"),
            ("io_leak_pitch_heave", "pitch→heave", 100.0, ".1f"), ("io_leak_pitch_roll", "pitch→roll", 100.0, ".1f"),
@@ -52,8 +62,10 @@ METRIC_COLUMNS: dict[str, list[tuple[str, str, float, str]]] = {
             ("roll_overshoot", "overshoot [%]", 100.0, ".1f"),
             ("roll_rel_peak_fraction", "peak cab-chassis [% of chassis]", 100.0, ".1f")],
     "asphalt": [("roll_accel_band_0p5_3hz", "roll acc. 0.5-3 Hz [rad/s²]", 1.0, ".4f"),
-                ("roll_psd_peak_9hz", "PSD peak ~9 Hz", 1.0, ".1f"),
-                ("roll_psd_peak_20hz", "PSD peak ~20 Hz", 1.0, ".1f")],
+                ("roll_psd_freq_9hz", "PSD max ~9 Hz", 1.0, ".1f"),
+                ("roll_psd_prominence_9hz", "its prominence [dec]", 1.0, ".2f"),
+                ("roll_psd_freq_20hz", "PSD max ~20 Hz", 1.0, ".1f"),
+                ("roll_psd_prominence_20hz", "its prominence [dec]", 1.0, ".2f")],
 }
 
 #: What we found out about a claim's outcome, by claim id and verdict. Written from the runs of
@@ -111,6 +123,14 @@ NOTES: dict[str, dict[str, str]] = {
 }
 
 
+#: Explanations that hold only for one cab model (they override ``NOTES``).
+NOTES_BY_CAB: dict[str, dict[str, dict[str, str]]] = {"warp": {}}
+
+#: Why a claim's verdict or number changes from the rigid to the twisting cab, by claim id and
+#: (rigid verdict, warp verdict); written from the runs named in ``NOTES``.
+CHANGES: dict[str, dict[tuple[str, str], str]] = {}
+
+
 def _kind(scenario: str) -> str:
     for k in ("io", "braking", "dlc", "asphalt"):
         if scenario.startswith(k):
@@ -129,16 +149,87 @@ class Report:
     figures: list[Path] = field(default_factory=list)
     wall_time: float = 0.0
     command: str = ""
-    seed_table: pd.DataFrame | None = None
+    cab_model: str = "rigid"
 
 
 def _log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-#: What the report records of each run (1 kHz): the signals its metrics and figures use, not all of
-#: ``plant.*`` (which the system files record for a user's own ``cosim run``), to keep results small.
-REPORT_OUTPUTS = [P + s for s in KEY_SIGNALS] + ["controller.force_cmd_*", "controller.uC_*", "controller.uA_*"]
+# ---------------------------------------------------------------------------------------------------
+# What a report run records, and the system files it runs
+# ---------------------------------------------------------------------------------------------------
+
+#: Plant diagnostics the metrics need besides the interface (the static corner loads: dynamic power).
+EXTRA_SIGNALS = ["static_load_front", "static_load_rear"]
+#: The twisting cab's own state (local variables of the plant, recorded by name).
+WARP_SIGNALS = ["cabin_warp", "cabin_warp_rate"]
+
+
+def _interface_signals() -> list[str]:
+    """Every input and output of the published plant interface (fmus/cabin_plant/interface.toml)."""
+    import tomllib
+
+    from fmus.interface import INTERFACE_FILE
+
+    return [v["name"] for v in tomllib.loads(INTERFACE_FILE.read_text(encoding="utf-8"))["variables"]]
+
+
+def report_outputs(cab_model: str = "rigid") -> list[str]:
+    """What a report run records at 1 kHz: all plant interface signals (road inputs, commands, strokes,
+    stroke rates, accelerations, angles, forces, power), the static loads, the cab model's extra
+    state, and the controller's modal inputs; enough to recompute every metric and figure."""
+    names = _interface_signals() + EXTRA_SIGNALS + (WARP_SIGNALS if CAB_MODELS[cab_model].get("cab_warp") else [])
+    return [P + n for n in names] + ["controller.uC_*", "controller.uA_*"]
+
+
+REPORT_OUTPUTS = report_outputs()
+
+
+def _with_cab(config: Configuration, cab_model: str) -> Configuration:
+    extra = CAB_MODELS[cab_model]
+    return replace(config, plant_parameters={**config.plant_parameters, **extra}) if extra else config
+
+
+def _report_toml(scenario: Scenario, config: Configuration, inputs, outputs: list[str], cab_model: str) -> str:
+    """The committed system file's text with the report's cab model and recorded outputs written in."""
+    keep = [o for o in outputs if config.controlled or not o.startswith("controller.")]
+    lines = []
+    for line in system_toml(scenario, config, inputs).splitlines():
+        if line.startswith("# Run: cosim run scenarios/systems/"):
+            line = (f"# Report copy (cab model {cab_model!r}, outputs as recorded). Run it inside the report "
+                    f"folder: cosim run systems/{case_name(scenario.name, config.name)}.toml")
+        elif line.startswith("variables = ["):
+            line = "variables = [" + ", ".join(f'"{o}"' for o in keep) + "]"
+        lines.append(line)
+    return "\n".join(lines) + "\n"
+
+
+def prepare_systems(selected: list[tuple[Scenario, Configuration]], directory: Path, cab_model: str = "rigid") -> None:
+    """Write the system files and input CSVs of ``selected`` into ``directory`` (the report's systems/)."""
+    directory.mkdir(parents=True, exist_ok=True)
+    outputs = report_outputs(cab_model)
+    inputs: dict[str, object] = {}
+    for s, c in selected:
+        if s.name not in inputs:
+            inputs[s.name] = s.inputs()
+            write_inputs(s, directory, inputs[s.name])
+        text = _report_toml(s, _with_cab(c, cab_model), inputs[s.name], outputs, cab_model)
+        system_path(s.name, c.name, directory).write_text(text, encoding="utf-8")
+
+
+def _with_realisations(selected: list[tuple[Scenario, Configuration]], count: int) -> list[tuple[Scenario, Configuration]]:
+    """The selected cases, then the other road realisations of the stochastic ones (``count`` in all)."""
+    extra = []
+    for name in dict.fromkeys(s.name for s, _ in selected):
+        for r in realisations(name, count)[1:]:
+            extra += [(r, c) for s, c in selected if s.name == name]
+    return list(selected) + extra
+
+
+# ---------------------------------------------------------------------------------------------------
+# Running
+# ---------------------------------------------------------------------------------------------------
 
 
 def run_case(scenario: Scenario, config: Configuration, out: Path, *, stop_time: float | None = None,
@@ -164,8 +255,13 @@ def _keep(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def run_cases(selected: Iterable[tuple[Scenario, Configuration]], out: Path, *, stop_time: float | None = None,
-              quiet: bool = False, systems_dir: Path | None = None, report: Report | None = None) -> Report:
-    """Run the cases one after another (progress on stderr), evaluate each; failures are kept, not hidden."""
+              quiet: bool = False, systems_dir: Path | None = None, report: Report | None = None,
+              outputs: list[str] | None = REPORT_OUTPUTS) -> Report:
+    """Run the cases one after another (progress on stderr), evaluate each; failures are kept, not hidden.
+
+    Road realisations (``<scenario>_seed<N>``) are evaluated but their time series are not kept in
+    memory (figures use the main realisation).
+    """
     from cosim.cli import Progress
     from cosim.errors import CosimError
 
@@ -179,11 +275,12 @@ def run_cases(selected: Iterable[tuple[Scenario, Configuration]], out: Path, *, 
         t0 = time.perf_counter()
         try:
             result = run_case(s, c, out, stop_time=stop_time, progress=None if quiet else Progress(),
-                              systems_dir=systems_dir, outputs=REPORT_OUTPUTS)
+                              systems_dir=systems_dir, outputs=outputs)
             df = result.df
             report.meta[key] = dict(result.meta)
             report.metrics[key] = evaluate(s, c, df)
-            report.runs[key] = _keep(df)
+            if s.name in SCENARIOS:
+                report.runs[key] = _keep(df)
         except Exception as exc:  # noqa: BLE001 - a failed run or evaluation is listed, never hidden
             text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             report.failed[key] = text if isinstance(exc, CosimError) else f"{type(exc).__name__}: {text}"
@@ -211,14 +308,30 @@ def _fmt(value: float | None, scale: float, spec: str) -> str:
     return format(value * scale, spec)
 
 
+def _claim_lines(report: Report) -> list[str]:
+    ran = [o for o in report.claims if o.verdict != "not run"]
+    cut = [o for o in report.claims if o.ours == "not run in full"]
+    lines = []
+    if cut:
+        lines.append(f"{len(cut)} claim(s) not checked: their runs were cut short by --stop-time")
+    if ran:
+        lines.append(f"Paper claims (docs/assumptions.md §7), cab model {report.cab_model!r}:")
+        for o in ran:
+            note = f"; {o.note}" if o.note and o.passed is not None else ""
+            lines.append(f"  [{o.verdict:>4}] {o.claim.id:<3} {o.claim.test}: {o.ours}{note}  (band: {o.claim.band})")
+    return lines
+
+
 def summary_lines(report: Report) -> list[str]:
     """The console summary: RCI per configuration and scenario with the change against air, then claims."""
     lines: list[str] = []
     by_scenario: dict[str, list[str]] = {}
     for (s, c) in report.metrics:
-        by_scenario.setdefault(s, []).append(c)
+        if s in SCENARIOS:
+            by_scenario.setdefault(s, []).append(c)
     for s, configs in by_scenario.items():
-        lines.append(f"{SCENARIOS[s].title}")
+        n = len({x for x, _ in report.metrics if base_scenario(x) == s})
+        lines.append(f"{SCENARIOS[s].title}" + (f" (main road seed; {n} seeds in the claims)" if n > 1 else ""))
         air = report.metrics.get((s, "air"), {}).get("rci")
         for c in configs:
             m = report.metrics[(s, c)]
@@ -227,15 +340,7 @@ def summary_lines(report: Report) -> list[str]:
             vs = f"  {-reduction(air, m['rci']):+6.1f} % vs air" if air and air > 1e-6 and c != "air" else ""
             stops = f"  bump-stop contacts {m.get('bumpstop_contacts', 0):.0f}" if "bumpstop_contacts" in m else ""
             lines.append(f"  {c:<15} RCI {m['rci']:.4f} m/s^2{vs}{stops}")
-    ran = [o for o in report.claims if o.verdict != "not run"]
-    cut = [o for o in report.claims if o.ours == "not run in full"]
-    if cut:
-        lines.append(f"{len(cut)} claim(s) not checked: their runs were cut short by --stop-time")
-    if ran:
-        lines.append("Paper claims (docs/assumptions.md §7):")
-        for o in ran:
-            note = f"; {o.note}" if o.note and o.passed is not None else ""
-            lines.append(f"  [{o.verdict:>4}] {o.claim.id:<3} {o.claim.test}: {o.ours}{note}  (band: {o.claim.band})")
+    lines += _claim_lines(report)
     for key, msg in report.failed.items():
         lines.append(f"  FAILED {key[0]}/{key[1]}: {msg}")
     return lines
@@ -245,13 +350,19 @@ def _md_escape(text: str) -> str:
     return text.replace("|", "\\|")
 
 
-def write_markdown(report: Report) -> Path:
-    """report.md: the claims table first, then one section per scenario with its metrics and figures."""
-    out = report.out
-    fig_names = [p.name for p in report.figures]
+VERDICT_MD = {"PASS": "✅ pass", "MISS": "❌ **missed**", "info": "info", "not run": "not run"}
+
+
+def _note(claim_id: str, verdict: str, cab_model: str) -> str | None:
+    """Our explanation of a verdict, for this cab model (shown only while the verdict still holds)."""
+    return NOTES_BY_CAB.get(cab_model, {}).get(claim_id, {}).get(verdict) or NOTES.get(claim_id, {}).get(verdict)
+
+
+def _md_header(report: Report) -> list[str]:
     lines = ["# cabin-cosim: reproduction of Evers et al., ACC 2009 (§V)", ""]
     lines.append(f"Generated {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} by `{report.command}` "
-                 f"({len(report.metrics)} runs, {report.wall_time:.0f} s).")
+                 f"({len(report.metrics)} runs, {report.wall_time:.0f} s). Cab model: **{report.cab_model}** "
+                 f"(plant parameters {CAB_MODELS[report.cab_model] or 'defaults'}).")
     fmus: dict[str, str] = {}
     for meta in report.meta.values():
         for name, comp in meta.get("components", {}).items():
@@ -261,113 +372,120 @@ def write_markdown(report: Report) -> Path:
         lines.append("FMUs: " + "; ".join(f"{n} {d}" for n, d in fmus.items()) + ".")
     lines.append("Communication step and controller sample time 1 ms; comfort channels evaluated at 1 kHz. "
                  "Bands are the agreed reading of the paper's claims, not tuning targets: no parameter was "
-                 "changed to meet them.")
-    lines.append("")
+                 f"changed to meet them. Claims on the random road are graded on the mean over {MIN_REALISATIONS} "
+                 "road seeds, with the spread shown (docs/assumptions.md §7).")
+    return lines + [""]
+
+
+def _md_claims(report: Report) -> list[str]:
     ran = [o for o in report.claims if o.verdict != "not run"]
     graded = [o for o in ran if o.passed is not None]
-    lines.append("## The paper's claims against ours")
-    lines.append("")
+    lines = ["## The paper's claims against ours", ""]
     not_run = [o for o in report.claims if o.verdict == "not run" and o.ours == "not run"]
     cut = [o for o in report.claims if o.ours == "not run in full"]
     if cut:
-        lines.append(f"⚠ {len(cut)} claim(s) not checked because their runs were cut short with --stop-time "
-                     f"({', '.join(o.claim.id for o in cut)}).")
-        lines.append("")
+        lines += [f"⚠ {len(cut)} claim(s) not checked because their runs were cut short with --stop-time "
+                  f"({', '.join(o.claim.id for o in cut)}).", ""]
     if graded:
-        lines.append(f"**{sum(o.passed for o in graded)} of {len(graded)} bands met.**")
-        lines.append("")
+        lines += [f"**{sum(bool(o.passed) for o in graded)} of {len(graded)} bands met.**", ""]
     if ran:
-        lines.append("| # | test | paper | band | ours | verdict |")
-        lines.append("|---|---|---|---|---|---|")
+        lines += ["| # | test | paper | band | ours | verdict |", "|---|---|---|---|---|---|"]
     for o in ran:
-        verdict = {"PASS": "✅ pass", "MISS": "❌ **missed**", "info": "info", "not run": "not run"}[o.verdict]
         ours = o.ours + (f" ({o.note})" if o.note else "")
         lines.append(f"| {o.claim.id} | {_md_escape(o.claim.test)} | {_md_escape(o.claim.paper)} | "
-                     f"{_md_escape(o.claim.band)} | {_md_escape(ours)} | {verdict} |")
+                     f"{_md_escape(o.claim.band)} | {_md_escape(ours)} | {VERDICT_MD[o.verdict]} |")
     lines.append("")
     if not_run:
-        lines.append(f"{len(not_run)} more claim(s) need scenarios that were not run here "
-                     f"({', '.join(o.claim.id for o in not_run)}); `cosim report` runs them all.")
-        lines.append("")
+        lines += [f"{len(not_run)} more claim(s) need scenarios that were not run here "
+                  f"({', '.join(o.claim.id for o in not_run)}); `cosim report` runs them all.", ""]
     missed = [o for o in graded if not o.passed]
     if missed:
-        lines.append("### Missed bands")
-        lines.append("")
+        lines += ["### Missed bands", ""]
         for o in missed:
             lines.append(f"* **{o.claim.id} ({o.claim.test})**: {o.ours}. "
-                         + NOTES.get(o.claim.id, {}).get("MISS", "Not explained yet."))
+                         + (_note(o.claim.id, "MISS", report.cab_model) or "Not explained yet."))
         lines.append("")
-    remarks = [o for o in ran if o.passed is not False and o.verdict in NOTES.get(o.claim.id, {})]
+    remarks = [o for o in ran if o.passed is not False and _note(o.claim.id, o.verdict, report.cab_model)]
     if remarks:
-        lines.append("### Remarks")
-        lines.append("")
-        for o in remarks:
-            lines.append(f"* **{o.claim.id} ({o.claim.test})**: {NOTES[o.claim.id][o.verdict]}")
+        lines += ["### Remarks", ""]
+        lines += [f"* **{o.claim.id} ({o.claim.test})**: {_note(o.claim.id, o.verdict, report.cab_model)}"
+                  for o in remarks]
         lines.append("")
     if report.failed:
-        lines.append("### Runs that failed")
+        lines += ["### Runs that failed", ""]
+        lines += [f"* `{s}` / `{c}`: {_md_escape(msg)}" for (s, c), msg in report.failed.items()]
         lines.append("")
-        for (s, c), msg in report.failed.items():
-            lines.append(f"* `{s}` / `{c}`: {_md_escape(msg)}")
-        lines.append("")
+    return lines
 
-    scenario_names = list(dict.fromkeys([s for s, _ in report.metrics] + [s for s, _ in report.failed]))
+
+def _md_scenario(report: Report, s: str, fig_names: list[str], first_io: str) -> list[str]:
+    sc = SCENARIOS[s]
+    lines = [f"## {sc.title}", ""]
+    lines.append(f"Paper {sc.paper}. System files: "
+                 + ", ".join(f"`systems/{case_name(s, c)}.toml`" for c in sc.configurations)
+                 + f" (in this folder). Evaluation window {sc.window[0]:g}–{sc.window[1]:g} s.")
+    lines.append("")
+    lines += [f"* [assumption] {a}" for a in sc.assumptions]
+    lines.append("")
+    cols = METRIC_COLUMNS["common"] + METRIC_COLUMNS.get(_kind(s), [])
+    configs = [c for c in sc.configurations if (s, c) in report.metrics]
+    if configs:
+        present = [col for col in cols if any(col[0] in report.metrics[(s, c)] for c in configs)]
+        lines.append("| configuration | " + " | ".join(h for _, h, _, _ in present) + " |")
+        lines.append("|---|" + "---:|" * len(present))
+        for c in configs:
+            m = report.metrics[(s, c)]
+            lines.append(f"| {CONFIGURATIONS[c].label} | "
+                         + " | ".join(_fmt(m.get(k), sc_, f) for k, _, sc_, f in present) + " |")
+        lines.append("")
+        if _kind(s) == "io":
+            lines += ["I/O leakage in % of the response mode's reaction to its own step (peak |Δ acceleration| "
+                      "within 5 s of the step); levelling time = back within 10 % of the peak relative deviation, "
+                      "measured until the next step of a coupled mode (heave and pitch) or the end of the run.", ""]
+    for name in fig_names:
+        if f"_{s}_" in name or (name.startswith("fig2_io") and s == first_io):
+            lines += [f"![{name}]({name})", ""]
+    return lines
+
+
+def _md_seeds(report: Report) -> list[str]:
+    from .sensitivity import seed_table, seed_table_markdown
+
+    table = seed_table(report.metrics)
+    if table is None or len(table) < 2:
+        return []
+    return ["## Asphalt: every road realisation", "",
+            f"The asphalt claims are graded on the mean over these {len(table)} ISO 8608 class A realisations "
+            "(RCI per configuration; reductions in percent, + = lower RCI); the per-scenario table above shows "
+            "the main seed.", "", *seed_table_markdown(table), ""]
+
+
+def write_markdown(report: Report) -> Path:
+    """report.md: the claims table first, then one section per scenario with its metrics and figures."""
+    fig_names = [p.name for p in report.figures]
+    scenario_names = [s for s in dict.fromkeys([s for s, _ in report.metrics] + [s for s, _ in report.failed])
+                      if s in SCENARIOS]
+    first_io = next((x for x in scenario_names if x.startswith("io_")), "")
+    lines = _md_header(report) + _md_claims(report)
     for s in scenario_names:
-        sc = SCENARIOS[s]
-        lines.append(f"## {sc.title}")
-        lines.append("")
-        lines.append(f"Paper {sc.paper}. System files: "
-                     + ", ".join(f"`scenarios/systems/{case_name(s, c)}.toml`" for c in sc.configurations)
-                     + f". Evaluation window {sc.window[0]:g}–{sc.window[1]:g} s.")
-        lines.append("")
-        for a in sc.assumptions:
-            lines.append(f"* [assumption] {a}")
-        lines.append("")
-        cols = METRIC_COLUMNS["common"] + METRIC_COLUMNS.get(_kind(s), [])
-        configs = [c for c in sc.configurations if (s, c) in report.metrics]
-        if configs:
-            present = [col for col in cols if any(col[0] in report.metrics[(s, c)] for c in configs)]
-            lines.append("| configuration | " + " | ".join(h for _, h, _, _ in present) + " |")
-            lines.append("|---|" + "---:|" * len(present))
-            for c in configs:
-                m = report.metrics[(s, c)]
-                lines.append(f"| {CONFIGURATIONS[c].label} | "
-                             + " | ".join(_fmt(m.get(k), sc_, f) for k, _, sc_, f in present) + " |")
-            lines.append("")
-            if _kind(s) == "io":
-                lines.append("I/O leakage in % of the response mode's reaction to its own step (peak |Δ acceleration| "
-                             "within 5 s of the step); levelling time = back within 10 % of the peak relative "
-                             "deviation.")
-                lines.append("")
-        for name in fig_names:
-            io_figure = name.startswith("fig2_io") and s == next((x for x in scenario_names if x.startswith("io_")), "")
-            if f"_{s}_" in name or io_figure:
-                lines.append(f"![{name}]({name})")
-                lines.append("")
-    if report.seed_table is not None and len(report.seed_table):
-        from .sensitivity import seed_table_markdown
-
-        lines.append("## Asphalt: sensitivity to the road realisation")
-        lines.append("")
-        lines.append("The asphalt run rests on one ISO 8608 class A realisation (seed 8608). The same scenario "
-                     "with other seeds (`python -m scenarios.sensitivity`) shows how much the RCI reductions "
-                     "(percent, + = lower RCI) depend on it:")
-        lines.append("")
-        lines += seed_table_markdown(report.seed_table)
-        lines.append("")
-    lines.append("## Files")
-    lines.append("")
-    lines.append("* `metrics.csv`: every metric of every run; `claims.json`: the table above as data.")
-    lines.append("* `runs/<scenario>_<configuration>/result.csv`: the raw 1 kHz results (with a JSON sidecar).")
-    lines.append("")
-    path = out / "report.md"
+        lines += _md_scenario(report, s, fig_names, first_io)
+    lines += _md_seeds(report)
+    lines += ["## Files", "",
+              "* `metrics.csv`: every metric of every run (road realisations included); `claims.json`: the table "
+              "above as data.",
+              "* `systems/`: the system files and input CSVs that ran; `cosim run systems/<case>.toml` in this "
+              "folder reruns a case.",
+              "* `runs/<case>/result.csv`: every plant interface signal at 1 kHz (with a JSON sidecar that names "
+              "the input file it used).", ""]
+    path = report.out / "report.md"
     path.write_text("\n".join(lines), encoding="utf-8")
     return path
 
 
 def write_tables(report: Report) -> list[Path]:
     out = report.out
-    rows = [{"scenario": s, "configuration": c, **m} for (s, c), m in report.metrics.items()]
+    rows = [{"scenario": s, "configuration": c, "seed": seed_of(s), "cab_model": report.cab_model, **m}
+            for (s, c), m in report.metrics.items()]
     paths = []
     if rows:
         p = out / "metrics.csv"
@@ -375,8 +493,8 @@ def write_tables(report: Report) -> list[Path]:
         paths.append(p)
     p = out / "claims.json"
     p.write_text(json.dumps([{"id": o.claim.id, "test": o.claim.test, "paper": o.claim.paper, "band": o.claim.band,
-                              "ours": o.ours, "note": o.note, "verdict": o.verdict} for o in report.claims],
-                            indent=2) + "\n", encoding="utf-8")
+                              "ours": o.ours, "note": o.note, "verdict": o.verdict, "cab_model": report.cab_model}
+                             for o in report.claims], indent=2) + "\n", encoding="utf-8")
     paths.append(p)
     return paths
 
@@ -393,33 +511,94 @@ def finish(report: Report) -> Report:
     return report
 
 
-def _seed_study(report: Report, extra_seeds: int, quiet: bool) -> None:
-    from .definitions import ASPHALT_SEED
-    from .sensitivity import COLUMNS, asphalt_seed_study
-
-    configs = SCENARIOS["asphalt_85kmh"].configurations
-    if not all(("asphalt_85kmh", c) in report.metrics for c in configs):
-        return
-    main = {"seed": ASPHALT_SEED, **{c: report.metrics[("asphalt_85kmh", c)]["rci"] for c in configs}}
-    for col, (before, after) in COLUMNS.items():
-        main[col] = reduction(main[before], main[after])
-    seeds = [ASPHALT_SEED + k for k in range(1, extra_seeds + 1)]
-    others = asphalt_seed_study(seeds, report.out / "runs" / "asphalt_seeds", quiet=quiet)
-    report.seed_table = pd.concat([pd.DataFrame([main]), others], ignore_index=True)
-
-
 def run_report(out: Path | str, scenarios: list[str] | None = None, configurations: list[str] | None = None, *,
                stop_time: float | None = None, quiet: bool = False, command: str = "",
-               systems_dir: Path | None = None, asphalt_seeds: int = 0) -> Report:
+               systems_dir: Path | None = None, asphalt_seeds: int = MIN_REALISATIONS,
+               cab_model: str = "rigid") -> Report:
     """Run the selected scenarios (default: all) and write the report into ``out``.
 
-    ``asphalt_seeds > 0`` reruns the asphalt scenario with that many other road seeds and adds the
-    spread of the RCI reductions to the report (only for full-length runs of all four configurations).
+    The system files and inputs are written into ``out/systems/`` first (with ``cab_model``'s plant
+    parameters) and run from there; ``systems_dir`` runs existing system files instead (then the
+    cab model must be the default). A stochastic scenario (the asphalt) runs with ``asphalt_seeds``
+    road realisations in all (full-length runs only; at least ``MIN_REALISATIONS`` grade its claims).
     """
+    if cab_model not in CAB_MODELS:
+        raise ValueError(f"unknown cab model {cab_model!r} (known: {', '.join(CAB_MODELS)})")
     out = Path(out)
-    report = Report(out=out, command=command or "scenarios.report.run_report")
-    run_cases(cases(scenarios, configurations), out, stop_time=stop_time, quiet=quiet,
-              systems_dir=systems_dir or SYSTEMS_DIR, report=report)
-    if asphalt_seeds > 0 and stop_time is None:
-        _seed_study(report, asphalt_seeds, quiet)
+    report = Report(out=out, command=command or "scenarios.report.run_report", cab_model=cab_model)
+    selected = cases(scenarios, configurations)
+    if stop_time is None:
+        selected = _with_realisations(selected, max(1, asphalt_seeds))
+    outputs: list[str] | None = None
+    if systems_dir is None:
+        systems_dir = out / "systems"
+        prepare_systems(selected, systems_dir, cab_model)
+    elif CAB_MODELS[cab_model]:
+        raise ValueError("a cab model other than the default needs the report's own system files (no systems_dir)")
+    else:
+        outputs = report_outputs(cab_model)
+    run_cases(selected, out, stop_time=stop_time, quiet=quiet, systems_dir=systems_dir, report=report,
+              outputs=outputs)
     return finish(report)
+
+
+# ---------------------------------------------------------------------------------------------------
+# Rigid against twisting cab
+# ---------------------------------------------------------------------------------------------------
+
+
+def run_comparison(out: Path | str, scenarios: list[str] | None = None, configurations: list[str] | None = None, *,
+                   cab_models: tuple[str, ...] = ("rigid", "warp"), **kwargs) -> dict[str, Report]:
+    """``run_report`` for each cab model into ``out/<cab model>/``, then the claims side by side in
+    ``out/report.md`` (and ``out/comparison.json``)."""
+    out = Path(out)
+    reports = {m: run_report(out / m, scenarios, configurations, cab_model=m, **kwargs) for m in cab_models}
+    write_comparison(out, reports)
+    return reports
+
+
+def _change(claim_id: str, before: ClaimOutcome, after: ClaimOutcome) -> str:
+    text = CHANGES.get(claim_id, {}).get((before.verdict, after.verdict))
+    if text:
+        return text
+    if before.verdict == after.verdict:
+        return "same verdict"
+    return "verdict changed; not explained yet"
+
+
+def comparison_lines(reports: dict[str, Report]) -> list[str]:
+    """The claims of two cab models side by side, with our explanation of each change."""
+    (ma, a), (mb, b) = list(reports.items())[:2]
+    by_id = {o.claim.id: o for o in b.claims}
+    lines = [f"| # | test | paper | band | {ma} cab: ours | | {mb} cab: ours | | what changed and why |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for o in a.claims:
+        p = by_id.get(o.claim.id)
+        if p is None or (o.verdict == "not run" and p.verdict == "not run"):
+            continue
+        cells = [o.claim.id, o.claim.test, o.claim.paper, o.claim.band, o.ours, VERDICT_MD[o.verdict], p.ours,
+                 VERDICT_MD[p.verdict], _change(o.claim.id, o, p)]
+        lines.append("| " + " | ".join(_md_escape(c) for c in cells) + " |")
+    return lines
+
+
+def write_comparison(out: Path, reports: dict[str, Report]) -> Path:
+    (ma, a), (mb, b) = list(reports.items())[:2]
+    count = lambda r: (sum(bool(o.passed) for o in r.claims if o.passed is not None),  # noqa: E731
+                       sum(o.passed is not None for o in r.claims))
+    lines = ["# cabin-cosim: the paper's claims with a rigid and with a twisting cab", "",
+             f"Generated {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} by `{a.command}`. Two full "
+             f"reports: [{ma}]({ma}/report.md) (plant parameters {CAB_MODELS[ma] or 'defaults'}) and "
+             f"[{mb}]({mb}/report.md) ({CAB_MODELS[mb] or 'defaults'}); the cab models are described in "
+             "docs/assumptions.md §5. Same scenarios, seeds, controller and bands; no parameter tuned to a band.",
+             "", f"**{ma}: {count(a)[0]} of {count(a)[1]} bands met; {mb}: {count(b)[0]} of {count(b)[1]}.**", "",
+             *comparison_lines(reports), ""]
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "report.md"
+    path.write_text("\n".join(lines), encoding="utf-8")
+    data = [{"id": o.claim.id, **{m: {"ours": x.ours, "verdict": x.verdict, "note": x.note}
+                                  for m, x in ((ma, o), (mb, next(q for q in b.claims if q.claim.id == o.claim.id)))},
+             "change": _change(o.claim.id, o, next(q for q in b.claims if q.claim.id == o.claim.id))}
+            for o in a.claims]
+    (out / "comparison.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    return path

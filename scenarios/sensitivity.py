@@ -1,71 +1,48 @@
-"""How much do the asphalt conclusions depend on the one road realisation? Rerun it with other seeds.
+"""How much do the asphalt conclusions depend on the road realisation? Every seed, side by side.
 
-The paper's measured road is not published; ours is one ISO 8608 class A realisation (seed 8608). The
-RCI ratios between configurations (claims 4, 5, 5b) should not hinge on that choice. This reruns the
-asphalt scenario for other seeds (same class, speed, coherence and duration) and reports the spread
-of the reductions. The road amplitude itself does not matter as long as no bump stop is reached
-(then the system is linear and every RCI scales with it), so only the realisation is varied.
+The paper's measured road is not published; ours is ISO 8608 class A, and one realisation of a random
+road should not decide a claim. The report therefore runs the asphalt scenario with ``ASPHALT_SEEDS``
+(same class, speed, coherence and duration; ``definitions.realisations``) and grades its claims on the
+mean; this module turns those runs into the per-seed table. The road amplitude itself does not matter
+as long as no bump stop is reached (the system is then linear and every RCI scales with it), so only
+the realisation is varied.
 
-    python -m scenarios.sensitivity --seeds 5          # or: cosim report --asphalt-seeds 5
+    python -m scenarios.sensitivity --seeds 8 --out results/asphalt_seeds   # or: cosim report --asphalt-seeds 8
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
-from dataclasses import replace
 from pathlib import Path
+from typing import Mapping
 
 import numpy as np
 import pandas as pd
 
-from . import road
 from .claims import reduction
-from .definitions import ASPHALT_DURATION, ASPHALT_SEED, ASPHALT_SPEED, CONFIGURATIONS, SCENARIOS, STEP, \
-    ScenarioInputs
-from .evaluation import evaluate
-from .systems import system_path, system_toml, write_inputs
+from .definitions import ASPHALT_SEED, MIN_REALISATIONS, base_scenario, seed_of
 
-__all__ = ["asphalt_seed_study", "seed_table_markdown", "main"]
+__all__ = ["COLUMNS", "seed_table", "seed_table_markdown", "main"]
 
 COLUMNS = {"air_vs_steel": ("steel", "air"), "active_vs_air": ("air", "active_ds4000"),
            "ds4000_vs_ds0": ("active_ds0", "active_ds4000")}
+CONFIGS = ("steel", "air", "active_ds0", "active_ds4000")
 
 
-def _scenario_for(seed: int):
-    def make() -> ScenarioInputs:
-        wheels = road.iso8608_wheel_heights(ASPHALT_SPEED, duration=ASPHALT_DURATION, dt=STEP, road_class="A",
-                                            seed=seed)
-        return ScenarioInputs(time=wheels.time, plant=dict(zip(road.WHEEL_COLUMNS, wheels.as_array().T)))
-
-    return replace(SCENARIOS["asphalt_85kmh"], make_inputs=make)
-
-
-def asphalt_seed_study(seeds: list[int], out: Path | None = None, quiet: bool = False) -> pd.DataFrame:
-    """One row per seed: RCI of every configuration and the three reductions (percent, + = better)."""
-    from .report import REPORT_OUTPUTS, run_case
-
+def seed_table(metrics: Mapping[tuple[str, str], Mapping[str, float]],
+               scenario: str = "asphalt_85kmh") -> pd.DataFrame | None:
+    """One row per road realisation with all four configurations: their RCI and the three reductions."""
     rows = []
-    with tempfile.TemporaryDirectory(prefix="cosim-seeds-") as tmp:
-        for i, seed in enumerate(seeds, start=1):
-            scenario = _scenario_for(seed)
-            sys_dir = Path(tmp) / f"seed{seed}"
-            inputs = scenario.inputs()
-            write_inputs(scenario, sys_dir, inputs)
-            row: dict[str, float] = {"seed": seed}
-            for name in scenario.configurations:
-                config = CONFIGURATIONS[name]
-                system_path(scenario.name, name, sys_dir).write_text(system_toml(scenario, config, inputs))
-                if not quiet:
-                    print(f"[seed {i}/{len(seeds)}: {seed}] asphalt_85kmh / {name}", file=sys.stderr, flush=True)
-                result = run_case(scenario, config, Path(out or tmp) / f"seed{seed}", systems_dir=sys_dir,
-                                  outputs=REPORT_OUTPUTS)
-                row[name] = evaluate(scenario, config, result.df)["rci"]
-            for col, (before, after) in COLUMNS.items():
-                row[col] = reduction(row[before], row[after])
-            rows.append(row)
-    return pd.DataFrame(rows)
+    names = [scenario] + sorted({s for s, _ in metrics if s != scenario and base_scenario(s) == scenario})
+    for s in names:
+        if not all("rci" in metrics.get((s, c), {}) for c in CONFIGS):
+            continue
+        row: dict[str, float] = {"seed": float(seed_of(s) or 0), **{c: metrics[(s, c)]["rci"] for c in CONFIGS}}
+        for col, (before, after) in COLUMNS.items():
+            row[col] = reduction(row[before], row[after])
+        rows.append(row)
+    return pd.DataFrame(rows) if rows else None
 
 
 def seed_table_markdown(table: pd.DataFrame) -> list[str]:
@@ -79,19 +56,29 @@ def seed_table_markdown(table: pd.DataFrame) -> list[str]:
     stats = []
     for col in COLUMNS:
         v = table[col].to_numpy(dtype=float)
-        stats.append(f"{np.mean(v):.1f} % (range {np.min(v):.1f} to {np.max(v):.1f} %)")
+        stats.append(f"{np.mean(v):.1f} % (range {np.min(v):.1f} to {np.max(v):.1f} %, s.d. {np.std(v, ddof=1):.1f})"
+                     if v.size > 1 else f"{v[0]:.1f} %")
     lines.append(f"| **mean** | | | | | {stats[0]} | {stats[1]} | {stats[2]} |")
     return lines
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .report import run_report
+
     parser = argparse.ArgumentParser(prog="python -m scenarios.sensitivity",
-                                     description="Rerun the asphalt scenario with other road seeds.")
-    parser.add_argument("--seeds", type=int, default=5, help="number of seeds besides the main one (default 5)")
-    parser.add_argument("--out", type=Path, help="keep the runs here (default: a temporary directory)")
+                                     description="Run the asphalt scenario with several road seeds and tabulate them.")
+    parser.add_argument("--seeds", type=int, default=MIN_REALISATIONS,
+                        help=f"road realisations in all, the main one included (default {MIN_REALISATIONS})")
+    parser.add_argument("--out", type=Path, default=Path("results") / "asphalt_seeds",
+                        help="report folder: runs, system files and road CSVs are kept there")
+    parser.add_argument("--cab", default="rigid", help="cab model (definitions.CAB_MODELS)")
     args = parser.parse_args(argv)
-    seeds = [ASPHALT_SEED] + [ASPHALT_SEED + k for k in range(1, args.seeds + 1)]
-    table = asphalt_seed_study(seeds, args.out)
+    report = run_report(args.out, ["asphalt_85kmh"], asphalt_seeds=args.seeds, cab_model=args.cab, quiet=False,
+                        command=f"python -m scenarios.sensitivity --seeds {args.seeds} --out {args.out}")
+    table = seed_table(report.metrics)
+    if table is None:
+        print("no complete realisation", file=sys.stderr)
+        return 1
     print("\n".join(seed_table_markdown(table)))
     return 0
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 import math
 import subprocess
 import sys
@@ -13,7 +14,7 @@ import pytest
 
 from scenarios import claims as cl
 from scenarios import evaluation as ev
-from scenarios.definitions import CONFIGURATIONS, SCENARIOS
+from scenarios.definitions import ASPHALT_SEEDS, CONFIGURATIONS, SCENARIOS
 from scenarios.report import Report, finish, summary_lines
 
 
@@ -99,12 +100,16 @@ def _metrics_for_all_claims() -> dict:
                                           "stroke_peak": 0.04}
     r[("bump_20kmh", "active_ds0")] = {"rci": 0.8, "bumpstop_contacts": 4, "bumpstop_duration": 0.2}
     r[("bump_30kmh", "active_ds4000")] = {"bumpstop_duration": 0.05, "stroke_peak": 0.041}
-    r[("asphalt_85kmh", "steel")] = {"rci": 0.20}
-    r[("asphalt_85kmh", "air")] = {"rci": 0.18, "roll_psd_peak_9hz": 9.5, "roll_psd_peak_20hz": math.nan,
-                                   "roll_accel_band_0p5_3hz": 0.15}
-    r[("asphalt_85kmh", "active_ds0")] = {"rci": 0.16, "roll_psd_peak_9hz": 9.5, "roll_psd_peak_20hz": 20.5}
-    r[("asphalt_85kmh", "active_ds4000")] = {"rci": 0.135, "roll_accel_band_0p5_3hz": 0.04, "power_peak": 3500.0,
-                                             "power_mean_signed": 1.0, "power_mean_positive": 80.0}
+    for k, seed in enumerate(ASPHALT_SEEDS):     # five road realisations, slightly different
+        s = "asphalt_85kmh" if k == 0 else f"asphalt_85kmh_seed{seed}"
+        f = 1.0 + 0.01 * k
+        r[(s, "steel")] = {"rci": 0.20 * f}
+        r[(s, "air")] = {"rci": 0.18, "roll_psd_prominence_20hz": 0.8, "roll_accel_band_0p5_3hz": 0.15}
+        r[(s, "active_ds0")] = {"rci": 0.16, "roll_psd_prominence_9hz": 1.0, "roll_psd_freq_9hz": 9.5,
+                                "roll_psd_prominence_20hz": 0.7, "roll_psd_freq_20hz": 20.5}
+        r[(s, "active_ds4000")] = {"rci": 0.135 * f, "roll_accel_band_0p5_3hz": 0.04, "power_peak": 3500.0 * f,
+                                   "power_mean_signed": 1.0, "power_mean_positive": 80.0, "power_dyn_peak": 2000.0,
+                                   "power_dyn_mean_signed": -3.0, "power_abs_sum_peak": 4000.0}
     r[("braking_85kmh", "air")] = {"bumpstop_contacts": 3, "pitch_rel_rms_braking": 0.04,
                                    "pitch_cabin_p2p_standstill": 0.08}
     r[("braking_85kmh", "active_ds4000")] = {"bumpstop_contacts": 0, "pitch_rel_rms_braking": 0.005,
@@ -125,16 +130,44 @@ def test_claims_pass_on_paper_like_numbers():
     assert bump.ours.startswith("32.7 %")
 
 
+def _asphalt_keys(r):
+    return sorted({s for s, _ in r if s.startswith("asphalt")})
+
+
 def test_claims_miss_and_not_run():
     r = _metrics_for_all_claims()
     r[("bump_20kmh", "active_ds4000")]["rci"] = 0.50          # only 9 % better
-    r[("asphalt_85kmh", "active_ds0")]["roll_psd_peak_20hz"] = math.nan
-    r[("asphalt_85kmh", "active_ds4000")]["power_peak"] = 100.0
+    for s in _asphalt_keys(r):
+        r[(s, "active_ds0")]["roll_psd_prominence_20hz"] = 0.2
+        r[(s, "active_ds4000")]["power_dyn_peak"] = 40.0      # the static weight made the power
+    r[("io_large", "active_ds4000")]["io_level_time_roll"] = 6.4
     del r[("braking_85kmh", "air")]
-    verdicts = {o.claim.id: o.verdict for o in cl.check_claims(r)}
+    outcomes = {o.claim.id: o for o in cl.check_claims(r)}
+    verdicts = {k: o.verdict for k, o in outcomes.items()}
     assert verdicts["2"] == "MISS" and verdicts["5c"] == "MISS" and verdicts["6"] == "MISS"
+    assert verdicts["7"] == "MISS" and "roll 6.40 s" in outcomes["7"].ours and "over 5 s: roll" in outcomes["7"].note
+    assert "without the static weight (preloaded springs): peak mean 0.04 kW" in outcomes["6"].ours
     assert verdicts["8a"] == verdicts["8b"] == "not run"
     assert cl.reduction(0.5, 0.4) == pytest.approx(20.0)
+
+
+def test_random_road_claims_are_graded_on_the_mean_over_the_seeds():
+    r = _metrics_for_all_claims()
+    keys = _asphalt_keys(r)
+    # one realisation far outside the band does not decide claim 4; the mean (and spread) does
+    r[(keys[1], "air")]["rci"] = 0.20 * 0.70           # 30 % better than steel in that seed alone
+    o = {x.claim.id: x for x in cl.check_claims(r)}["4"]
+    assert o.verdict == "PASS", o.ours
+    assert "range" in o.ours and "5 road seeds" in o.ours and "4 of 5 seeds in the band" in o.note
+    # the mean itself outside the band is a miss
+    for s in keys:
+        r[(s, "air")]["rci"] = 0.20 * 0.70
+    assert {x.claim.id: x.verdict for x in cl.check_claims(r)}["4"] == "MISS"
+    # fewer realisations than MIN_REALISATIONS: reported, not graded
+    few = {k: v for k, v in _metrics_for_all_claims().items() if k[0] not in keys[2:]}
+    o = {x.claim.id: x for x in cl.check_claims(few)}
+    assert all(o[c].verdict == "info" for c in ("4", "5", "5b", "5c", "5d", "6"))
+    assert "graded only over >= 5 road seeds" in o["4"].note
 
 
 def test_report_on_synthetic_runs(tmp_path):
@@ -198,17 +231,23 @@ def test_python_dash_m_scenarios_alias(tmp_path):
 
 def test_seed_study_helpers():
     from scenarios import sensitivity as se
+    from scenarios.definitions import realisations
 
-    a = se._scenario_for(1).inputs().plant["road_front_left"]
-    b = se._scenario_for(2).inputs().plant["road_front_left"]
+    runs = realisations("asphalt_85kmh")
+    assert len(runs) == 5 and runs[1].name == "asphalt_85kmh_seed8609" and "seed 8609" in runs[1].assumptions[2]
+    a = runs[0].inputs().plant["road_front_left"]
+    b = runs[1].inputs().plant["road_front_left"]
     assert a.shape == b.shape and not np.allclose(a, b)
-    table = pd.DataFrame([{"seed": 8608, "steel": 0.2, "air": 0.18, "active_ds0": 0.1, "active_ds4000": 0.12,
-                           "air_vs_steel": 10.0, "active_vs_air": 33.3, "ds4000_vs_ds0": -20.0},
-                          {"seed": 8609, "steel": 0.2, "air": 0.16, "active_ds0": 0.1, "active_ds4000": 0.12,
-                           "air_vs_steel": 20.0, "active_vs_air": 25.0, "ds4000_vs_ds0": -20.0}])
+    assert len(realisations("bump_20kmh")) == 1
+    metrics = {("asphalt_85kmh", "steel"): {"rci": 0.2}, ("asphalt_85kmh", "air"): {"rci": 0.18},
+               ("asphalt_85kmh", "active_ds0"): {"rci": 0.1}, ("asphalt_85kmh", "active_ds4000"): {"rci": 0.12},
+               ("asphalt_85kmh_seed8609", "steel"): {"rci": 0.2}, ("asphalt_85kmh_seed8609", "air"): {"rci": 0.16},
+               ("asphalt_85kmh_seed8609", "active_ds0"): {"rci": 0.1},
+               ("asphalt_85kmh_seed8609", "active_ds4000"): {"rci": 0.12}}
+    table = se.seed_table(metrics)
     lines = se.seed_table_markdown(table)
-    assert "8608 (main run)" in lines[2]
-    assert "15.0 % (range 10.0 to 20.0 %)" in lines[-1]
+    assert "8608 (main run)" in lines[2] and lines[3].startswith("| 8609 |")
+    assert "15.0 % (range 10.0 to 20.0 %, s.d. 7.1)" in lines[-1]
 
 
 def test_a_failing_run_is_listed_not_hidden(tmp_path):
@@ -219,3 +258,55 @@ def test_a_failing_run_is_listed_not_hidden(tmp_path):
     assert list(report.failed) == [("bump_20kmh", "air")]
     assert "system file not found" in report.failed[("bump_20kmh", "air")]
     assert not report.metrics
+
+
+def test_report_folder_is_self_contained(tmp_path):
+    """Provenance: a report run keeps its system file, its inputs and every interface signal, so a metric
+    is recomputed from the folder alone and the case reruns from it bit for bit."""
+    from scenarios.metrics import compute_metrics
+    from scenarios.report import run_report
+
+    out = tmp_path / "report"
+    run_report(out, ["bump_20kmh"], ["active_ds4000"], quiet=True, cab_model="warp")
+    case = "bump_20kmh_active_ds4000"
+    sidecar = json.loads((out / "runs" / case / "result.json").read_text())
+    inputs = [i["file"] for i in sidecar["inputs"]]
+    assert inputs and all(Path(f).parent == out / "systems" and Path(f).exists() for f in inputs)
+    assert "cab_warp = true" in (out / "systems" / f"{case}.toml").read_text()
+    # every metric input is in the record: RCI and the power without the static weight, recomputed
+    row = pd.read_csv(out / "metrics.csv").set_index("scenario").loc["bump_20kmh"]
+    df = pd.read_csv(out / "runs" / case / "result.csv").set_index("time")
+    m = compute_metrics(df, window=(row["window_start"], row["window_end"]))
+    assert m["rci"] == pytest.approx(row["rci"], rel=1e-12)
+    sel = (df.index >= row["window_start"]) & (df.index <= row["window_end"])
+    static = {"fl": "front", "fr": "front", "rl": "rear", "rr": "rear"}
+    p_dyn = sum((df[f"plant.actuator_force_{c}"] - df[f"plant.static_load_{s}"]) * df[f"plant.stroke_rate_{c}"]
+                for c, s in static.items())
+    assert np.abs(p_dyn[sel]).max() == pytest.approx(row["power_dyn_peak"], rel=1e-12)
+    p = sum(df[f"plant.actuator_force_{c}"] * df[f"plant.stroke_rate_{c}"] for c in static)
+    np.testing.assert_allclose(p, df["plant.actuator_power"], rtol=1e-9, atol=1e-6)
+    assert {"plant.road_front_left", "plant.cabin_warp", "controller.uC_heave"} <= set(df.columns)
+    # the system file of the folder reruns the case bit for bit
+    proc = _cosim("run", f"systems/{case}.toml", "--out", str(tmp_path / "again"), "--quiet", cwd=out)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "again" / "result.csv").read_bytes() == (out / "runs" / case / "result.csv").read_bytes()
+
+
+def test_claims_side_by_side(tmp_path):
+    from scenarios.report import CHANGES, comparison_lines, write_comparison
+
+    a = Report(out=tmp_path / "rigid", command="test", cab_model="rigid")
+    b = Report(out=tmp_path / "warp", command="test", cab_model="warp")
+    a.claims = cl.check_claims(_metrics_for_all_claims())
+    r = _metrics_for_all_claims()
+    r[("bump_20kmh", "active_ds4000")]["rci"] = 0.50
+    b.claims = cl.check_claims(r)
+    lines = comparison_lines({"rigid": a, "warp": b})
+    row = next(line for line in lines if line.startswith("| 2 |"))
+    assert "✅ pass" in row and "❌ **missed**" in row
+    assert row.endswith(CHANGES.get("2", {}).get(("PASS", "MISS"), "verdict changed; not explained yet") + " |")
+    assert next(line for line in lines if line.startswith("| 4 |")).endswith("same verdict |")
+    path = write_comparison(tmp_path, {"rigid": a, "warp": b})
+    assert "rigid: 16 of 16 bands met; warp: 15 of 16" in path.read_text()
+    data = json.loads((tmp_path / "comparison.json").read_text())
+    assert {d["id"]: d["warp"]["verdict"] for d in data}["2"] == "MISS"
