@@ -69,8 +69,8 @@ METRIC_COLUMNS: dict[str, list[tuple[str, str, float, str]]] = {
 }
 
 #: What we found out about a claim's outcome, by claim id and verdict. Written from the runs of
-#: 2026-12-13 (plant with the three-section frame); a note is shown only while its verdict holds, so a
-#: changed model cannot leave a stale explanation behind.
+#: 2026-12-16 (`cosim report --cab both`: three-section frame, five asphalt seeds); a note is shown only
+#: while its verdict holds, so a changed model cannot leave a stale explanation behind.
 NOTES: dict[str, dict[str, str]] = {
     "3": {"MISS": (
         "Our active cab (d_s = 4000) does not reach its bump stops at either speed: the peak stroke is "
@@ -82,21 +82,24 @@ NOTES: dict[str, dict[str, str]] = {
         "recreate the spikes (that would be tuning to the claim); with d_s = 0 the stops are hit at both "
         "speeds, as the paper says.")},
     "5b": {"MISS": (
-        "In our plant the 9 Hz roll resonance is a chassis mode (frame torsion). The cabin sits on it as a "
-        "passenger, so the passive damper d_s is mainly a path that carries the 7-25 Hz chassis motion into"
-        " the cab (driver acceleration r.m.s. in 7-12 Hz: vertical 0.029 m/s^2 with d_s = 0 against 0.060 "
+        "On every road seed d_s = 0 is better than d_s = 4000 (by about 20 %). In our plant the 9 Hz roll "
+        "resonance is a chassis mode (frame torsion, with axle hop beside it). The cabin sits on it as a "
+        "passenger, so the passive damper d_s is mainly a path that carries the 7-25 Hz chassis motion into "
+        "the cab (driver acceleration r.m.s. in 7-12 Hz: vertical 0.029 m/s^2 with d_s = 0 against 0.061 "
         "m/s^2 with d_s = 4000, lateral 0.077 against 0.097 m/s^2), while the actuators (10 Hz bandwidth) "
         "cannot damp it either way. In the paper's 44-DOF model these resonances apparently involve the cab"
         " suspension itself, so damping them pays off; our reduced chassis cannot reproduce that without "
-        "guessing its mode shapes. Both active variants beat the air cab clearly (claim 5), and on the bump"
-        " d_s = 4000 is far better than d_s = 0 (claim 11).")},
-    "6": {"PASS": (
-        "Our asphalt peak power (about 0.5 kW, summed over the four actuators) is within the band but about"
-        " 7 times below the paper's 3.5 kW. The paper's measured road is unknown; ISO class A is the "
-        "smoothest ISO class (typical of good roads, docs/assumptions.md §3.2). Because the actuators carry the "
-        "static weight (docs/assumptions.md §1.4 option (a)), the power is dominated by that force times the stroke "
-        "rate and grows about linearly with the road amplitude: the same road at class B (twice as rough) "
-        "gives a 1.1 kW peak (RCI exactly twice). On the bump the peak is about 5 kW.")},
+        "guessing its mode shapes, and a cab that twists does not either (see the comparison with the "
+        "warping cab). Both active variants beat the air cab clearly (claim 5), and on the bump d_s = 4000 "
+        "is far better than d_s = 0 (claim 11).")},
+    "6": {"MISS": (
+        "The peak power is within the band (about 0.6 kW, summed over the four actuators, against the "
+        "paper's 3.5 kW), but nearly all of it is the static weight the actuators carry (docs/assumptions.md "
+        "§1.4 option (a)) times the stroke rate: with preloaded springs carrying it the peak is about 0.05 kW "
+        "and the mean positive power a few watts, so the dynamic part misses the band by an order of "
+        "magnitude. Our road is ISO class A, the smoothest class (docs/assumptions.md §3.2); the power grows "
+        "linearly with the road amplitude (class B doubles it), and on the 6 cm bump the peak is 5.2 kW "
+        "(1.6 kW dynamic). What the paper's 3.5 kW likely includes: docs/assumptions.md §7.")},
     "2b": {"info": (
         "With d_s = 4000 the front stroke peaks at -37.7 mm at 5.20 s and +33.9 mm at 5.45 s, the times of "
         "the paper's spikes (5.2 and 5.4 s), but 2.3 mm short of our 40 mm free travel [assumption: "
@@ -104,31 +107,61 @@ NOTES: dict[str, dict[str, str]] = {
         " for any band: with 36 mm free travel (`--set plant.bumpstop_free_travel=0.036`, the calibration "
         "fmus/README.md mentions) the active cab touches its stops twice (68 ms), the air cab too (84 ms), "
         "and the RCI reduction is 29.5 % instead of 31.8 %.")},
-    "7": {"PASS": (
-        "Heave levels in about 3 s. The roll mode takes longer than 5 s to come back within 10 % (its "
-        "slowest closed-loop pole has tau = 2.6 s with the Table I gains, controller/README.md), pitch "
-        "about 4.6 s; the paper's sentence is read as the heave levelling.")},
-    "4": {"PASS": (
-        "Inside the band, but at its upper edge: the air cab is about 20 % better than the steel cab "
-        "(paper: 11 %), and with other road seeds the reduction reaches 20-22 % (see the sensitivity "
-        "table), i.e. just outside. Our passive cabs are docs/assumptions.md §5 assumptions (steel 45 kN/m, 6.7 kN "
-        "s/m; air 15 kN/m, 4 kN s/m, both with a 150 kN m/rad roll stabiliser); the paper's are not "
-        "published.")},
+    "7": {"MISS": (
+        "Heave levels in about 2.9 s and pitch in 4.6 s, but roll needs 6.4 s to come back within 10 % of its "
+        "peak deviation. That follows from the Table I gains: the slowest closed-loop roll pole has "
+        "tau = 2.61 s (controller/README.md) and a first-order decay to 10 % takes 2.3 tau = 6.0 s. So with "
+        "the paper's own I_phi = 70 000 N m/(rad s) the roll mode does not level in 5 s under our reading "
+        "of \"levelled\" (the 10 % threshold is an [assumption]); the paper's sentence holds for heave and "
+        "pitch. No gain was changed.")},
+    "4": {"MISS": (
+        "Just outside the band: averaged over the five road seeds the air cab is 20.4 % better than the "
+        "steel cab (paper: 11 %; 3 of 5 seeds inside the 5-20 % band, the main seed at 19.8 %), mostly in the "
+        "vertical direction (27 % at the cab CG). Our passive cabs are docs/assumptions.md §5 assumptions "
+        "(steel 45 kN/m, 6.7 kN s/m; air 15 kN/m, 4 kN s/m, both with a 150 kN m/rad roll stabiliser); the "
+        "paper's are not published, and a softer air cab or a stiffer steel cab than the paper's widens the "
+        "gap. Not tuned.")},
     "5c": {"MISS": (
-        "The 9 Hz peak (frame torsion, axle hop) is strong in every configuration. Near 20 Hz our frame's "
-        "modes (second torsion 20.0 Hz, bending 19.9 Hz) show in the active d_s = 0 cab roll acceleration "
-        "only as a weak bump (about 0.3 decades, below the 0.5-decade prominence the check asks for); the "
-        "air cab shows a clear 20.0 Hz peak. The active d_s = 0 spectrum has a peak near 23 Hz, outside the "
-        "18-22 Hz band, which we do not count as the paper's 20 Hz resonance.")},
+        "The 9 Hz peak (frame torsion and axle hop, 9.2-9.5 Hz) is strong in every seed (2.6 decades). Near "
+        "20 Hz our frame's modes (second torsion 20.0 Hz, bending 19.9 Hz) show in the active d_s = 0 cab roll"
+        " acceleration only as a weak local maximum at 19.0-19.8 Hz, 0.31 decades on average (0.14-0.56 "
+        "over the seeds, one seed above the 0.5-decade threshold); the air cab, which has the stabiliser "
+        "and softer springs, shows it more clearly (0.66 decades). In our plant the second torsion mode "
+        "warps the mount plane, which a rigid cab does not feel in roll, and the warping cab's torsion "
+        "mode sits at 11.5 Hz and does not enter the rigid-body roll either.")},
 }
-
 
 #: Explanations that hold only for one cab model (they override ``NOTES``).
 NOTES_BY_CAB: dict[str, dict[str, dict[str, str]]] = {"warp": {}}
 
+_WARP_SMALL = (
+    "The twisting cab changes the RCIs by about 1 % at most: with 1.0 MN m/rad the cab's own torsion "
+    "stiffness is, in corner terms, about 50 times the four springs' (3.2 MN/m against 60 kN/m per "
+    "corner), so the frame's twist at the mounts goes into the corner strokes, not into the cab "
+    "(warp r.m.s. 3e-5 rad on asphalt), and the warp pattern is orthogonal to the cab's heave, roll and "
+    "pitch (docs/assumptions.md §5).")
+
 #: Why a claim's verdict or number changes from the rigid to the twisting cab, by claim id and
-#: (rigid verdict, warp verdict); written from the runs named in ``NOTES``.
-CHANGES: dict[str, dict[tuple[str, str], str]] = {}
+#: (rigid verdict, warp verdict); written from the runs named in ``NOTES``. Claims with identical
+#: numbers (symmetric inputs, standstill steps, braking) need none.
+CHANGES: dict[str, dict[tuple[str, str], str]] = {
+    "4": {("MISS", "MISS"): _WARP_SMALL},
+    "5": {("PASS", "PASS"): "0.7 points better: the active d_s = 4000 cab's vertical driver acceleration drops by "
+                            "1.6 % (the air cab's by 0.6 %). " + _WARP_SMALL},
+    "5b": {("MISS", "MISS"): (
+        "Still missed, by 20.1 % instead of 21.9 %. A twisting cab adds a path d_s can damp, but also one it "
+        "excites: the dampers carry the frame's torsion into the cab's warp. What-if with the softest cab of "
+        "the stated range (0.5 MN m/rad, warp mode at 8.2 Hz next to the 9 Hz frame torsion): every RCI "
+        "rises and d_s = 4000 is 29.5 % worse than d_s = 0, so a softer cab widens the miss. " + _WARP_SMALL)},
+    "5c": {("MISS", "MISS"): "Identical: the PSD is of the cab's rigid-body roll acceleration, which the warp "
+                             "pattern does not enter."},
+    "5d": {("PASS", "PASS"): _WARP_SMALL},
+    "6": {("MISS", "MISS"): "Identical to the printed digits: the warp takes no actuator power (eq. 9)."},
+    "9": {("PASS", "PASS"): "Only the passive air cab's relative roll changes (82.5 % to 85.7 % of the chassis "
+                            "peak): its front stabiliser now also acts on the cab's twist. The active cab, "
+                            "which has no stabiliser, is unchanged."},
+    "9b": {("PASS", "PASS"): "As claim 9 (air cab 83.1 % to 86.3 %)."},
+}
 
 
 def _kind(scenario: str) -> str:
@@ -561,6 +594,8 @@ def _change(claim_id: str, before: ClaimOutcome, after: ClaimOutcome) -> str:
     text = CHANGES.get(claim_id, {}).get((before.verdict, after.verdict))
     if text:
         return text
+    if (before.ours, before.note) == (after.ours, after.note):
+        return "identical to the printed digits"
     if before.verdict == after.verdict:
         return "same verdict"
     return "verdict changed; not explained yet"

@@ -462,7 +462,7 @@ def write_road_csv(
                 raise ValueError(f"{name} has {series.size} samples, time has {t.size}")
             columns.append(name)
             data.append(series)
-    for name, series in zip(columns, data):
+    for name, series in zip(columns, data, strict=True):
         if not np.all(np.isfinite(series)):
             raise ValueError(f"column {name} contains non-finite values")
     if t.size > 1 and np.any(np.diff(t) <= 0):
@@ -470,7 +470,7 @@ def write_road_csv(
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    rows = zip(*(s.tolist() for s in data))
+    rows = zip(*(s.tolist() for s in data), strict=True)
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "w", newline="") as fh:

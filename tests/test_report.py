@@ -305,7 +305,7 @@ def test_claims_side_by_side(tmp_path):
     row = next(line for line in lines if line.startswith("| 2 |"))
     assert "✅ pass" in row and "❌ **missed**" in row
     assert row.endswith(CHANGES.get("2", {}).get(("PASS", "MISS"), "verdict changed; not explained yet") + " |")
-    assert next(line for line in lines if line.startswith("| 4 |")).endswith("same verdict |")
+    assert next(line for line in lines if line.startswith("| 8a |")).endswith("identical to the printed digits |")
     path = write_comparison(tmp_path, {"rigid": a, "warp": b})
     assert "rigid: 16 of 16 bands met; warp: 15 of 16" in path.read_text()
     data = json.loads((tmp_path / "comparison.json").read_text())
