@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fmpy.fmi1 import FMICallException
 
+from cosim.errors import SimulationError
+from cosim.fmubuild.runner import FmuRunner
 from controller import design
 from fmus.cabin_plant import linear_model
 from fmus.cabin_plant.harness import open_plant
 from fmus.registry import cabin_plant
-from fmus.toolchain.runner import FmuRunner
 
 CORNERS = ("fl", "fr", "rl", "rr")
 STROKES = [f"stroke_{c}" for c in CORNERS]
@@ -96,9 +96,9 @@ def test_the_paper_allocation_does_not_warp_the_cab():
 
 
 def test_missing_warp_inertia_is_an_error():
-    with FmuRunner(cabin_plant("2.0")) as r:
+    with FmuRunner(cabin_plant("2.0"), logging_on=True) as r:
         r.set(cab_warp=True, cab_warp_inertia=0.0)
-        with pytest.raises(FMICallException):
+        with pytest.raises(SimulationError):
             r.initialize()
         assert any("'cab_warp_inertia'" in m for m in r.errors())
 
