@@ -278,3 +278,22 @@ def test_native_stepping_declines_under_debug_so_every_call_is_traced(stepper):
             fmi.log.setLevel(previous)
     finally:
         comp.terminate()
+
+
+@pytest.mark.parametrize("setting", ["true", '"all"', "false"])
+def test_logging_key_decides_what_a_chatty_fmu_prints(stepper, tmp_path, setting):
+    shutil.copy(stepper[3], tmp_path / "s.fmu")
+    (tmp_path / "system.toml").write_text(f"""[experiment]
+stop = 0.1
+step = {H}
+[components.s]
+fmu = "s.fmu"
+logging = {setting}
+parameters = {{ chatty = 1, outcome = 1, stop_time = 0.05 }}
+""")
+    proc = cosim_cli("run", "system.toml", "--out", "out", "--quiet", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    chatter = [ln for ln in proc.stderr.splitlines() if "logEvents" in ln]
+    fmu_warning = [ln for ln in proc.stderr.splitlines() if "logStatusWarning: stop_time reached" in ln]
+    assert len(chatter) == (0 if setting != '"all"' else pytest.approx(35, abs=10)), proc.stderr[:2000]
+    assert len(fmu_warning) == (0 if setting == "false" else 1), proc.stderr
