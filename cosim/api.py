@@ -10,12 +10,13 @@ from __future__ import annotations
 import copy
 import tempfile
 from pathlib import Path
-from typing import Iterable
+from typing import Iterable, Sequence
 
 from .components import Component
 from .errors import CosimError
 from .master import Execution, ProgressCallback
-from .recorder import Result
+from .observers import CallbackProgress, Observer
+from .recorder import CsvResultObserver, Result
 from .system import (ComponentSpec, Connection, Experiment, InputTable, Outputs, ResolvedSystem, SystemSpec,
                      load_system_spec, validate)
 
@@ -79,12 +80,25 @@ class System:
         return validate(self._spec_for_run(stop_time, step, None))
 
     def run(self, *, stop_time: float | None = None, step: float | None = None, algorithm: str | None = None,
-            out: Path | str | None = None, progress: ProgressCallback | None = None,
-            result_name: str = "result") -> Result:
-        """Validate and run; results stream to ``out`` (a temporary directory if not given)."""
+            out: Path | str | None = None, progress: ProgressCallback | Observer | None = None,
+            result_name: str = "result", observers: Sequence[Observer] = ()) -> Result:
+        """Validate and run; results stream to ``out`` (a temporary directory if not given).
+
+        ``observers`` (cosim.observers) watch the run besides the CSV recorder, e.g.
+        ``cosim.observers.RealTimePacer(1.0)``; ``progress`` is an observer or a plain
+        ``callback(steps_done, n_steps, elapsed_s)``.
+        """
         resolved = validate(self._spec_for_run(stop_time, step, algorithm))
         out_dir = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="cosim-result-"))
-        return Execution(resolved, out_dir, progress=progress, result_name=result_name).run()
+        recorder = CsvResultObserver(out_dir / f"{result_name}.csv")
+        extra: list[Observer] = list(observers)
+        if isinstance(progress, Observer):
+            extra.append(progress)
+        elif progress is not None:
+            extra.append(CallbackProgress(progress))
+        Execution(resolved, [recorder, *extra]).run()
+        assert recorder.result is not None
+        return recorder.result
 
 
 def _near(name: str, options: list[str]) -> str:

@@ -10,51 +10,16 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
-import time
 import tomllib
 from importlib.metadata import entry_points
 from pathlib import Path
 
 from . import __version__
 from .errors import CosimError, ValidationError
+from .observers import ProgressBar, RealTimePacer
 
 
-class Progress:
-    """A progress bar on stderr that appears only for runs longer than a couple of seconds."""
-
-    def __init__(self, stream=sys.stderr, delay: float = 2.0) -> None:
-        self.stream = stream
-        self.delay = delay
-        self.tty = hasattr(stream, "isatty") and stream.isatty()
-        self.shown = False
-        self.last = 0.0
-        self.last_decile = -1
-
-    def __call__(self, done: int, total: int, elapsed: float) -> None:
-        if elapsed < self.delay and done < total:
-            return
-        if done >= total and not self.shown:
-            return
-        frac = done / total if total else 1.0
-        if self.tty:
-            now = time.perf_counter()
-            if now - self.last < 0.1 and done < total:
-                return
-            self.last = now
-            width = 30
-            bar = "#" * int(frac * width) + "-" * (width - int(frac * width))
-            eta = elapsed * (1 - frac) / frac if frac > 0 else 0.0
-            self.stream.write(f"\r[{bar}] {frac * 100:5.1f}%  {elapsed:6.1f} s elapsed, ~{eta:5.1f} s left ")
-            if done >= total:
-                self.stream.write("\n")
-            self.stream.flush()
-        else:
-            decile = int(frac * 10)
-            if decile != self.last_decile:
-                self.last_decile = decile
-                self.stream.write(f"progress {frac * 100:3.0f}% ({elapsed:.1f} s)\n")
-                self.stream.flush()
-        self.shown = True
+Progress = ProgressBar   # the progress bar observer (cosim.observers), under its old name
 
 
 def _parse_set(items: list[str]) -> dict[str, object]:
@@ -81,13 +46,25 @@ def cmd_run(args: argparse.Namespace) -> int:
     for name, value in _parse_set(args.set).items():
         system.set(name, value)
     out = Path(args.out) if args.out else Path("out") / Path(args.system).stem
-    progress = None if args.quiet else Progress()
+    observers: list = [] if args.quiet else [ProgressBar()]
+    if args.realtime is not None:
+        if not args.realtime > 0:
+            raise CosimError(f"--realtime {args.realtime:g}: the factor must be > 0 (1 = wall-clock speed)")
+        observers.append(RealTimePacer(args.realtime))
     result = system.run(stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, out=out,
-                        progress=progress)
+                        observers=observers)
     meta = result.meta
+    if meta.get("terminated"):
+        term = meta["terminated"]
+        print(f"note: component {term['component']!r} ended the simulation at t={term['time']:.6g} s"
+              + (f": {term['reason']}" if term.get("reason") else ""), file=sys.stderr)
     if not args.quiet:
-        print(f"{meta['rows']} rows, {meta['n_steps']} steps of {meta['step']:g} s in {meta['wall_time_s']:.2f} s "
+        print(f"{meta['rows']} rows, {meta['steps_done']} steps of {meta['step']:g} s in {meta['wall_time_s']:.2f} s "
               f"wall time -> {result.csv_path}")
+        if "realtime" in meta:
+            rt = meta["realtime"]
+            print(f"real time x{rt['factor']:g}: lateness p99 {rt['lateness_s']['p99'] * 1e3:.3g} ms, "
+                  f"max {rt['lateness_s']['max'] * 1e3:.3g} ms, {rt['overruns']} overrun(s) of {rt['points']}")
     return 0
 
 
@@ -182,6 +159,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="set a parameter or start value (repeatable)")
     p.add_argument("--out", metavar="DIR", help="result directory (default: out/<system name>)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p.add_argument("--realtime", nargs="?", const=1.0, type=float, metavar="FACTOR",
+                   help="pace simulated time to the wall clock x FACTOR (default 1), for hardware in the loop; "
+                        "lateness statistics go to the sidecar")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("validate", help="check a system file and its FMUs; report every problem")

@@ -39,6 +39,8 @@ class Variable:
     start: object
     unit: str | None
     description: str | None
+    min: float | None = None   # the declared range (outputs: the default run-time guard of cosim.plan)
+    max: float | None = None
 
     @property
     def is_settable_before_init(self) -> bool:
@@ -120,7 +122,19 @@ def _to_variable(v: ScalarVariable, fmi3: bool = False) -> Variable:
         name=v.name, value_reference=int(v.valueReference), type=v.type, kind=kind,
         causality=v.causality, variability=v.variability, initial=initial, start=start,
         unit=_unit_of(v), description=v.description,
+        min=_limit(v, "min") if kind == "real" else None, max=_limit(v, "max") if kind == "real" else None,
     )
+
+
+def _limit(v: ScalarVariable, which: str) -> float | None:
+    """The variable's declared min or max (its own, else its declared type's), as a float."""
+    text = getattr(v, which, None)
+    if text is None and v.declaredType is not None:
+        text = getattr(v.declaredType, which, None)
+    try:
+        return None if text is None else float(str(text).split()[0])
+    except (ValueError, IndexError):
+        return None
 
 
 def _parse_start(text: str, kind: str) -> object:

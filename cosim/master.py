@@ -1,5 +1,10 @@
 """The fixed-step master: initialization per the FMI state machine, then Gauss-Seidel or Jacobi stepping.
 
+What a step does is data: :mod:`cosim.plan` builds one frozen ``StepPlan`` before time zero, and
+both stepping loops execute it, the Python loop here and the compiled loop in :mod:`cosim.kernel`
+(systems of in-process CS FMUs exchanging reals). Results, recording and progress go to observers
+(:mod:`cosim.observers`): the master knows nothing about files.
+
 When a value written by one component is seen by another
 ---------------------------------------------------------
 Time is counted in base steps: t_n = start + n*step. A component with step multiple k steps at
@@ -20,311 +25,354 @@ every n with n % k == 0, from t_n to t_n + k*step, and its outputs hold in betwe
   many passes as there are components, at most 100), so initial values propagate through any
   acyclic chain and algebraic loops reach their fixed point before the first step; the recorded
   row at the start time is taken after exiting initialization.
+* After every step the component outputs on the real bus are checked: a NaN/inf, or a value
+  outside its bounds (the FMI-declared min/max of the output, tightened by the resolver's
+  ``output_bounds``), records that step's row and stops the run with an error.
+* A terminate request (a component's ``do_step`` raises ``TerminationRequested``: FMI 2 Discard
+  with fmi2Terminated, FMI 3 terminateSimulation) ends the run **after the step in which it was
+  made is completed by every component due in it**: under Gauss-Seidel the components after the
+  requester in the order still read their inputs and step (seeing its outputs at t_n+1, as in any
+  step); under Jacobi the others step from their inputs at t_n as always. Every component is then
+  at t_n+1; that row is recorded (whatever the recording interval), the run is complete, and the
+  outcome says ``terminated = {component, time, reason}``. A second request in the same step is
+  not reported separately; a failure in that step (an error status, NaN, a bound) still fails the
+  run. Both loops do exactly this.
 """
 
 from __future__ import annotations
 
-import fnmatch
+import logging
 import math
 import time as _time
-from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
 from .components import BUS_DTYPE, KINDS, Component
-from .errors import SimulationError
-from .fmu import Variable
+from .errors import SimulationError, TerminationRequested
 from .inputs import CsvSource, ExternalInputs
-from .kernel import CHUNK as KERNEL_CHUNK, FAIL_NONFINITE, KernelLoop
-from .recorder import CsvRecorder, Result
-from .system import ResolvedSystem, split_name
+from .kernel import CHUNK as KERNEL_CHUNK, FAIL_BOUNDS, FAIL_NONFINITE, FAIL_TERMINATE, KernelLoop
+from .observers import Observer, ObserverGroup, RunInfo, RunOutcome
+from .plan import ComponentPlan, StepPlan, build_plan
+from .system import ResolvedSystem
 
 ProgressCallback = Callable[[int, int, float], None]
-SMALL_GATHER = 8
+SMALL_GATHER = 8          # up to this many inputs of a kind: element copies beat one np.take call
+PROGRESS_EVERY = 1024     # Python loop: observers' progress every this many steps (unless one asks otherwise)
+FIRST_CHUNK = 256         # compiled loop: steps in the first chunk; later chunks aim at CHUNK_S of wall time
+CHUNK_S = 0.05
+
+log = logging.getLogger("cosim")
 
 
-class _Plan:
-    """How one component's inputs are gathered from the bus (fixed before time zero)."""
+class _Stepper:
+    """One component in the Python loop, with its input gathering derived from its ComponentPlan."""
 
-    __slots__ = ("component", "k", "gathers", "small")
+    __slots__ = ("index", "name", "component", "k", "small", "gathers")
 
-    def __init__(self, component: Component, k: int) -> None:
-        self.component = component
-        self.k = k
-        self.gathers: list[tuple] = []   # (bus, src_idx, dst_buf, scale|None, offset|None)
-        self.small: list[tuple] = []     # (bus, dst_buf, ((dst, src), ...), scales|None, offsets|None)
-
-
-class Execution:
-    """One run of a resolved system."""
-
-    def __init__(self, resolved: ResolvedSystem, out_dir: Path | str, *,
-                 overrides: dict[str, object] | None = None,
-                 progress: ProgressCallback | None = None,
-                 result_name: str = "result") -> None:
-        self.resolved = resolved
-        self.spec = resolved.spec
-        self.out_dir = Path(out_dir)
-        self.progress = progress
-        self.result_name = result_name
-        self.overrides = overrides or {}
-        self.components: dict[str, Component] = {}
-
-    # -- set-up -------------------------------------------------------------------------------
-    def _create_components(self) -> None:
-        from .isolation import create_component
-        for name, c in self.spec.components.items():
-            if c.instance is not None:
-                self.components[name] = c.instance
+    def __init__(self, index: int, cp: ComponentPlan, component: Component, bus: dict[str, np.ndarray]) -> None:
+        self.index, self.name, self.component, self.k = index, cp.name, component, cp.step_multiple
+        self.small: list[tuple] = []     # (bus, buf, ((dst, src), ...), scales | None, offsets | None)
+        self.gathers: list[tuple] = []   # (bus, src indices, buf, scales | None, offsets | None)
+        for kind, route in cp.inputs.items():
+            buf = component.in_buf[kind]
+            affine = route.affine
+            if len(route.sources) <= SMALL_GATHER:
+                self.small.append((bus[kind], buf, tuple(enumerate(route.sources)),
+                                   route.scales if affine else None, route.offsets if affine else None))
             else:
-                # FMU logging stays on so that error messages reach the user; `logging = false` mutes it.
-                # CS or ME adapter, in-process or (isolate = true) in a child process
-                self.components[name] = create_component(name, self.resolved.infos[name], c)
+                self.gathers.append((bus[kind], np.asarray(route.sources, np.intp), buf,
+                                     np.asarray(route.scales, float) if affine else None,
+                                     np.asarray(route.offsets, float) if affine else None))
 
-    def _layout(self) -> None:
-        """Place every output on a per-kind bus; route connections and external inputs."""
-        spec = self.spec
-        variables = self.resolved.variables
-        bus_size = {k: 0 for k in KINDS}
-        self.out_slots: dict[str, dict[str, tuple[str, int]]] = {}   # comp -> var -> (kind, bus index)
-        outputs_by_comp: dict[str, dict[str, list[Variable]]] = {}
-        for name in spec.components:
-            per_kind = {k: [] for k in KINDS}
-            slots = {}
-            for var in self.components[name].variables.values():   # the FMU's own names, no aliases
-                if var.causality == "output" and var.kind in KINDS:
-                    slots[var.name] = (var.kind, bus_size[var.kind] + len(per_kind[var.kind]))
-                    per_kind[var.kind].append(var)
-            for k in KINDS:
-                bus_size[k] += len(per_kind[k])
-            outputs_by_comp[name] = per_kind
-            self.out_slots[name] = slots
-        self.n_component_real_outputs = bus_size["real"]
-
-        # external inputs get bus entries after the component outputs
-        routes: dict[str, tuple[str, int, float, float]] = {}   # target -> (kind, src index, scale, offset)
-        for c in self.resolved.connections:
-            sc, sv = split_name(c.source)
-            kind, idx = self.out_slots[sc][sv]
-            routes[c.target] = (kind, idx, c.scale, c.offset)
-        targets = self.resolved.input_targets   # mapped (interface) input -> (real input, scale, offset)
-
-        def external_route(target: str, kind: str, index: int) -> None:
-            real, s, o = targets.get(target, (target, 1.0, 0.0))
-            routes[real] = (kind, index, s, o)
-        csv_sources: list[tuple[CsvSource, np.ndarray]] = []
-        constants: list[tuple[float, int, str]] = []
-        for table in spec.inputs:
-            if table.file is not None:
-                cols = list(table.mapping)
-                src = CsvSource(table, cols)
-                idx = np.arange(bus_size["real"], bus_size["real"] + len(cols))
-                bus_size["real"] += len(cols)
-                for col, i in zip(cols, idx):
-                    external_route(table.mapping[col], "real", int(i))
-                csv_sources.append((src, idx))
-            elif table.target is not None:
-                tc, tv = split_name(table.target)
-                kind = variables[tc][tv].kind
-                i = bus_size[kind]
-                bus_size[kind] += 1
-                external_route(table.target, kind, i)
-                constants.append((float(table.constant), i, kind))
-
-        self.routes = routes
-        self.bus = {k: np.zeros(bus_size[k], BUS_DTYPE[k]) for k in KINDS}
-        self.external = ExternalInputs(csv_sources, [(v, i) for v, i, k in constants if k == "real"],
-                                       spec.experiment.start, spec.experiment.step)
-        for v, i, k in constants:
-            self.bus[k][i] = v
-
-        # bind outputs as views on the bus, inputs as per-component buffers
-        offsets = {k: 0 for k in KINDS}
-        self.plans: dict[str, _Plan] = {}
-        self.input_slots: dict[str, dict[str, tuple[str, int]]] = {}
-        for name in spec.components:
-            comp = self.components[name]
-            views = {}
-            for k in KINDS:
-                n = len(outputs_by_comp[name][k])
-                views[k] = self.bus[k][offsets[k]:offsets[k] + n]
-                offsets[k] += n
-            in_vars = {k: [] for k in KINDS}
-            src = {k: [] for k in KINDS}
-            scale = {k: [] for k in KINDS}
-            offset = {k: [] for k in KINDS}
-            for target, (kind, i, s, o) in routes.items():
-                tc, tv = split_name(target)
-                if tc != name:
-                    continue
-                in_vars[kind].append(variables[name][tv])
-                src[kind].append(i)
-                scale[kind].append(s)
-                offset[kind].append(o)
-            comp.bind(in_vars, outputs_by_comp[name], views)
-            plan = _Plan(comp, spec.components[name].step_multiple)
-            self.input_slots[name] = {}
-            for k in KINDS:
-                if not in_vars[k]:
-                    continue
-                sc = np.asarray(scale[k], float)
-                of = np.asarray(offset[k], float)
-                affine = bool(np.any(sc != 1.0) or np.any(of != 0.0))
-                if len(src[k]) <= SMALL_GATHER:
-                    # element copies beat one np.take call for a handful of values
-                    plan.small.append((self.bus[k], comp.in_buf[k], tuple(zip(range(len(src[k])), src[k])),
-                                       tuple(scale[k]) if affine else None, tuple(offset[k]) if affine else None))
-                else:
-                    plan.gathers.append((self.bus[k], np.asarray(src[k], np.intp), comp.in_buf[k],
-                                         sc if affine else None, of if affine else None))
-                for j, var in enumerate(in_vars[k]):
-                    self.input_slots[name][var.name] = (k, j)
-            self.plans[name] = plan
-
-    def _recording_plan(self) -> None:
-        """Columns to record: globs match outputs and inputs; exact names may name any variable."""
-        spec = self.spec
-        variables = self.resolved.variables
-        patterns = spec.outputs.variables or ["*"]
-        candidates = []
-        for name in spec.components:
-            for var in variables[name].values():
-                if var.causality in ("output", "input") and var.kind in KINDS:
-                    candidates.append(f"{name}.{var.name}")
-        columns: list[str] = []
-        seen = set()
-        for pattern in patterns:
-            if pattern == "*":
-                matched = [c for c in candidates if split_name(c)[1] in self.out_slots[split_name(c)[0]]]
-            elif any(ch in pattern for ch in "*?["):
-                matched = [c for c in candidates if fnmatch.fnmatchcase(c, pattern)]
-            else:
-                matched = [pattern]
-            for m in matched:
-                if m not in seen:
-                    seen.add(m)
-                    columns.append(m)
-        self.columns = columns
-        self.rec_bus: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        cols_by_kind: dict[str, list[int]] = {k: [] for k in KINDS}
-        idx_by_kind: dict[str, list[int]] = {k: [] for k in KINDS}
-        self.rec_inputs: list[tuple[int, np.ndarray, int]] = []
-        self.rec_extra: dict[str, tuple[list[str], list[int]]] = {}
-        self.rec_static_names: dict[str, tuple[list[str], list[int]]] = {}
-        self.rec_static: list[tuple[int, float]] = []   # (column, value), read after initialization
-        self.rec_tf: dict[int, tuple[float, float]] = {}    # column -> mapping transform of a value read
-        integer_cols = set()
-        for col_i, full in enumerate(columns):
-            comp, var_name = split_name(full)
-            var = variables[comp][var_name]
-            if var.kind in ("int", "bool"):
-                integer_cols.add(col_i)
-            alias = self.resolved.aliases.get(comp, {}).get(var_name)
-            if alias is not None:   # a mapped (interface) name: recorded in interface units
-                real = alias.target.name
-                if real in self.out_slots[comp]:
-                    kind, i = self.out_slots[comp][real]
-                    self.rec_inputs.append((col_i + 1, self.bus[kind], i, alias.scale, alias.offset))
-                    continue
-                if f"{comp}.{real}" in self.routes:
-                    kind, i, s_, o_ = self.routes[f"{comp}.{real}"]
-                    # the FMU gets s_*bus+o_; its interface value is scale*that+offset
-                    self.rec_inputs.append((col_i + 1, self.bus[kind], i, alias.scale * s_,
-                                            alias.scale * o_ + alias.offset))
-                    continue
-                self.rec_tf[col_i + 1] = (alias.scale, alias.offset)   # read below, then converted
-                var_name = real
-            if var_name in self.out_slots[comp]:
-                kind, i = self.out_slots[comp][var_name]
-                cols_by_kind[kind].append(col_i + 1)
-                idx_by_kind[kind].append(i)
-            elif f"{comp}.{var_name}" in self.routes and var.causality == "input":
-                # an input is recorded as the value it has at the row's time (its source's value now)
-                kind, i, scale, offset = self.routes[f"{comp}.{var_name}"]
-                self.rec_inputs.append((col_i + 1, self.bus[kind], i, scale, offset))
-            elif var.causality in ("input", "parameter") and var.kind != "string":
-                # an undriven input or a parameter cannot change during the run: read it once
-                names, cols = self.rec_static_names.setdefault(comp, ([], []))
-                names.append(var_name)
-                cols.append(col_i + 1)
-            else:
-                names, cols = self.rec_extra.setdefault(comp, ([], []))
-                names.append(var_name)
-                cols.append(col_i + 1)
-        for k in KINDS:
-            if cols_by_kind[k]:
-                self.rec_bus[k] = (np.asarray(cols_by_kind[k], np.intp), np.asarray(idx_by_kind[k], np.intp))
-        self.integer_columns = integer_cols
-        if spec.outputs.interval is None:
-            self.record_every = 1
-        else:
-            self.record_every = max(1, int(round(spec.outputs.interval / spec.experiment.step)))
-
-    # -- stepping helpers -----------------------------------------------------------------------
-    @staticmethod
-    def _gather(plan: _Plan) -> None:
-        for bus, buf, pairs, scales, offsets in plan.small:
+    def gather(self) -> None:
+        for bus, buf, pairs, scales, offsets in self.small:
             if scales is None:
                 for j, i in pairs:
                     buf[j] = bus[i]
             else:
                 for j, i in pairs:
                     buf[j] = bus[i] * scales[j] + offsets[j]
-        for bus, idx, buf, scale, offset in plan.gathers:
+        for bus, idx, buf, scale, offset in self.gathers:
             np.take(bus, idx, out=buf)
             if scale is not None:
                 buf *= scale
                 buf += offset
 
-    def _record(self, t: float) -> None:
-        row = self.recorder.row()
+
+class _RowWriter:
+    """Assembles recorded rows from the plan's record sources into the observers' row block."""
+
+    def __init__(self, plan: StepPlan, bus: dict[str, np.ndarray], components: dict[str, Component],
+                 observers: ObserverGroup) -> None:
+        self.observers = observers
+        self.components = components
+        plain: dict[str, tuple[list[int], list[int]]] = {}
+        self.plain: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self.affine: list[tuple] = []              # (column, bus, index, scale, offset)
+        self.read: dict[str, tuple[list[str], list[int], list]] = {}   # comp -> (names, columns, transforms)
+        self.once_sources: dict[str, tuple[list[str], list[int], list]] = {}
+        self.once: list[tuple[int, float]] = []    # (column, value), read after initialization
+        for r in plan.record:
+            if r.source == "bus" and r.affine:
+                self.affine.append((r.column, bus[r.kind], r.index, r.scale, r.offset))
+            elif r.source == "bus":
+                cols, idx = plain.setdefault(r.kind, ([], []))
+                cols.append(r.column)
+                idx.append(r.index)
+            else:
+                names, cols, tfs = (self.once_sources if r.source == "once" else self.read).setdefault(
+                    r.component, ([], [], []))
+                names.append(r.variable)
+                cols.append(r.column)
+                tfs.append((r.scale, r.offset) if r.affine else None)
+        self.plain = [(np.asarray(c, np.intp), bus[k], np.asarray(i, np.intp)) for k, (c, i) in plain.items()]
+
+    @staticmethod
+    def _values(component: Component, names: list[str], tfs: list) -> list[float]:
+        values = component.get_values(names)
+        return [float(v) * tf[0] + tf[1] if tf else float(v)   # type: ignore[arg-type]
+                for v, tf in zip(values, tfs, strict=True)]
+
+    def read_once(self) -> dict[int, float]:
+        """Read the columns that cannot change (after initialization); column -> value."""
+        for comp, (names, cols, tfs) in self.once_sources.items():
+            self.once += list(zip(cols, self._values(self.components[comp], names, tfs), strict=True))
+        return dict(self.once)
+
+    def __call__(self, t: float) -> None:
+        row = self.observers.row()
         row[0] = t
-        for k, (cols, idx) in self.rec_bus.items():
-            row[cols] = self.bus[k][idx]
-        for col, bus, i, scale, offset in self.rec_inputs:
+        for cols, bus, idx in self.plain:
+            row[cols] = bus[idx]
+        for col, bus, i, scale, offset in self.affine:
             row[col] = bus[i] * scale + offset
-        for col, value in self.rec_static:
+        for col, value in self.once:
             row[col] = value
-        for comp, (names, cols) in self.rec_extra.items():
-            for col, value in zip(cols, self.components[comp].get_values(names)):
-                s, o = self.rec_tf.get(col, (1.0, 0.0))
-                row[col] = float(value) * s + o if col in self.rec_tf else float(value)
+        for comp, (names, columns, tfs) in self.read.items():
+            row[columns] = self._values(self.components[comp], names, tfs)
 
-    def _raise_nonfinite(self, step_done: int) -> None:
-        """The error for a NaN/inf output after ``step_done`` steps (the row is already recorded)."""
-        bad = self._nonfinite_output()
-        t = self.spec.experiment.start + step_done * self.spec.experiment.step
-        raise SimulationError(f"output {bad[0]} became {bad[1]} at t={t:.6g} s (step {step_done}); "
-                              "the run stopped there", component=bad[0].split(".")[0], time=t, step=step_done)
 
-    def _nonfinite_output(self) -> tuple[str, float] | None:
-        real = self.bus["real"][: self.n_component_real_outputs]
-        bad = np.flatnonzero(~np.isfinite(real))
-        if not bad.size:
-            return None
-        i = int(bad[0])
-        for comp, slots in self.out_slots.items():
-            for var, (kind, j) in slots.items():
-                if kind == "real" and j == i:
-                    return f"{comp}.{var}", float(real[i])
-        return f"bus[{i}]", float(real[i])
+class PythonLoop:
+    """The stepping loop in Python: any component, any signal kind; the reference for the C loop."""
+
+    def __init__(self, ex: "Execution") -> None:
+        self.ex = ex
+        plan = ex.plan
+        self.steppers = [_Stepper(i, cp, ex.components[cp.name], ex.bus) for i, cp in enumerate(plan.components)]
+        self.order = [self.steppers[i] for i in plan.order]
+        active = plan.bounds.active
+        self.bounded = ((active, plan.bounds.lower[active], plan.bounds.upper[active]) if active.size else None)
+
+    def out_of_bounds(self) -> bool:
+        assert self.bounded is not None
+        idx, lo, hi = self.bounded
+        x = self.ex.bus["real"].take(idx)
+        return bool((x < lo).any() or (x > hi).any())
+
+    def run(self, n_first: int, n_stop: int) -> None:   # noqa: C901 (the hot loop stays in one piece)
+        """Steps n_first .. n_stop - 1; a terminate request completes its step and returns."""
+        ex, plan = self.ex, self.ex.plan
+        t0, h, jacobi, multirate, order = plan.start, plan.step, plan.jacobi, plan.multirate, self.order
+        external, bus_real, record = ex.external, ex.bus["real"], ex.record
+        has_external = bool(external.sources)
+        real_out = bus_real[: plan.n_real_outputs]
+        record_every, rows = plan.record_every, ex.observers
+        paced = rows.progress_every is not None
+        progress_every = rows.progress_every or PROGRESS_EVERY
+        isfinite, clock, bounded = math.isfinite, _time.perf_counter, self.bounded is not None
+        done = n = n_first
+        try:
+            for n in range(n_first, n_stop):
+                t = t0 + n * h
+                if has_external:
+                    external.apply(n, bus_real)
+                due = [p for p in order if n % p.k == 0] if multirate else order
+                if jacobi:
+                    for p in due:
+                        p.gather()
+                        p.component.write_inputs()
+                    for p in due:
+                        p.component.do_step(t, p.k * h)
+                        p.component.read_outputs()
+                else:
+                    for p in due:
+                        p.gather()
+                        c = p.component
+                        c.write_inputs()
+                        c.do_step(t, p.k * h)
+                        c.read_outputs()
+                done = n + 1
+                if not isfinite(real_out @ real_out) or (bounded and self.out_of_bounds()):
+                    self.stop_if_implausible(done)   # any NaN/inf (overflow is re-checked there) or bound
+                if done % record_every == 0:
+                    external.apply(done, bus_real)
+                    record(t0 + done * h)
+                if done % progress_every == 0:
+                    ex.progress(done)
+                    if paced:
+                        rows.flush()
+                if rows.fill and clock() >= rows.deadline:
+                    rows.flush()
+        except TerminationRequested as req:
+            ex.steps_done = done
+            self.complete_step(n, self._index_of(req.component), req)
+            return
+        except BaseException:
+            ex.steps_done = done
+            raise
+        ex.steps_done = done
+
+    def stop_if_implausible(self, done: int) -> None:
+        """Record the step's row and raise if an output is NaN/inf or outside its bounds."""
+        exc = self.ex.output_failure(done)
+        if exc is not None:
+            self.ex.external.apply(done, self.ex.bus["real"])
+            self.ex.record(self.ex.plan.time(done))
+            raise exc
+
+    def _index_of(self, component: str) -> int:
+        for s in self.steppers:
+            if s.name == component:
+                return s.index
+        raise SimulationError(f"a terminate request names an unknown component {component!r}")
+
+    def complete_step(self, n: int, index: int, req: TerminationRequested) -> None:
+        """Finish step n after component ``index`` asked to terminate in it (see the module docstring)."""
+        ex, plan = self.ex, self.ex.plan
+        due = [self.steppers[i] for i in plan.due(n)]
+        pos = next(j for j, p in enumerate(due) if p.index == index)
+        t = plan.time(n)
+        due[pos].component.read_outputs()
+        for p in due[pos + 1:]:
+            if not plan.jacobi:
+                p.gather()
+                p.component.write_inputs()
+            try:
+                p.component.do_step(t, p.k * plan.step)
+            except TerminationRequested:
+                pass   # the first request is the one reported; this component completed its step too
+            p.component.read_outputs()
+        done = n + 1
+        ex.steps_done = done
+        self.stop_if_implausible(done)
+        ex.external.apply(done, ex.bus["real"])
+        ex.record(plan.time(done))
+        ex.terminated = req
+
+
+class Execution:
+    """One run of a resolved system, reported to ``observers`` (cosim.observers); ``run()`` -> RunOutcome."""
 
     INIT_MAX_PASSES = 100
 
-    def _propagate_initial_values(self, order: list[_Plan]) -> None:
+    def __init__(self, resolved: ResolvedSystem, observers: Sequence[Observer] = (), *,
+                 overrides: dict[str, object] | None = None) -> None:
+        self.resolved = resolved
+        self.spec = resolved.spec
+        self.observers = ObserverGroup(observers)
+        self.overrides = overrides or {}
+        self.components: dict[str, Component] = {}
+        self._plan: StepPlan | None = None
+        self.steps_done = 0
+        self.stepping: str | None = None          # "compiled" | "python", once stepping starts
+        self.init_passes: int | None = None
+        self.terminated: TerminationRequested | None = None
+        self._last_progress = -1
+        self.wall0 = 0.0
+
+    @property
+    def plan(self) -> StepPlan:
+        assert self._plan is not None, "the plan is built when the run starts"
+        return self._plan
+
+    # -- the run --------------------------------------------------------------------------------
+    def run(self) -> RunOutcome:
+        self.wall0 = _time.perf_counter()
+        try:
+            self._set_up()
+            self._initialize()
+            self._step()
+            self.observers.flush()
+        except BaseException as exc:
+            self._finish_failed(exc)
+            raise
+        finally:
+            for comp in self.components.values():
+                comp.terminate()
+        return self._finish_complete()
+
+    def _set_up(self) -> None:
+        from .isolation import create_component
+        exp = self.spec.experiment
+        for name, c in self.spec.components.items():
+            # CS or ME adapter, in-process or (isolate = true) in a child process; or a ready instance
+            self.components[name] = c.instance if c.instance is not None else \
+                create_component(name, self.resolved.infos[name], c)
+        for name in self.spec.components:
+            self.components[name].instantiate(exp.start, exp.start + exp.n_steps * exp.step)
+        self._plan = plan = build_plan(self.resolved, self.components)
+        self.bus = {k: np.zeros(plan.bus_size[k], BUS_DTYPE[k]) for k in KINDS}
+        for cp in plan.components:   # outputs are views on the bus, inputs per-component buffers
+            self.components[cp.name].bind({k: list(r.variables) for k, r in cp.inputs.items()},
+                                          {k: list(v) for k, v in cp.outputs.items()},
+                                          {k: self.bus[k][cp.output_slice(k)] for k in KINDS})
+        ext = plan.external
+        self.external = ExternalInputs(
+            [(CsvSource(f.table, list(f.columns)), np.asarray(f.bus_index)) for f in ext.csv],
+            [(c.value, c.bus_index) for c in ext.constants if c.kind == "real"], plan.start, plan.step)
+        for feed in ext.constants:
+            self.bus[feed.kind][feed.bus_index] = feed.value
+        self.record = _RowWriter(plan, self.bus, self.components, self.observers)
+        self.loop = PythonLoop(self)
+        self.observers.start(RunInfo(columns=plan.columns, integer_columns=plan.integer_columns,
+                                     start_time=plan.start, step=plan.step, n_steps=plan.n_steps,
+                                     record_every=plan.record_every, metadata=self._metadata()))
+
+    def _initialize(self) -> None:
+        """FMI 2 §4.2.4, FMI 3 §4.2.1 state machines; then the row at the start time."""
+        order = [s.component for s in self.loop.order]
+        for name in self.spec.components:
+            values = self.resolved.start_values.get(name, {})
+            if values:
+                self.components[name].set_start_values(values)
+        for name in self.spec.components:
+            self.components[name].enter_initialization()
+        self.external.apply(0, self.bus["real"])
+        self.external.apply_constants(self.bus["real"])
+        for comp in order:
+            comp.read_outputs()
+        self._propagate_initial_values()
+        for comp in order:
+            comp.exit_initialization()
+        for comp in order:
+            comp.read_outputs()
+        t0 = self.plan.start
+        bad = self._nonfinite_output()
+        if bad:
+            raise SimulationError(f"output {bad[0]} is {bad[1]} after initialization (t={t0:g} s); "
+                                  "check its parameters and start values", component=bad[0].split('.')[0],
+                                  time=t0, step=0)
+        exc = self.output_failure(0)
+        if exc is not None:
+            raise exc
+        self.once_values = self.record.read_once()
+        self.record(t0)
+
+    def _propagate_initial_values(self) -> None:
         """Set inputs / read outputs along the order until the bus stops changing.
 
         An acyclic chain settles after as many passes as it has components; an algebraic loop
         (direct feedthrough both ways) is iterated to its fixed point, so the result does not
         depend on how many components the system happens to have.
         """
+        order = self.loop.order
         previous = {k: v.copy() for k, v in self.bus.items()}
         for n_pass in range(1, self.INIT_MAX_PASSES + 1):
-            for plan in order:
-                self._gather(plan)
-                plan.component.write_inputs()
-                plan.component.read_outputs()
+            for p in order:
+                p.gather()
+                p.component.write_inputs()
+                p.component.read_outputs()
             if n_pass >= len(order) and all(np.array_equal(self.bus[k], previous[k], equal_nan=True)
                                             for k in self.bus):
                 self.init_passes = n_pass
@@ -332,147 +380,135 @@ class Execution:
             for k in self.bus:
                 previous[k][:] = self.bus[k]
         self.init_passes = self.INIT_MAX_PASSES
-        import logging
-        logging.getLogger("cosim").warning(
-            "initial values did not settle after %d passes (an algebraic loop that does not converge?); "
-            "starting from the last pass", self.INIT_MAX_PASSES)
+        log.warning("initial values did not settle after %d passes (an algebraic loop that does not converge?); "
+                    "starting from the last pass", self.INIT_MAX_PASSES)
 
-    # -- the run --------------------------------------------------------------------------------
-    def run(self) -> Result:
-        spec = self.spec
-        exp = spec.experiment
-        t0, h, n_steps = exp.start, exp.step, exp.n_steps
-        stop = t0 + n_steps * h
-        wall0 = _time.perf_counter()
-        step_done = 0
-        self.recorder = None
-        for old in (self.out_dir / f"{self.result_name}.json", self.out_dir / f"{self.result_name}.csv"):
-            old.unlink(missing_ok=True)   # a failure before the first row must not leave an old result behind
+    def _step(self) -> None:
+        plan = self.plan
+        self.progress(0)   # right before the first step (a pacer starts its schedule here)
+        kernel = KernelLoop.create(plan, self.components, self.bus["real"], self.external, self.once_values)
+        self.stepping = "compiled" if kernel is not None else "python"
+        if kernel is not None:
+            self._run_kernel(kernel)
+        else:
+            self.loop.run(0, plan.n_steps)
+        if self._last_progress != self.steps_done:
+            self.progress(self.steps_done)
+
+    def progress(self, done: int) -> None:
+        self._last_progress = done
+        self.observers.progress(done, self.plan.n_steps, _time.perf_counter() - self.wall0)
+
+    # -- the compiled loop ------------------------------------------------------------------------
+    def _run_kernel(self, kernel: KernelLoop) -> None:
+        """Chunks of steps in C: small enough that rows and progress reach observers in time."""
+        n_steps, rows = self.plan.n_steps, self.observers
+        paced = rows.progress_every
+        n, count = 0, paced or FIRST_CHUNK
+        while n < n_steps:
+            count = min(count, n_steps - n, KERNEL_CHUNK)
+            started = _time.perf_counter()
+            res = kernel.run(n, count)
+            if res.rows:
+                rows.extend(kernel.rows[: res.rows])
+            if res.what:
+                self._kernel_stopped(kernel, res)
+                return
+            n = self.steps_done = res.steps_done
+            self.progress(n)
+            if paced:
+                rows.flush()
+            else:
+                rows.flush_if_due()
+                took = _time.perf_counter() - started
+                count = max(1, min(KERNEL_CHUNK, 4 * count, int(count * CHUNK_S / took) if took > 0 else 4 * count))
+
+    def _kernel_stopped(self, kernel: KernelLoop, res) -> None:
+        """A chunk that ended early: an output check (row recorded), a failure, or a terminate request."""
+        if res.what in (FAIL_NONFINITE, FAIL_BOUNDS):
+            self.steps_done = res.steps_done
+            exc = self.output_failure(res.steps_done)
+            assert exc is not None
+            raise exc
+        self.steps_done = res.step
+        comp = kernel.component_of(res)
+        if res.what == FAIL_TERMINATE:   # FMI 3 terminateSimulation from doStep
+            t_end = self.plan.time(res.step) + self.plan.components[res.comp].step_multiple * self.plan.step
+            req = TerminationRequested(comp.name, t_end, _last_log_message(comp))
+        else:
+            try:
+                kernel.raise_failure(res)   # raises; a Discard may be an FMI 2 terminate request
+            except TerminationRequested as exc:
+                req = exc
+        self.loop.complete_step(res.step, res.comp, req)
+
+    # -- output checks ----------------------------------------------------------------------------
+    def _nonfinite_output(self) -> tuple[str, float] | None:
+        real = self.bus["real"][: self.plan.n_real_outputs]
+        bad = np.flatnonzero(~np.isfinite(real))
+        if not bad.size:
+            return None
+        i = int(bad[0])
+        return self.plan.output_name(i), float(real[i])
+
+    def output_failure(self, done: int) -> SimulationError | None:
+        """The error for a NaN/inf output or one outside its bounds after ``done`` steps, or None."""
+        t = self.plan.time(done)
+        bad = self._nonfinite_output()
+        if bad is not None:
+            return SimulationError(f"output {bad[0]} became {bad[1]} at t={t:.6g} s (step {done}); "
+                                   "the run stopped there", component=bad[0].split(".")[0], time=t, step=done)
+        found = self.plan.bounds.violation(self.bus["real"][: self.plan.n_real_outputs])
+        if found is None:
+            return None
+        index, message = found
+        when = f"at t={t:.6g} s (step {done})" if done else f"after initialization (t={t:g} s)"
+        return SimulationError(f"{message} {when}; the run stopped there",
+                               component=self.plan.output_name(index).split(".")[0], time=t, step=done)
+
+    # -- the end --------------------------------------------------------------------------------
+    def _extra(self) -> dict:
+        extra: dict = {"stepping": self.stepping} if self.stepping else {}
+        if self.init_passes is not None:
+            extra["init_passes"] = self.init_passes
         try:
-            self._create_components()
-            for name in spec.components:
-                self.components[name].instantiate(t0, stop)
-            self._layout()
-            self._recording_plan()
-            csv_path = self.out_dir / f"{self.result_name}.csv"
-            self.recorder = CsvRecorder(csv_path, self.columns, self.integer_columns)
-            self.recorder.start(self._metadata())
-            order = [self.plans[n] for n in self.resolved.order]
+            extra.update(self.observers.summary())
+        except Exception as exc:   # statistics must not hide how the run ended
+            log.error("observer summary failed: %s", exc)
+        return extra
 
-            # ---- initialization (FMI 2 §4.2.4, FMI 3 §4.2.1 state machines) ----
-            for name in spec.components:
-                values = self.resolved.start_values.get(name, {})
-                if values:
-                    self.components[name].set_start_values(values)
-            for name in spec.components:
-                self.components[name].enter_initialization()
-            self.external.apply(0, self.bus["real"])
-            self.external.apply_constants(self.bus["real"])
-            for plan in order:
-                plan.component.read_outputs()
-            self._propagate_initial_values(order)
-            for plan in order:
-                plan.component.exit_initialization()
-            for plan in order:
-                plan.component.read_outputs()
-            bad = self._nonfinite_output()
-            if bad:
-                raise SimulationError(f"output {bad[0]} is {bad[1]} after initialization (t={t0:g} s); "
-                                      "check its parameters and start values", component=bad[0].split('.')[0],
-                                      time=t0, step=0)
-            for comp, (names, cols) in self.rec_static_names.items():
-                for col, v in zip(cols, self.components[comp].get_values(names)):
-                    s, o = self.rec_tf.get(col, (1.0, 0.0))
-                    self.rec_static.append((col, float(v) * s + o if col in self.rec_tf else float(v)))
-            self._record(t0)
+    def _finish_failed(self, exc: BaseException) -> None:
+        n_steps = self.spec.experiment.n_steps
+        if isinstance(exc, SimulationError) and exc.step is None:
+            exc.step = self.steps_done + 1
+            exc.args = (f"{exc.args[0]} (step {self.steps_done + 1} of {n_steps})",)
+        error = (str(exc) or type(exc).__name__) if isinstance(exc, (SimulationError, KeyboardInterrupt)) \
+            else f"{type(exc).__name__}: {exc}"
+        try:
+            self.observers.flush()   # the rows up to the failure (the failing step's included) are kept
+        except Exception as secondary:
+            log.error("delivering the last rows failed too: %s", secondary)
+        exp = self.spec.experiment
+        outcome = RunOutcome(complete=False, steps_done=self.steps_done,
+                             last_time=exp.start + self.steps_done * exp.step,
+                             wall_time_s=_time.perf_counter() - self.wall0, error=error, extra=self._extra())
+        try:
+            self.observers.finish(outcome)
+        except Exception as secondary:   # the run's own error is the one to report
+            log.error("finishing the observers after a failure failed too: %s", secondary)
+        path = self.observers.result_path
+        if isinstance(exc, SimulationError) and path:
+            exc.result_path = path
+            exc.args = (f"{exc.args[0]}; results so far kept in {path} (marked incomplete)",)
 
-            # ---- stepping ----
-            jacobi = exp.algorithm == "jacobi"
-            multirate = any(p.k != 1 for p in order)
-            gather = self._gather
-            external = self.external
-            bus_real = self.bus["real"]
-            real_out = bus_real[: self.n_component_real_outputs]
-            record_every = self.record_every
-            progress = self.progress
-            isfinite = math.isfinite
-            has_external = bool(external.sources)
-            kernel = KernelLoop.create(self) if n_steps else None
-            self.used_kernel = kernel is not None
-            n = 0
-            while kernel is not None and n < n_steps:   # the compiled loop, in chunks of steps
-                count = min(KERNEL_CHUNK, n_steps - n)
-                res = kernel.run(n, count)
-                if res.rows:
-                    self.recorder.extend(kernel.rows[: res.rows])
-                if res.what == FAIL_NONFINITE:
-                    step_done = res.steps_done
-                    self._raise_nonfinite(step_done)
-                if res.what:
-                    step_done = res.step
-                    kernel.raise_failure(res)
-                step_done = res.steps_done
-                n += count
-                if progress is not None:
-                    progress(step_done, n_steps, _time.perf_counter() - wall0)
-            for n in range(n_steps if kernel is None else 0):
-                t = t0 + n * h
-                if has_external:
-                    external.apply(n, bus_real)
-                due = [p for p in order if n % p.k == 0] if multirate else order
-                if jacobi:
-                    for p in due:
-                        gather(p)
-                        p.component.write_inputs()
-                    for p in due:
-                        p.component.do_step(t, p.k * h)
-                        p.component.read_outputs()
-                else:
-                    for p in due:
-                        gather(p)
-                        c = p.component
-                        c.write_inputs()
-                        c.do_step(t, p.k * h)
-                        c.read_outputs()
-                step_done = n + 1
-                if not isfinite(real_out @ real_out):   # any NaN/inf (overflow is re-checked below)
-                    if self._nonfinite_output():
-                        external.apply(step_done, bus_real)
-                        self._record(t0 + step_done * h)
-                        self._raise_nonfinite(step_done)
-                if step_done % record_every == 0:
-                    external.apply(step_done, bus_real)
-                    self._record(t0 + step_done * h)
-                if progress is not None and (step_done & 1023) == 0:
-                    progress(step_done, n_steps, _time.perf_counter() - wall0)
-        except (SimulationError, KeyboardInterrupt) as exc:
-            wall = _time.perf_counter() - wall0
-            if isinstance(exc, SimulationError) and exc.step is None:
-                exc.step = step_done + 1
-                exc.args = (f"{exc.args[0]} (step {step_done + 1} of {n_steps})",)
-            if self.recorder is not None:
-                self.recorder.finish(complete=False, error=str(exc) or type(exc).__name__,
-                                     steps_done=step_done, last_time=t0 + step_done * h, wall_time_s=wall,
-                                     stepping="compiled" if getattr(self, "used_kernel", False) else "python")
-                if isinstance(exc, SimulationError):
-                    exc.result_path = str(self.recorder.csv_path)
-                    exc.args = (f"{exc.args[0]}; results so far kept in {exc.result_path} (marked incomplete)",)
-            raise
-        except BaseException as exc:
-            if self.recorder is not None:
-                self.recorder.finish(complete=False, error=f"{type(exc).__name__}: {exc}", steps_done=step_done,
-                                     last_time=t0 + step_done * h, wall_time_s=_time.perf_counter() - wall0)
-            raise
-        finally:
-            for comp in self.components.values():
-                comp.terminate()
-        wall = _time.perf_counter() - wall0
-        if progress is not None:
-            progress(n_steps, n_steps, wall)
-        meta = self.recorder.finish(complete=True, steps_done=n_steps, last_time=stop, wall_time_s=wall,
-                                    init_passes=getattr(self, "init_passes", None),
-                                    stepping="compiled" if getattr(self, "used_kernel", False) else "python")
-        return Result(self.recorder.csv_path, meta)
+    def _finish_complete(self) -> RunOutcome:
+        req = self.terminated
+        terminated = None if req is None else {"component": req.component, "time": req.time, "reason": req.reason}
+        outcome = RunOutcome(complete=True, steps_done=self.steps_done, last_time=self.plan.time(self.steps_done),
+                             wall_time_s=_time.perf_counter() - self.wall0, terminated=terminated,
+                             extra=self._extra())
+        self.observers.finish(outcome)
+        return outcome
 
     def _metadata(self) -> dict:
         spec = self.spec
@@ -489,7 +525,7 @@ class Execution:
             "system": str(spec.path) if spec.path else None,
             "start_time": exp.start, "stop_time": exp.stop, "step": exp.step, "n_steps": exp.n_steps,
             "algorithm": exp.algorithm, "order": self.resolved.order,
-            "record_every": self.record_every,
+            "record_every": self.plan.record_every,
             "components": comps,
             "connections": [{"from": c.source, "to": c.target, "scale": c.scale, "offset": c.offset}
                             for c in spec.connections],
@@ -498,3 +534,9 @@ class Execution:
             "inputs": [{"file": str(t.file) if t.file else None, "map": t.mapping, "interpolation": t.interpolation,
                         "constant": t.constant, "to": t.target} for t in spec.inputs],
         }
+
+
+def _last_log_message(component: Component) -> str:
+    """The FMU's last log message (the only reason FMI 3 terminateSimulation carries), or ''."""
+    messages = getattr(component, "messages", None)
+    return str(messages[-1]) if messages else ""

@@ -141,3 +141,44 @@ def read_result_csv(path: Path | str) -> pd.DataFrame:
     else:
         df = pd.read_csv(path, float_precision="round_trip")
     return df.set_index("time")
+
+
+class CsvResultObserver:
+    """The observer side of :class:`CsvRecorder` (cosim.observers protocol): CSV + sidecar in ``csv_path``.
+
+    Deletes an old result at construction, so a run that fails before its first row leaves none.
+    Every block of rows is written and flushed when it arrives (the master delivers at least every
+    half second). After ``finish``, ``result`` is the run's :class:`Result`.
+    """
+
+    def __init__(self, csv_path: Path | str) -> None:
+        self.csv_path = Path(csv_path)
+        self.result_path: Path | None = None
+        self.recorder: CsvRecorder | None = None
+        self.result: Result | None = None
+        for old in (self.csv_path.with_suffix(".json"), self.csv_path):
+            old.unlink(missing_ok=True)
+
+    def start(self, info) -> None:
+        self.recorder = CsvRecorder(self.csv_path, list(info.columns[1:]), {i - 1 for i in info.integer_columns})
+        self.recorder.start(info.metadata)
+        self.result_path = self.csv_path
+
+    def rows(self, block: np.ndarray) -> None:
+        assert self.recorder is not None
+        self.recorder.extend(block)
+        self.recorder.flush()
+
+    def progress(self, steps_done: int, n_steps: int, elapsed_s: float) -> None:
+        pass
+
+    def finish(self, outcome) -> None:
+        assert self.recorder is not None
+        extra = {"steps_done": outcome.steps_done, "last_time": outcome.last_time,
+                 "wall_time_s": outcome.wall_time_s}
+        if outcome.error is not None:
+            extra["error"] = outcome.error
+        if outcome.terminated is not None:
+            extra["terminated"] = outcome.terminated
+        meta = self.recorder.finish(complete=outcome.complete, **extra, **outcome.extra)
+        self.result = Result(self.csv_path, meta)

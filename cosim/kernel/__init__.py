@@ -1,11 +1,12 @@
 """The compiled stepping loop: the master's fixed-step loop in C for systems of CS FMUs.
 
-``Execution`` uses it when every component is an in-process FMI 2 / FMI 3 co-simulation FMU
-exchanging real values only, and every recorded column comes from the bus; otherwise (Model
-Exchange, isolation, Python components, integer/boolean signals) the Python loop runs. Both do
-the same operations in the same order and give bit-identical results (tested). Python still owns
-initialization, CSV formatting, progress and error messages; the kernel runs chunks of steps.
-Set ``COSIM_KERNEL=0`` to force the Python loop.
+``KernelLoop.create(plan, components, external)`` binds it when every component offers
+``Component.native_stepping()`` (in-process FMI 2 / FMI 3 co-simulation FMUs), every exchanged
+signal is real and every recorded column comes from the real bus or is read once; otherwise (Model
+Exchange, isolation, Python components, integer/boolean signals) the Python loop runs. Everything
+the C loop does comes from the :class:`cosim.plan.StepPlan` and from ``native_stepping()``; it
+reports FMI failures through the component's public ``raise_status``. Both loops give
+bit-identical results (tested). Set ``COSIM_KERNEL=0`` to force the Python loop.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import logging
 import os
 from ctypes import POINTER, Structure, c_double, c_int, c_long, c_void_p
 from pathlib import Path
+from typing import Mapping
 
 import numpy as np
 
@@ -22,9 +24,12 @@ from ..errors import CosimError
 
 SOURCE = Path(__file__).with_name("kernel.c")
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
-CHUNK = 4096
+CHUNK = 4096   # the most steps per call (bounds the row buffer)
 
-FAIL_SET, FAIL_STEP, FAIL_GET, FAIL_TERMINATE, FAIL_NONFINITE = 1, 2, 3, 4, 5
+FAIL_SET, FAIL_STEP, FAIL_GET, FAIL_TERMINATE, FAIL_NONFINITE, FAIL_BOUNDS = 1, 2, 3, 4, 5, 6
+#: the FMI function each failure code stands for, by FMI major version
+FUNCTIONS = {FAIL_SET: {2: "fmi2SetReal", 3: "fmi3SetFloat64"}, FAIL_STEP: {2: "fmi2DoStep", 3: "fmi3DoStep"},
+             FAIL_GET: {2: "fmi2GetReal", 3: "fmi3GetFloat64"}}
 
 log = logging.getLogger("cosim.kernel")
 
@@ -37,6 +42,15 @@ class KComp(Structure):
                 ("n_out", c_long), ("out_vr", c_void_p), ("out_buf", c_void_p)]
 
 
+class KPlan(Structure):
+    _fields_ = [("comps", c_void_p), ("order", c_void_p), ("n_order", c_long), ("jacobi", c_int),
+                ("bus", c_void_p), ("n_check", c_long), ("t0", c_double), ("h", c_double),
+                ("n_ext", c_long), ("ext_idx", c_void_p),
+                ("record_every", c_long), ("n_cols", c_long), ("rec_src", c_void_p), ("rec_scale", c_void_p),
+                ("rec_offset", c_void_p), ("rec_affine", c_void_p),
+                ("n_bounded", c_long), ("bound_idx", c_void_p), ("bound_lo", c_void_p), ("bound_hi", c_void_p)]
+
+
 class KResult(Structure):
     _fields_ = [("what", c_int), ("comp", c_int), ("status", c_int), ("step", c_long),
                 ("steps_done", c_long), ("rows", c_long)]
@@ -47,7 +61,7 @@ _LOAD_FAILED = False
 
 
 def library():
-    """The compiled kernel, or None when disabled or no compiler is available."""
+    """The compiled kernel, or None when disabled (COSIM_KERNEL=0) or it cannot be built (a warning)."""
     global _LIB, _LOAD_FAILED
     if os.environ.get("COSIM_KERNEL", "1") == "0" or _LOAD_FAILED:
         return None
@@ -58,154 +72,145 @@ def library():
             lib = ctypes.CDLL(str(path))
         except (CosimError, OSError) as exc:
             _LOAD_FAILED = True
-            log.info("compiled stepping loop unavailable (%s); using the Python loop", exc)
+            log.warning("the compiled stepping loop is unavailable: %s; falling back to the Python loop, "
+                        "~100x slower", exc)
             return None
         fn = lib.cosim_kernel_run
         fn.restype = c_int
-        fn.argtypes = [POINTER(KComp), c_void_p, c_long, c_int, c_void_p, c_long, c_double, c_double, c_long,
-                       c_long, c_long, c_void_p, c_void_p, c_long, c_long, c_void_p, c_void_p, c_void_p,
-                       c_void_p, c_void_p, POINTER(KResult)]
+        fn.argtypes = [POINTER(KPlan), c_long, c_long, c_void_p, c_void_p, POINTER(KResult)]
         _LIB = lib
     return _LIB
 
 
-def _addr(fn) -> int:
-    return ctypes.cast(fn, c_void_p).value
+def _array(values, dtype) -> np.ndarray:
+    """A C-contiguous array with at least one element (C gets a valid pointer even when empty)."""
+    a = np.ascontiguousarray(values, dtype)
+    return a if a.size else np.zeros(1, dtype)
+
+
+def eligible(plan, components: Mapping) -> bool:
+    """Whether the compiled loop can run this plan (see the module docstring)."""
+    if plan.n_steps == 0:
+        return False
+    for cp in plan.components:
+        if any(cp.outputs[k] for k in ("int", "bool")) or set(cp.inputs) - {"real"}:
+            return False
+        if components[cp.name].native_stepping() is None:
+            return False
+    return all(r.source == "once" or (r.source == "bus" and r.kind == "real") for r in plan.record)
 
 
 class KernelLoop:
-    """The C loop bound to one Execution's components, bus and recording plan."""
+    """The C loop bound to one run: the plan's arrays, the components' entry points, the real bus."""
 
     @classmethod
-    def create(cls, execution) -> "KernelLoop | None":
-        from ..components import Fmi2Component, Fmi3Component
-        ex = execution
-        if any(type(c) not in (Fmi2Component, Fmi3Component) for c in ex.components.values()):
-            return None
-        for c in ex.components.values():
-            if any(c.in_vars[k] or c.out_vars[k] for k in ("int", "bool")):
-                return None
-        if ex.rec_extra or set(ex.rec_bus) - {"real"}:
-            return None
-        if any(bus is not ex.bus["real"] for _, bus, _, _, _ in ex.rec_inputs):
+    def create(cls, plan, components: Mapping, bus: np.ndarray, external,
+               once_values: Mapping[int, float]) -> "KernelLoop | None":
+        """The loop, or None if the plan needs the Python loop or no kernel is available."""
+        if not eligible(plan, components):
             return None
         lib = library()
         if lib is None:
             return None
-        return cls(ex, lib)
+        return cls(plan, components, bus, external, once_values, lib)
 
-    def __init__(self, ex, lib) -> None:
-        self.ex = ex
+    def __init__(self, plan, components: Mapping, bus: np.ndarray, external, once_values: Mapping[int, float],
+                 lib) -> None:
+        self.plan = plan
         self.lib = lib
-        self.names = list(ex.components)
-        self.keep: list = []   # arrays the C structs point into
-        comps = (KComp * len(self.names))()
-        for i, name in enumerate(self.names):
-            comp = ex.components[name]
-            plan = ex.plans[name]
-            kc = comps[i]
-            kc.fmi = comp.fmi_major
-            kc.k = plan.k
-            kc.instance = comp.instance
-            fn = comp._fn
-            if comp.fmi_major == 2:
-                kc.set_real, kc.get_real, kc.do_step = (_addr(fn["fmi2SetReal"]), _addr(fn["fmi2GetReal"]),
-                                                        _addr(fn["fmi2DoStep"]))
-            else:
-                kc.set_real, kc.get_real, kc.do_step = (_addr(fn["fmi3SetFloat64"]), _addr(fn["fmi3GetFloat64"]),
-                                                        _addr(fn["fmi3DoStep"]))
-            src, scale, offset, affine = self._inputs_of(plan, comp)
-            kc.n_in = len(comp.in_vars["real"])
-            in_vr = np.array([v.value_reference for v in comp.in_vars["real"]] or [0], np.uint32)
-            out_vr = np.array([v.value_reference for v in comp.out_vars["real"]] or [0], np.uint32)
-            self.keep += [in_vr, out_vr, src, scale, offset]
-            kc.in_vr, kc.in_buf = in_vr.ctypes.data, comp.in_buf["real"].ctypes.data
-            kc.in_src, kc.in_scale, kc.in_offset, kc.in_affine = (src.ctypes.data, scale.ctypes.data,
-                                                                  offset.ctypes.data, int(affine))
-            kc.n_out = len(comp.out_vars["real"])
-            kc.out_vr, kc.out_buf = out_vr.ctypes.data, comp.out_buf["real"].ctypes.data
+        self.components = [components[cp.name] for cp in plan.components]
+        self.bus = bus
+        self.external = external
+        self.keep: list = [bus]   # every array the C structs point into
+        comps = (KComp * len(plan.components))()
+        for kc, cp, comp in zip(comps, plan.components, self.components, strict=True):
+            self._bind_component(kc, cp, comp.native_stepping())
         self.comps = comps
-        self.order = np.array([self.names.index(n) for n in ex.resolved.order], np.int32)
-        # recording plan: column j+1 of a row is bus[src[j]] (times scale, plus offset where affine)
-        n_cols = len(ex.columns)
-        rec_src = np.zeros(max(1, n_cols), np.int64)
-        rec_scale = np.ones(max(1, n_cols))
-        rec_offset = np.zeros(max(1, n_cols))
-        rec_affine = np.zeros(max(1, n_cols), np.int32)
-        if "real" in ex.rec_bus:
-            cols, idx = ex.rec_bus["real"]
-            rec_src[cols - 1] = idx
-        for col, _bus, i, s, o in ex.rec_inputs:
-            rec_src[col - 1], rec_scale[col - 1], rec_offset[col - 1], rec_affine[col - 1] = i, s, o, 1
-        for col, value in ex.rec_static:   # constant columns: offset holds the value, flag 2
-            rec_offset[col - 1], rec_affine[col - 1] = value, 2
-        self.rec = (rec_src, rec_scale, rec_offset, rec_affine)
-        self.n_cols = n_cols
-        ext = ex.external
-        self.ext_idx = (np.concatenate([idx for _, idx in ext.sources]).astype(np.int64)
-                        if ext.sources else np.zeros(1, np.int64))
-        self.n_ext = int(sum(len(idx) for _, idx in ext.sources))
-        self.rows = np.empty((CHUNK // ex.record_every + 2, n_cols + 1))
+        self.kplan = self._kplan(once_values)
+        self.rows = np.empty((CHUNK // plan.record_every + 2, len(plan.columns)))
         self.result = KResult()
 
-    @staticmethod
-    def _inputs_of(plan, comp):
-        n = len(comp.in_vars["real"])
-        src = np.zeros(max(1, n), np.int64)
-        scale = np.ones(max(1, n))
-        offset = np.zeros(max(1, n))
-        affine = False
-        for bus, buf, pairs, scales, offsets in plan.small:
-            for j, i in pairs:
-                src[j] = i
-            if scales is not None:
-                scale[:n], offset[:n], affine = scales, offsets, True
-        for bus, idx, buf, sc, of in plan.gathers:
-            src[:n] = idx
-            if sc is not None:
-                scale[:n], offset[:n], affine = sc, of, True
-        return src, scale, offset, affine
+    def _ptr(self, values, dtype) -> int:
+        a = _array(values, dtype)
+        self.keep.append(a)
+        return a.ctypes.data
+
+    def _bind_component(self, kc: KComp, cp, native) -> None:
+        kc.fmi, kc.k, kc.instance = native.fmi_major, cp.step_multiple, native.instance
+        kc.set_real, kc.get_real, kc.do_step = native.set_real, native.get_real, native.do_step
+        route = cp.inputs.get("real")
+        if route is not None:
+            kc.n_in = len(route.variables)
+            kc.in_vr = self._ptr([v.value_reference for v in route.variables], np.uint32)
+            kc.in_buf = self._ptr(np.zeros(kc.n_in), np.float64)   # the kernel's own input buffer
+            kc.in_src = self._ptr(route.sources, np.int64)
+            kc.in_scale, kc.in_offset = self._ptr(route.scales, np.float64), self._ptr(route.offsets, np.float64)
+            kc.in_affine = int(route.affine)
+        outs = cp.outputs["real"]
+        kc.n_out = len(outs)
+        kc.out_vr = self._ptr([v.value_reference for v in outs], np.uint32)
+        kc.out_buf = self.bus[cp.output_slice("real")].ctypes.data if outs else self._ptr([0.0], np.float64)
+
+    def _kplan(self, once_values: Mapping[int, float]) -> KPlan:
+        plan = self.plan
+        n_cols = len(plan.record)
+        src, scale, offset = np.zeros(n_cols, np.int64), np.ones(n_cols), np.zeros(n_cols)
+        affine = np.zeros(n_cols, np.int32)
+        for j, r in enumerate(plan.record):
+            if r.source == "once":   # constant columns: offset holds the value, flag 2
+                offset[j], affine[j] = once_values[r.column], 2
+            else:
+                src[j], scale[j], offset[j], affine[j] = r.index, r.scale, r.offset, int(r.affine)
+        active = plan.bounds.active
+        kp = KPlan()
+        kp.comps, kp.order, kp.n_order = ctypes.addressof(self.comps), self._ptr(plan.order, np.int32), len(plan.order)
+        kp.jacobi, kp.bus, kp.n_check = int(plan.jacobi), self.bus.ctypes.data, plan.n_real_outputs
+        kp.t0, kp.h = plan.start, plan.step
+        ext_idx = [i for feed in plan.external.csv for i in feed.bus_index]
+        kp.n_ext, kp.ext_idx = len(ext_idx), self._ptr(ext_idx, np.int64)
+        kp.record_every, kp.n_cols = plan.record_every, n_cols
+        kp.rec_src, kp.rec_scale = self._ptr(src, np.int64), self._ptr(scale, np.float64)
+        kp.rec_offset, kp.rec_affine = self._ptr(offset, np.float64), self._ptr(affine, np.int32)
+        kp.n_bounded, kp.bound_idx = len(active), self._ptr(active, np.int64)
+        kp.bound_lo = self._ptr(plan.bounds.lower[active], np.float64)
+        kp.bound_hi = self._ptr(plan.bounds.upper[active], np.float64)
+        return kp
 
     def external_rows(self, n_first: int, count: int) -> np.ndarray:
         """Input values at steps n_first .. n_first + count (count + 1 rows), as the Python loop has them."""
-        ext = self.ex.external
+        ext = self.external
         if not ext.sources:
             return np.zeros((1, 1))
         times = ext.t0 + ext.h * np.arange(n_first, n_first + count + 1, dtype=float)
         return np.ascontiguousarray(np.hstack([src.sample(times) for src, _ in ext.sources]))
 
     def run(self, n_first: int, count: int) -> KResult:
-        ex = self.ex
-        exp = ex.spec.experiment
+        """Steps n_first .. n_first + count - 1 (count <= CHUNK); rows recorded land in ``self.rows``."""
         ext_values = self.external_rows(n_first, count)
-        rec_src, rec_scale, rec_offset, rec_affine = self.rec
-        self.lib.cosim_kernel_run(
-            self.comps, self.order.ctypes.data, len(self.order), int(exp.algorithm == "jacobi"),
-            ex.bus["real"].ctypes.data, ex.n_component_real_outputs, exp.start, exp.step, n_first, count,
-            self.n_ext, self.ext_idx.ctypes.data, ext_values.ctypes.data, ex.record_every, self.n_cols,
-            rec_src.ctypes.data, rec_scale.ctypes.data, rec_offset.ctypes.data, rec_affine.ctypes.data,
-            self.rows.ctypes.data, ctypes.byref(self.result))
+        self.lib.cosim_kernel_run(ctypes.byref(self.kplan), n_first, count, ext_values.ctypes.data,
+                                  self.rows.ctypes.data, ctypes.byref(self.result))
         return self.result
 
+    def component_of(self, res: KResult):
+        return self.components[res.comp]
+
     def raise_failure(self, res: KResult) -> None:
-        """Turn a failed chunk into the same SimulationError the Python loop raises."""
-        ex = self.ex
-        exp = ex.spec.experiment
-        if res.what == FAIL_NONFINITE:
-            return   # the caller reports it from the bus, as the Python loop does
-        comp = ex.components[self.names[res.comp]]
-        t = exp.start + res.step * exp.step
+        """Have the failing component raise what the status of its FMI call means (as in the Python loop).
+
+        For a Discard from doStep that is a TerminationRequested if the FMU asked to end the
+        simulation (the adapter knows); FAIL_TERMINATE and the output checks are the caller's.
+        """
+        plan = self.plan
+        comp = self.components[res.comp]
+        cp = plan.components[res.comp]
+        t = plan.time(res.step)
+        h = cp.step_multiple * plan.step
         comp.sim_time = t
-        h = ex.plans[self.names[res.comp]].k * exp.step
-        v2 = comp.fmi_major == 2
-        if res.what == FAIL_SET:
-            comp._check(res.status, "fmi2SetReal" if v2 else "fmi3SetFloat64",
-                        f" ({', '.join(v.name for v in comp.in_vars['real'])})")
-        elif res.what == FAIL_STEP:
-            comp._check(res.status, "fmi2DoStep" if v2 else "fmi3DoStep", f"(t={t:.6g}, h={h:.6g})")
-        elif res.what == FAIL_GET:
-            comp._check(res.status, "fmi2GetReal" if v2 else "fmi3GetFloat64")
-        elif res.what == FAIL_TERMINATE:
-            raise comp.fail(f"component {comp.name!r} asked to terminate the simulation at t={t + h:.6g} s"
-                            f"{comp._last_message()}")
-        raise comp.fail(f"component {comp.name!r}: the compiled stepping loop failed (code {res.what})")
+        fmi = comp.native_stepping().fmi_major
+        detail = {FAIL_SET: " (" + ", ".join(v.name for v in cp.inputs["real"].variables) + ")"
+                  if "real" in cp.inputs else "",
+                  FAIL_STEP: f"(t={t:.6g}, h={h:.6g})", FAIL_GET: ""}.get(res.what, "")
+        if res.what in FUNCTIONS:
+            comp.raise_status(res.status, FUNCTIONS[res.what][fmi], detail)
+        raise comp.fail(f"component {comp.name!r}: the compiled stepping loop failed (code {res.what}, "
+                        f"status {res.status})")
