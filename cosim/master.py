@@ -59,7 +59,7 @@ from .system import ResolvedSystem
 ProgressCallback = Callable[[int, int, float], None]
 SMALL_GATHER = 8          # up to this many inputs of a kind: element copies beat one np.take call
 PROGRESS_EVERY = 1024     # Python loop: observers' progress every this many steps (unless one asks otherwise)
-FIRST_CHUNK = 256         # compiled loop: steps in the first chunk; later chunks aim at CHUNK_S of wall time
+FIRST_CHUNK = 1           # compiled loop: steps in the first chunk; later ones (x4 at most) aim at CHUNK_S
 CHUNK_S = 0.05
 
 log = logging.getLogger("cosim")

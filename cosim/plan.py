@@ -136,7 +136,10 @@ class BoundInfo:
 
     def message(self, fmu_value: float) -> str:
         value = self.scale * fmu_value + self.offset
-        return f"implausible: {self.name} = {value:.6g} {self.side} its limit {self.limit:.6g} ({self.source})"
+        shown, limit = f"{value:.6g}", f"{self.limit:.6g}"
+        if shown == limit:   # just past the limit: show every digit rather than "1 above its limit 1"
+            shown = repr(value)
+        return f"implausible: {self.name} = {shown} {self.side} its limit {limit} ({self.source})"
 
 
 @dataclass(frozen=True)

@@ -51,3 +51,21 @@ def cosim_cli(*args: str, cwd: Path | None = None, timeout: float = 120) -> subp
 @pytest.fixture()
 def cli():
     return cosim_cli
+
+
+@pytest.fixture(scope="session")
+def probe_fmus(tmp_path_factory) -> dict[int, Path]:
+    """tests/fmus/cs_probe.c as FMI 2 and FMI 3 co-simulation FMUs (both stepping loops can run it)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("cs_build", TEST_FMUS / "cs_build.py")
+    cs_build = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cs_build)
+    dest = tmp_path_factory.mktemp("probe")
+    return {v: cs_build.build_probe(dest, v) for v in (2, 3)}
+
+
+@pytest.fixture(params=["compiled", "python"])
+def loop(request, monkeypatch) -> str:
+    """Run the test under each stepping loop (COSIM_KERNEL=1 / 0); the sidecar must say which ran."""
+    monkeypatch.setenv("COSIM_KERNEL", "1" if request.param == "compiled" else "0")
+    return request.param

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 import math
 
 import numpy as np
@@ -92,7 +93,7 @@ def test_multirate_component_steps_every_k_base_steps_and_holds(tmp_path):
 def test_recording_interval_decimates(tmp_path):
     c = clock()
     system = System.from_components([c], [], stop=1.0, step=0.01)
-    system.spec.outputs.interval = 0.1
+    system.spec = replace(system.spec, outputs=replace(system.spec.outputs, interval=0.1))   # specs are frozen
     df = system.run(out=tmp_path).df
     assert np.allclose(df.index.to_numpy(), np.arange(11) * 0.1)
     assert np.allclose(df["clock.y"].to_numpy(), df.index.to_numpy())
@@ -171,3 +172,127 @@ def test_progress_bar_appears_only_on_long_runs():
     for done in range(0, 1001, 50):
         bar(done, 1000, elapsed=1.0)
     assert plain.getvalue().count("\n") == 11
+
+
+# ---------------------------------------------------------------------------------------------
+# The same rules on real FMUs, under both stepping loops (tests/fmus/cs_probe.c, FMI 2 and FMI 3):
+# Python components only run in the Python loop, these run in both, and must give the same bytes.
+# ---------------------------------------------------------------------------------------------
+
+def probe_system(tmp_path, fmu, components, connections=(), *, stop=1.0, step=0.1, outputs=None, **experiment):
+    """A system file of cs_probe instances: components = {name: {parameter: value, "step_multiple": k}}."""
+    lines = ["[experiment]", f"stop = {stop!r}", f"step = {step!r}"]
+    lines += [f"{k} = {json.dumps(v)}" for k, v in experiment.items()]
+    for name, params in components.items():
+        params = dict(params)
+        k = params.pop("step_multiple", 1)
+        lines += [f"[components.{name}]", f'fmu = "{fmu}"', f"step_multiple = {k}"]
+        if params:
+            lines.append("parameters = { " + ", ".join(f"{p} = {v!r}" for p, v in params.items()) + " }")
+    for conn in connections:
+        src, dst, *affine = conn
+        lines += ["[[connections]]", f'from = "{src}"', f'to = "{dst}"']
+        if affine:
+            lines += [f"scale = {affine[0]!r}", f"offset = {affine[1]!r}"]
+    if outputs is not None:
+        lines += ["[outputs]", f"variables = {json.dumps(outputs[0])}"]
+        if len(outputs) > 1:
+            lines.append(f"interval = {outputs[1]!r}")
+    path = tmp_path / "probe.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def run_probe(loop, tmp_path, *args, **kw):
+    from cosim import load_system
+    res = load_system(probe_system(tmp_path, *args, **kw)).run(out=tmp_path / "out")
+    assert res.meta["stepping"] == loop
+    return res
+
+
+@pytest.fixture(params=[2, 3], ids=["fmi2", "fmi3"])
+def probe(request, probe_fmus):
+    return probe_fmus[request.param]
+
+
+def test_fmus_time_is_counted_in_integer_steps(loop, probe, tmp_path):
+    df = run_probe(loop, tmp_path, probe, {"a": {}}, stop=1.0, step=0.1).df
+    # the FMU ends its step at t + h: the master passed t_n = t0 + n*h (not accumulated)
+    assert df["a.clock"].tolist() == [0.0] + [(n - 1) * 0.1 + 0.1 for n in range(1, 11)]
+    assert df["a.count"].tolist() == list(range(11)) and df.index.tolist() == [n * 0.1 for n in range(11)]
+
+
+@pytest.mark.parametrize("order, algorithm, same_step", [(["a", "b"], "gauss-seidel", True),
+                                                         (["b", "a"], "gauss-seidel", False),
+                                                         (["a", "b"], "jacobi", False), (["b", "a"], "jacobi", False)])
+def test_fmus_see_each_other_as_the_scheme_says(loop, probe, tmp_path, order, algorithm, same_step):
+    df = run_probe(loop, tmp_path, probe, {"a": {}, "b": {}}, [("a.clock", "b.u")], order=order,
+                   algorithm=algorithm).df
+    t = df.index.to_numpy()
+    clock = np.array([0.0] + [(n - 1) * 0.1 + 0.1 for n in range(1, len(t))])   # a.clock, t_n-1 + h
+    assert np.array_equal(df["b.y"].to_numpy()[1:], clock[1:] if same_step else clock[:-1])
+
+
+def test_fmus_multirate_component_steps_every_k_and_holds(loop, probe, tmp_path):
+    df = run_probe(loop, tmp_path, probe, {"a": {}, "b": {"step_multiple": 4}}, [("a.clock", "b.u")],
+                   stop=1.2, order=["a", "b"]).df
+    assert df["b.count"].tolist() == [0] + [1] * 4 + [2] * 4 + [3] * 4
+    z = df["b.y"].to_numpy()
+    assert np.allclose(z[1:5], 0.1) and np.allclose(z[5:9], 0.5) and np.allclose(z[9:13], 0.9)
+
+
+def test_fmus_recording_interval_decimates(loop, probe, tmp_path):
+    df = run_probe(loop, tmp_path, probe, {"a": {}}, stop=1.0, step=0.01, outputs=(["a.clock"], 0.1)).df
+    assert np.allclose(df.index.to_numpy(), np.arange(11) * 0.1)
+    assert np.allclose(df["a.clock"], df.index.to_numpy(), rtol=0, atol=1e-12)
+
+
+def test_fmus_initial_values_propagate_through_a_chain_declared_backwards(loop, probe, tmp_path):
+    res = run_probe(loop, tmp_path, probe, {"inc": {"bias": 1.0}, "dbl": {"gain": 2.0}, "src": {"gain": 0.0, "bias": 3.0}},
+                    [("src.y", "dbl.u"), ("dbl.y", "inc.u")], stop=0.2, order=["inc", "dbl", "src"])
+    assert res.df["inc.y"].iloc[0] == 7.0 and res.meta["init_passes"] >= 3    # 2*3+1 before any step
+
+
+def test_fmus_connection_scale_offset_and_recorded_inputs(loop, probe, tmp_path):
+    df = run_probe(loop, tmp_path, probe, {"a": {}, "b": {}}, [("a.clock", "b.u", -1000.0, 2.0)], stop=0.3,
+                   order=["a", "b"], outputs=(["b.u", "b.y"],)).df
+    clock = np.array([0.0] + [(n - 1) * 0.1 + 0.1 for n in range(1, len(df))])   # a.clock, t_n-1 + h
+    assert list(df.columns) == ["b.u", "b.y"]
+    assert np.array_equal(df["b.y"].to_numpy()[1:], -1000.0 * clock[1:] + 2.0)
+    assert np.array_equal(df["b.u"].to_numpy(), -1000.0 * clock + 2.0)    # an input shows its source's value now
+
+
+def test_fmus_nan_output_stops_the_run_with_the_failing_row(loop, probe, tmp_path):
+    with pytest.raises(SimulationError) as err:
+        run_probe(loop, tmp_path, probe, {"a": {"nan_at": 0.3}}, outputs=(["a.y", "a.clock"],))
+    assert "output a.y became nan at t=0.3 s (step 3)" in str(err.value)
+    meta = json.loads((tmp_path / "out" / "result.json").read_text())
+    assert meta["complete"] is False and meta["stepping"] == loop and meta["steps_done"] == 3
+    lines = (tmp_path / "out" / "result.csv").read_text().splitlines()
+    assert len(lines) == 1 + 4 and lines[-1].startswith("0.30000000000000004,nan")
+
+
+def test_fmus_error_status_names_component_function_time_and_step(loop, probe, tmp_path):
+    with pytest.raises(SimulationError) as err:
+        run_probe(loop, tmp_path, probe, {"a": {"error_at": 0.5}})
+    msg = str(err.value)
+    fn = "fmi2DoStep" if probe.name.startswith("cs_probe2") else "fmi3DoStep"
+    assert f"component 'a': {fn}(t=0.4, h=0.1) returned Error at t=0.4 s: error_at reached" in msg
+    assert "(step 5 of 10)" in msg and "results so far kept in" in msg
+    assert json.loads((tmp_path / "out" / "result.json").read_text())["steps_done"] == 4
+
+
+def test_fmus_both_loops_write_the_same_bytes(probe, tmp_path, monkeypatch):
+    from cosim import load_system
+    path = probe_system(tmp_path, probe, {"a": {"rate": 0.4}, "b": {"gain": -0.7, "bias": 0.1, "step_multiple": 3},
+                                          "c": {"gain": 1e-3}},
+                        [("a.clock", "b.u", 3.0, -1.0), ("b.y", "c.u"), ("c.y", "a.u")], stop=2.4, step=0.01,
+                        order=["b", "a", "c"])
+    out = {}
+    for flag in ("1", "0"):
+        monkeypatch.setenv("COSIM_KERNEL", flag)
+        for alg in ("gauss-seidel", "jacobi"):
+            res = load_system(path).run(algorithm=alg, out=tmp_path / f"{flag}{alg}")
+            out[flag, alg] = res.csv_path.read_bytes()
+    assert out["1", "jacobi"] == out["0", "jacobi"] and out["1", "gauss-seidel"] == out["0", "gauss-seidel"]
+    assert out["1", "jacobi"] != out["1", "gauss-seidel"]
