@@ -170,7 +170,7 @@ class PythonLoop:
         x = self.ex.bus["real"].take(idx)
         return bool((x < lo).any() or (x > hi).any())
 
-    def run(self, n_first: int, n_stop: int) -> None:   # noqa: C901 (the hot loop stays in one piece)
+    def run(self, n_first: int, n_stop: int) -> None:
         """Steps n_first .. n_stop - 1; a terminate request completes its step and returns."""
         ex, plan = self.ex, self.ex.plan
         t0, h, jacobi, multirate, order = plan.start, plan.step, plan.jacobi, plan.multirate, self.order

@@ -112,8 +112,8 @@ class ObserverGroup:
         self.block = np.empty((BLOCK_ROWS, len(info.columns)))
         self.fill = 0
         for obs in self.observers:
-            self.started.append(obs)
             obs.start(info)
+            self.started.append(obs)   # finished at the end (an observer whose start raised is not)
         wanted = [int(w) for w in (getattr(o, "progress_every", None) for o in self.observers) if w]
         self.progress_every = max(1, min(wanted)) if wanted else None
         self.deadline = self.clock() + FLUSH_S

@@ -70,3 +70,29 @@ u = "f.u"
     for flag, stepping in (("1", "compiled"), ("0", "python")):
         meta = json.loads((tmp_path / flag / "result.json").read_text())
         assert meta["complete"] is False and meta["stepping"] == stepping
+
+
+def test_the_kernel_reads_no_private_attribute():
+    """Everything the C loop gets comes from the StepPlan and Component.native_stepping()/raise_status()."""
+    import ast
+    tree = ast.parse((ROOT / "cosim" / "kernel" / "__init__.py").read_text())
+    private = [f"line {node.lineno}: .{node.attr}" for node in ast.walk(tree)
+               if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__")
+               and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"))]
+    assert private == []
+
+
+def test_a_kernel_that_does_not_compile_is_a_visible_warning(probe_fmus, tmp_path, cli):
+    import os
+    import subprocess
+    import sys
+    from test_master_algorithm import probe_system
+    path = probe_system(tmp_path, probe_fmus[2], {"a": {}})
+    env = {**os.environ, "CC": "false", "COSIM_CACHE": str(tmp_path / "cache")}   # a compiler that always fails
+    env.pop("COSIM_KERNEL", None)
+    proc = subprocess.run([sys.executable, "-m", "cosim", "run", str(path), "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "WARNING cosim.kernel: the compiled stepping loop is unavailable: compiling kernel.c failed" in proc.stderr
+    assert "falling back to the Python loop, ~100x slower" in proc.stderr
+    assert json.loads((tmp_path / "out" / "result.json").read_text())["stepping"] == "python"

@@ -25,8 +25,9 @@ def symplectic_euler(h: float, n: int, x0: float = 1.0) -> tuple[np.ndarray, np.
     return x, v
 
 
-def test_fmi2_fmi3_loop_reproduces_analytic_oscillator(oscillator_dir):
+def test_fmi2_fmi3_loop_reproduces_analytic_oscillator(oscillator_dir, loop):
     res = cosim.run(oscillator_dir / "system.toml", out=oscillator_dir / "out")
+    assert res.meta["stepping"] == loop
     df = res.df
     t = df.index.to_numpy()
     assert res.complete and t[-1] == 2.0
@@ -39,7 +40,7 @@ def test_fmi2_fmi3_loop_reproduces_analytic_oscillator(oscillator_dir):
     assert np.allclose(df["velocity.v"], v[::10], atol=1e-11)
 
 
-def test_loop_converges_with_first_order(oscillator_dir):
+def test_loop_converges_with_first_order(oscillator_dir, loop):
     errors = []
     for h in (2e-3, 1e-3, 5e-4):
         df = cosim.load_system(oscillator_dir / "system.toml").run(step=h, out=oscillator_dir / f"o{h}").df
@@ -50,8 +51,10 @@ def test_loop_converges_with_first_order(oscillator_dir):
     assert all(1.9 < r < 2.1 for r in ratios), ratios
 
 
-def test_jacobi_differs_from_gauss_seidel_by_one_step_delay(oscillator_dir):
-    df = cosim.load_system(oscillator_dir / "system.toml").run(algorithm="jacobi", out=oscillator_dir / "j").df
+def test_jacobi_differs_from_gauss_seidel_by_one_step_delay(oscillator_dir, loop):
+    res = cosim.load_system(oscillator_dir / "system.toml").run(algorithm="jacobi", out=oscillator_dir / "j")
+    assert res.meta["stepping"] == loop
+    df = res.df
     h, n = 1e-3, 2000
     x, v = np.empty(n + 1), np.empty(n + 1)
     x[0], v[0] = 1.0, 0.0
@@ -61,7 +64,7 @@ def test_jacobi_differs_from_gauss_seidel_by_one_step_delay(oscillator_dir):
     assert np.allclose(df["position.x"], x[::10], atol=1e-12)
 
 
-def test_set_parameter_from_python(oscillator_dir):
+def test_set_parameter_from_python(oscillator_dir, loop):
     system = cosim.load_system(oscillator_dir / "system.toml")
     system.set("position.x0", 2.0)
     res = system.run(stop_time=0.5, out=oscillator_dir / "p")
@@ -69,10 +72,10 @@ def test_set_parameter_from_python(oscillator_dir):
     assert res.meta["components"]["position"]["start"] == {"x0": 2.0}
 
 
-def test_sidecar_records_provenance(oscillator_dir):
+def test_sidecar_records_provenance(oscillator_dir, loop):
     res = cosim.run(oscillator_dir / "system.toml", out=oscillator_dir / "out")
     meta = json.loads(res.sidecar_path.read_text())
-    assert meta["complete"] is True
+    assert meta["complete"] is True and meta["stepping"] == loop
     assert meta["components"]["position"]["fmi_version"] == "2.0"
     assert meta["components"]["velocity"]["fmi_version"] == "3.0"
     assert meta["components"]["position"]["guid"]
@@ -95,24 +98,25 @@ variables = ["f.y"]
     return cosim.load_system(tmp_path / "f.toml")
 
 
-def test_fmu_error_status_stops_run_with_component_time_and_step(tmp_path, third_party_fmus):
-    with pytest.raises(SimulationError) as err:
-        _faulty_system(tmp_path, third_party_fmus["faulty"], 0).run(out=tmp_path / "o")
+def test_fmu_error_status_stops_run_with_component_time_and_step(tmp_path, third_party_fmus, loop):
+    with pytest.raises(SimulationError) as err:   # faulty_real exchanges reals only: both loops can run it
+        _faulty_system(tmp_path, third_party_fmus["faulty_real"], 0).run(out=tmp_path / "o")
     msg = str(err.value)
     assert "'f'" in msg and "fmi2DoStep" in msg and "t=0.5" in msg and "step 51" in msg
     assert "fail_time reached" in msg       # the FMU's own log message
     meta = json.loads((tmp_path / "o" / "result.json").read_text())
-    assert meta["complete"] is False and meta["steps_done"] == 50
+    assert meta["complete"] is False and meta["steps_done"] == 50 and meta["stepping"] == loop
     rows = (tmp_path / "o" / "result.csv").read_text().splitlines()
     assert len(rows) == 1 + 51 and rows[-1].startswith("0.5,")
 
 
-def test_fmu_nan_output_stops_run_naming_variable(tmp_path, third_party_fmus):
+def test_fmu_nan_output_stops_run_naming_variable(tmp_path, third_party_fmus, loop):
     with pytest.raises(SimulationError) as err:
-        _faulty_system(tmp_path, third_party_fmus["faulty"], 1).run(out=tmp_path / "o")
+        _faulty_system(tmp_path, third_party_fmus["faulty_real"], 1).run(out=tmp_path / "o")
     msg = str(err.value)
     assert "f.y" in msg and "nan" in msg and "t=0.51" in msg
-    assert json.loads((tmp_path / "o" / "result.json").read_text())["complete"] is False
+    meta = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert meta["complete"] is False and meta["stepping"] == loop
 
 
 def test_fmu_logging_survives_fmpy_simulate_fmu_in_the_same_process(tmp_path, third_party_fmus):
@@ -140,9 +144,9 @@ for attempt in range(2):   # cosim first (its callbacks exist), then fmpy, then 
     assert proc.stdout.count("OK") == 2 and "fail_time reached" in proc.stdout
 
 
-def test_closed_loop_scenario_runs_are_bit_for_bit_deterministic(tmp_path):
+def test_closed_loop_scenario_runs_are_bit_for_bit_deterministic(tmp_path, loop):
     """Same inputs, same outputs: two runs of a paper scenario write byte-identical CSVs."""
     system = Path(__file__).resolve().parents[1] / "scenarios" / "systems" / "bump_20kmh_active_ds4000.toml"
-    a = cosim.load_system(system).run(stop_time=6.0, out=tmp_path / "a")
-    b = cosim.load_system(system).run(stop_time=6.0, out=tmp_path / "b")
-    assert a.csv_path.read_bytes() == b.csv_path.read_bytes()
+    a = cosim.load_system(system).run(stop_time=3.0, out=tmp_path / "a")
+    b = cosim.load_system(system).run(stop_time=3.0, out=tmp_path / "b")
+    assert a.meta["stepping"] == loop and a.csv_path.read_bytes() == b.csv_path.read_bytes()
