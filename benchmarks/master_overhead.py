@@ -3,14 +3,17 @@
 cosim steps systems of CS FMUs in its compiled loop (cosim/kernel/); COSIM_KERNEL=0 rows show the
 Python loop it falls back to (Model Exchange, isolation, Python components, integer signals).
 
-    python benchmarks/master_overhead.py [--steps 200000] [--repeat 3]
+    python benchmarks/master_overhead.py [--steps 200000] [--repeat 3] [--kernel-factor 10]
 
 The FMUs (built by our toolchain from benchmarks/models/) do almost nothing (an Euler substep,
 a gain), so the time per communication step is the master's own cost. Peers on the same FMUs
 in the same run: a raw-ctypes loop with preallocated buffers (the floor for a Python master),
 fmpy's FMU2Slave get/set loop, fmpy.simulate_fmu-style convenience calls, and ecospy (C++
-master) where installed. Prints µs/step and the ratio to cosim. Not a test: the numbers depend
-on the machine and its load; compare ratios, not absolute values.
+master) where installed. The cosim rows time the stepping phase alone (an observer notes the
+progress calls right before the first and after the last step), like the peers' loops, and the
+compiled loop runs --kernel-factor times more steps so its total is long enough to time. Prints
+µs/step and the ratio to cosim. Not a test: the numbers depend on the machine and its load; compare
+ratios within one run, not absolute values.
 """
 
 from __future__ import annotations
@@ -61,31 +64,48 @@ interval = {stop!r}
 """
 
 
+class StepTimer:
+    """Observer timing the stepping phase alone: from the progress call right before the first step
+    to the one after the last (instantiation, initialization and teardown excluded)."""
+
+    def __init__(self) -> None:
+        self.first: float | None = None
+        self.last = 0.0
+
+    def start(self, info) -> None:
+        pass
+
+    def rows(self, block) -> None:
+        pass
+
+    def progress(self, steps_done: int, n_steps: int, elapsed_s: float) -> None:
+        now = time.perf_counter()
+        if self.first is None:
+            self.first = now
+        self.last = now
+
+    def finish(self, outcome) -> None:
+        pass
+
+
 def bench_cosim(integ: Path, gain: Path, steps: int, h: float, algorithm: str = "gauss-seidel",
                 kernel: bool = True) -> float:
     os.environ["COSIM_KERNEL"] = "1" if kernel else "0"
     try:
-        return _bench_cosim(integ, gain, steps, h, algorithm)
+        return _bench_cosim(integ, gain, steps, h, algorithm, kernel)
     finally:
         os.environ.pop("COSIM_KERNEL", None)
 
 
-def _bench_cosim(integ: Path, gain: Path, steps: int, h: float, algorithm: str) -> float:
+def _bench_cosim(integ: Path, gain: Path, steps: int, h: float, algorithm: str, kernel: bool) -> float:
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / "s.toml"
         p.write_text(system_toml(integ, gain, steps, h, algorithm))
-        system = cosim.load_system(p)
-        t = time.perf_counter()
-        res = system.run(out=d)
-        wall = time.perf_counter() - t
-        assert res.complete
-        # subtract set-up (instantiate, extract) measured with a 1-step run
-        p.write_text(system_toml(integ, gain, 1, h, algorithm))
-        system1 = cosim.load_system(p)
-        t = time.perf_counter()
-        system1.run(out=Path(d) / "one")
-        setup = time.perf_counter() - t
-    return (wall - setup) / (steps - 1)
+        timer = StepTimer()
+        res = cosim.load_system(p).run(out=d, observers=[timer])
+        assert res.complete and res.meta["stepping"] == ("compiled" if kernel else "python")
+        assert timer.first is not None
+        return (timer.last - timer.first) / steps
 
 
 def _slaves(integ: Path, gain: Path):
@@ -176,14 +196,17 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=200_000)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--kernel-factor", type=int, default=10,
+                    help="the compiled loop runs this many times more steps (its total is otherwise too short to time)")
     args = ap.parse_args()
+    ks = args.steps * args.kernel_factor
     h = 1e-3
     integ2, gain2 = build("2.0")
     integ3, gain3 = build("3.0")
     cases = {
-        "cosim Gauss-Seidel, FMI 2": lambda: bench_cosim(integ2, gain2, args.steps, h),
-        "cosim Jacobi, FMI 2": lambda: bench_cosim(integ2, gain2, args.steps, h, "jacobi"),
-        "cosim Gauss-Seidel, FMI 3": lambda: bench_cosim(integ3, gain3, args.steps, h),
+        "cosim Gauss-Seidel, FMI 2": lambda: bench_cosim(integ2, gain2, ks, h),
+        "cosim Jacobi, FMI 2": lambda: bench_cosim(integ2, gain2, ks, h, "jacobi"),
+        "cosim Gauss-Seidel, FMI 3": lambda: bench_cosim(integ3, gain3, ks, h),
         "cosim Python loop (COSIM_KERNEL=0), FMI 2": lambda: bench_cosim(integ2, gain2, args.steps, h, kernel=False),
         "cosim Python loop (COSIM_KERNEL=0), FMI 3": lambda: bench_cosim(integ3, gain3, args.steps, h, kernel=False),
         "raw ctypes loop, FMI 2 (floor)": lambda: bench_raw_ctypes(integ2, gain2, args.steps, h),
@@ -199,7 +222,8 @@ def main() -> None:
             continue
         results[name] = statistics.median(samples)
     ref = results["cosim Gauss-Seidel, FMI 2"]
-    print(f"two connected trivial FMUs, {args.steps} steps of {h} s, median of {args.repeat}")
+    print(f"two connected trivial FMUs, {args.steps} steps of {h} s ({ks} for the compiled loop), "
+          f"median of {args.repeat}; cosim rows: the stepping phase alone (timed by an observer)")
     print(f"{'master':44} {'µs/step':>9} {'vs cosim':>9}")
     for name, v in results.items():
         if v is None:
