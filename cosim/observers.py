@@ -206,7 +206,7 @@ class ProgressBar(ObserverBase):
 
     def progress(self, steps_done: int, n_steps: int, elapsed_s: float) -> None:
         done, total, elapsed = steps_done, n_steps, elapsed_s
-        if elapsed < self.delay and done < total:
+        if (elapsed < self.delay and done < total) or done == 0:   # nothing to show before the first step
             return
         if done >= total and not self.shown:
             return

@@ -90,12 +90,16 @@ def _array(values, dtype) -> np.ndarray:
 
 def eligible(plan, components: Mapping) -> bool:
     """Whether the compiled loop can run this plan (see the module docstring)."""
+    from ..me import Fmi2MeComponent, Fmi3MeComponent
     if plan.n_steps == 0:
         return False
     for cp in plan.components:
         if any(cp.outputs[k] for k in ("int", "bool")) or set(cp.inputs) - {"real"}:
             return False
-        if components[cp.name].native_stepping() is None:
+        comp = components[cp.name]
+        # Model Exchange adapters inherit the CS adapters' native_stepping(), which may find a doStep in
+        # an FMU that also has co-simulation: never step them as CS
+        if isinstance(comp, (Fmi2MeComponent, Fmi3MeComponent)) or comp.native_stepping() is None:
             return False
     return all(r.source == "once" or (r.source == "bus" and r.kind == "real") for r in plan.record)
 
