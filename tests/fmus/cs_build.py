@@ -1,12 +1,17 @@
-"""Build the co-simulation test FMU cs_probe.c as FMI 2.0 and FMI 3.0 (gcc + the FMI headers fmpy ships)."""
+"""Build the co-simulation test FMU cs_probe.c as FMI 2.0 and FMI 3.0 (cosim's compiler wrapper, fmpy's FMI headers).
+
+cs_probe.c writes its own FMI entry points instead of using cosim.fmubuild's glue: it must do what
+the glue's co-simulation side does not (ask to terminate from doStep, return a plain Discard).
+"""
 
 from __future__ import annotations
 
-import subprocess
 import zipfile
 from pathlib import Path
 
 import fmpy
+
+from cosim.native import compile_library
 
 HERE = Path(__file__).resolve().parent
 HEADERS = Path(fmpy.__file__).resolve().parent / "c-code"
@@ -77,9 +82,8 @@ def build_probe(dest: Path, fmi_version: int) -> Path:
     identifier = f"cs_probe{fmi_version}"
     platform = fmpy.platform if fmi_version == 2 else fmpy.platform_tuple
     so = dest / f"{identifier}.so"
-    subprocess.run(["gcc", "-std=c99", "-shared", "-fPIC", "-O2", "-Wall", "-Wextra", "-Werror",
-                    f"-DFMI_VERSION={fmi_version}", f"-I{HEADERS}", "-o", str(so), str(HERE / "cs_probe.c"), "-lm"],
-                   check=True)
+    compile_library([HERE / "cs_probe.c"], so, ["-std=c99", "-shared", "-fPIC", "-O2", "-Wall", "-Wextra", "-Werror",
+                                                 f"-DFMI_VERSION={fmi_version}"], include_dirs=[HEADERS])
     fmu = dest / f"{identifier}.fmu"
     with zipfile.ZipFile(fmu, "w") as z:
         z.writestr("modelDescription.xml", _md2(identifier) if fmi_version == 2 else _md3(identifier))
