@@ -20,7 +20,7 @@ import fnmatch
 import math
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Iterable, Mapping
+from typing import Mapping
 
 import numpy as np
 
@@ -40,12 +40,6 @@ def _split(full: str) -> tuple[str, str]:
 
 def _frozen(d: Mapping) -> Mapping:
     return MappingProxyType(dict(d))
-
-
-def _readonly(values: Iterable, dtype) -> np.ndarray:
-    a = np.array(list(values), dtype)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
