@@ -117,11 +117,14 @@ class Component(ABC):
         """C entry points for the compiled stepping loop, or None if this component cannot use it."""
         return None
 
-    def raise_status(self, status: int, function: str, detail: str = "") -> None:
+    def raise_status(self, status: int, function: str, detail: str = "", *,
+                     step: tuple[float, float] | None = None) -> None:
         """Act on the status ``function`` returned: nothing for OK, a log line for Warning, else raise.
 
         Raises ``TerminationRequested`` when the status carries the FMU's request to end the run
-        (FMI 2: ``fmi2DoStep`` Discard with ``fmi2Terminated``), ``SimulationError`` otherwise.
+        (FMI 2: ``fmi2DoStep`` Discard with ``fmi2Terminated``; ``step = (t, h)`` of that doStep gives
+        the time of the request when the FMU does not report ``fmi2LastSuccessfulTime``),
+        ``SimulationError`` otherwise.
         """
         if severity(status) > WARNING:
             raise self.fail(f"component {self.name!r}: {function}{detail} returned {status_name(status)} "
@@ -301,9 +304,11 @@ class FmuComponent(Component):
             self.raise_status(status, function, detail)
         return status
 
-    def raise_status(self, status: int, function: str, detail: str = "") -> None:
+    def raise_status(self, status: int, function: str, detail: str = "", *,
+                     step: tuple[float, float] | None = None) -> None:
         if function == "fmi2DoStep" and status == DISCARD:
-            request = self._fmi2_termination(self.sim_time, None)
+            t0, t1 = (step[0], step[0] + step[1]) if step is not None else (self.sim_time, None)
+            request = self._fmi2_termination(t0, t1)
             if request is not None:
                 raise request
         self._on_status(status, function, detail)
@@ -566,18 +571,6 @@ class FmuComponent(Component):
         """The instance's less common FMI calls by fmpy's method names (FMU state, reset, status)."""
         return FmuCalls(self)
 
-    # -- names the compiled loop used before native_stepping(); kept until cosim/kernel uses it --
-    @property
-    def _fn(self) -> dict:
-        p = f"fmi{self.fmi_major}"
-        names = [p + n for n in (("SetReal", "GetReal", "DoStep") if self.fmi_major == 2
-                                 else ("SetFloat64", "GetFloat64", "DoStep"))]
-        return {n: self._lib.raw(n) for n in names} if self._lib is not None else {}
-
-    def _check(self, status: int, function: str, what: str = "") -> None:
-        if status:
-            self.raise_status(status, function, what)
-
 
 class FmuCalls:
     """FMI calls the stepping adapter does not make itself, named as fmpy's FMU objects name them.
@@ -716,10 +709,6 @@ class Fmi3Component(CoSimComponent):
             self.sim_time = t + h
             raise self.termination(t + h)
         self._on_status(status, "fmi3DoStep", f"(t={t:.6g}, h={h:.6g})")
-
-
-#: kept for code that names the shared base (cosim.me, the kernel)
-_FmuComponent = FmuComponent
 
 
 def fmu_component(name: str, info: FmuInfo, *, logging_on: bool | str = True) -> FmuComponent:

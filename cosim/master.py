@@ -538,5 +538,4 @@ class Execution:
 
 def _last_log_message(component: Component) -> str:
     """The FMU's last log message (the only reason FMI 3 terminateSimulation carries), or ''."""
-    messages = getattr(component, "messages", None)
-    return str(messages[-1]) if messages else ""
+    return component.last_log_message()

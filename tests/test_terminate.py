@@ -12,9 +12,6 @@ from cosim.errors import TerminationRequested
 from cosim.system import Connection
 from test_master_algorithm import probe_system
 
-# The adapter side (FMI 2 Discard + fmi2Terminated, FMI 3 terminateSimulation in do_step) belongs to the
-# FMI adapters (issue 11); until it lands only the compiled FMI 3 path (handled by the master) passes.
-ADAPTER_PENDING = pytest.mark.xfail(strict=True, reason="adapters do not raise TerminationRequested yet (issue 11)")
 
 
 class Stopper(PythonComponent):
@@ -73,13 +70,7 @@ def test_a_failure_in_the_same_step_still_fails_the_run(tmp_path):
     assert meta["complete"] is False and "terminated" not in meta
 
 
-def _fmu_case(loop, fmi):
-    if (fmi, loop) != (3, "compiled"):
-        return pytest.param(loop, fmi, marks=ADAPTER_PENDING)
-    return pytest.param(loop, fmi)
-
-
-CASES = [_fmu_case(loop, fmi) for loop in ("compiled", "python") for fmi in (2, 3)]
+CASES = [(loop, fmi) for loop in ("compiled", "python") for fmi in (2, 3)]
 
 
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
@@ -97,7 +88,7 @@ def test_fmu_terminate_request_ends_the_run_cleanly(which, fmi, algorithm, probe
     assert rows[-1] == f"0.5,5.0,5.0,{b_y}"   # b completed the step too; the row off the interval is recorded
 
 
-@pytest.mark.parametrize("fmi", [pytest.param(2, marks=ADAPTER_PENDING), 3])
+@pytest.mark.parametrize("fmi", [2, 3])
 def test_cli_exits_0_with_a_note(fmi, probe_fmus, tmp_path, cli):
     path = probe_system(tmp_path, probe_fmus[fmi], {"a": {"terminate_at": 0.5}})
     proc = cli("run", str(path), "--out", str(tmp_path / "out"))

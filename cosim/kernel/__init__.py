@@ -215,6 +215,7 @@ class KernelLoop:
                   if "real" in cp.inputs else "",
                   FAIL_STEP: f"(t={t:.6g}, h={h:.6g})", FAIL_GET: ""}.get(res.what, "")
         if res.what in FUNCTIONS:
-            comp.raise_status(res.status, FUNCTIONS[res.what][fmi], detail)
+            comp.raise_status(res.status, FUNCTIONS[res.what][fmi], detail,
+                              step=(t, h) if res.what == FAIL_STEP else None)
         raise comp.fail(f"component {comp.name!r}: the compiled stepping loop failed (code {res.what}, "
                         f"status {res.status})")
