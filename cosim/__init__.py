@@ -1,14 +1,36 @@
 """cosim: a small, generic fixed-step co-simulation master for FMI 2.0 / 3.0 FMUs.
 
 This package knows nothing about trucks: it runs any FMUs described in a TOML system file.
+The public names below are imported on first use, so ``cosim --version`` does not pay for
+numpy, pandas or fmpy.
 """
+
+from __future__ import annotations
+
+from typing import Any
 
 __version__ = "0.1.0"
 
-from .api import System, load_system, run  # noqa: E402
-from .components import Component, PythonComponent  # noqa: E402
-from .errors import CosimError, SimulationError, ValidationError  # noqa: E402
-from .recorder import Result, read_result_csv  # noqa: E402
+_LAZY = {
+    "System": "api", "load_system": "api", "run": "api",
+    "Component": "components", "PythonComponent": "components",
+    "CosimError": "errors", "SimulationError": "errors", "ValidationError": "errors",
+    "Result": "results", "read_result_csv": "results",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+        value = getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_LAZY])
+
 
 __all__ = ["System", "load_system", "run", "Component", "PythonComponent", "CosimError", "SimulationError",
            "ValidationError", "Result", "read_result_csv", "__version__"]

@@ -1,21 +1,25 @@
 """The Python API: load a system, change a value, run, get a DataFrame — in a few lines.
 
->>> sys = cosim.load_system("examples/oscillator/system.toml")
->>> sys.set("mass.m", 2.0)
->>> df = sys.run(stop_time=5.0).df
+>>> import cosim
+>>> system = cosim.load_system("examples/oscillator/system.toml")
+>>> result = system.set("position.x0", 2.0).run(stop_time=1.0)   # in memory: nothing written
+>>> result.df["position.x"].iloc[0]
+2.0
 """
 
 from __future__ import annotations
 
 import copy
 import tempfile
+import uuid
 from pathlib import Path
 from typing import Iterable
 
 from .components import Component
-from .errors import CosimError
+from .errors import CosimError, SimulationError
 from .master import Execution, ProgressCallback
-from .recorder import Result
+from .recorder import recording
+from .results import FORMATS, Result
 from .system import (ComponentSpec, Connection, Experiment, InputTable, Outputs, ResolvedSystem, SystemSpec,
                      load_system_spec, validate)
 
@@ -80,11 +84,32 @@ class System:
 
     def run(self, *, stop_time: float | None = None, step: float | None = None, algorithm: str | None = None,
             out: Path | str | None = None, progress: ProgressCallback | None = None,
-            result_name: str = "result") -> Result:
-        """Validate and run; results stream to ``out`` (a temporary directory if not given)."""
+            result_name: str = "result", format: str | None = None) -> Result:
+        """Validate and run.
+
+        ``out``: a directory for ``result.csv`` (or ``.parquet``, by ``format`` or the system's
+        ``[outputs] format``) and its ``result.json`` sidecar; None keeps the result in memory and
+        writes nothing (``Result.to_csv``/``to_parquet`` write it later). A run that fails raises
+        ``SimulationError`` with the rows so far in its ``result``.
+        """
         resolved = validate(self._spec_for_run(stop_time, step, algorithm))
-        out_dir = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="cosim-result-"))
-        return Execution(resolved, out_dir, progress=progress, result_name=result_name).run()
+        fmt = format or resolved.spec.outputs.format
+        if fmt not in FORMATS:
+            raise CosimError(f"format {fmt!r}: use one of {', '.join(FORMATS)}")
+        if out is None:   # the master still wants a directory: one that is never created
+            out_dir = Path(tempfile.gettempdir()) / f"cosim-in-memory-{uuid.uuid4().hex}"
+        else:
+            out_dir = Path(out)
+            for suffix in (".csv", ".parquet", ".json"):   # no stale result of another format left beside
+                (out_dir / f"{result_name}{suffix}").unlink(missing_ok=True)
+        with recording(None if out is None else fmt) as recorders:
+            try:
+                Execution(resolved, out_dir, progress=progress, result_name=result_name).run()
+            except SimulationError as exc:
+                if recorders:
+                    exc.result = recorders[-1].result()   # type: ignore[attr-defined]
+                raise
+        return recorders[-1].result()
 
 
 def _near(name: str, options: list[str]) -> str:

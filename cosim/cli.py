@@ -1,22 +1,30 @@
 """The ``cosim`` command line: run, validate, info, compare, plus subcommands from installed plugins.
 
 Every user error is one line ``error: ...`` and exit code 2 (``--debug`` shows the traceback).
-Plugins add subcommands through the ``cosim.commands`` entry-point group: each entry point is a
-``register(subparsers)`` function that adds a subparser with ``set_defaults(func=...)``.
+Plugins add subcommands through the ``cosim.commands`` entry-point group: each entry point, named
+after its command, is a ``register(subparsers)`` function that adds a subparser with
+``set_defaults(func=...)``. Commands outside this module (``compare`` and the plugins) are imported
+only when they are the command being run, so ``cosim --help`` and ``--version`` start in a
+fraction of a second; the top-level help takes each plugin's one-line help from its source.
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
+import importlib
+import importlib.util
 import logging
 import sys
 import time
 import tomllib
 from importlib.metadata import entry_points
 from pathlib import Path
+from typing import Callable
 
 from . import __version__
 from .errors import CosimError, ValidationError
+from .results import FORMATS
 
 
 class Progress:
@@ -83,11 +91,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("out") / Path(args.system).stem
     progress = None if args.quiet else Progress()
     result = system.run(stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, out=out,
-                        progress=progress)
+                        progress=progress, format=args.format)
     meta = result.meta
     if not args.quiet:
         print(f"{meta['rows']} rows, {meta['n_steps']} steps of {meta['step']:g} s in {meta['wall_time_s']:.2f} s "
-              f"wall time -> {result.csv_path}")
+              f"wall time -> {result.path}")
     return 0
 
 
@@ -167,7 +175,44 @@ def _plugin_commands() -> list:
     return list(entry_points(group="cosim.commands"))
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _lazy_commands() -> dict[str, tuple[Callable, str]]:
+    """Commands registered only when used: name -> (register(subparsers), one-line help)."""
+    commands: dict[str, tuple[Callable, str]] = {
+        "compare": (lambda sub: importlib.import_module("cosim.compare").register(sub),
+                    "compare a result CSV with a reference CSV inside a tolerance tube"),
+    }
+    for ep in _plugin_commands():
+        if ep.name not in commands:
+            commands[ep.name] = (lambda sub, ep=ep: ep.load()(sub), _static_help(ep.value) or
+                                 f"plugin command ({ep.value}); `cosim {ep.name} -h` for its options")
+    return commands
+
+
+def _static_help(target: str) -> str | None:
+    """The ``help=`` literal of the ``add_parser`` call in a plugin's register function, read without importing it."""
+    module, _, func = target.partition(":")
+    try:
+        spec = importlib.util.find_spec(module)
+        tree = ast.parse(Path(spec.origin).read_text(encoding="utf-8")) if spec and spec.origin else None
+    except (ImportError, OSError, SyntaxError, ValueError):
+        return None
+    for node in ast.walk(tree) if tree else ():
+        if isinstance(node, ast.FunctionDef) and node.name == func:
+            for call in ast.walk(node):
+                if isinstance(call, ast.Call) and getattr(call.func, "attr", None) == "add_parser":
+                    for kw in call.keywords:
+                        if kw.arg == "help" and isinstance(kw.value, ast.Constant) and isinstance(kw.value.value, str):
+                            return kw.value.value
+    return None
+
+
+def _chosen_command(argv: list[str]) -> str | None:
+    """The subcommand named in ``argv`` (the first word that is not a top-level option)."""
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The full parser; with ``argv``, commands from other modules are loaded only if ``argv`` runs them."""
     parser = argparse.ArgumentParser(prog="cosim", description="Fixed-step co-simulation of FMI 2.0 / 3.0 FMUs.")
     parser.add_argument("--version", action="version", version=f"cosim {__version__}")
     parser.add_argument("--debug", action="store_true", help="show tracebacks and FMU debug log messages")
@@ -182,6 +227,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="set a parameter or start value (repeatable)")
     p.add_argument("--out", metavar="DIR", help="result directory (default: out/<system name>)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p.add_argument("--format", choices=list(FORMATS), help="result file format (default: [outputs] format, else csv)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("validate", help="check a system file and its FMUs; report every problem")
@@ -211,23 +257,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--write-mapping", metavar="FILE", help="write the starter mapping file here")
     p.set_defaults(func=cmd_check)
 
-    try:
-        from .compare import register as register_compare
-        register_compare(sub)
-    except ImportError:
-        pass
-
-    for ep in _plugin_commands():
+    chosen = _chosen_command(argv) if argv is not None else None
+    for name, (register, help_text) in _lazy_commands().items():
+        if argv is not None and name != chosen:
+            sub.add_parser(name, help=help_text, add_help=False)   # listed in --help; loaded when run
+            continue
         try:
-            ep.load()(sub)
+            register(sub)
         except Exception as exc:  # a broken plugin must not break the core commands
-            logging.getLogger("cosim").warning("plugin command %s failed to load: %s", ep.name, exc)
+            logging.getLogger("cosim").warning("command %s failed to load: %s", name, exc)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    parser = build_parser()
+    if "--version" in argv and _chosen_command(argv) is None:   # without building every command's parser
+        print(f"cosim {__version__}")
+        return 0
+    parser = build_parser(argv)
     debug = "--debug" in argv
     try:
         args = parser.parse_args(argv)

@@ -1,143 +1,113 @@
-"""Recorder: streams rows to CSV in fixed-size blocks, with a JSON sidecar that says if the run completed.
+"""Bridge from the master's recorder calls to the result writers (``cosim.results``).
 
-CSV: one header row, ``time`` first, ``component.variable`` names, shortest round-trip floats
-(``repr``). The sidecar is written (atomically) with ``complete: false`` before the first row
-and rewritten with ``complete: true`` only after the last row is flushed, so a crash never
-leaves a result that looks complete.
+The writers are observers (``cosim.observers``: ``start``, ``rows`` blocks, ``finish``). Until
+the master calls observers itself, it creates one ``CsvRecorder`` per run and fills rows in
+place (``row``) or hands whole blocks (``extend``, from the compiled loop); this class collects
+those into blocks and passes them on to the writer chosen by ``recording(...)`` (``System.run``
+sets it: CSV, Parquet or memory; CSV when nothing is set). Rows are handed on at least every
+``HANDOVER_S`` of wall time, so the writer's crash-safe streaming sees them in time.
 """
 
 from __future__ import annotations
 
-import json
-import os
-import platform
-import sys
 import time as _time
+from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
+from typing import Any, Iterator
 
 import numpy as np
-import pandas as pd
 
-from . import __version__
+from .errors import SimulationError
+from .observers import ObserverBase, RunInfo, RunOutcome
+from .results import Result, read_result_csv, write_json_atomic  # noqa: F401  (re-exported)
+from .results.writers import WRITERS, MemoryWriter
 
 BLOCK_ROWS = 1024
+HANDOVER_S = 0.2
+
+# (format or None for memory, list that collects the recorders created) while System.run runs
+_SINK: ContextVar[tuple[str | None, list] | None] = ContextVar("cosim_result_sink", default=None)
 
 
-def write_json_atomic(path: Path, data: dict) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=str) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+@contextmanager
+def recording(fmt: str | None) -> Iterator[list["CsvRecorder"]]:
+    """Runs inside this context record to ``fmt`` ("csv", "parquet") or, with None, to memory."""
+    created: list[CsvRecorder] = []
+    token = _SINK.set((fmt, created))
+    try:
+        yield created
+    finally:
+        _SINK.reset(token)
 
 
 class CsvRecorder:
-    """Rows of floats into a CSV; integer/boolean columns are written as integers."""
+    """The master's recorder: rows in blocks, handed to a result writer (CSV unless told otherwise)."""
 
     def __init__(self, csv_path: Path, columns: list[str], integer_columns: set[int] | None = None) -> None:
-        self.csv_path = Path(csv_path)
-        self.sidecar_path = self.csv_path.with_suffix(".json")
+        sink = _SINK.get()
+        fmt = sink[0] if sink is not None else "csv"
         self.columns = ["time"] + list(columns)
-        self.integer_columns = {i + 1 for i in (integer_columns or set())}
+        self.integer_columns = frozenset(i + 1 for i in (integer_columns or set()))
+        self.writer: ObserverBase
+        if fmt is None:
+            self.writer = MemoryWriter()
+            self.csv_path = Path("<in memory>")
+        else:
+            cls = WRITERS[fmt]
+            self.writer = cls(Path(csv_path).with_suffix(cls.suffix))
+            self.csv_path = self.writer.path
+        self.sidecar_path = self.csv_path.with_suffix(".json")
         self.block = np.empty((BLOCK_ROWS, len(self.columns)))
         self.fill = 0
-        self.rows_written = 0
-        self.csv_path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.csv_path, "w", encoding="utf-8", newline="\n")
-        self._file.write(",".join(self.columns) + "\n")
-        self.meta: dict = {}
+        self._handed = _time.monotonic()
+        self.meta: dict[str, Any] = {}
+        if sink is not None:
+            sink[1].append(self)
 
     def row(self) -> np.ndarray:
-        """The next row to fill in place (flushes a full block first)."""
-        if self.fill == BLOCK_ROWS:
+        """The next row to fill in place (hands the rows before it on when the block is full or old)."""
+        if self.fill == BLOCK_ROWS or (self.fill and _time.monotonic() - self._handed > HANDOVER_S):
             self.flush()
         r = self.block[self.fill]
         self.fill += 1
         return r
 
     def extend(self, rows: np.ndarray) -> None:
-        """Append whole rows (from the compiled stepping loop), flushing full blocks."""
-        i = 0
-        while i < len(rows):
-            if self.fill == BLOCK_ROWS:
-                self.flush()
-            take = min(BLOCK_ROWS - self.fill, len(rows) - i)
-            self.block[self.fill:self.fill + take] = rows[i:i + take]
-            self.fill += take
-            i += take
+        """Whole rows (from the compiled stepping loop)."""
+        self.flush()
+        self.writer.rows(rows)
 
     def flush(self) -> None:
-        if not self.fill:
-            return
-        rows = self.block[: self.fill].tolist()
-        if self.integer_columns:
-            ints = sorted(self.integer_columns)
-            lines = []
-            for r in rows:
-                cells = [repr(v) for v in r]
-                for i in ints:
-                    if abs(r[i]) < 9.0e15:   # integer-valued columns; beyond that floats print as floats
-                        cells[i] = str(int(r[i]))
-                lines.append(",".join(cells))
-        else:
-            lines = [",".join(map(repr, r)) for r in rows]
-        self._file.write("\n".join(lines) + "\n")
-        self._file.flush()
-        self.rows_written += self.fill
-        self.fill = 0
+        if self.fill:
+            n, self.fill = self.fill, 0
+            self._handed = _time.monotonic()
+            self.writer.rows(self.block[:n])
+
+    @property
+    def rows_written(self) -> int:
+        return int(getattr(self.writer, "rows_written", getattr(self.writer, "rows_kept", 0)))
 
     def start(self, meta: dict) -> None:
-        self.meta = dict(meta)
-        self.meta.update({
-            "tool": "cosim", "version": __version__, "python": sys.version.split()[0],
-            "platform": platform.platform(), "created": _time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-            "result": self.csv_path.name, "columns": self.columns, "complete": False,
-        })
-        write_json_atomic(self.sidecar_path, self.meta)
+        info = RunInfo(columns=tuple(self.columns), integer_columns=self.integer_columns,
+                       start_time=float(meta.get("start_time", 0.0)), step=float(meta.get("step", 0.0)),
+                       n_steps=int(meta.get("n_steps", 0)), record_every=int(meta.get("record_every", 1)),
+                       metadata=dict(meta))
+        self.writer.start(info)
 
-    def finish(self, *, complete: bool, **extra) -> dict:
-        self.flush()
-        self._file.close()
-        self.meta.update(extra)
-        self.meta["complete"] = complete
-        self.meta["rows"] = self.rows_written
-        write_json_atomic(self.sidecar_path, self.meta)
+    def finish(self, *, complete: bool, error: str | None = None, steps_done: int = 0, last_time: float = 0.0,
+               wall_time_s: float = 0.0, terminated: dict | None = None, **extra: Any) -> dict:
+        write_error = None
+        try:
+            self.flush()
+        except SimulationError as exc:   # the writer failed earlier; its error goes to the sidecar
+            write_error = exc
+        self.writer.finish(RunOutcome(complete=complete, steps_done=steps_done, last_time=last_time,
+                                      wall_time_s=wall_time_s, error=error, terminated=terminated, extra=extra))
+        self.meta = getattr(self.writer, "meta", {})
+        if complete and (write_error is not None or self.meta.get("write_error")):
+            raise write_error or SimulationError(f"writing {self.csv_path} failed: {self.meta['write_error']}")
         return self.meta
 
-
-class Result:
-    """One run's result: the CSV on disk, its sidecar, and the same data as a pandas DataFrame."""
-
-    def __init__(self, csv_path: Path | str, meta: dict | None = None) -> None:
-        self.csv_path = Path(csv_path)
-        self.sidecar_path = self.csv_path.with_suffix(".json")
-        self.meta = meta if meta is not None else (
-            json.loads(self.sidecar_path.read_text()) if self.sidecar_path.exists() else {})
-        self._df: pd.DataFrame | None = None
-
-    @property
-    def complete(self) -> bool:
-        return bool(self.meta.get("complete", False))
-
-    @property
-    def df(self) -> pd.DataFrame:
-        """DataFrame indexed by ``time``; columns ``component.variable``."""
-        if self._df is None:
-            self._df = read_result_csv(self.csv_path)
-        return self._df
-
-    def to_pandas(self) -> pd.DataFrame:
-        return self.df
-
-    def __getitem__(self, name: str) -> pd.Series:
-        return self.df[name]
-
-    def __repr__(self) -> str:
-        state = "complete" if self.complete else "INCOMPLETE"
-        return f"<Result {self.csv_path} {state}, {self.meta.get('rows', '?')} rows>"
-
-
-def read_result_csv(path: Path | str) -> pd.DataFrame:
-    if int(pd.__version__.split(".")[0]) >= 3:   # pandas 3 parses floats round-trip by default
-        df = pd.read_csv(path)
-    else:
-        df = pd.read_csv(path, float_precision="round_trip")
-    return df.set_index("time")
+    def result(self) -> Result:
+        return self.writer.result()  # type: ignore[attr-defined]

@@ -97,6 +97,7 @@ class InputTable:
 class Outputs:
     variables: list[str] = field(default_factory=lambda: ["*"])
     interval: float | None = None   # None: every base step
+    format: str = "csv"              # result file format, one of cosim.results.FORMATS
 
 
 @dataclass
@@ -321,6 +322,12 @@ def parse_system(data: dict, *, base_dir: Path, path: Path | None = None, text: 
             outputs.variables = list(vs)
     if "interval" in out_data:
         outputs.interval = _number(out_data["interval"], "outputs.interval", problems)
+    if "format" in out_data:
+        from .results import FORMATS
+        if out_data["format"] not in FORMATS:
+            problems.append(f"outputs.format {out_data['format']!r}: use one of {', '.join(map(repr, FORMATS))}")
+        else:
+            outputs.format = out_data["format"]
 
     spec = SystemSpec(experiment=experiment, components=components, connections=connections,
                       inputs=inputs, outputs=outputs, path=path, source_text=text)

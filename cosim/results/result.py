@@ -1,0 +1,192 @@
+"""One run's result: the arrays (in memory) or the file on disk (CSV or Parquet), and its sidecar.
+
+``Result.df`` is a pandas DataFrame indexed by ``time`` with ``component.variable`` columns; an
+in-memory result and the same run read back from its CSV or Parquet file give equal frames
+(integer and boolean columns as int64). pandas, pyarrow and matplotlib are imported only when a
+method needs them.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Iterable
+
+import numpy as np
+
+from .csvformat import INT_LIMIT
+
+if TYPE_CHECKING:
+    import pandas as pd
+    from matplotlib.figure import Figure
+
+
+class Result:
+    """A run's result; ``path`` is its file (None for an in-memory result), ``meta`` its sidecar."""
+
+    def __init__(self, path: Path | str | None = None, meta: dict | None = None, *,
+                 columns: list[str] | None = None, data: np.ndarray | None = None,
+                 integer_columns: Iterable[int] = ()) -> None:
+        self.path = Path(path) if path is not None else None
+        self.sidecar_path = self.path.with_suffix(".json") if self.path is not None else None
+        if meta is None and self.sidecar_path is not None and self.sidecar_path.exists():
+            meta = json.loads(self.sidecar_path.read_text())
+        self.meta: dict[str, Any] = meta or {}
+        self._columns = list(columns) if columns is not None else None
+        self._data = data
+        self._integer_columns = frozenset(integer_columns)
+        self._df: pd.DataFrame | None = None
+
+    # -- what it is -----------------------------------------------------------------------------
+    @property
+    def csv_path(self) -> Path | None:
+        """The result file (kept under this name for callers of earlier versions; may be Parquet)."""
+        return self.path
+
+    @property
+    def in_memory(self) -> bool:
+        return self.path is None
+
+    @property
+    def complete(self) -> bool:
+        return bool(self.meta.get("complete", False))
+
+    @property
+    def columns(self) -> list[str]:
+        """``time`` first, then ``component.variable``."""
+        if self._columns is None:
+            self._columns = ["time", *self.df.columns]
+        return self._columns
+
+    # -- the data -------------------------------------------------------------------------------
+    @property
+    def df(self) -> "pd.DataFrame":
+        """DataFrame indexed by ``time``; columns ``component.variable``."""
+        if self._df is None:
+            if self._data is not None:
+                self._df = frame(self._columns or [], self._data, self._integer_columns)
+            elif self.path is not None and self.path.suffix == ".parquet":
+                self._df = read_result_parquet(self.path)
+            elif self.path is not None:
+                self._df = read_result_csv(self.path)
+            else:
+                raise ValueError("this result holds no data")
+        return self._df
+
+    def to_pandas(self) -> "pd.DataFrame":
+        return self.df
+
+    def __getitem__(self, name: str) -> "pd.Series":
+        return self.df[name]
+
+    def _arrays(self) -> tuple[list[str], np.ndarray, frozenset[int]]:
+        if self._data is not None and self._columns is not None:
+            return self._columns, self._data, self._integer_columns
+        df = self.df
+        cols = ["time", *df.columns]
+        data = np.column_stack([df.index.to_numpy(np.float64), df.to_numpy(np.float64)]) if len(df.columns) \
+            else df.index.to_numpy(np.float64).reshape(-1, 1)
+        ints = frozenset(i + 1 for i, c in enumerate(df.columns) if df[c].dtype.kind in "iub")
+        return cols, data, ints
+
+    # -- writing it -----------------------------------------------------------------------------
+    def to_csv(self, path: Path | str) -> "Result":
+        """Write the CSV (same text as a run writing it) and its sidecar; the Result of that file."""
+        return self._write(path, "csv")
+
+    def to_parquet(self, path: Path | str) -> "Result":
+        """Write the Parquet file and its sidecar; the Result of that file."""
+        return self._write(path, "parquet")
+
+    def _write(self, path: Path | str, fmt: str) -> "Result":
+        from ..observers import RunInfo, RunOutcome
+        from .writers import WRITERS
+
+        columns, data, ints = self._arrays()
+        meta = {k: v for k, v in self.meta.items()
+                if k not in ("tool", "version", "python", "platform", "created", "result", "format", "columns",
+                             "complete", "rows", "error", "write_error", "terminated", "steps_done", "last_time",
+                             "wall_time_s")}
+        writer = WRITERS[fmt](path)
+        info = RunInfo(columns=tuple(columns), integer_columns=ints, start_time=float(data[0, 0]) if len(data) else 0.0,
+                       step=float(self.meta.get("step", 0.0)), n_steps=int(self.meta.get("n_steps", 0)),
+                       record_every=int(self.meta.get("record_every", 1)), metadata=meta)
+        outcome = RunOutcome(complete=self.complete, steps_done=int(self.meta.get("steps_done", 0)),
+                             last_time=float(self.meta.get("last_time", data[-1, 0] if len(data) else 0.0)),
+                             wall_time_s=float(self.meta.get("wall_time_s", 0.0)), error=self.meta.get("error"),
+                             terminated=self.meta.get("terminated"))
+        writer.start(info)
+        try:
+            writer.rows(data)
+        finally:
+            writer.finish(outcome)
+        if writer.meta.get("write_error"):
+            raise OSError(f"writing {writer.path} failed: {writer.meta['write_error']}")
+        return writer.result()
+
+    # -- looking at it --------------------------------------------------------------------------
+    def plot(self, signals: str | Iterable[str] = "*", *, path: Path | str | None = None,
+             title: str | None = None) -> "Figure":
+        """One panel per signal (names or globs) over time; saved to ``path`` if given."""
+        from matplotlib.figure import Figure
+
+        df = self.df
+        patterns = [signals] if isinstance(signals, str) else list(signals)
+        names: list[str] = []
+        for p in patterns:
+            matched = [c for c in df.columns if fnmatch.fnmatchcase(c, p)] if any(ch in p for ch in "*?[") else [p]
+            if not matched or any(m not in df.columns for m in matched):
+                raise KeyError(f"no recorded signal {p!r}; recorded: {', '.join(df.columns[:8])}"
+                               + (", ..." if len(df.columns) > 8 else ""))
+            names += [m for m in matched if m not in names]
+        fig = Figure(figsize=(8, 1.8 + 1.6 * len(names)), layout="constrained")
+        axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
+        for ax, name in zip(axes, names, strict=True):
+            ax.plot(df.index, df[name], lw=0.8)
+            ax.set_ylabel(name, fontsize=8)
+            ax.grid(True, alpha=0.3)
+        axes[-1].set_xlabel("time [s]")
+        if title or self.path is not None:
+            fig.suptitle(title or str(self.path), fontsize=9)
+        if path is not None:
+            fig.savefig(path, dpi=110)
+        return fig
+
+    def __repr__(self) -> str:
+        state = "complete" if self.complete else "INCOMPLETE"
+        where = "in memory" if self.path is None else str(self.path)
+        return f"<Result {where} {state}, {self.meta.get('rows', '?')} rows>"
+
+
+def frame(columns: list[str], data: np.ndarray, integer_columns: Iterable[int] = ()) -> "pd.DataFrame":
+    """The DataFrame a CSV of these rows reads back as: integer columns int64 where they print as integers."""
+    import pandas as pd
+
+    ints = set(integer_columns)
+    values: dict[str, np.ndarray] = {}
+    for i, name in enumerate(columns[1:], start=1):
+        col = data[:, i]
+        if i in ints and np.all(np.abs(col) < INT_LIMIT):
+            values[name] = np.trunc(col).astype(np.int64)
+        else:
+            values[name] = np.array(col, dtype=np.float64)
+    df = pd.DataFrame(values, index=pd.Index(np.array(data[:, 0], dtype=np.float64), name=columns[0] if columns
+                                              else "time"))
+    return df
+
+
+def read_result_csv(path: Path | str) -> "pd.DataFrame":
+    import pandas as pd
+
+    if int(pd.__version__.split(".")[0]) >= 3:   # pandas 3 parses floats round-trip by default
+        df = pd.read_csv(path)
+    else:
+        df = pd.read_csv(path, float_precision="round_trip")
+    return df.set_index("time")
+
+
+def read_result_parquet(path: Path | str) -> "pd.DataFrame":
+    import pyarrow.parquet as pq
+
+    return pq.read_table(path).to_pandas().set_index("time")
