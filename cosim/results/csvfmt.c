@@ -100,16 +100,20 @@ static void shortest(uint64_t c, int q, uint64_t *f, int *e) {
     *f = (cmp < 0 || (cmp == 0 && (s & 1) == 0)) ? s : t;
 }
 
+static const uint64_t POW10[20] = {
+    1ULL, 10ULL, 100ULL, 1000ULL, 10000ULL, 100000ULL, 1000000ULL, 10000000ULL, 100000000ULL, 1000000000ULL,
+    10000000000ULL, 100000000000ULL, 1000000000000ULL, 10000000000000ULL, 100000000000000ULL,
+    1000000000000000ULL, 10000000000000000ULL, 100000000000000000ULL, 1000000000000000000ULL,
+    10000000000000000000ULL};
+
+/* Number of decimal digits of n > 0: from its bit length (log10(2) ~ 1233/4096), then one check. */
 static inline int count_digits(uint64_t n) {
-    int len = 1;
-    while (n >= 10) {
-        n /= 10;
-        len++;
-    }
-    return len;
+    int bits = 64 - __builtin_clzll(n);
+    int len = (bits * 1233) >> 12;
+    return len + (n >= POW10[len]);
 }
 
-/* The digits of n, right-aligned so that the last one is end[-1]. */
+/* The digits of n, right-aligned so that the last one is end[-1] (32-bit pieces of 8 digits). */
 static inline void put_digits(char *end, uint64_t n) {
     while (n >= 100) {
         uint64_t q = n / 100;

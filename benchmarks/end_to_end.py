@@ -1,0 +1,116 @@
+"""End-to-end cost of writing results: the asphalt scenario with every column against the stepping floor.
+
+    python benchmarks/end_to_end.py [--repeat 3] [--no-cli]
+
+The class-A asphalt run (35 s at 1 kHz, active cab d_s = 4000, 72 columns) is run in-process
+through ``System.run``, interleaved so that every ratio comes from the same moment of a shared
+machine: recording every column to CSV, to Parquet and to memory (``out=None``), and recording
+one column to memory (the stepping floor: instantiation, initialization and stepping, nearly
+nothing written). Reported: the median wall time of ``System.run`` (validation to the last byte
+on disk) and its ratio to the floor; the file sizes and the Parquet/CSV ratio, extrapolated
+linearly to one simulated hour (the writers work in fixed blocks, so size is linear in rows); and
+the wall times of ``cosim --version``, ``cosim scenario bump_20kmh`` and ``cosim report``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SYSTEM = ROOT / "scenarios" / "systems" / "asphalt_85kmh_active_ds4000.toml"
+FLOOR_COLUMN = "plant.driver_accel_z"
+
+
+def _system(one_column: bool):
+    import cosim
+    system = cosim.load_system(SYSTEM)
+    if one_column:
+        spec = system.spec
+        system.spec = dataclasses.replace(spec, outputs=dataclasses.replace(spec.outputs, variables=[FLOOR_COLUMN]))
+    return system
+
+
+def _timed_run(case: str, out: Path | None) -> tuple[float, object]:
+    system = _system(case == "floor")
+    fmt = "parquet" if case == "parquet" else "csv"
+    t0 = time.perf_counter()
+    result = system.run(out=out, format=fmt)
+    return time.perf_counter() - t0, result
+
+
+def in_process(repeat: int, work: Path) -> None:
+    cases = ["floor", "csv", "parquet", "memory"]
+    times: dict[str, list[float]] = {c: [] for c in cases}
+    results: dict[str, object] = {}
+    _timed_run("floor", None)   # warm-up: FMUs built, kernel and formatter compiled, files cached
+    for _ in range(repeat):
+        for case in cases:
+            out = work / case if case in ("csv", "parquet") else None
+            dt, results[case] = _timed_run(case, out)
+            times[case].append(dt)
+    floor = statistics.median(times["floor"])
+    n_cols = len(results["csv"].meta["columns"])
+    rows = results["csv"].meta["rows"]
+    print(f"asphalt_85kmh_active_ds4000: {rows} rows x {n_cols} columns, median of {repeat} (System.run wall time)")
+    print(f"  {'case':34s} {'s':>7s} {'x floor':>8s}")
+    labels = {"floor": f"floor: one column ({FLOOR_COLUMN}), memory", "csv": f"all {n_cols} columns -> CSV",
+              "parquet": f"all {n_cols} columns -> Parquet", "memory": f"all {n_cols} columns -> memory"}
+    for case in cases:
+        med = statistics.median(times[case])
+        print(f"  {labels[case]:34s} {med:7.3f} {med / floor:8.2f}")
+    csv_size = results["csv"].path.stat().st_size
+    pq_size = results["parquet"].path.stat().st_size
+    hour = 3600.0 / 35.0
+    print(f"  CSV {csv_size / 1e6:.1f} MB, Parquet {pq_size / 1e6:.1f} MB for 35 s; one simulated hour: "
+          f"CSV {csv_size * hour / 1e9:.2f} GB, Parquet {pq_size * hour / 1e9:.2f} GB "
+          f"(Parquet = {100 * pq_size / csv_size:.1f} % of the CSV)")
+
+
+def _cli() -> list[str]:
+    exe = shutil.which("cosim")
+    return [exe] if exe else [sys.executable, "-m", "cosim"]
+
+
+def _wall(args: list[str], cwd: Path, n: int = 1) -> float:
+    best = float("inf")
+    for _ in range(n):
+        t0 = time.perf_counter()
+        subprocess.run([*_cli(), *args], cwd=cwd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def commands(work: Path, report: bool) -> None:
+    py = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "pass"], check=True)
+    py = time.perf_counter() - py
+    print(f"cosim --version: {_wall(['--version'], work, 5):.3f} s, cosim --help: {_wall(['--help'], work, 5):.3f} s "
+          f"(best of 5; python -c pass: {py:.3f} s)")
+    print(f"cosim scenario bump_20kmh: {_wall(['scenario', 'bump_20kmh', '--out', str(work / 'bump')], work):.1f} s")
+    if report:
+        print(f"cosim report: {_wall(['report', '--out', str(work / 'report')], work):.1f} s")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--no-cli", action="store_true", help="skip the cosim command timings")
+    ap.add_argument("--no-report", action="store_true", help="skip `cosim report` (it runs every scenario)")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory(prefix="cosim-e2e-") as tmp:
+        work = Path(tmp)
+        in_process(args.repeat, work)
+        if not args.no_cli:
+            commands(work, not args.no_report)
+
+
+if __name__ == "__main__":
+    main()
