@@ -528,7 +528,12 @@ def _load(source, what: str, name_map: Mapping[str, str] | None) -> tuple[pd.Dat
     """A frame with a float ``time`` column first, its display name, and warnings."""
     warnings: list[str] = []
     if not isinstance(source, (str, PathLike, pd.DataFrame)) and hasattr(source, "csv_path"):
-        source = source.csv_path  # a run's Result: its CSV (and sidecar) on disk
+        # a run's Result: its CSV (and sidecar) on disk, else (in memory, Parquet) its frame
+        csv_file = source.csv_path is not None and Path(source.csv_path).suffix == ".csv"
+        source = source.csv_path if csv_file else source.df.reset_index()
+    if isinstance(source, (str, PathLike)) and Path(source).suffix == ".parquet":
+        from cosim.results import Result
+        source = Result(source).df.reset_index()
     if isinstance(source, np.ndarray) and source.dtype.names:
         names = source.dtype.names
         if any(source[name].ndim > 1 for name in names):

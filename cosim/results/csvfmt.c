@@ -106,8 +106,10 @@ static const uint64_t POW10[20] = {
     1000000000000000ULL, 10000000000000000ULL, 100000000000000000ULL, 1000000000000000000ULL,
     10000000000000000000ULL};
 
-/* Number of decimal digits of n > 0: from its bit length (log10(2) ~ 1233/4096), then one check. */
+/* Number of decimal digits of n (1 for 0): from the bit length (log10(2) ~ 1233/4096), then one check. */
 static inline int count_digits(uint64_t n) {
+    if (n < 10)
+        return 1;
     int bits = 64 - __builtin_clzll(n);
     int len = (bits * 1233) >> 12;
     return len + (n >= POW10[len]);
