@@ -85,7 +85,7 @@ class _Queue:
                 self.cond.wait()
             self.blocks.append(block)
             self.n_rows += len(block)
-            if self.n_rows >= self.batch_rows:
+            if len(self.blocks) == 1 or self.n_rows >= self.batch_rows:   # start the flush clock, or write now
                 self.cond.notify_all()
 
     def close(self) -> None:
