@@ -1,10 +1,10 @@
 """The Python API: load a system, change a value, run, get a DataFrame — in a few lines.
 
 >>> import cosim
->>> system = cosim.load_system("examples/oscillator/system.toml")
->>> result = system.set("position.x0", 2.0).run(stop_time=1.0)   # in memory: nothing written
->>> result.df["position.x"].iloc[0]
-2.0
+>>> system = cosim.load_system("scenarios/systems/bump_20kmh_active_ds4000.toml")
+>>> result = system.set("controller.d_s", 2000.0).run(stop_time=1.0)   # in memory: nothing written
+>>> float(result.df.index[-1]), result.complete
+(1.0, True)
 """
 
 from __future__ import annotations

@@ -113,7 +113,12 @@ def crash_fmu(tmp_path_factory) -> Path:
     return _build(TEST_FMUS / "wallclock_crash.py", "pythonfmu", tmp_path_factory.mktemp("crash"))
 
 
-@pytest.mark.parametrize("loop,sleep", [("python", 0.0005), ("compiled", 0.0)])
+@pytest.mark.parametrize("loop,sleep", [
+    ("python", 0.0005), ("compiled", 0.0),
+    # the compiled loop hands rows over per chunk of 4096 steps: with a slow FMU (1 ms/step) that is
+    # longer than a second; the master has to size its chunks by wall time (issue 14 point 3)
+    pytest.param("compiled", 0.0005, marks=pytest.mark.xfail(reason="compiled-loop chunks are sized in steps")),
+])
 def test_a_segfault_in_process_keeps_the_header_and_every_row_older_than_a_second(tmp_path, crash_fmu, loop, sleep):
     shutil.copy(crash_fmu, tmp_path)
     (tmp_path / "system.toml").write_text(CRASH_SYSTEM.format(crash_after=CRASH_AFTER, sleep=sleep))
