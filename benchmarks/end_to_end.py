@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import resource
 import shutil
 import statistics
 import subprocess
@@ -38,34 +39,44 @@ def _system(one_column: bool):
     return system
 
 
-def _timed_run(case: str, out: Path | None) -> tuple[float, object]:
+def _cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_SELF)   # every thread of this process: the writer's too
+    return r.ru_utime + r.ru_stime
+
+
+def _timed_run(case: str, out: Path | None) -> tuple[float, float, object]:
+    """(wall, CPU) seconds of System.run and its Result."""
     system = _system(case == "floor")
     fmt = "parquet" if case == "parquet" else "csv"
-    t0 = time.perf_counter()
+    c0, t0 = _cpu(), time.perf_counter()
     result = system.run(out=out, format=fmt)
-    return time.perf_counter() - t0, result
+    return time.perf_counter() - t0, _cpu() - c0, result
 
 
 def in_process(repeat: int, work: Path) -> None:
     cases = ["floor", "csv", "parquet", "memory"]
-    times: dict[str, list[float]] = {c: [] for c in cases}
+    times: dict[str, list[tuple[float, float, float]]] = {c: [] for c in cases}
     results: dict[str, object] = {}
     _timed_run("floor", None)   # warm-up: FMUs built, kernel and formatter compiled, files cached
     for _ in range(repeat):
         for case in cases:
             out = work / case if case in ("csv", "parquet") else None
-            dt, results[case] = _timed_run(case, out)
-            times[case].append(dt)
-    floor = statistics.median(times["floor"])
+            wall, cpu, results[case] = _timed_run(case, out)
+            times[case].append((wall, cpu, results[case].meta["wall_time_s"]))
+    med = {c: [statistics.median(x[i] for x in times[c]) for i in range(3)] for c in cases}
     n_cols = len(results["csv"].meta["columns"])
     rows = results["csv"].meta["rows"]
-    print(f"asphalt_85kmh_active_ds4000: {rows} rows x {n_cols} columns, median of {repeat} (System.run wall time)")
-    print(f"  {'case':34s} {'s':>7s} {'x floor':>8s}")
-    labels = {"floor": f"floor: one column ({FLOOR_COLUMN}), memory", "csv": f"all {n_cols} columns -> CSV",
+    print(f"asphalt_85kmh_active_ds4000: {rows} rows x {n_cols} columns, {results['csv'].meta['stepping']} loop, "
+          f"median of {repeat} interleaved runs")
+    print(f"  {'case':38s} {'run() s':>8s} {'x floor':>8s} {'CPU s':>7s} {'x floor':>8s} {'master s':>9s}")
+    labels = {"floor": f"floor: 1 column ({FLOOR_COLUMN}), memory", "csv": f"all {n_cols} columns -> CSV",
               "parquet": f"all {n_cols} columns -> Parquet", "memory": f"all {n_cols} columns -> memory"}
+    f_wall, f_cpu, _ = med["floor"]
     for case in cases:
-        med = statistics.median(times[case])
-        print(f"  {labels[case]:34s} {med:7.3f} {med / floor:8.2f}")
+        wall, cpu, master = med[case]
+        print(f"  {labels[case]:38s} {wall:8.3f} {wall / f_wall:8.2f} {cpu:7.3f} {cpu / f_cpu:8.2f} {master:9.3f}")
+    print("  run() = System.run wall time (validation to the last byte on disk); CPU = all threads of the process;\n"
+          "  master = the sidecar's wall_time_s (the master's loop, without validation and the writer's last flush)")
     csv_size = results["csv"].path.stat().st_size
     pq_size = results["parquet"].path.stat().st_size
     hour = 3600.0 / 35.0
