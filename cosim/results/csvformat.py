@@ -15,6 +15,7 @@ import logging
 import math
 import threading
 from pathlib import Path
+from typing import Iterable
 
 import numpy as np
 
@@ -106,7 +107,7 @@ def library() -> ctypes.CDLL | None:
 class RowFormatter:
     """Formats blocks of rows for one file; keeps its output buffer between calls."""
 
-    def __init__(self, n_columns: int, integer_columns: frozenset[int] | set[int] = frozenset(), *,
+    def __init__(self, n_columns: int, integer_columns: Iterable[int] = frozenset(), *,
                  compiled: bool = True) -> None:
         self.n_columns = n_columns
         self.integer_columns = sorted(integer_columns)
@@ -125,10 +126,10 @@ class RowFormatter:
             self.buf = np.empty(max(need, 2 * len(self.buf)), np.uint8)
         n = self.lib.csvfmt_rows(block.ctypes.data, len(block), self.n_columns, self.is_int.ctypes.data,
                                  self.buf.ctypes.data)   # ctypes releases the GIL for the call
-        return memoryview(self.buf)[:n]
+        return self.buf.data[:n]
 
 
-def python_rows(block: np.ndarray, integer_columns: list[int] | set[int] | frozenset[int] = ()) -> bytes:
+def python_rows(block: np.ndarray, integer_columns: Iterable[int] = ()) -> bytes:
     """The reference: ``repr`` of every value, integers as ``str(int(v))`` below 9e15."""
     rows = np.asarray(block, dtype=np.float64).tolist()
     ints = sorted(integer_columns)
