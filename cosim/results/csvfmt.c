@@ -166,15 +166,15 @@ static int format_double(double v, char *p) {
     }
     int nd = count_digits(f);
     int decpt = nd + e;
-    char digits[20];
+    /* Fixed-size copies (faster than exact lengths); what lands past the end is overwritten by
+     * the next value or the separator, and the caller's buffer has SLACK bytes at the end. */
+    char digits[40];
     put_digits(digits + nd, f);
     if (decpt <= -4 || decpt > 16) {   /* exponent form, as repr: 1e-05, 1.5e+16 */
-        *p++ = digits[0];
-        if (nd > 1) {
-            *p++ = '.';
-            memcpy(p, digits + 1, (size_t)nd - 1);
-            p += nd - 1;
-        }
+        p[0] = digits[0];
+        p[1] = '.';
+        memcpy(p + 2, digits + 1, 16);
+        p += nd > 1 ? nd + 1 : 1;
         int x = decpt - 1;
         *p++ = 'e';
         *p++ = x < 0 ? '-' : '+';
@@ -187,25 +187,21 @@ static int format_double(double v, char *p) {
         memcpy(p, DIGITS2 + 2 * x, 2);
         p += 2;
     } else if (decpt <= 0) {   /* 0.000123 */
-        *p++ = '0';
-        *p++ = '.';
-        memset(p, '0', (size_t)-decpt);
-        p += -decpt;
-        memcpy(p, digits, (size_t)nd);
+        memcpy(p, "0.000", 5);
+        p += 2 - decpt;
+        memcpy(p, digits, 17);
         p += nd;
     } else if (decpt < nd) {   /* 12.34 */
-        memcpy(p, digits, (size_t)decpt);
-        p += decpt;
-        *p++ = '.';
-        memcpy(p, digits + decpt, (size_t)(nd - decpt));
-        p += nd - decpt;
+        memcpy(p, digits, 16);
+        p[decpt] = '.';
+        memcpy(p + decpt + 1, digits + decpt, 16);
+        p += nd + 1;
     } else {   /* 1200.0 */
-        memcpy(p, digits, (size_t)nd);
-        p += nd;
-        memset(p, '0', (size_t)(decpt - nd));
-        p += decpt - nd;
-        *p++ = '.';
-        *p++ = '0';
+        memcpy(p, digits, 16);
+        memcpy(p + nd, "0000000000000000", 16);
+        p += decpt;
+        memcpy(p, ".0", 2);
+        p += 2;
     }
     return (int)(p - p0);
 }
@@ -224,10 +220,12 @@ static int format_integer(double v, char *p) {
     return (int)(p - p0) + nd;
 }
 
-/* Upper bound of the text for one row of ncols values. */
-size_t csvfmt_row_bound(size_t ncols) { return ncols * 26 + 1; }
+#define SLACK 64
 
-/* nrows x ncols doubles (row-major) -> CSV lines into out (room for nrows * csvfmt_row_bound). */
+/* Room the output buffer needs for nrows rows of ncols values (at most 25 characters each). */
+size_t csvfmt_bound(size_t nrows, size_t ncols) { return nrows * (ncols * 26 + 1) + SLACK; }
+
+/* nrows x ncols doubles (row-major) -> CSV lines into out (room for csvfmt_bound bytes). */
 size_t csvfmt_rows(const double *data, size_t nrows, size_t ncols, const uint8_t *is_int, char *out) {
     char *p = out;
     if (ncols == 0)

@@ -96,8 +96,8 @@ def library() -> ctypes.CDLL | None:
             lib.csvfmt_rows.restype = ctypes.c_size_t
             lib.csvfmt_rows.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_size_t, ctypes.c_void_p,
                                         ctypes.c_void_p]
-            lib.csvfmt_row_bound.restype = ctypes.c_size_t
-            lib.csvfmt_row_bound.argtypes = [ctypes.c_size_t]
+            lib.csvfmt_bound.restype = ctypes.c_size_t
+            lib.csvfmt_bound.argtypes = [ctypes.c_size_t, ctypes.c_size_t]
             g, kh = tables()
             lib.csvfmt_init(g.ctypes.data_as(ctypes.c_void_p), kh.ctypes.data_as(ctypes.c_void_p))
             _lib = lib
@@ -121,7 +121,7 @@ class RowFormatter:
         if self.lib is None:
             return memoryview(python_rows(block, self.integer_columns))
         block = np.ascontiguousarray(block, dtype=np.float64)
-        need = len(block) * self.lib.csvfmt_row_bound(self.n_columns)
+        need = self.lib.csvfmt_bound(len(block), self.n_columns)
         if len(self.buf) < need:
             self.buf = np.empty(max(need, 2 * len(self.buf)), np.uint8)
         n = self.lib.csvfmt_rows(block.ctypes.data, len(block), self.n_columns, self.is_int.ctypes.data,

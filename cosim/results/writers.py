@@ -132,6 +132,11 @@ class StreamingWriter(ObserverBase):
         self._queue: _Queue | None = None
         self._thread: threading.Thread | None = None
 
+    @property
+    def result_path(self) -> Path:
+        """Quoted by the master in the message of a failed run ("results so far kept in ...")."""
+        return self.path
+
     # -- observer hooks -------------------------------------------------------------------------
     def start(self, info: RunInfo) -> None:
         self.info = info
