@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import resource
 import shutil
 import statistics
@@ -90,24 +91,33 @@ def _cli() -> list[str]:
     return [exe] if exe else [sys.executable, "-m", "cosim"]
 
 
-def _wall(args: list[str], cwd: Path, n: int = 1) -> float:
-    best = float("inf")
+def _child_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def _wall(args: list[str], cwd: Path, n: int = 1) -> tuple[float, float]:
+    """Best wall time and CPU time (user + sys of the process) of n runs of a command."""
+    best_wall = best_cpu = float("inf")
     for _ in range(n):
-        t0 = time.perf_counter()
-        subprocess.run([*_cli(), *args], cwd=cwd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        best = min(best, time.perf_counter() - t0)
-    return best
+        c0, t0 = _child_cpu(), time.perf_counter()
+        subprocess.run(args if args[0] == sys.executable else [*_cli(), *args], cwd=cwd, check=True,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        best_wall = min(best_wall, time.perf_counter() - t0)
+        best_cpu = min(best_cpu, _child_cpu() - c0)
+    return best_wall, best_cpu
 
 
 def commands(work: Path, report: bool) -> None:
-    py = time.perf_counter()
-    subprocess.run([sys.executable, "-c", "pass"], check=True)
-    py = time.perf_counter() - py
-    print(f"cosim --version: {_wall(['--version'], work, 5):.3f} s, cosim --help: {_wall(['--help'], work, 5):.3f} s "
-          f"(best of 5; python -c pass: {py:.3f} s)")
-    print(f"cosim scenario bump_20kmh: {_wall(['scenario', 'bump_20kmh', '--out', str(work / 'bump')], work):.1f} s")
+    print("commands (wall s / CPU s of the process; best of 5 for the short ones):")
+    for label, args, n in (("python -c pass (interpreter start-up)", [sys.executable, "-c", "pass"], 5),
+                           ("cosim --version", ["--version"], 5), ("cosim --help", ["--help"], 5),
+                           ("cosim scenario bump_20kmh", ["scenario", "bump_20kmh", "--out", str(work / "bump")], 1)):
+        wall, cpu = _wall(args, work, n)
+        print(f"  {label:40s} {wall:7.3f} / {cpu:6.3f}")
     if report:
-        print(f"cosim report: {_wall(['report', '--out', str(work / 'report')], work):.1f} s")
+        wall, cpu = _wall(["report", "--out", str(work / "report")], work)
+        print(f"  {'cosim report':40s} {wall:7.1f} / {cpu:6.1f}")
 
 
 def main() -> None:
@@ -116,6 +126,7 @@ def main() -> None:
     ap.add_argument("--no-cli", action="store_true", help="skip the cosim command timings")
     ap.add_argument("--no-report", action="store_true", help="skip `cosim report` (it runs every scenario)")
     args = ap.parse_args()
+    print(f"load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
     with tempfile.TemporaryDirectory(prefix="cosim-e2e-") as tmp:
         work = Path(tmp)
         in_process(args.repeat, work)
