@@ -97,7 +97,7 @@ def test_outputs_format_key_and_the_cli_flag(tmp_path):
     assert "outputs.format 'xlsx': use one of 'csv', 'parquet'" in proc.stderr
 
 
-CRASH_AFTER = 3.0
+CRASH_AFTER = 4.5
 CRASH_SYSTEM = """[experiment]
 stop = 10000.0
 step = 0.001
