@@ -15,7 +15,6 @@ the wall times of ``cosim --version``, ``cosim scenario bump_20kmh`` and ``cosim
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import resource
 import shutil
@@ -35,8 +34,7 @@ def _system(one_column: bool):
     import cosim
     system = cosim.load_system(SYSTEM)
     if one_column:
-        spec = system.spec
-        system.spec = dataclasses.replace(spec, outputs=dataclasses.replace(spec.outputs, variables=[FLOOR_COLUMN]))
+        system.spec = system.spec.with_outputs(variables=[FLOOR_COLUMN])
     return system
 
 

@@ -30,9 +30,11 @@ def test_the_readme_has_python_examples():
     assert len(BLOCKS) >= 2
 
 
-@pytest.mark.parametrize("index", range(len(BLOCKS)))
-def test_readme_python_block_runs(clone_dir, index):
-    exec(compile(BLOCKS[index], f"README.md python block {index + 1}", "exec"), {"__name__": "__readme__"})
+def test_readme_python_blocks_run_in_order(clone_dir):
+    """As a reader types them: one session, block after block (later blocks use earlier names)."""
+    namespace: dict = {"__name__": "__readme__"}
+    for index, block in enumerate(BLOCKS):
+        exec(compile(block, f"README.md python block {index + 1}", "exec"), namespace)
 
 
 def test_the_api_example_writes_what_it_says(clone_dir):
