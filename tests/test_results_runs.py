@@ -94,7 +94,7 @@ def test_outputs_format_key_and_the_cli_flag(tmp_path):
     (tmp_path / "bad.toml").write_text(text.replace('format = "parquet"', 'format = "xlsx"'))
     proc = cosim_cli("run", "bad.toml", "--out", "b", cwd=tmp_path)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
-    assert "outputs.format 'xlsx': use one of 'csv', 'parquet'" in proc.stderr
+    assert "outputs.format = 'xlsx' is not known (use \"csv\" or \"parquet\")" in proc.stderr
 
 
 CRASH_AFTER = 4.5
