@@ -10,17 +10,16 @@
 from __future__ import annotations
 
 import math
-import tempfile
-import uuid
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, Sequence
 
 from .components import Component
 from .errors import CosimError, SimulationError
 from .master import Execution, ProgressCallback
-from .recorder import recording
-from .results import FORMATS, Result
+from .observers import CallbackProgress, Observer
+from .results import FORMATS, MemoryWriter, Result, file_writer
+from .results.writers import StreamingWriter
 from .system import (ComponentSpec, Connection, Experiment, InputTable, Outputs, ResolvedSystem, SystemSpec,
                      load_system_spec, validate)
 
@@ -84,34 +83,41 @@ class System:
         return validate(self._spec_for_run(stop_time, step, None))
 
     def run(self, *, stop_time: float | None = None, step: float | None = None, algorithm: str | None = None,
-            out: Path | str | None = None, progress: ProgressCallback | None = None,
-            result_name: str = "result", format: str | None = None) -> Result:
+            out: Path | str | None = None, progress: ProgressCallback | Observer | None = None,
+            result_name: str = "result", format: str | None = None,
+            observers: Sequence[Observer] = ()) -> Result:
         """Validate and run.
 
         ``out``: a directory for ``result.csv`` (or ``.parquet``, by ``format`` or the system's
         ``[outputs] format``) and its ``result.json`` sidecar; None keeps the result in memory and
         writes nothing (``Result.to_csv``/``to_parquet`` write it later). A run that fails raises
-        ``SimulationError`` with the rows so far in its ``result``.
+        ``SimulationError`` with the rows so far in its ``result``. ``observers``
+        (cosim.observers) watch the run besides the result writer, e.g.
+        ``cosim.observers.RealTimePacer(1.0)``; ``progress`` is an observer or a plain
+        ``callback(steps_done, n_steps, elapsed_s)``.
         """
         resolved = validate(self._spec_for_run(stop_time, step, algorithm))
         fmt = format or resolved.spec.outputs.format
         if fmt not in FORMATS:
             raise CosimError(f"format {fmt!r}: use one of {', '.join(FORMATS)}")
-        if out is None:   # the master still wants a directory: one that is never created
-            out_dir = Path(tempfile.gettempdir()) / f"cosim-in-memory-{uuid.uuid4().hex}"
+        writer: MemoryWriter | StreamingWriter
+        if out is None:
+            writer = MemoryWriter()
         else:
-            out_dir = Path(out)
-            for suffix in (".csv", ".parquet", ".json"):   # no stale result of another format left beside
-                (out_dir / f"{result_name}{suffix}").unlink(missing_ok=True)
-        with recording(None if out is None else fmt) as recorders:
-            try:
-                Execution(resolved, out_dir, overrides=dict(self.overrides), progress=progress,
-                          result_name=result_name).run()
-            except SimulationError as exc:
-                if recorders:
-                    exc.result = recorders[-1].result()   # type: ignore[attr-defined]
-                raise
-        return recorders[-1].result()
+            for suffix in (".csv", ".parquet", ".json"):   # no stale result of any format left behind
+                (Path(out) / f"{result_name}{suffix}").unlink(missing_ok=True)
+            writer = file_writer(fmt, out, result_name)
+        extra: list[Observer] = list(observers)
+        if isinstance(progress, Observer):
+            extra.append(progress)
+        elif progress is not None:
+            extra.append(CallbackProgress(progress))
+        try:
+            Execution(resolved, [writer, *extra], overrides=dict(self.overrides)).run()
+        except SimulationError as exc:
+            exc.result = writer.result()   # type: ignore[attr-defined]
+            raise
+        return writer.result()
 
 
 #: how messages name an experiment value that came from an override (the CLI options of the same name)
