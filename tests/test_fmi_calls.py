@@ -297,3 +297,45 @@ parameters = {{ chatty = 1, outcome = 1, stop_time = 0.05 }}
     fmu_warning = [ln for ln in proc.stderr.splitlines() if "logStatusWarning: stop_time reached" in ln]
     assert len(chatter) == (0 if setting != '"all"' else pytest.approx(35, abs=10)), proc.stderr[:2000]
     assert len(fmu_warning) == (0 if setting == "false" else 1), proc.stderr
+
+
+def test_without_a_c_compiler_log_messages_go_through_python(stepper, tmp_path):
+    """No gcc: a warning, then the same routing in Python (FMI 2 messages keep their printf placeholders)."""
+    script = f"""
+import sys
+from tests_helper import run
+for version, path in ((2, r"{stepper[2]}"), (3, r"{stepper[3]}")):
+    print(version, run(path))
+"""
+    (tmp_path / "tests_helper.py").write_text('''
+import numpy as np
+from cosim import fmi
+from cosim.components import fmu_component
+from cosim.errors import SimulationError
+from cosim.fmu import load_fmu_info
+
+def run(path):
+    info = load_fmu_info(path)
+    comp = fmu_component("s", info)
+    comp.instantiate(0.0, 1.0)
+    comp.bind({}, {}, {})
+    comp.set_start_values({"stop_time": 0.05, "outcome": 3})
+    comp.enter_initialization()
+    comp.exit_initialization()
+    assert not fmi.log_functions().native
+    try:
+        for n in range(10):
+            comp.do_step(n * 0.01, 0.01)
+    except SimulationError as exc:
+        return str(exc)
+    finally:
+        comp.terminate()
+''')
+    env = {**os.environ, "CC": "/nonexistent/cc", "COSIM_CACHE": str(tmp_path / "cache")}
+    proc = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True, timeout=120,
+                          env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert "FMU log messages go through Python" in proc.stderr
+    out = dict(line.split(" ", 1) for line in proc.stdout.strip().splitlines())
+    assert out["3"].endswith("returned Error at t=0.04 s: stop_time reached: an error"), out
+    assert out["2"].endswith("returned Error at t=0.04 s: %s"), out   # (the format, not the text)
