@@ -12,27 +12,22 @@ import stat
 import tempfile
 import zipfile
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
+from typing import Any, Mapping
 from xml.etree import ElementTree
 
 import fmpy
 from fmpy.model_description import ModelDescription, ScalarVariable, read_model_description
 
 from .errors import CosimError
+from .fmitypes import TYPES, kind_of, parse_binary
 
 SUPPORTED = "FMI 2.0 and FMI 3.0 co-simulation and Model Exchange"
 
-#: The FMI type names of each version mapped onto the master's three transfer types.
-TYPE_KIND = {
-    "Real": "real", "Float64": "real", "Float32": "real",
-    "Integer": "int", "Int32": "int", "Int16": "int", "Int8": "int",
-    "UInt32": "int", "UInt16": "int", "UInt8": "int", "Int64": "int", "UInt64": "int",
-    "Enumeration": "int",
-    "Boolean": "bool",
-    "String": "string",
-}
+#: The FMI type names of each version mapped onto the master's bus kinds (cosim.fmitypes is the table).
+TYPE_KIND = {name: t.kind for name, t in TYPES.items()}
 
 
 @dataclass(frozen=True)
@@ -42,7 +37,7 @@ class Variable:
     name: str
     value_reference: int
     type: str          # FMI type name as in the model description (Real, Float64, Integer, ...)
-    kind: str          # real | int | bool | string
+    kind: str          # bus kind (cosim.fmitypes): real | int | uint | bool | string | binary | other
     causality: str     # parameter | calculatedParameter | input | output | local | independent
     variability: str   # constant | fixed | tunable | discrete | continuous
     initial: str | None
@@ -51,11 +46,34 @@ class Variable:
     description: str | None
     min: float | None = None   # the declared range (outputs: the default run-time guard of cosim.plan)
     max: float | None = None
+    shape: tuple[int, ...] = ()   # FMI 3 arrays: the size of each dimension (() for a scalar)
+    dimensions: tuple[tuple[int | None, int | None], ...] = ()   # (fixed size, or value reference of its size)
+    items: tuple[int, ...] | None = None   # Enumeration: the values of its items
+
+    @property
+    def size(self) -> int:
+        """Number of values (FMI 3 nValues): the product of the shape, 1 for a scalar."""
+        n = 1
+        for d in self.shape:
+            n *= d
+        return n
+
+    @property
+    def is_array(self) -> bool:
+        return bool(self.dimensions)
+
+    def element_names(self) -> list[str]:
+        """``name[1]``, ``name[2]``, ... (2-D: ``name[1,1]``, ``name[1,2]``, ...): row-major, 1-based."""
+        if not self.dimensions:
+            return [self.name]
+        import itertools
+        return [f"{self.name}[{','.join(str(i + 1) for i in index)}]"
+                for index in itertools.product(*(range(d) for d in self.shape))]
 
     @property
     def is_settable_before_init(self) -> bool:
         """FMI 2 §3.2.3 / FMI 3 §2.4.7: which variables may get a start value in Instantiated."""
-        if self.causality == "input":
+        if self.causality in ("input", "structuralParameter"):
             return True
         if self.variability == "constant":
             return False
@@ -107,17 +125,13 @@ def _unit_of(v: ScalarVariable) -> str | None:
     return None
 
 
-#: FMI 3 types the adapters exchange (others would need their own get/set calls).
-FMI3_TRANSFER = {"Float64", "Int32", "Boolean", "String"}
-
-
 def _to_variable(v: ScalarVariable, fmi3: bool = False) -> Variable:
-    kind = TYPE_KIND.get(v.type, "other")
-    if fmi3 and v.type not in FMI3_TRANSFER:
-        kind = "other"   # Float32, Int8..Int64, UInt*, Enumeration: not exchanged (cannot be connected)
+    kind = kind_of(v.type)
+    dimensions = tuple((d.start, d.valueReference) for d in getattr(v, "dimensions", None) or ())
+    shape = tuple(int(n) for n in (v.shape or ())) if dimensions else ()
     start = v.start
-    if isinstance(start, str) and kind in ("real", "int", "bool"):
-        start = _parse_start(start, kind)
+    if isinstance(start, str):
+        start = _parse_start(start, kind, bool(dimensions))
     initial = v.initial
     if initial is None:  # defaults of FMI 2 table "initial" / FMI 3 same rules
         if v.causality in ("parameter",) and v.variability in ("fixed", "tunable"):
@@ -133,7 +147,16 @@ def _to_variable(v: ScalarVariable, fmi3: bool = False) -> Variable:
         causality=v.causality, variability=v.variability, initial=initial, start=start,
         unit=_unit_of(v), description=v.description,
         min=_limit(v, "min") if kind == "real" else None, max=_limit(v, "max") if kind == "real" else None,
+        shape=shape, dimensions=dimensions, items=_items(v) if v.type == "Enumeration" else None,
     )
+
+
+def _items(v: ScalarVariable) -> tuple[int, ...] | None:
+    items = getattr(v.declaredType, "items", None) if v.declaredType is not None else None
+    try:
+        return tuple(int(i.value) for i in items) if items else None
+    except (TypeError, ValueError):
+        return None
 
 
 def _limit(v: ScalarVariable, which: str) -> float | None:
@@ -147,16 +170,29 @@ def _limit(v: ScalarVariable, which: str) -> float | None:
         return None
 
 
-def _parse_start(text: str, kind: str) -> object:
-    first = text.split()[0] if text.split() else text
+def _parse_start(text: str, kind: str, array: bool = False) -> object:
+    """A start value from the model description's text (arrays: a tuple of the values, row-major)."""
+    if kind == "string":
+        return text
+    if kind == "binary":
+        data = parse_binary(text)
+        return text if data is None else data
+    if kind not in ("real", "int", "uint", "bool"):
+        return text
+    parts = text.split() or [text]
     try:
-        if kind == "real":
-            return float(first)
-        if kind == "int":
-            return int(first)
-        return first.lower() in ("true", "1")
+        values = [_parse_one(p, kind) for p in (parts if array else parts[:1])]
     except ValueError:
         return text
+    return tuple(values) if array else values[0]
+
+
+def _parse_one(text: str, kind: str) -> object:
+    if kind == "real":
+        return float(text)
+    if kind in ("int", "uint"):
+        return int(text)
+    return text.lower() in ("true", "1")
 
 
 def _entry_names(archive: zipfile.ZipFile) -> list[str]:
@@ -233,6 +269,57 @@ def _load_cached(path_str: str, mtime_ns: int, size: int) -> FmuInfo:
     for v in md.modelVariables:
         variables[v.name] = _to_variable(v, fmi3=version.startswith("3"))
     return FmuInfo(path=path, model_description=md, variables=variables)
+
+
+def sized(info: FmuInfo, values: Mapping[str, Any]) -> tuple[FmuInfo, list[str]]:
+    """The FMU with its arrays sized from its structural parameters, and what is wrong with them.
+
+    A ``<Dimension valueReference=...>`` takes the value given for that variable in ``values``
+    (the component's parameters and start values), else its start value. A size must be a
+    non-negative integer held by a structural parameter or a constant.
+    """
+    by_vr = {v.value_reference: v for v in info.variables.values()}
+    problems: list[str] = []
+    changed: dict[str, Variable] = {}
+    for var in info.variables.values():
+        if not any(vr is not None for _, vr in var.dimensions):
+            continue
+        shape = []
+        for fixed, vr in var.dimensions:
+            if vr is None:
+                shape.append(int(fixed or 0))
+                continue
+            holder = by_vr.get(vr)
+            size = values.get(holder.name, holder.start) if holder is not None else None
+            if holder is None or holder.kind not in ("int", "uint") or \
+                    holder.causality not in ("structuralParameter",) and holder.variability != "constant":
+                problems.append(f"array {var.name!r}: its dimension refers to value reference {vr}, which is not a "
+                                "structural parameter or constant of an integer type (the model description is "
+                                "malformed; re-export the FMU)")
+                break
+            if isinstance(size, bool) or not isinstance(size, int) or size < 0:
+                problems.append(f"array {var.name!r}: its size {holder.name} = {size!r} is not a non-negative integer")
+                break
+            shape.append(size)
+        else:
+            if tuple(shape) != var.shape:
+                changed[var.name] = replace(var, shape=tuple(shape))
+    if not changed:
+        return info, problems
+    return FmuInfo(path=info.path, model_description=info.model_description,
+                   variables={**info.variables, **changed}), problems
+
+
+def size_holders(info: FmuInfo) -> dict[str, list[str]]:
+    """Structural parameters that size arrays -> the arrays they size."""
+    by_vr = {v.value_reference: v for v in info.variables.values()}
+    out: dict[str, list[str]] = {}
+    for var in info.variables.values():
+        for _, vr in var.dimensions:
+            holder = by_vr.get(vr) if vr is not None else None
+            if holder is not None:
+                out.setdefault(holder.name, []).append(var.name)
+    return out
 
 
 def load_fmu_info(path: Path | str) -> FmuInfo:
