@@ -15,28 +15,28 @@ The master talks to every component through the same few calls (``Component``). 
 from __future__ import annotations
 
 import collections
+import ctypes
 import logging
 import math
 import os
 import shutil
 from abc import ABC, abstractmethod
-from ctypes import POINTER, byref, c_bool, c_char, c_char_p, c_double, c_int, c_size_t, c_uint, c_uint8, c_void_p
+from ctypes import POINTER, byref, c_bool, c_char, c_char_p, c_double, c_int, c_size_t, c_uint8, c_void_p
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
-from . import fmi
+from . import fmi, transfer
 from .errors import CosimError, SimulationError, TerminationRequested
 from .fmi import DISCARD, OK, WARNING, FmiLibrary, LogChannel, severity, status_name
-from .fmu import FmuInfo, Variable, binary_entry, check_binary, extract_fmu, owned_temp_dir, platforms_in
+from .fmitypes import BUS_DTYPE, DISCRETE_KINDS, KINDS, TextTable, parse_binary, value_problem
+from .fmu import FmuInfo, Variable, binary_entry, check_binary, extract_fmu, owned_temp_dir, platforms_in, size_holders
 
 log = logging.getLogger("cosim.fmu")
 
-KINDS = ("real", "int", "bool")
-#: numpy dtype of the master's signal bus for each transfer kind.
-BUS_DTYPE = {"real": np.float64, "int": np.int32, "bool": np.int32}
+__all__ = ["KINDS", "BUS_DTYPE", "DISCRETE_KINDS", "Component", "PythonComponent", "FmuComponent", "NativeStepping"]
 
 STATUS_NAMES = fmi.STATUS_NAMES
 
@@ -62,6 +62,10 @@ class Component(ABC):
 
     name: str
     variables: dict[str, Variable]
+    #: the run's String and Binary values (the bus carries ids into it); the master gives each run its own
+    texts: TextTable = TextTable()
+    #: input element -> where its value comes from ("a.y", a CSV column), for error messages
+    input_origins: Mapping[str, str] = {}
 
     def __init__(self) -> None:
         self.in_vars: dict[str, list[Variable]] = {k: [] for k in KINDS}
@@ -72,11 +76,14 @@ class Component(ABC):
 
     def bind(self, inputs: Mapping[str, list[Variable]], outputs: Mapping[str, list[Variable]],
              output_views: Mapping[str, np.ndarray]) -> None:
-        """Fix the exchanged variables once: inputs get own buffers, outputs write into bus views."""
+        """Fix the exchanged variables once: inputs get own buffers, outputs write into bus views.
+
+        A variable's values (an array's elements, row-major) are consecutive in its kind's buffer;
+        an input's kind is the kind of the bus its values come from (cosim.fmitypes)."""
         for k in KINDS:
             self.in_vars[k] = list(inputs.get(k, []))
             self.out_vars[k] = list(outputs.get(k, []))
-            self.in_buf[k] = np.zeros(len(self.in_vars[k]), BUS_DTYPE[k])
+            self.in_buf[k] = np.zeros(sum(v.size for v in self.in_vars[k]), BUS_DTYPE[k])
             self.out_buf[k] = output_views[k] if k in output_views else np.zeros(0, BUS_DTYPE[k])
         self._prepare_io()
 
@@ -170,9 +177,11 @@ class PythonComponent(Component):
         for causality, table in (("input", inputs or {}), ("output", outputs or {}),
                                  ("parameter", parameters or {})):
             for var_name, start in table.items():
-                kind = "bool" if isinstance(start, bool) else "int" if isinstance(start, int) else "real"
+                kind = "bool" if isinstance(start, bool) else "int" if isinstance(start, int) else \
+                    "string" if isinstance(start, str) else "real"
                 self.variables[var_name] = Variable(
-                    name=var_name, value_reference=vr, type={"real": "Real", "int": "Integer", "bool": "Boolean"}[kind],
+                    name=var_name, value_reference=vr,
+                    type={"real": "Real", "int": "Integer", "bool": "Boolean", "string": "String"}[kind],
                     kind=kind, causality=causality,
                     variability="fixed" if causality == "parameter" else "continuous" if kind == "real" else "discrete",
                     initial="exact" if causality != "input" else None, start=start,
@@ -208,7 +217,7 @@ class PythonComponent(Component):
     def write_inputs(self) -> None:
         for k in KINDS:
             for var, value in zip(self.in_vars[k], self.in_buf[k], strict=True):
-                self.values[var.name] = value.item()
+                self.values[var.name] = self.texts[int(value)] if k in ("string", "binary") else value.item()
 
     def read_outputs(self) -> None:
         if self._phase == "initialization" and self._initial is not None:
@@ -216,7 +225,8 @@ class PythonComponent(Component):
         for k in KINDS:
             buf = self.out_buf[k]
             for i, var in enumerate(self.out_vars[k]):
-                buf[i] = self.values[var.name]
+                value = self.values[var.name]
+                buf[i] = self.texts.id(value) if k in ("string", "binary") else value
 
     def do_step(self, t: float, h: float) -> None:
         self.calls.append(("do_step", t))
@@ -234,22 +244,6 @@ class PythonComponent(Component):
 # ---------------------------------------------------------------------------------------------
 # FMU adapters
 # ---------------------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class IoCall:
-    """One prebuilt transfer call of the hot path: ``function(*args)`` moves a whole kind's values."""
-
-    function: Any            # ctypes function (or its trace wrapper under --debug)
-    args: tuple              # (instance, value references, n, values pointer[, n])
-    name: str                # FMI function name, for messages
-    detail: str              # " (var1, var2)", for messages
-    convert: tuple | None    # FMI 3 Boolean: (bus buffer, C bool buffer) converted around the call
-    kind: str
-
-
-def _vr_array(variables: list[Variable]):
-    return (c_uint * max(1, len(variables)))(*[v.value_reference for v in variables])
-
 
 class FmuComponent(Component):
     """An FMU instance: what every FMI version and interface shares (see the module docstring)."""
@@ -429,25 +423,63 @@ class FmuComponent(Component):
     def _after_instantiate(self) -> None:
         """Hook: per-interface set-up once the instance exists."""
 
+    # -- start values ---------------------------------------------------------------------------
     def set_start_values(self, values: Mapping[str, object]) -> None:
-        groups: dict[str, list[tuple[Variable, object]]] = {}
+        """Parameters and start values (arrays: flat row-major or nested sequences of the right shape).
+
+        FMI 3 structural parameters are set first, in Configuration Mode, so that the arrays they
+        size have those sizes before anything else is set."""
+        structural, other = {}, {}
         for name, value in values.items():
             var = self.variables.get(name)
             if var is None:
                 raise CosimError(f"component {self.name!r} has no variable {name!r}")
+            (structural if var.causality == "structuralParameter" and self.fmi_major == 3 else other)[name] = value
+        if structural:
+            self.call("fmi3EnterConfigurationMode")
+            self._set_values(structural)
+            self.call("fmi3ExitConfigurationMode")
+        self._set_values(other)
+
+    def _set_values(self, values: Mapping[str, object]) -> None:
+        groups: dict[str, list[tuple[Variable, list]]] = {}
+        for name, value in values.items():
+            var = self.variables[name]
             fmi_type = fmi.transfer_type(self.fmi_major, var.type)
             if fmi_type is None:
                 raise CosimError(f"{self.name}.{name}: type {var.type} is not supported for start values")
-            groups.setdefault(fmi_type, []).append((var, value))
+            flat, problem = start_values(var, value, self.fmi_major)
+            if problem:
+                raise CosimError(f"{self.name}.{name} = {value!r}: {problem}")
+            groups.setdefault(fmi_type, []).append((var, flat))
         for fmi_type in fmi.TYPES[self.fmi_major]:   # a fixed order: Real/Float64 before Integer before Boolean
             items = groups.get(fmi_type)
             if items:
-                n = len(items)
-                ctype = fmi.TYPES[self.fmi_major][fmi_type]
-                values_c = (ctype * n)(*[_to_c(fmi_type, x) for _, x in items])
-                extra = (n,) if self.fmi_major == 3 else ()
-                self.call(f"fmi{self.fmi_major}Set{fmi_type}", _vr_array([v for v, _ in items]), n, values_c, *extra,
-                          detail=f" ({', '.join(v.name for v, _ in items)})")
+                self._set_typed(fmi_type, items)
+
+    def _set_typed(self, fmi_type: str, items: list[tuple[Variable, list]]) -> None:
+        variables = [v for v, _ in items]
+        flat = [x for _, xs in items for x in xs]
+        n = len(flat)
+        if not n:
+            return
+        detail = f" ({', '.join(v.name for v in variables)})"
+        fn, vrs = f"fmi{self.fmi_major}Set{fmi_type}", transfer.vr_array(variables)
+        if fmi_type == "Binary":
+            data = [bytes(x) for x in flat]
+            keep = [ctypes.create_string_buffer(d, max(1, len(d))) for d in data]
+            sizes, s_guard = transfer.values_buffer(3, c_size_t, n)
+            ptrs, p_guard = transfer.values_buffer(3, c_void_p, n)
+            for j, (d, b) in enumerate(zip(data, keep, strict=True)):
+                sizes[j], ptrs[j] = len(d), ctypes.addressof(b)
+            self.call(fn, vrs, len(variables), sizes, ctypes.cast(ptrs, POINTER(POINTER(c_uint8))), n, detail=detail)
+            return
+        ctype = fmi.TYPES[self.fmi_major][fmi_type]
+        values_c, guard = transfer.values_buffer(self.fmi_major, ctype, n)
+        keep = [_to_c(fmi_type, x) for x in flat]   # (String: the bytes must live through the call)
+        for j, x in enumerate(keep):
+            values_c[j] = x
+        self.call(fn, vrs, len(variables), values_c, *((n,) if self.fmi_major == 3 else ()), detail=detail)
 
     def enter_initialization(self) -> None:
         if self.fmi_major == 2:
@@ -455,58 +487,63 @@ class FmuComponent(Component):
         else:
             self.call("fmi3EnterInitializationMode", False, 0.0, self._start_time, True, self._stop_time)
         self._state = "initialization"
+        self._check_sizes()
+
+    def _check_sizes(self) -> None:
+        """Ask the binary the sizes of its arrays (their structural parameters) before any array is moved."""
+        holders = size_holders(self.info) if self.fmi_major == 3 else {}
+        if not holders:
+            return
+        names = list(holders)
+        for name, actual in zip(names, self.get_values(names), strict=True):
+            vr = self.variables[name].value_reference
+            expected = {self.variables[a].shape[d] for a in holders[name]
+                        for d, (_, ref) in enumerate(self.variables[a].dimensions) if ref == vr}
+            if expected != {actual}:
+                raise CosimError(
+                    f"component {self.name!r}: cosim sized {', '.join(holders[name])} for {name} = "
+                    f"{', '.join(map(str, sorted(expected)))}, but the binary reports {name} = {actual!r}: the "
+                    "sizes its model description declares do not fit this binary (choose a size it supports, or "
+                    "re-export the FMU); refused before the first step")
 
     def exit_initialization(self) -> None:
         self.call(f"fmi{self.fmi_major}ExitInitializationMode")
         self._state = "stepping"
 
     # -- transfer -------------------------------------------------------------------------------
-    def _io_calls(self, variables: Mapping[str, list[Variable]], buffers: Mapping[str, np.ndarray],
-                  verb: str) -> list[IoCall]:
-        calls = []
-        major = self.fmi_major
-        for kind in KINDS:
-            vs = variables[kind]
-            if not vs:
-                continue
-            fmi_type = fmi.KIND_TYPE[major][kind]
-            name = f"fmi{major}{verb}{fmi_type}"
-            buf = buffers[kind]
-            assert buf.flags["C_CONTIGUOUS"]
-            convert = None
-            if major == 3 and kind == "bool":   # the bus holds int32, FMI 3 Booleans are C bool
-                tmp = np.zeros(len(vs), np.bool_)
-                convert, ptr = (buf, tmp), tmp.ctypes.data_as(POINTER(c_bool))
-            else:
-                ptr = buf.ctypes.data_as(POINTER(fmi.TYPES[major][fmi_type]))
-            extra = (len(vs),) if major == 3 else ()
-            calls.append(IoCall(self.lib.function(name), (self.instance, _vr_array(vs), len(vs), ptr, *extra),
-                                name, f" ({', '.join(v.name for v in vs)})", convert, kind))
-        return calls
-
     def _prepare_io(self) -> None:
-        self._writes = [(c.function, c.args, c.name, c.detail, c.convert)
-                        for c in self._io_calls(self.in_vars, self.in_buf, "Set")]
-        self._reads = [(c.function, c.args, c.name, c.detail, c.convert)
-                       for c in self._io_calls(self.out_vars, self.out_buf, "Get")]
+        """Prebuilt calls per FMI type (cosim.transfer): (function, args, name, detail, before, after)."""
+        texts = lambda: self.texts  # noqa: E731  (the master may give the run its own table after binding)
+        self._writes, self._write_kinds = transfer.io_calls(self, self.in_vars, self.in_buf, "Set", texts)
+        self._reads, _ = transfer.io_calls(self, self.out_vars, self.out_buf, "Get", texts)
 
     def write_inputs(self) -> None:
-        for fn, args, name, detail, convert in self._writes:
-            if convert is not None:
-                np.not_equal(convert[0], 0, out=convert[1])
+        for fn, args, name, detail, before, _ in self._writes:
+            if before is not None:
+                before()
+            status = fn(*args)
+            if status:
+                self.raise_status(status, name, detail)
+
+    def write_calls(self, calls: list) -> None:
+        """Make some of the prebuilt input calls (Model Exchange: only the real ones in continuous time)."""
+        for fn, args, name, detail, before, _ in calls:
+            if before is not None:
+                before()
             status = fn(*args)
             if status:
                 self.raise_status(status, name, detail)
 
     def read_outputs(self) -> None:
-        for fn, args, name, detail, convert in self._reads:
+        for fn, args, name, detail, _, after in self._reads:
             status = fn(*args)
             if status:
                 self.raise_status(status, name, detail)
-            if convert is not None:
-                convert[0][:] = convert[1]
+            if after is not None:
+                after()
 
     def get_values(self, names: Iterable[str]) -> list[object]:
+        """Current values by the FMU's own names; arrays as tuples (row-major), Binary as bytes."""
         names = list(names)
         out: list[object] = [None] * len(names)
         groups: dict[str | None, list[int]] = {}
@@ -521,15 +558,34 @@ class FmuComponent(Component):
         return out
 
     def _get_typed(self, fmi_type: str, variables: list[Variable]) -> list[object]:
-        n = len(variables)
-        buf = (fmi.TYPES[self.fmi_major][fmi_type] * n)()
-        extra = (n,) if self.fmi_major == 3 else ()
-        self.call(f"fmi{self.fmi_major}Get{fmi_type}", _vr_array(variables), n, buf, *extra)
-        if fmi_type == "String":
-            return [b.decode() if b else "" for b in buf]
-        if fmi_type == "Boolean":
-            return [bool(x) for x in buf]
-        return list(buf)
+        n = sum(v.size for v in variables)
+        flat: list = []
+        if n:
+            fn, vrs, detail = f"fmi{self.fmi_major}Get{fmi_type}", transfer.vr_array(variables), \
+                f" ({', '.join(v.name for v in variables)})"
+            if fmi_type == "Binary":
+                sizes, s_guard = transfer.values_buffer(3, c_size_t, n)
+                ptrs, p_guard = transfer.values_buffer(3, c_void_p, n)
+                self.call(fn, vrs, len(variables), sizes, ctypes.cast(ptrs, POINTER(POINTER(c_uint8))), n,
+                          detail=detail)
+                self._guard_check((s_guard, p_guard), fn, detail, n)
+                flat = [ctypes.string_at(ptrs[j], sizes[j]) if ptrs[j] else b"" for j in range(n)]
+            else:
+                buf, guard = transfer.values_buffer(self.fmi_major, fmi.TYPES[self.fmi_major][fmi_type], n)
+                self.call(fn, vrs, len(variables), buf, *((n,) if self.fmi_major == 3 else ()), detail=detail)
+                self._guard_check((guard,), fn, detail, n)
+                flat = [b.decode("utf-8", errors="replace") if b else "" for b in buf[:n]] if fmi_type == "String" \
+                    else [bool(x) for x in buf[:n]] if fmi_type == "Boolean" else list(buf[:n])
+        out, pos = [], 0
+        for v in variables:
+            values = flat[pos:pos + v.size]
+            pos += v.size
+            out.append(tuple(values) if v.is_array else values[0])
+        return out
+
+    def _guard_check(self, guards: tuple, function: str, detail: str, n: int) -> None:
+        if any(g is not None and not g.intact() for g in guards):
+            raise self.fail(transfer.overrun_message(self.name, function, detail, n))
 
     # -- the end --------------------------------------------------------------------------------
     def terminate(self) -> None:
@@ -642,6 +698,35 @@ def _to_c(fmi_type: str, value: Any) -> object:
     if fmi_type == "String":
         return str(value).encode()
     return int(value)
+
+
+def start_values(var: Variable, value: Any, fmi_major: int = 3) -> tuple[list, str | None]:
+    """A start value as the flat list of its values (arrays row-major), or the reason it does not fit.
+
+    Arrays take a sequence of the variable's shape (nested for 2-D, as TOML writes it) or a flat one
+    of its size; Binary values are hex strings (``"0x00ff"``) or bytes."""
+    if var.is_array:
+        if not isinstance(value, (list, tuple, np.ndarray)):
+            return [], f"{var.name} is an array of shape {list(var.shape)}: give an array of values (TOML [...], " \
+                       "nested for 2-D)"
+        try:
+            arr = np.array(value, dtype=object)
+        except ValueError:
+            arr = None
+        if arr is None or (arr.shape != var.shape and arr.ndim != 1) or arr.size != var.size:
+            shape = "x".join(map(str, arr.shape)) if arr is not None else "ragged"
+            return [], f"{var.name} has shape {'x'.join(map(str, var.shape)) or '0'} ({var.size} values), the " \
+                       f"value given has {shape}"
+        flat = arr.ravel().tolist()
+    else:
+        flat = [value]
+    for x in flat:
+        problem = value_problem(var.type, x, var.items, fmi_major)
+        if problem:
+            return [], f"{x!r} {problem}" if var.is_array else problem
+    if var.kind == "binary":
+        flat = [parse_binary(x) for x in flat]
+    return flat, None
 
 
 class CoSimComponent(FmuComponent):

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import threading
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -215,5 +215,17 @@ def start_ids(kind: str, value: Any, texts: TextTable) -> Any:
     return value
 
 
-def describe_kinds(mapping: Mapping[str, str]) -> str:
-    return ", ".join(f"{k}: {v}" for k, v in mapping.items())
+#: column formats stored as the bits of an integer in the row's float64 slot (exact over their whole range)
+BIT_COLUMNS = {"int64": np.int64, "uint64": np.uint64}
+
+
+def cell(fmt: str, value: Any, texts: TextTable) -> np.float64:
+    """A recorded value as a row stores it: a float (real, int: exact below 2^53), the bits of an int64 /
+    uint64, or the id of a String / Binary value in the run's TextTable."""
+    if fmt in BIT_COLUMNS:
+        return np.array([int(value)], BIT_COLUMNS[fmt]).view(np.float64)[0]
+    if fmt == "string":
+        return np.float64(texts.id(str(value)))
+    if fmt == "binary":
+        return np.float64(texts.id(bytes(value)))
+    return np.float64(value)

@@ -62,6 +62,15 @@ class Variable:
     def is_array(self) -> bool:
         return bool(self.dimensions)
 
+    def element_offset(self, index: tuple[int, ...]) -> int | None:
+        """The row-major position of element ``index`` (1-based, one per dimension), or None if outside."""
+        if len(index) != len(self.shape) or not all(1 <= i <= d for i, d in zip(index, self.shape, strict=True)):
+            return None
+        pos = 0
+        for i, d in zip(index, self.shape, strict=True):
+            pos = pos * d + (i - 1)
+        return pos
+
     def element_names(self) -> list[str]:
         """``name[1]``, ``name[2]``, ... (2-D: ``name[1,1]``, ``name[1,2]``, ...): row-major, 1-based."""
         if not self.dimensions:
@@ -78,6 +87,19 @@ class Variable:
         if self.variability == "constant":
             return False
         return self.initial in ("exact", "approx")
+
+
+_ELEMENT = re.compile(r"^(.+)\[([0-9]+(?:\s*,\s*[0-9]+)*)\]$")
+
+
+def parse_element(name: str) -> tuple[str, tuple[int, ...] | None]:
+    """``"y[2]"`` -> ``("y", (2,))``, ``"m[1,3]"`` -> ``("m", (1, 3))``; other names -> ``(name, None)``.
+
+    (A variable whose own name ends in brackets, FMI 2 style ``x[1]``, is looked up by its name first.)"""
+    m = _ELEMENT.match(name)
+    if m is None:
+        return name, None
+    return m.group(1), tuple(int(x) for x in m.group(2).split(","))
 
 
 @dataclass

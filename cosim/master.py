@@ -44,13 +44,14 @@ from __future__ import annotations
 import logging
 import math
 import time as _time
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from .components import BUS_DTYPE, KINDS, Component
 from .errors import SimulationError, TerminationRequested
-from .inputs import CsvSource, ExternalInputs
+from .fmitypes import BIT_COLUMNS, TextTable, cell, start_ids
+from .inputs import CsvSource, ExternalInputs, HeldSource
 from .kernel import CHUNK as KERNEL_CHUNK, FAIL_BOUNDS, FAIL_NONFINITE, FAIL_TERMINATE, KernelLoop
 from .observers import Observer, ObserverGroup, RunInfo, RunOutcome
 from .plan import ComponentPlan, StepPlan, build_plan
@@ -101,56 +102,69 @@ class _Stepper:
 
 
 class _RowWriter:
-    """Assembles recorded rows from the plan's record sources into the observers' row block."""
+    """Assembles recorded rows from the plan's record sources into the observers' row block.
+
+    Each value is stored as its column format says (``cosim.fmitypes.cell``): floats, the bits of
+    Int64/UInt64 values, ids of String/Binary values in the run's text table."""
 
     def __init__(self, plan: StepPlan, bus: dict[str, np.ndarray], components: dict[str, Component],
-                 observers: ObserverGroup) -> None:
+                 observers: ObserverGroup, texts: TextTable) -> None:
         self.observers = observers
         self.components = components
-        plain: dict[str, tuple[list[int], list[int]]] = {}
-        self.plain: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self.texts = texts
+        plain: dict[tuple[str, Any], tuple[list[int], list[int]]] = {}
         self.affine: list[tuple] = []              # (column, bus, index, scale, offset)
-        self.read: dict[str, tuple[list[str], list[int], list]] = {}   # comp -> (names, columns, transforms)
-        self.once_sources: dict[str, tuple[list[str], list[int], list]] = {}
-        self.once: list[tuple[int, float]] = []    # (column, value), read after initialization
+        self.read: dict[str, list[tuple]] = {}     # comp -> [(name, column, transform, element, format)]
+        self.once_sources: dict[str, list[tuple]] = {}
+        self.once_columns, self.once_values = np.zeros(0, np.intp), np.zeros(0)   # read after initialization
         for r in plan.record:
             if r.source == "bus" and r.affine:
                 self.affine.append((r.column, bus[r.kind], r.index, r.scale, r.offset))
             elif r.source == "bus":
-                cols, idx = plain.setdefault(r.kind, ([], []))
+                cols, idx = plain.setdefault((r.kind, BIT_COLUMNS.get(r.format)), ([], []))
                 cols.append(r.column)
                 idx.append(r.index)
             else:
-                names, cols, tfs = (self.once_sources if r.source == "once" else self.read).setdefault(
-                    r.component, ([], [], []))
-                names.append(r.variable)
-                cols.append(r.column)
-                tfs.append((r.scale, r.offset) if r.affine else None)
-        self.plain = [(np.asarray(c, np.intp), bus[k], np.asarray(i, np.intp)) for k, (c, i) in plain.items()]
+                (self.once_sources if r.source == "once" else self.read).setdefault(r.component, []).append(
+                    (r.variable, r.column, (r.scale, r.offset) if r.affine else None, r.element, r.format))
+        self.plain = [(np.asarray(c, np.intp), bus[k], np.asarray(i, np.intp), view)
+                      for (k, view), (c, i) in plain.items()]
 
-    @staticmethod
-    def _values(component: Component, names: list[str], tfs: list) -> list[float]:
-        values = component.get_values(names)
-        return [float(v) * tf[0] + tf[1] if tf else float(v)   # type: ignore[arg-type]
-                for v, tf in zip(values, tfs, strict=True)]
+    def _cells(self, component: Component, entries: list[tuple]) -> list[np.float64]:
+        values = component.get_values([e[0] for e in entries])
+        out = []
+        for v, (_, _, tf, element, fmt) in zip(values, entries, strict=True):
+            if element >= 0:
+                v = v[element]   # type: ignore[index]
+            if tf:
+                v = float(v) * tf[0] + tf[1]   # type: ignore[arg-type]
+            out.append(cell(fmt, v, self.texts))
+        return out
 
     def read_once(self) -> dict[int, float]:
-        """Read the columns that cannot change (after initialization); column -> value."""
-        for comp, (names, cols, tfs) in self.once_sources.items():
-            self.once += list(zip(cols, self._values(self.components[comp], names, tfs), strict=True))
-        return dict(self.once)
+        """Read the columns that cannot change (after initialization); column -> value (as the row stores it)."""
+        cols: list[int] = []
+        cells: list[np.float64] = []
+        for comp, entries in self.once_sources.items():
+            cols += [e[1] for e in entries]
+            cells += self._cells(self.components[comp], entries)
+        self.once_columns, self.once_values = np.asarray(cols, np.intp), np.asarray(cells, np.float64)
+        return dict(zip(cols, cells, strict=True))
 
     def __call__(self, t: float) -> None:
         row = self.observers.row()
         row[0] = t
-        for cols, bus, idx in self.plain:
-            row[cols] = bus[idx]
+        for cols, bus, idx, view in self.plain:
+            if view is None:
+                row[cols] = bus[idx]
+            else:
+                row.view(view)[cols] = bus[idx]
         for col, bus, i, scale, offset in self.affine:
             row[col] = bus[i] * scale + offset
-        for col, value in self.once:
-            row[col] = value
-        for comp, (names, columns, tfs) in self.read.items():
-            row[columns] = self._values(self.components[comp], names, tfs)
+        if self.once_columns.size:
+            row[self.once_columns] = self.once_values
+        for comp, entries in self.read.items():
+            row[[e[1] for e in entries]] = self._cells(self.components[comp], entries)
 
 
 class PythonLoop:
@@ -175,7 +189,7 @@ class PythonLoop:
         ex, plan = self.ex, self.ex.plan
         t0, h, jacobi, multirate, order = plan.start, plan.step, plan.jacobi, plan.multirate, self.order
         external, bus_real, record = ex.external, ex.bus["real"], ex.record
-        has_external = bool(external.sources)
+        has_external = external.active
         real_out = bus_real[: plan.n_real_outputs]
         record_every, rows = plan.record_every, ex.observers
         paced = rows.progress_every is not None
@@ -273,6 +287,7 @@ class Execution:
         self.observers = ObserverGroup(observers)
         self.overrides = overrides or {}
         self.components: dict[str, Component] = {}
+        self.texts = TextTable()                  # the run's String and Binary values (the bus holds ids)
         self._plan: StepPlan | None = None
         self.steps_done = 0
         self.stepping: str | None = None          # "compiled" | "python", once stepping starts
@@ -314,20 +329,31 @@ class Execution:
         self._plan = plan = build_plan(self.resolved, self.components)
         self.bus = {k: np.zeros(plan.bus_size[k], BUS_DTYPE[k]) for k in KINDS}
         for cp in plan.components:   # outputs are views on the bus, inputs per-component buffers
-            self.components[cp.name].bind({k: list(r.variables) for k, r in cp.inputs.items()},
-                                          {k: list(v) for k, v in cp.outputs.items()},
-                                          {k: self.bus[k][cp.output_slice(k)] for k in KINDS})
-        ext = plan.external
-        self.external = ExternalInputs(
-            [(CsvSource(f.table, list(f.columns)), np.asarray(f.bus_index)) for f in ext.csv],
-            [(c.value, c.bus_index) for c in ext.constants if c.kind == "real"], plan.start, plan.step)
-        for feed in ext.constants:
-            self.bus[feed.kind][feed.bus_index] = feed.value
-        self.record = _RowWriter(plan, self.bus, self.components, self.observers)
+            comp = self.components[cp.name]
+            comp.texts, comp.input_origins = self.texts, cp.input_origins
+            comp.bind({k: list(r.variables) for k, r in cp.inputs.items()},
+                      {k: list(v) for k, v in cp.outputs.items()},
+                      {k: self.bus[k][cp.output_slice(k)] for k in KINDS})
+        self.external = self._external_inputs(plan)
+        self.record = _RowWriter(plan, self.bus, self.components, self.observers, self.texts)
         self.loop = PythonLoop(self)
         self.observers.start(RunInfo(columns=plan.columns, integer_columns=plan.integer_columns,
                                      start_time=plan.start, step=plan.step, n_steps=plan.n_steps,
-                                     record_every=plan.record_every, metadata=self._metadata()))
+                                     record_every=plan.record_every, metadata=self._metadata(),
+                                     column_formats=plan.column_formats, texts=self.texts))
+
+    def _external_inputs(self, plan: StepPlan) -> ExternalInputs:
+        """CSV tables (real columns interpolated, other kinds held) and constants, on the bus."""
+        ext = plan.external
+        real = [f for f in ext.csv if f.kind == "real"]
+        held = [(HeldSource(f.table, list(f.columns), list(f.types), self.texts), self.bus[f.kind],
+                 np.asarray(f.bus_index)) for f in ext.csv if f.kind != "real"]
+        external = ExternalInputs(
+            [(CsvSource(f.table, list(f.columns)), np.asarray(f.bus_index)) for f in real],
+            [(c.value, c.bus_index) for c in ext.constants if c.kind == "real"], plan.start, plan.step, held=held)
+        for feed in ext.constants:
+            self.bus[feed.kind][feed.bus_index] = start_ids(feed.kind, feed.value, self.texts)
+        return external
 
     def _initialize(self) -> None:
         """FMI 2 §4.2.4, FMI 3 §4.2.1 state machines; then the row at the start time."""

@@ -40,8 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from . import fmi
-from .components import FmuComponent, fmu_component
+from .components import DISCRETE_KINDS, FmuComponent, fmu_component
 from .errors import CosimError, TerminationRequested
 from .fmi import WARNING, Fmi2EventInfo
 from .fmu import FmuInfo
@@ -209,8 +208,7 @@ class ModelExchangeComponent(FmuComponent):
 
     def _prepare_io(self) -> None:
         super()._prepare_io()
-        real = fmi.KIND_TYPE[self.fmi_major]["real"]
-        self._real_writes = [w for w in self._writes if w[2].endswith(real)]
+        self._real_writes = [w for w, kind in zip(self._writes, self._write_kinds, strict=True) if kind == "real"]
 
     # -- checks ---------------------------------------------------------------------------------
     def _status(self, status: int, function: str, detail: str = "") -> None:
@@ -226,7 +224,7 @@ class ModelExchangeComponent(FmuComponent):
         self._mode = "continuous"
         self._state = "stepping"
         self._refresh_states()
-        self._last_discrete_in = {k: self.in_buf[k].copy() for k in ("int", "bool")}
+        self._last_discrete_in = {k: self.in_buf[k].copy() for k in DISCRETE_KINDS}
         self._last_real_in = self.in_buf["real"].copy()
 
     def _refresh_states(self) -> None:
@@ -288,15 +286,12 @@ class ModelExchangeComponent(FmuComponent):
             super().write_inputs()   # initialization mode: everything may be set
             return
         discrete_changed = any(len(self.in_buf[k]) and not np.array_equal(self.in_buf[k], self._last_discrete_in[k])
-                               for k in ("int", "bool"))
+                               for k in DISCRETE_KINDS)
         if discrete_changed:
             if not self._discrete_input_event():
                 return
         else:
-            for fn, args, name, detail, _ in self._real_writes:
-                status = fn(*args)
-                if status:
-                    self.raise_status(status, name, detail)
+            self.write_calls(self._real_writes)
         if self.solver == "cvode" and len(self._last_real_in) and \
                 not np.array_equal(self.in_buf["real"], self._last_real_in):
             self._last_real_in[:] = self.in_buf["real"]
@@ -320,7 +315,7 @@ class ModelExchangeComponent(FmuComponent):
             self._pending_termination = request
             return False
         self._status(self._enter_ct(self.instance), "EnterContinuousTimeMode")
-        for k in ("int", "bool"):
+        for k in DISCRETE_KINDS:
             self._last_discrete_in[k][:] = self.in_buf[k]
         self._refresh_states()
         self._cvode_needs_reset = True

@@ -50,6 +50,15 @@ class RunInfo:
     n_steps: int
     record_every: int                   # a row every this many base steps
     metadata: dict[str, Any]            # provenance for the sidecar (system, components, step, order, ...)
+    #: per column (time first): how its values are stored in the rows (cosim.fmitypes column formats:
+    #: real, int, int64/uint64 as the integer's bits, string/binary as ids into ``texts``); () = real/int
+    column_formats: tuple[str, ...] = ()
+    texts: Any = None                   # the run's cosim.fmitypes.TextTable (String and Binary values)
+
+    def format_of(self, column: int) -> str:
+        if self.column_formats:
+            return self.column_formats[column]
+        return "int" if column in self.integer_columns else "real"
 
 
 @dataclass(frozen=True)

@@ -7,18 +7,26 @@ column is, and the plausibility bounds of every real output. Both stepping loops
 (``cosim.master``) and the C loop (``cosim.kernel``), read only this plan and the components'
 public interface, so there is one description of what a step does and the loops cannot drift apart.
 
-The bus: one array per transfer kind (``real``, ``int``, ``bool``). Component outputs come first,
-component by component in declaration order, each component's outputs of a kind contiguous (the
-component reads them straight into that slice); then the CSV columns and constants of the external
-inputs. Input j of a component, of one kind, gets ``bus[sources[j]] * scales[j] + offsets[j]``
-(multiplied and added only where some scale or offset is not the identity, exactly as written).
+The bus: one array per kind (``cosim.fmitypes.KINDS``: real, int, uint, bool, string, binary).
+Component outputs come first, component by component in declaration order, each component's
+outputs of a kind contiguous (the component reads them straight into that slice; an array's
+elements consecutive, row-major); then the CSV columns and constants of the external inputs, and
+the start values of array inputs that are driven element by element but not completely. Input
+value j of a component, of one kind, gets ``bus[sources[j]] * scales[j] + offsets[j]`` (multiplied
+and added only where some scale or offset is not the identity, exactly as written). An input's
+kind is the kind of the bus its values come from (an Int8 input driven by a UInt64 output reads
+the uint bus; the adapter converts, checking the range: ``cosim.fmitypes``).
+
+Names: an array variable ``y`` of shape (3,) has the elements ``y[1]``, ``y[2]``, ``y[3]``
+(``m[1,1]``, ``m[1,2]``, ... for 2-D: 1-based, row-major); a whole-array connection is one route
+per element.
 """
 
 from __future__ import annotations
 
 import fnmatch
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Mapping
 
@@ -26,7 +34,8 @@ import numpy as np
 
 from .components import KINDS, Component
 from .errors import CosimError
-from .fmu import Variable
+from .fmitypes import INTEGER_COLUMNS, column_format
+from .fmu import Variable, parse_element
 from .system import InputTable, ResolvedSystem, split_name
 
 Route = tuple[str, int, float, float]   # (bus kind, bus index, scale, offset)
@@ -44,7 +53,9 @@ def _frozen(d: Mapping) -> Mapping:
 
 @dataclass(frozen=True)
 class InputRoute:
-    """A component's routed inputs of one kind: value j = bus[sources[j]] * scales[j] + offsets[j]."""
+    """A component's routed inputs of one kind: value j = bus[sources[j]] * scales[j] + offsets[j].
+
+    ``variables`` holds each input once; its values (all elements of an array) are consecutive."""
 
     kind: str
     variables: tuple[Variable, ...]
@@ -67,24 +78,30 @@ class ComponentPlan:
     outputs: Mapping[str, tuple[Variable, ...]]   # kind -> its outputs (the FMU's own names), in bus order
     output_start: Mapping[str, int]               # kind -> bus index of the first of them
     inputs: Mapping[str, InputRoute]              # kind -> routed inputs (kinds without inputs absent)
+    input_origins: Mapping[str, str] = field(default_factory=lambda: MappingProxyType({}))   # input -> source
 
     def output_slice(self, kind: str) -> slice:
         start = self.output_start[kind]
-        return slice(start, start + len(self.outputs[kind]))
+        return slice(start, start + sum(v.size for v in self.outputs[kind]))
 
 
 @dataclass(frozen=True)
 class CsvFeed:
-    """A CSV table whose ``columns`` are written to ``bus_index`` (real bus) at every step."""
+    """A CSV table whose ``columns`` are written to ``bus_index`` (of bus ``kind``) at every step.
+
+    Real columns are interpolated as the table says; every other kind is held (last row with
+    time <= t). A table driving inputs of several kinds is one feed per kind."""
 
     table: InputTable
     columns: tuple[str, ...]
     bus_index: tuple[int, ...]
+    kind: str = "real"
+    types: tuple[str, ...] = ()    # the FMI type of the input each column drives (how its text is read)
 
 
 @dataclass(frozen=True)
 class ConstantFeed:
-    value: float
+    value: object      # float, int, bool, str (String, Binary as hex)
     kind: str
     bus_index: int
 
@@ -115,6 +132,8 @@ class RecordSource:
     scale: float = 1.0
     offset: float = 0.0
     affine: bool = False
+    element: int = -1          # "once" / "read" of an array: the element's row-major position
+    format: str = "real"       # how the value is stored in the row (cosim.fmitypes column formats)
 
 
 @dataclass(frozen=True)
@@ -181,6 +200,7 @@ class StepPlan:
     record_every: int                            # a row every this many base steps
     record: tuple[RecordSource, ...]             # one per column after "time"
     bounds: OutputBounds
+    column_formats: tuple[str, ...] = ()         # per column (time first): cosim.fmitypes column formats
 
     @property
     def jacobi(self) -> bool:
@@ -213,27 +233,35 @@ def build_plan(resolved: ResolvedSystem, components: Mapping[str, Component]) ->
     names = list(spec.components)
     outputs, starts, slots, bus_size = _output_layout(names, components)
     n_real = bus_size["real"]
-    routes = {c.target: (*slots[c.source], c.scale, c.offset) for c in resolved.connections}
-    external = _external_schedule(resolved, routes, bus_size)
-    plans = tuple(_component_plan(name, resolved, outputs[name], starts[name], routes) for name in names)
-    columns, integer_columns = _record_columns(resolved, slots)
-    record = tuple(_record_source(i + 1, full, resolved, slots, routes) for i, full in enumerate(columns[1:]))
+    routes: dict[str, Route] = {}
+    origins: dict[str, str] = {}
+    for c in resolved.connections:
+        for src, dst in _element_pairs(resolved, c.source, c.target):
+            routes[dst] = (*slots[src], c.scale, c.offset)
+            origins[dst] = src
+    external = _external_schedule(resolved, routes, origins, bus_size, components)
+    plans = tuple(_component_plan(name, resolved, components[name], outputs[name], starts[name], routes, origins)
+                  for name in names)
+    columns, formats = _record_columns(resolved, slots)
+    record = tuple(_record_source(i + 1, full, formats[i + 1], resolved, slots, routes)
+                   for i, full in enumerate(columns[1:]))
     record_every = 1 if spec.outputs.interval is None else max(1, int(round(spec.outputs.interval / exp.step)))
     real_names = [""] * n_real
     for full, (kind, i) in slots.items():
         if kind == "real":
             real_names[i] = full
+    integer_columns = frozenset(i for i, f in enumerate(formats) if f in INTEGER_COLUMNS)
     return StepPlan(
         start=exp.start, step=exp.step, n_steps=exp.n_steps, algorithm=exp.algorithm,
         components=plans, order=tuple(names.index(n) for n in resolved.order),
         bus_size=_frozen(bus_size), n_real_outputs=n_real, real_output_names=tuple(real_names),
         external=external, columns=columns, integer_columns=integer_columns, record_every=record_every,
-        record=record, bounds=_output_bounds(resolved, plans, slots, n_real))
+        record=record, bounds=_output_bounds(resolved, plans, slots, n_real), column_formats=formats)
 
 
 def _output_layout(names: list[str], components: Mapping[str, Component]):
-    """Component outputs on the bus: outputs and first bus index per component and kind, full name ->
-    (kind, index), bus sizes."""
+    """Component outputs on the bus: outputs and first bus index per component and kind, full name of
+    every value (scalars and array elements) -> (kind, index), bus sizes."""
     bus_size = {k: 0 for k in KINDS}
     outputs: dict[str, dict[str, list[Variable]]] = {}
     starts: dict[str, dict[str, int]] = {}
@@ -243,102 +271,208 @@ def _output_layout(names: list[str], components: Mapping[str, Component]):
         starts[name] = dict(bus_size)
         for var in components[name].variables.values():   # the FMU's own names, no aliases
             if var.causality == "output" and var.kind in KINDS:
-                slots[f"{name}.{var.name}"] = (var.kind, bus_size[var.kind] + len(per_kind[var.kind]))
+                for j, element in enumerate(var.element_names()):
+                    slots[f"{name}.{element}"] = (var.kind, bus_size[var.kind] + j)
+                bus_size[var.kind] += var.size
                 per_kind[var.kind].append(var)
-        for k in KINDS:
-            bus_size[k] += len(per_kind[k])
         outputs[name] = per_kind
     return outputs, starts, slots, bus_size
 
 
-def _external_schedule(resolved: ResolvedSystem, routes: dict[str, Route], bus_size: dict[str, int]):
-    """CSV columns and constants get bus entries after the component outputs; route them to their inputs."""
+def _variable(resolved: ResolvedSystem, full: str) -> tuple[Variable, int]:
+    """The variable a value's name belongs to and the value's row-major position in it (-1: a scalar)."""
+    comp, name = _split(full)
+    found = resolved.variables[comp].get(name)
+    if found is not None:
+        return found, -1
+    base, index = parse_element(name)
+    var = resolved.variables[comp][base]
+    position = var.element_offset(index) if index is not None else None
+    assert position is not None, full   # validated
+    return var, position
+
+
+def _values_of(comp: str, var: Variable) -> list[str]:
+    return [f"{comp}.{e}" for e in var.element_names()]
+
+
+def _element_pairs(resolved: ResolvedSystem, source: str, target: str) -> list[tuple[str, str]]:
+    """(source value, target value) of a connection: one per element for whole arrays (same shape)."""
+    (sc, _), (tc, _) = _split(source), _split(target)
+    var, position = _variable(resolved, source)
+    if position < 0 and var.is_array:
+        tvar, _ = _variable(resolved, target)
+        return list(zip(_values_of(sc, var), _values_of(tc, tvar), strict=True))
+    return [(source, target)]
+
+
+def _external_schedule(resolved: ResolvedSystem, routes: dict[str, Route], origins: dict[str, str],
+                       bus_size: dict[str, int], components: Mapping[str, Component]) -> ExternalSchedule:
+    """CSV columns and constants get bus entries after the component outputs; route them to their inputs.
+
+    Then the undriven elements of array inputs that are driven element by element hold their start
+    values (constants): the adapter sets whole arrays."""
     targets = resolved.input_targets   # mapped (interface) input -> (real input, scale, offset)
 
-    def route(target: str, kind: str, index: int) -> None:
+    def route(target: str, kind: str, origin: str) -> int:
         real, s, o = targets.get(target, (target, 1.0, 0.0))
+        index = bus_size[kind]
+        bus_size[kind] += 1
         routes[real] = (kind, index, s, o)
+        origins[real] = origin
+        return index
 
     csv: list[CsvFeed] = []
     constants: list[ConstantFeed] = []
     for table in resolved.spec.inputs:
         if table.file is not None:
-            cols = tuple(table.mapping)
-            first = bus_size["real"]
-            bus_size["real"] += len(cols)
-            for j, col in enumerate(cols):
-                route(table.mapping[col], "real", first + j)
-            csv.append(CsvFeed(table, cols, tuple(range(first, first + len(cols)))))
+            by_kind: dict[str, list[tuple[str, int, str]]] = {}
+            for col in table.mapping:
+                var = _target_variable(resolved, table.mapping[col])
+                by_kind.setdefault(var.kind, []).append(
+                    (col, route(table.mapping[col], var.kind, f"{table.label} column {col!r}"), var.type))
+            for kind, feeds in by_kind.items():
+                cols, idx, types = (tuple(x) for x in zip(*feeds, strict=True))
+                csv.append(CsvFeed(table, cols, idx, kind, types))   # type: ignore[arg-type]
         elif table.target is not None:
-            tc, tv = _split(table.target)
-            kind = resolved.variables[tc][tv].kind
-            i = bus_size[kind]
-            bus_size[kind] += 1
-            route(table.target, kind, i)
-            constants.append(ConstantFeed(float(table.constant or 0.0), kind, i))
+            var = _target_variable(resolved, table.target)
+            value = float(table.constant or 0.0) if var.kind == "real" else table.constant
+            constants.append(ConstantFeed(value, var.kind, route(table.target, var.kind, f"{table.label} constant")))
+    constants += _partial_arrays(resolved, routes, bus_size, components)
     return ExternalSchedule(tuple(csv), tuple(constants))
 
 
-def _component_plan(name: str, resolved: ResolvedSystem, outputs: dict[str, list[Variable]],
-                    start: dict[str, int], routes: dict[str, Route]) -> ComponentPlan:
-    rows: dict[str, list[tuple[Variable, int, float, float]]] = {k: [] for k in KINDS}
+def _target_variable(resolved: ResolvedSystem, target: str) -> Variable:
+    real, _, _ = resolved.input_targets.get(target, (target, 1.0, 0.0))
+    return _variable(resolved, real)[0]
+
+
+def _partial_arrays(resolved: ResolvedSystem, routes: dict[str, Route], bus_size: dict[str, int],
+                    components: Mapping[str, Component]) -> list[ConstantFeed]:
+    """Constants for the undriven elements of array inputs driven element by element (their start values)."""
+    feeds = []
+    for name, comp in components.items():
+        for var in comp.variables.values():
+            if var.causality != "input" or not var.is_array:
+                continue
+            values = _values_of(name, var)
+            driven = [routes[v][0] for v in values if v in routes]
+            if not driven or len(driven) == len(values):
+                continue
+            if len(set(driven)) > 1:
+                raise CosimError(f"input {name}.{var.name}: its elements are driven by values of different kinds "
+                                 f"({', '.join(sorted(set(driven)))}); drive them all from one kind of output")
+            start = list(var.start) if isinstance(var.start, (list, tuple)) else [var.start] * var.size
+            for j, v in enumerate(values):
+                if v not in routes:
+                    kind = driven[0]
+                    routes[v] = (kind, bus_size[kind], 1.0, 0.0)
+                    feeds.append(ConstantFeed(_start_of(start, j, kind), kind, bus_size[kind]))
+                    bus_size[kind] += 1
+    return feeds
+
+
+def _start_of(start: list, j: int, kind: str) -> object:
+    value = start[j] if j < len(start) and start[j] is not None else None
+    if value is None:
+        return "" if kind == "string" else b"" if kind == "binary" else 0.0 if kind == "real" else 0
+    return float(value) if kind == "real" else value   # type: ignore[arg-type]
+
+
+def _component_plan(name: str, resolved: ResolvedSystem, component: Component,
+                    outputs: dict[str, list[Variable]], start: dict[str, int], routes: dict[str, Route],
+                    origins: dict[str, str]) -> ComponentPlan:
+    """The component's inputs per kind: each input variable once, its values in order (arrays: all elements)."""
+    per_var: dict[str, dict[int, tuple[str, int, float, float]]] = {}
     for target, (kind, i, s, o) in routes.items():   # connections first, then external inputs
         tc, tv = _split(target)
         if tc == name:
-            rows[kind].append((resolved.variables[name][tv], i, s, o))
-    inputs = {k: InputRoute(k, *(tuple(col) for col in zip(*r, strict=True))) for k, r in rows.items() if r}
+            var, position = _variable(resolved, target)
+            per_var.setdefault(var.name, {})[max(position, 0)] = (kind, i, s, o)
+    rows: dict[str, list[tuple[Variable, int, float, float]]] = {k: [] for k in KINDS}
+    for var_name, values in per_var.items():
+        var = component.variables[var_name]
+        kinds = {k for k, _, _, _ in values.values()}
+        if len(kinds) != 1 or len(values) != var.size:
+            raise CosimError(f"input {name}.{var_name}: {len(values)} of its {var.size} values are routed, from "
+                             f"{', '.join(sorted(kinds))} (internal error: an incomplete plan)")
+        for position in range(var.size):
+            kind, i, s, o = values[position]
+            rows[kind].append((var, i, s, o))
+    inputs = {}
+    for kind, r in rows.items():
+        if r:
+            variables = tuple(dict.fromkeys(v for v, _, _, _ in r))   # each once, in order
+            inputs[kind] = InputRoute(kind, variables, *(tuple(col) for col in list(zip(*r, strict=True))[1:]))
+    own = {t.split(".", 1)[1]: src for t, src in origins.items() if _split(t)[0] == name}
     return ComponentPlan(name=name, step_multiple=resolved.spec.components[name].step_multiple,
                          outputs=_frozen({k: tuple(v) for k, v in outputs.items()}),
-                         output_start=_frozen(start), inputs=_frozen(inputs))
+                         output_start=_frozen(start), inputs=_frozen(inputs), input_origins=_frozen(own))
 
 
 def _record_columns(resolved: ResolvedSystem, slots: dict[str, tuple[str, int]]):
-    """Columns to record: globs match outputs and inputs; exact names may name any variable."""
+    """Columns to record: globs match outputs and inputs (array elements one by one); exact names may name
+    any variable (a whole array: all its elements). Returns the columns and their formats."""
     spec = resolved.spec
     variables = resolved.variables
-    candidates = [f"{name}.{var.name}" for name in spec.components for var in variables[name].values()
-                  if var.causality in ("output", "input") and var.kind in KINDS]
+    candidates = [f"{name}.{e}" for name in spec.components for var in variables[name].values()
+                  if var.causality in ("output", "input") and var.kind in KINDS for e in var.element_names()]
     columns: list[str] = []
     for pattern in spec.outputs.variables or ["*"]:
         if pattern == "*":
             matched = [c for c in candidates if c in slots]
-        elif any(ch in pattern for ch in "*?["):
+        elif any(ch in pattern for ch in "*?[") and not _is_element(resolved, pattern):
             matched = [c for c in candidates if fnmatch.fnmatchcase(c, pattern)]
         else:
-            matched = [pattern]
+            var, position = _variable(resolved, pattern)
+            matched = _values_of(_split(pattern)[0], var) if position < 0 and var.is_array else [pattern]
         columns += [m for m in matched if m not in columns]
-    integer = frozenset(i + 1 for i, full in enumerate(columns)
-                        if variables[_split(full)[0]][_split(full)[1]].kind in ("int", "bool"))
-    return ("time", *columns), integer
+    formats = ("real", *(column_format(_variable(resolved, c)[0].type) for c in columns))
+    return ("time", *columns), formats
 
 
-def _record_source(column: int, full: str, resolved: ResolvedSystem, slots: dict[str, tuple[str, int]],
+def _is_element(resolved: ResolvedSystem, pattern: str) -> bool:
+    """True if ``pattern`` names one value exactly (``c.y[2]``; brackets there are not a glob)."""
+    parts = split_name(pattern)
+    if parts is None or parts[0] not in resolved.variables:
+        return False
+    comp, name = parts
+    if name in resolved.variables[comp]:
+        return True
+    base, index = parse_element(name)
+    var = resolved.variables[comp].get(base)
+    return var is not None and index is not None and var.element_offset(index) is not None
+
+
+def _record_source(column: int, full: str, fmt: str, resolved: ResolvedSystem, slots: dict[str, tuple[str, int]],
                    routes: dict[str, Route]) -> RecordSource:
     """Outputs from the bus; inputs as their source's value now; mapped names in interface units."""
     comp, var_name = _split(full)
-    var = resolved.variables[comp][var_name]
+    var, position = _variable(resolved, full)
     scale, offset, affine = 1.0, 0.0, False
     alias = resolved.aliases.get(comp, {}).get(var_name)
     if alias is not None:   # a mapped (interface) name: recorded in interface units
         real = f"{comp}.{alias.target.name}"
         if real in slots:
-            return RecordSource(column, "bus", *slots[real], scale=alias.scale, offset=alias.offset, affine=True)
+            return RecordSource(column, "bus", *slots[real], scale=alias.scale, offset=alias.offset, affine=True,
+                                format=fmt)
         if real in routes:
             kind, i, s, o = routes[real]   # the FMU gets s*bus+o; its interface value is scale*that+offset
             return RecordSource(column, "bus", kind, i, scale=alias.scale * s, offset=alias.scale * o + alias.offset,
-                                affine=True)
+                                affine=True, format=fmt)
         scale, offset, affine = alias.scale, alias.offset, True   # read below, then converted
         var_name = alias.target.name
         full = real
     if full in slots:
-        return RecordSource(column, "bus", *slots[full])
+        return RecordSource(column, "bus", *slots[full], format=fmt)
     if full in routes and var.causality == "input":
         kind, i, s, o = routes[full]   # an input is recorded as the value it has at the row's time
-        return RecordSource(column, "bus", kind, i, scale=s, offset=o, affine=True)
+        return RecordSource(column, "bus", kind, i, scale=s, offset=o, affine=kind == "real", format=fmt)
     # an undriven input or a parameter cannot change during the run: read it once
-    once = var.causality in ("input", "parameter") and var.kind != "string"
-    return RecordSource(column, "once" if once else "read", var.kind, component=comp, variable=var_name,
-                        scale=scale, offset=offset, affine=affine)
+    once = var.causality in ("input", "parameter", "structuralParameter")
+    return RecordSource(column, "once" if once else "read", var.kind, component=comp,
+                        variable=var_name if position < 0 else var.name, scale=scale, offset=offset, affine=affine,
+                        element=position, format=fmt)
 
 
 def _output_bounds(resolved: ResolvedSystem, plans: tuple[ComponentPlan, ...], slots: dict[str, tuple[str, int]],
@@ -362,12 +496,15 @@ def _output_bounds(resolved: ResolvedSystem, plans: tuple[ComponentPlan, ...], s
     for cp in plans:
         if cp.name in unguarded:
             continue
-        for j, var in enumerate(cp.outputs["real"]):
-            name = f"{cp.name}.{var.name}"
-            if var.min is not None and math.isfinite(var.min):
-                tighten(cp.output_start["real"] + j, True, var.min, BoundInfo(name, var.min, 1.0, 0.0, "FMI min", "below"))
-            if var.max is not None and math.isfinite(var.max):
-                tighten(cp.output_start["real"] + j, False, var.max, BoundInfo(name, var.max, 1.0, 0.0, "FMI max", "above"))
+        j = cp.output_start["real"]
+        for var in cp.outputs["real"]:
+            for element in var.element_names():
+                name = f"{cp.name}.{element}"
+                if var.min is not None and math.isfinite(var.min):
+                    tighten(j, True, var.min, BoundInfo(name, var.min, 1.0, 0.0, "FMI min", "below"))
+                if var.max is not None and math.isfinite(var.max):
+                    tighten(j, False, var.max, BoundInfo(name, var.max, 1.0, 0.0, "FMI max", "above"))
+                j += 1
     for full, (lo, hi, source) in (getattr(resolved, "output_bounds", None) or {}).items():
         parts = split_name(full)
         if parts is None or parts[0] in unguarded:
