@@ -452,7 +452,7 @@ class FmuComponent(Component):
             if problem:
                 raise CosimError(f"{self.name}.{name} = {value!r}: {problem}")
             groups.setdefault(fmi_type, []).append((var, flat))
-        for fmi_type in fmi.TYPES[self.fmi_major]:   # a fixed order: Real/Float64 before Integer before Boolean
+        for fmi_type in fmi.TRANSFER_ORDER[self.fmi_major]:   # a fixed order: Real/Float64 before Integer ...
             items = groups.get(fmi_type)
             if items:
                 self._set_typed(fmi_type, items)

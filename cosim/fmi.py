@@ -93,6 +93,10 @@ TYPES: dict[int, dict[str, Any]] = {
         "UInt16": c_uint16, "Int32": c_int32, "UInt32": c_uint32, "Int64": c_int64, "UInt64": c_uint64,
         "Boolean": c_bool, "String": c_char_p},
 }
+#: Types whose get/set functions have prototypes of their own (declared below): Binary (sizes and values).
+OWN_PROTOTYPES: dict[int, tuple[str, ...]] = {2: (), 3: ("Binary",)}
+#: Every type that has get/set functions, in the order cosim calls them.
+TRANSFER_ORDER = {major: (*TYPES[major], *OWN_PROTOTYPES[major]) for major in TYPES}
 #: The FMI type whose functions carry a type that has none of its own.
 TRANSFER_TYPE = {2: {"Enumeration": "Integer"}, 3: {"Enumeration": "Int64"}}
 #: The master's bus kinds (cosim.components.KINDS) and the FMI type each travels as.
@@ -103,7 +107,7 @@ KIND_TYPE = {2: {"real": "Real", "int": "Integer", "bool": "Boolean", "string": 
 def transfer_type(major: int, fmi_type: str) -> str | None:
     """The FMI type name whose get/set functions exchange variables of ``fmi_type`` (None: none)."""
     t = TRANSFER_TYPE[major].get(fmi_type, fmi_type)
-    return t if t in TYPES[major] else None
+    return t if t in TRANSFER_ORDER[major] else None
 
 
 def _fmi2_prototypes() -> dict[str, tuple]:

@@ -139,7 +139,7 @@ def value_problem(type_name: str, value: Any, items: tuple[int, ...] | None = No
             return "needs an integer"
         lo, hi = type_range(type_name, fmi_major)
         if not lo <= int(value) <= hi:   # type: ignore[operator]
-            return f"is outside the range of {type_name} ({lo:.0f}..{hi:.0f})"
+            return f"is outside the range of {type_name} ({lo}..{hi})"
         if items and int(value) not in items:
             return f"is not one of the enumeration's values ({', '.join(map(str, items))})"
         return None

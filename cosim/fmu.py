@@ -320,7 +320,9 @@ def sized(info: FmuInfo, values: Mapping[str, Any]) -> tuple[FmuInfo, list[str]]
                                 "malformed; re-export the FMU)")
                 break
             if isinstance(size, bool) or not isinstance(size, int) or size < 0:
-                problems.append(f"array {var.name!r}: its size {holder.name} = {size!r} is not a non-negative integer")
+                if holder.name not in values:   # (a value given in the system file is reported where it is given)
+                    problems.append(f"array {var.name!r}: its size {holder.name} = {size!r} is not a non-negative "
+                                    "integer (the model description is malformed; re-export the FMU)")
                 break
             shape.append(size)
         else:

@@ -81,8 +81,10 @@ def create_component(name: str, info: FmuInfo, spec: Any) -> Component:
 
 
 def _layout(info: FmuInfo) -> tuple[dict[str, int], dict[str, int], dict[str, int], int]:
-    """Byte offsets of the input and output regions per kind, sized for every variable of that kind."""
-    cap = {k: sum(1 for v in info.variables.values() if v.kind == k) for k in KINDS}
+    """Byte offsets of the input and output regions per kind, sized for every value of that kind (array
+    elements included; an integer input may travel on the int or the uint bus: cosim.fmitypes)."""
+    cap = {k: sum(v.size for v in info.variables.values() if v.kind == k) for k in KINDS}
+    cap["int"] = cap["uint"] = cap["int"] + cap["uint"]
     off_in, off_out, pos = {}, {}, 0
     for k in KINDS:
         size = np.dtype(BUS_DTYPE[k]).itemsize * cap[k]
@@ -277,12 +279,13 @@ class IsolatedComponent(Component):
             fmu_log = logging.getLogger(f"cosim.fmu.{self.name}")
             self._saved_level = fmu_log.level
             fmu_log.setLevel(logging.DEBUG)
-        self._call("create", self.name, str(self.info.path), opts, timeout=max(self.timeout, MIN_START_TIMEOUT))
+        shapes = {v.name: v.shape for v in self.info.variables.values() if v.is_array}   # (structural parameters)
+        self._call("create", self.name, str(self.info.path), opts, shapes, timeout=max(self.timeout, MIN_START_TIMEOUT))
         self._call("instantiate", start_time, stop_time, timeout=max(self.timeout, MIN_START_TIMEOUT))
 
     def _prepare_io(self) -> None:
-        counts_in = {k: len(self.in_vars[k]) for k in KINDS}
-        counts_out = {k: len(self.out_vars[k]) for k in KINDS}
+        counts_in = {k: sum(v.size for v in self.in_vars[k]) for k in KINDS}
+        counts_out = {k: sum(v.size for v in self.out_vars[k]) for k in KINDS}
         self._in_shm = _views(self._shm, self._off_in, counts_in)
         self._out_shm = _views(self._shm, self._off_out, counts_out)
         for k in KINDS:
@@ -454,17 +457,23 @@ class _Child:
         self.sock.sendall(_HEADER.pack(len(body) + 1, kind) + body)
 
     # -- calls ----------------------------------------------------------------------------------
-    def create(self, name: str, path: str, opts: dict) -> None:
-        from .fmu import load_fmu_info
-        self.adapter = fmu_adapter(name, load_fmu_info(path), AdapterOptions(**opts))
+    def create(self, name: str, path: str, opts: dict, shapes: dict | None = None) -> None:
+        from dataclasses import replace
+
+        from .fmu import FmuInfo, load_fmu_info
+        info = load_fmu_info(path)
+        if shapes:   # the arrays as the parent sized them (from the structural parameters it was given)
+            info = FmuInfo(info.path, info.model_description,
+                           {n: replace(v, shape=tuple(shapes[n])) if n in shapes else v for n, v in info.variables.items()})
+        self.adapter = fmu_adapter(name, info, AdapterOptions(**opts))
 
     def bind(self, inputs: dict, outputs: dict, off_in: dict, off_out: dict) -> None:
         a = self.adapter
         var = a.variables
         in_vars = {k: [var[n] for n in names] for k, names in inputs.items()}
         out_vars = {k: [var[n] for n in names] for k, names in outputs.items()}
-        self.in_shm = _views(self.shm, off_in, {k: len(v) for k, v in in_vars.items()})
-        out_views = _views(self.shm, off_out, {k: len(v) for k, v in out_vars.items()})
+        self.in_shm = _views(self.shm, off_in, {k: sum(x.size for x in v) for k, v in in_vars.items()})
+        out_views = _views(self.shm, off_out, {k: sum(x.size for x in v) for k, v in out_vars.items()})
         a.bind(in_vars, out_vars, out_views)   # the adapter reads outputs straight into shared memory
         self.copy_in = [(a.in_buf[k], self.in_shm[k]) for k in KINDS if len(in_vars[k])]
 

@@ -303,7 +303,9 @@ def _input_tables(resolved: ResolvedSystem, build_dir: Path,
             comp, var = split_name(target_of(table.target)[0])
             kind = resolved.infos[comp].variables[var].kind if comp in resolved.infos else "real"
             if kind != "real":
-                start_values.setdefault(comp, {})[var] = int(table.constant) if kind == "int" else bool(table.constant)
+                c = table.constant
+                start_values.setdefault(comp, {})[var] = int(c) if kind in ("int", "uint") else \
+                    bool(c) if kind == "bool" else c
                 continue
             data = (["value"], [spec.experiment.start], {"value": [float(table.constant)]}, "hold", [table.target],
                     f"{table.label}: constant {table.constant!r}")

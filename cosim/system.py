@@ -21,7 +21,8 @@ from typing import Any, Mapping, Sequence, cast
 
 from .components import Component
 from .errors import CosimError, ValidationError
-from .fmu import FmuInfo, Variable, check_binary, load_fmu_info
+from .fmitypes import KINDS, TYPES, convert_problem, kind_of, value_problem
+from .fmu import FmuInfo, Variable, check_binary, load_fmu_info, parse_element, sized
 from .schema import (ALGORITHMS, COMPONENT, CONNECTION, EXPERIMENT, INPUT, INTERPOLATIONS, MAX_STEPS, OUTPUT,
                      SYSTEM_FILE, Bad, FrozenDict, Section, check_file, freeze)
 
@@ -114,7 +115,7 @@ class InputTable:
     mapping: Mapping[str, str] = field(default_factory=FrozenDict)   # csv column -> component.variable
     time_column: str = "time"
     interpolation: str = "linear"
-    constant: float | None = None
+    constant: float | int | bool | str | None = None   # of the input's type (cosim.fmitypes.value_problem)
     target: str | None = None
     label: str = "inputs"
     extras: Mapping[str, Any] = field(default_factory=FrozenDict)
@@ -429,9 +430,13 @@ class _Validation:
             except CosimError as exc:
                 self.problems.append(f"component {name!r}{self.spec.where('components.' + name)}: {exc}")
                 continue
+            info, problems = sized(info, {**c.parameters, **c.start})   # arrays sized by structural parameters
+            self.problems.extend(f"component {name!r}: {p}" for p in problems)
             self.infos[name] = info
             self.variables[name] = dict(info.variables)
             self.problems.extend(check_options(name, c, info))
+            if c.isolate:
+                self.problems.extend(_isolation_problems(name, info))
 
     def load_mappings(self) -> None:
         from .mapping import alias_variable, load_interface, load_mapping, resolve_aliases
@@ -469,10 +474,24 @@ class _Validation:
         if comp not in variables:
             return None  # its FMU failed to load: already reported
         if var not in variables[comp]:
+            base, index = parse_element(var)
+            array = variables[comp].get(base) if index is not None else None
+            if array is not None and array.is_array:
+                return self._element(full, role, array, index)   # type: ignore[arg-type]
             self.problems.append(f"{role} {full!r}{spec.where(full)}: component {comp!r} has no variable {var!r}"
                                  + _suggest(var, list(variables[comp])))
             return None
         return variables[comp][var]
+
+    def _element(self, full: str, role: str, array: Variable, index: tuple[int, ...]) -> Variable | None:
+        """One element of an array, as a scalar variable of the array's type (for the checks)."""
+        if array.element_offset(index) is None:
+            names = array.element_names()
+            span = f"{names[0]} .. {names[-1]}" if names else "none: it is empty"
+            self.problems.append(f"{role} {full!r}{self.spec.where(full)}: {array.name} has shape "
+                                 f"{list(array.shape)}; its elements are {span} (1-based, one index per dimension)")
+            return None
+        return replace(array, name=full.split(".", 1)[1], shape=(), dimensions=(), start=None)
 
     def check_values(self, name: str, c: ComponentSpec) -> None:
         """Parameters and start values: the variable exists, may take a value, and the value fits."""
@@ -482,7 +501,7 @@ class _Validation:
                 if var is None:
                     continue
                 where = f"components.{name}.{table}.{var_name}"
-                if table == "parameters" and var.causality != "parameter":
+                if table == "parameters" and var.causality not in ("parameter", "structuralParameter"):
                     self.problems.append(f"{where}: {var_name!r} is {_a(var.causality)}, not a parameter (put start "
                                          "values of other variables under 'start')")
                 elif var.variability == "constant" or var.causality in ("calculatedParameter", "independent"):
@@ -491,8 +510,18 @@ class _Validation:
                 elif var.causality in ("output", "local") and var.initial not in ("exact", "approx"):
                     self.problems.append(f"{where}: {_a(var.causality)} with initial={var.initial} cannot be "
                                          "given a start value")
-                if not _value_fits(var, value):
-                    self.problems.append(f"{where} = {value!r} does not fit its type {var.type}")
+                problem = self.value_problem(name, var, value)
+                if problem:
+                    self.problems.append(f"{where} = {_short(value)}: {problem}")
+
+    def value_problem(self, name: str, var: Variable, value: Any) -> str | None:
+        """Why ``value`` cannot be the start value of ``var`` (type, range, array shape), or None."""
+        from .components import start_values
+        info = self.infos.get(name)
+        major = 3 if info is not None and info.fmi_version.startswith("3") else 2
+        if var.kind not in KINDS:
+            return f"type {var.type} cannot be given a value"
+        return start_values(var, value, major)[1]
 
     def check_target(self, full: str, what: str) -> Variable | None:
         """An input that a connection or an external input drives, once."""
@@ -508,12 +537,24 @@ class _Validation:
                                  "[components.NAME.parameters], not connected")
         elif var.causality != "input":
             self.problems.append(f"{at}: {full!r} has causality {var.causality}; only inputs can be driven")
-        elif full in self.driven:
-            self.problems.append(f"input {full!r}{self.spec.where(full)} is driven twice: by {self.driven[full]} "
+        elif full in self.driven or self._overlap(full, var) is not None:
+            other = self.driven.get(full) or self._overlap(full, var)
+            self.problems.append(f"input {full!r}{self.spec.where(full)} is driven twice: by {other} "
                                  f"and by {what} (an input takes exactly one source)")
         else:
             self.driven[full] = what
             return var
+        return None
+
+    def _overlap(self, full: str, var: Variable) -> str | None:
+        """What already drives part of this input: an element of a whole array, or the array of an element."""
+        comp, name = full.split(".", 1)
+        base, index = parse_element(name)
+        if index is not None and f"{comp}.{base}" in self.driven:
+            return self.driven[f"{comp}.{base}"]
+        if var.is_array:
+            prefix = f"{full}["
+            return next((by for key, by in self.driven.items() if key.startswith(prefix)), None)
         return None
 
     # -- connections, inputs, order, outputs --------------------------------------------------------
@@ -529,35 +570,47 @@ class _Validation:
         if src is None or dst is None:
             return None
         pair = f"connection {c.source!r} -> {c.target!r}"
-        if src.kind != dst.kind:
-            self.problems.append(f"{pair}{where(c.target)}: type mismatch, {src.type} to {dst.type} (connect "
-                                 "variables of the same type)")
-        elif src.kind not in ("real", "int", "bool"):
-            self.problems.append(f"{pair}: type {src.type} cannot be connected")
+        problem = convert_problem(src.type, dst.type) or _shape_problem(c, src, dst)
+        if problem:
+            self.problems.append(f"{pair}{where(c.target)}: {problem}")
         elif c.is_affine and src.kind != "real":
-            self.problems.append(f"{pair}: scale/offset only apply to real variables")
+            self.problems.append(f"{pair}: scale/offset only apply to real variables ({src.type} -> {dst.type} is "
+                                 "passed on unchanged; remove scale and offset)")
         else:
             return _effective_connection(c, src, dst, self.spec, self.infos, self.aliases, self.problems)
         return None
 
     def check_input(self, t: InputTable) -> None:
+        """A CSV table (a column per input: real columns interpolated, the others held and read exactly) or
+        a constant of the input's type."""
         if t.file is not None:
+            types: dict[str, str] = {}
+            items: dict[str, tuple | None] = {}
             for col, target in t.mapping.items():
                 var = self.check_target(target, f"{t.label} column {col!r}")
-                if var is not None and var.kind != "real":
-                    self.problems.append(f"{t.label} column {col!r} -> {target!r}: only real inputs can come "
-                                         "from a CSV table")
-            from .inputs import check_csv_table
-            self.problems.extend(check_csv_table(t))
+                if var is not None and var.is_array:
+                    self.problems.append(f"{t.label} column {col!r} -> {target!r}: {target} is an array; a column "
+                                         f"drives one element ({var.element_names()[0]}, ...)")
+                elif var is not None and var.kind not in KINDS:
+                    self.problems.append(f"{t.label} column {col!r} -> {target!r}: type {var.type} is not exchanged")
+                elif var is not None:
+                    types[col], items[col] = var.type, var.items
+            from .inputs import check_csv_table, check_held_columns
+            problems = check_csv_table(t, types)
+            self.problems.extend(problems)
+            held = {c: ty for c, ty in types.items() if kind_of(ty) != "real"}
+            if held and not problems:
+                self.problems.extend(check_held_columns(t, held, items))
         elif t.target is not None:
             var = self.check_target(t.target, f"{t.label} constant")
-            if var is not None and var.kind not in ("real", "int", "bool"):
-                self.problems.append(f"{t.label}: constant -> {t.target!r}: {_a(var.type)} input cannot take a "
-                                     "numeric constant (set it under start instead)")
-            elif var is not None and var.kind != "real" and t.constant is not None and \
-                    not float(t.constant).is_integer():
-                self.problems.append(f"{t.label}: constant {t.constant} -> {t.target!r}: {_a(var.type)} input "
-                                     "needs an integer value")
+            if var is not None and var.is_array:
+                self.problems.append(f"{t.label}: constant -> {t.target!r}: {t.target} is an array; a constant "
+                                     f"drives one element ({var.element_names()[0]}, ...) or set it under start")
+                return
+            problem = value_problem(var.type, t.constant, var.items) if var is not None else None
+            if problem:
+                self.problems.append(f"{t.label}: constant {_short(t.constant)} -> {t.target!r} ({var.type}): "  # type: ignore[union-attr]
+                                     f"{problem}")
 
     def check_order(self) -> None:
         order, names = self.spec.experiment.order, list(self.spec.components)
@@ -580,15 +633,22 @@ class _Validation:
             if interval <= 0 or abs(r - round(r)) > 1e-9 * max(1.0, r):
                 self.problems.append(f"outputs.interval {interval:g} s is not a positive multiple of the step "
                                      f"{step:g} s")
-        all_names = [f"{c}.{v}" for c, vs in variables.items() for v in vs]
+        all_names = [f"{c}.{e}" for c, vs in variables.items() for v in vs.values() for e in [v.name] + (
+            v.element_names() if v.is_array else [])]
         for pattern in spec.outputs.variables:
             if pattern == "*":
                 continue
             exact = split_name(pattern)
             var = variables.get(exact[0], {}).get(exact[1]) if exact else None
-            if var is not None and var.kind not in ("real", "int", "bool"):
+            if var is None and exact and exact[0] in variables and parse_element(exact[1])[1] is not None:
+                base = variables[exact[0]].get(parse_element(exact[1])[0])
+                if base is not None and base.is_array:
+                    var = self.lookup(pattern, "outputs.variables")
+                    if var is None:
+                        continue
+            if var is not None and var.kind not in KINDS:
                 self.problems.append(f"outputs.variables: {pattern!r} is of type {var.type}, which cannot be "
-                                     "recorded (record Real, Integer or Boolean variables)")
+                                     f"recorded (cosim records {', '.join(TYPES)})")
             elif var is None and not any(fnmatch.fnmatchcase(n, pattern) for n in all_names) and \
                     len(variables) == len(spec.components):
                 self.problems.append(f"outputs.variables: {pattern!r} matches no variable"
@@ -665,14 +725,26 @@ def _effective_connection(c: Connection, src: Variable, dst: Variable, spec: Sys
     return Connection(src_real, dst_real, scale, offset)
 
 
-def _value_fits(var: Variable, value: Any) -> bool:
-    if var.kind == "real":
-        return isinstance(value, (int, float)) and not isinstance(value, bool)
-    if var.kind == "int":
-        return isinstance(value, int) and not isinstance(value, bool) or \
-            (isinstance(value, float) and value.is_integer())
-    if var.kind == "bool":
-        return isinstance(value, bool) or value in (0, 1)
-    if var.kind == "string":
-        return isinstance(value, str)
-    return False
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _shape_problem(c: Connection, src: Variable, dst: Variable) -> str | None:
+    """Whole arrays connect to whole arrays of the same shape; elements and scalars to each other."""
+    if src.is_array == dst.is_array and src.shape == dst.shape:
+        return None
+    def shape(v: Variable) -> str:
+        return f"an array of shape {list(v.shape)}" if v.is_array else "a scalar"
+    return (f"{c.source} is {shape(src)} and {c.target} is {shape(dst)}: connect whole arrays of the same shape, "
+            f"or element by element (e.g. {c.source}[1] -> ...)" if src.is_array or dst.is_array else None)
+
+
+def _isolation_problems(name: str, info: FmuInfo) -> list[str]:
+    """What ``isolate = true`` cannot carry: String and Binary values (their texts live in the master)."""
+    texts = [v.name for v in info.variables.values() if v.kind in ("string", "binary")
+             and v.causality in ("input", "output")]
+    if not texts:
+        return []
+    return [f"component {name!r}: isolate = true does not exchange String or Binary variables "
+            f"({', '.join(texts[:4])}{', ...' if len(texts) > 4 else ''}); run it in-process (isolate = false)"]

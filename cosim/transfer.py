@@ -75,6 +75,7 @@ class GuardedBuffer:
         return ctypes.cast(self.address, POINTER(ctype))
 
     def ctypes_array(self, ctype: Any) -> Any:
+        """A ctypes view of the values; it does not keep the pages alive: keep this buffer as long as it."""
         return (ctype * max(1, self.n)).from_address(self.address)
 
 
@@ -159,7 +160,7 @@ def _int_check(group: Group, items: np.ndarray | None) -> Callable[[np.ndarray, 
         if not np.array_equal(dst, src):
             for j, x in enumerate(src.tolist()):
                 if not lo <= x <= hi:   # type: ignore[operator]
-                    group.out_of_range(j, x, f"is outside the range of {group.fmi_type} ({lo:.0f}..{hi:.0f})")
+                    group.out_of_range(j, x, f"is outside the range of {group.fmi_type} ({lo}..{hi})")
         if items is not None and not np.isin(src, items).all():
             for j, x in enumerate(src.tolist()):
                 allowed = _items_of(group, j, variable_items)
@@ -292,6 +293,7 @@ def _strings(group: Group, texts: Callable[[], TextTable]) -> tuple[Any, Callabl
         keep[:] = [str(table[int(i)]).encode() for i in source()]
         for j, data in enumerate(keep):
             array[j] = data
+    before.guards = (guard,)   # type: ignore[attr-defined]  (the array points into the guard's pages)
     return array, before, None
 
 
@@ -321,6 +323,7 @@ def _binaries(group: Group, texts: Callable[[], TextTable]) -> tuple[tuple, Call
         for j, (d, b) in enumerate(zip(data, keep, strict=True)):
             sizes[j] = len(d)
             values[j] = ctypes.addressof(b)
+    before.guards = (size_guard, value_guard)   # type: ignore[attr-defined]  (the arrays live in their pages)
     return pointers, before, None
 
 
@@ -329,9 +332,9 @@ def _binaries(group: Group, texts: Callable[[], TextTable]) -> tuple[tuple, Call
 # ---------------------------------------------------------------------------------------------
 
 def groups(comp: Any, variables: Mapping[str, list], buffers: Mapping[str, np.ndarray], verb: str) -> list[Group]:
-    """The groups of a direction: per kind, per FMI type in the order of ``cosim.fmi.TYPES``."""
+    """The groups of a direction: per kind, per FMI type in the order of ``cosim.fmi.TRANSFER_ORDER``."""
     out = []
-    order = list(fmi.TYPES[comp.fmi_major])
+    order = list(fmi.TRANSFER_ORDER[comp.fmi_major])
     for kind, vs in variables.items():
         if not vs:
             continue

@@ -220,12 +220,27 @@ static int format_integer(double v, char *p) {
     return (int)(p - p0) + nd;
 }
 
+/* An integer column stored as the bits of an int64 (mode 2) or uint64 (mode 3): its exact decimal digits. */
+static int format_bits(double v, int is_unsigned, char *p) {
+    uint64_t bits;
+    memcpy(&bits, &v, sizeof bits);
+    char *p0 = p;
+    if (!is_unsigned && (int64_t)bits < 0) {
+        *p++ = '-';
+        bits = 0 - bits;
+    }
+    int nd = count_digits(bits);
+    put_digits(p + nd, bits);
+    return (int)(p - p0) + nd;
+}
+
 #define SLACK 64
 
 /* Room the output buffer needs for nrows rows of ncols values (at most 25 characters each). */
 size_t csvfmt_bound(size_t nrows, size_t ncols) { return nrows * (ncols * 26 + 1) + SLACK; }
 
-/* nrows x ncols doubles (row-major) -> CSV lines into out (room for csvfmt_bound bytes). */
+/* nrows x ncols doubles (row-major) -> CSV lines into out (room for csvfmt_bound bytes). is_int per
+ * column: 0 a float, 1 an integer stored as a float, 2 / 3 an int64 / uint64 stored as its bits. */
 size_t csvfmt_rows(const double *data, size_t nrows, size_t ncols, const uint8_t *is_int, char *out) {
     char *p = out;
     if (ncols == 0)
@@ -233,7 +248,9 @@ size_t csvfmt_rows(const double *data, size_t nrows, size_t ncols, const uint8_t
     for (size_t r = 0; r < nrows; r++) {
         const double *row = data + r * ncols;
         for (size_t j = 0; j < ncols; j++) {
-            p += is_int[j] ? format_integer(row[j], p) : format_double(row[j], p);
+            uint8_t mode = is_int[j];
+            p += mode == 0 ? format_double(row[j], p) : mode == 1 ? format_integer(row[j], p)
+                                                                  : format_bits(row[j], mode == 3, p);
             *p++ = ',';
         }
         p[-1] = '\n';

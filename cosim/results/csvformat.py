@@ -15,7 +15,7 @@ import logging
 import math
 import threading
 from pathlib import Path
-from typing import Iterable
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 
@@ -104,22 +104,40 @@ def library() -> ctypes.CDLL | None:
         return _lib
 
 
+#: per column format (cosim.fmitypes): the formatter's mode (0-3 compiled; text columns are formatted in Python)
+MODES = {"real": 0, "int": 1, "int64": 2, "uint64": 3, "string": 4, "binary": 5}
+
+
+def formats_of(n_columns: int, integer_columns: Iterable[int] = (), formats: Sequence[str] = ()) -> tuple[str, ...]:
+    """Column formats; without them, integer columns are "int" and the rest "real"."""
+    if formats:
+        return tuple(formats)
+    ints = set(integer_columns)
+    return tuple("int" if i in ints else "real" for i in range(n_columns))
+
+
 class RowFormatter:
-    """Formats blocks of rows for one file; keeps its output buffer between calls."""
+    """Formats blocks of rows for one file; keeps its output buffer between calls.
+
+    ``formats`` (cosim.fmitypes column formats) say how each column's values are stored; String
+    columns are written quoted (RFC 4180: a quote inside is doubled), Binary as ``0x`` and hex digits, both from
+    the run's ``texts`` table."""
 
     def __init__(self, n_columns: int, integer_columns: Iterable[int] = frozenset(), *,
-                 compiled: bool = True) -> None:
+                 compiled: bool = True, formats: Sequence[str] = (), texts: Any = None) -> None:
         self.n_columns = n_columns
         self.integer_columns = sorted(integer_columns)
-        self.is_int = np.zeros(n_columns, np.uint8)
-        self.is_int[self.integer_columns] = 1
-        self.lib = library() if compiled else None
+        self.formats = formats_of(n_columns, integer_columns, formats)
+        self.texts = texts
+        self.is_int = np.array([MODES[f] for f in self.formats], np.uint8) if n_columns else np.zeros(0, np.uint8)
+        text = any(f in ("string", "binary") for f in self.formats)
+        self.lib = library() if compiled and not text else None
         self.buf = np.empty(0, np.uint8)
 
     def __call__(self, block: np.ndarray) -> memoryview:
         """CSV lines for ``block`` (n rows x n_columns), each ending in a newline."""
         if self.lib is None:
-            return memoryview(python_rows(block, self.integer_columns))
+            return memoryview(python_rows(block, self.integer_columns, self.formats, self.texts))
         block = np.ascontiguousarray(block, dtype=np.float64)
         need = self.lib.csvfmt_bound(len(block), self.n_columns)
         if len(self.buf) < need:
@@ -129,19 +147,35 @@ class RowFormatter:
         return self.buf.data[:n]
 
 
-def python_rows(block: np.ndarray, integer_columns: Iterable[int] = ()) -> bytes:
-    """The reference: ``repr`` of every value, integers as ``str(int(v))`` below 9e15."""
-    rows = np.asarray(block, dtype=np.float64).tolist()
+def python_rows(block: np.ndarray, integer_columns: Iterable[int] = (), formats: Sequence[str] = (),
+                texts: Any = None) -> bytes:
+    """The reference: ``repr`` of every value, integers as ``str(int(v))`` below 9e15; int64/uint64
+    columns from their bits, String and Binary values from ``texts``."""
+    block = np.asarray(block, dtype=np.float64)
+    rows = block.tolist()
     ints = sorted(integer_columns)
+    special = [(i, f) for i, f in enumerate(formats) if f in ("int64", "uint64", "string", "binary")]
+    bits = {i: block[:, i].view(np.int64 if f == "int64" else np.uint64).tolist() for i, f in special
+            if f in ("int64", "uint64")}
     lines = []
-    for r in rows:
+    for n, r in enumerate(rows):
         cells = [repr(v) for v in r]
         for i in ints:
             if abs(r[i]) < INT_LIMIT:
                 cells[i] = str(int(r[i]))
+        for i, f in special:
+            cells[i] = str(bits[i][n]) if i in bits else text_cell(f, texts[int(r[i])])
         lines.append(",".join(cells))
     return ("\n".join(lines) + "\n").encode() if lines else b""
 
 
+def text_cell(fmt: str, value: Any) -> str:
+    """A String as a quoted CSV field, a Binary as 0x and hex digits."""
+    if fmt == "binary":
+        return "0x" + bytes(value).hex()
+    return '"' + str(value).replace('"', '""') + '"'
+
+
 def header(columns: list[str] | tuple[str, ...]) -> bytes:
-    return (",".join(columns) + "\n").encode()
+    """The header line; names with a comma or a quote (2-D array elements, ``m[1,2]``) are quoted."""
+    return (",".join(text_cell("string", c) if ("," in c or '"' in c) else c for c in columns) + "\n").encode()

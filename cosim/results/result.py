@@ -11,7 +11,7 @@ from __future__ import annotations
 import fnmatch
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Iterable
+from typing import TYPE_CHECKING, Any, Iterable, Sequence
 
 import numpy as np
 
@@ -27,7 +27,7 @@ class Result:
 
     def __init__(self, path: Path | str | None = None, meta: dict | None = None, *,
                  columns: list[str] | None = None, data: np.ndarray | None = None,
-                 integer_columns: Iterable[int] = ()) -> None:
+                 integer_columns: Iterable[int] = (), formats: Sequence[str] = (), texts: Any = None) -> None:
         self.path = Path(path) if path is not None else None
         self.sidecar_path = self.path.with_suffix(".json") if self.path is not None else None
         if meta is None and self.sidecar_path is not None and self.sidecar_path.exists():
@@ -36,6 +36,8 @@ class Result:
         self._columns = list(columns) if columns is not None else None
         self._data = data
         self._integer_columns = frozenset(integer_columns)
+        self._formats = tuple(formats)
+        self._texts = texts
         self._df: pd.DataFrame | None = None
 
     # -- what it is -----------------------------------------------------------------------------
@@ -65,11 +67,11 @@ class Result:
         """DataFrame indexed by ``time``; columns ``component.variable``."""
         if self._df is None:
             if self._data is not None:
-                self._df = frame(self._columns or [], self._data, self._integer_columns)
+                self._df = frame(self._columns or [], self._data, self._integer_columns, self._formats, self._texts)
             elif self.path is not None and self.path.suffix == ".parquet":
-                self._df = read_result_parquet(self.path)
+                self._df = read_result_parquet(self.path, self.meta.get("column_formats"))
             elif self.path is not None:
-                self._df = read_result_csv(self.path)
+                self._df = read_result_csv(self.path, self.meta.get("column_formats"))
             else:
                 raise ValueError("this result holds no data")
         return self._df
@@ -80,15 +82,25 @@ class Result:
     def __getitem__(self, name: str) -> "pd.Series":
         return self.df[name]
 
-    def _arrays(self) -> tuple[list[str], np.ndarray, frozenset[int]]:
+    def _arrays(self) -> tuple[list[str], np.ndarray, frozenset[int], tuple[str, ...], Any]:
+        """Columns, rows (as writers take them), integer columns, column formats, text table."""
         if self._data is not None and self._columns is not None:
-            return self._columns, self._data, self._integer_columns
+            formats = self._formats or tuple("int" if i in self._integer_columns else "real"
+                                             for i in range(len(self._columns)))
+            return self._columns, self._data, self._integer_columns, formats, self._texts
+        from ..fmitypes import TextTable
         df = self.df
-        cols = ["time", *df.columns]
-        data = np.column_stack([df.index.to_numpy(np.float64), df.to_numpy(np.float64)]) if len(df.columns) \
-            else df.index.to_numpy(np.float64).reshape(-1, 1)
-        ints = frozenset(i + 1 for i, c in enumerate(df.columns) if df[c].dtype.kind in "iub")
-        return cols, data, ints
+        given = self.meta.get("column_formats") or {}
+        texts = TextTable()
+        cols, formats, arrays = ["time"], ["real"], [df.index.to_numpy(np.float64)]
+        for c in df.columns:
+            fmt = given.get(c) or ("int" if df[c].dtype.kind in "iub" else "real")
+            cols.append(c)
+            formats.append(fmt)
+            arrays.append(_stored(df[c], fmt, texts))
+        data = np.column_stack(arrays) if arrays else np.zeros((0, 1))
+        ints = frozenset(i for i, f in enumerate(formats) if f in ("int", "int64", "uint64"))
+        return cols, data, ints, tuple(formats), texts
 
     # -- writing it -----------------------------------------------------------------------------
     def to_csv(self, path: Path | str) -> "Result":
@@ -103,15 +115,16 @@ class Result:
         from ..observers import RunInfo, RunOutcome
         from .writers import WRITERS
 
-        columns, data, ints = self._arrays()
+        columns, data, ints, formats, texts = self._arrays()
         meta = {k: v for k, v in self.meta.items()
                 if k not in ("tool", "version", "python", "platform", "created", "result", "format", "columns",
                              "complete", "rows", "error", "write_error", "terminated", "steps_done", "last_time",
-                             "wall_time_s")}
+                             "wall_time_s", "column_formats")}
         writer = WRITERS[fmt](path)
         info = RunInfo(columns=tuple(columns), integer_columns=ints, start_time=float(data[0, 0]) if len(data) else 0.0,
                        step=float(self.meta.get("step", 0.0)), n_steps=int(self.meta.get("n_steps", 0)),
-                       record_every=int(self.meta.get("record_every", 1)), metadata=meta)
+                       record_every=int(self.meta.get("record_every", 1)), metadata=meta, column_formats=formats,
+                       texts=texts)
         outcome = RunOutcome(complete=self.complete, steps_done=int(self.meta.get("steps_done", 0)),
                              last_time=float(self.meta.get("last_time", data[-1, 0] if len(data) else 0.0)),
                              wall_time_s=float(self.meta.get("wall_time_s", 0.0)), error=self.meta.get("error"),
@@ -159,15 +172,24 @@ class Result:
         return f"<Result {where} {state}, {self.meta.get('rows', '?')} rows>"
 
 
-def frame(columns: list[str], data: np.ndarray, integer_columns: Iterable[int] = ()) -> "pd.DataFrame":
-    """The DataFrame a CSV of these rows reads back as: integer columns int64 where they print as integers."""
+def frame(columns: list[str], data: np.ndarray, integer_columns: Iterable[int] = (), formats: Sequence[str] = (),
+          texts: Any = None) -> "pd.DataFrame":
+    """The DataFrame a CSV of these rows reads back as: integer columns int64 where they print as integers,
+    Int64 / UInt64 columns int64 / uint64, String columns str, Binary columns bytes."""
     import pandas as pd
 
     ints = set(integer_columns)
-    values: dict[str, np.ndarray] = {}
+    values: dict[str, Any] = {}
     for i, name in enumerate(columns[1:], start=1):
         col = data[:, i]
-        if i in ints and np.all(np.abs(col) < INT_LIMIT):
+        fmt = formats[i] if formats else "real"
+        if fmt in ("int64", "uint64"):
+            values[name] = np.ascontiguousarray(col).view(np.int64 if fmt == "int64" else np.uint64).copy()
+        elif fmt == "string":
+            values[name] = pd.array([str(texts[int(x)]) for x in col], dtype=str)
+        elif fmt == "binary":
+            values[name] = np.array([bytes(texts[int(x)]) for x in col] + [None], dtype=object)[:-1]
+        elif i in ints and np.all(np.abs(col) < INT_LIMIT):
             values[name] = np.trunc(col).astype(np.int64)
         else:
             values[name] = np.array(col, dtype=np.float64)
@@ -176,17 +198,60 @@ def frame(columns: list[str], data: np.ndarray, integer_columns: Iterable[int] =
     return df
 
 
-def read_result_csv(path: Path | str) -> "pd.DataFrame":
+def _stored(series: "pd.Series", fmt: str, texts: Any) -> np.ndarray:
+    """A DataFrame column as the rows store it (the inverse of ``frame``)."""
+    from ..fmitypes import cell
+    if fmt in ("int64", "uint64", "string", "binary"):
+        return np.array([cell(fmt, v, texts) for v in series.tolist()], np.float64)
+    return series.to_numpy(np.float64)
+
+
+def _sidecar_formats(path: Path | str) -> dict[str, str]:
+    sidecar = Path(path).with_suffix(".json")
+    try:
+        return dict(json.loads(sidecar.read_text()).get("column_formats") or {})
+    except (OSError, ValueError, AttributeError):
+        return {}
+
+
+def _typed(df: "pd.DataFrame", formats: dict[str, str]) -> "pd.DataFrame":
+    """Columns as ``frame`` makes them, whatever the reader inferred (String "12" stays text)."""
+    for name, fmt in formats.items():
+        if name not in df.columns:
+            continue
+        if fmt == "int64":
+            df[name] = df[name].astype(np.int64)
+        elif fmt == "uint64":
+            df[name] = np.array([int(v) for v in df[name].tolist()], np.uint64)
+        elif fmt == "string":
+            df[name] = df[name].astype(str)
+        elif fmt == "binary":
+            values = [v if isinstance(v, bytes) else bytes.fromhex(str(v)[2:]) for v in df[name].tolist()]
+            df[name] = np.array(values + [None], dtype=object)[:-1]
+    return df
+
+
+def read_result_csv(path: Path | str, formats: dict[str, str] | None = None) -> "pd.DataFrame":
+    """A result CSV as a DataFrame; the column formats (from the sidecar, if not given) type the columns
+    that are not floats."""
     import pandas as pd
 
+    formats = _sidecar_formats(path) if formats is None else formats
+    kwargs: dict[str, Any] = {}
+    text = [c for c, f in formats.items() if f in ("string", "binary", "uint64")]
+    if text:   # texts as written (an empty String is not a missing value); floats still read "nan"
+        header = pd.read_csv(path, nrows=0).columns
+        kwargs = {"dtype": {c: str for c in text}, "keep_default_na": False,
+                  "na_values": {c: ["nan"] for c in header if c not in text}}
     if int(pd.__version__.split(".")[0]) >= 3:   # pandas 3 parses floats round-trip by default
-        df = pd.read_csv(path)
+        df = pd.read_csv(path, **kwargs)
     else:
-        df = pd.read_csv(path, float_precision="round_trip")
-    return df.set_index("time")
+        df = pd.read_csv(path, float_precision="round_trip", **kwargs)
+    return _typed(df.set_index("time"), formats)
 
 
-def read_result_parquet(path: Path | str) -> "pd.DataFrame":
+def read_result_parquet(path: Path | str, formats: dict[str, str] | None = None) -> "pd.DataFrame":
     import pyarrow.parquet as pq
 
-    return pq.read_table(path).to_pandas().set_index("time")
+    formats = _sidecar_formats(path) if formats is None else formats
+    return _typed(pq.read_table(path).to_pandas().set_index("time"), formats)

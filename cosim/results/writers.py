@@ -29,6 +29,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import SimulationError
+from ..fmitypes import BIT_COLUMNS
 from ..observers import ObserverBase, RunInfo, RunOutcome
 from .csvformat import RowFormatter, header
 
@@ -47,6 +48,9 @@ def start_meta(info: RunInfo, result_name: str | None, fmt: str) -> dict[str, An
         "platform": platform.platform(), "created": _time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "result": result_name, "format": fmt, "columns": list(info.columns), "complete": False,
     })
+    formats = {c: info.format_of(i) for i, c in enumerate(info.columns) if info.format_of(i) not in ("real", "int")}
+    if formats:   # how readers get these columns back (cosim.fmitypes column formats)
+        meta["column_formats"] = formats
     return meta
 
 
@@ -222,7 +226,8 @@ class CsvWriter(StreamingWriter):
         self._fd: int | None = None
 
     def _open(self, info: RunInfo) -> None:
-        self._format = RowFormatter(len(info.columns), info.integer_columns, compiled=self.compiled)
+        self._format = RowFormatter(len(info.columns), info.integer_columns, compiled=self.compiled,
+                                    formats=info.column_formats, texts=info.texts)
         self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
         _write_all(self._fd, memoryview(header(info.columns)))   # on the OS before the first step
 
@@ -237,7 +242,8 @@ class CsvWriter(StreamingWriter):
 
 
 class ParquetWriter(StreamingWriter):
-    """``result.parquet``: one float64 column per signal (int64 for integer/boolean columns), zstd.
+    """``result.parquet``: one column per signal, zstd: float64 (reals), int64 (integers up to Int64,
+    Booleans, Enumerations), uint64 (UInt64), string (String), binary (Binary).
 
     Floats use byte-stream-split encoding, which roughly halves what zstd alone achieves on
     simulation signals. Parquet keeps its index in a footer written at the end: a process that
@@ -254,24 +260,22 @@ class ParquetWriter(StreamingWriter):
         import pyarrow.parquet as pq
 
         self._pa = pa
-        ints = set(info.integer_columns)
-        fields = [pa.field(c, pa.int64() if i in ints else pa.float64()) for i, c in enumerate(info.columns)]
-        self._schema = pa.schema(fields)
-        floats = [c for i, c in enumerate(info.columns) if i not in ints]
-        self._ints = sorted(ints)
+        self._texts = info.texts
+        self._formats = [info.format_of(i) for i in range(len(info.columns))]
+        types = {"real": pa.float64(), "int": pa.int64(), "int64": pa.int64(), "uint64": pa.uint64(),
+                 "string": pa.string(), "binary": pa.binary()}
+        self._schema = pa.schema([pa.field(c, types[f]) for c, f in zip(info.columns, self._formats, strict=True)])
+        floats = [c for c, f in zip(info.columns, self._formats, strict=True) if f == "real"]
         self._pq = pq.ParquetWriter(self.path, self._schema, compression="zstd",
-                                    use_dictionary=[info.columns[i] for i in self._ints],
+                                    use_dictionary=[c for c, f in zip(info.columns, self._formats, strict=True)
+                                                    if f != "real"],
                                     column_encoding={c: "BYTE_STREAM_SPLIT" for c in floats})
 
     def _write(self, data: np.ndarray) -> None:
         pa = self._pa
         cols = np.ascontiguousarray(data.T)
-        arrays = []
-        for i, f in enumerate(self._schema):
-            if i in self._ints:
-                arrays.append(pa.array(integer_column(cols[i], f.name)))
-            else:
-                arrays.append(pa.array(cols[i]))
+        arrays = [pa.array(column_values(cols[i], f.name, fmt, self._texts))
+                  for i, (f, fmt) in enumerate(zip(self._schema, self._formats, strict=True))]
         self._pq.write_table(pa.Table.from_arrays(arrays, schema=self._schema), row_group_size=len(data))
 
     def _close(self) -> None:
@@ -285,6 +289,18 @@ def integer_column(values: np.ndarray, name: str) -> np.ndarray:
     if not np.all(np.isfinite(values)):
         raise SimulationError(f"column {name}: non-finite value in an integer column cannot be stored in Parquet")
     return np.trunc(values).astype(np.int64)
+
+
+def column_values(values: np.ndarray, name: str, fmt: str, texts: Any) -> Any:
+    """A column's values from the rows as its format says (cosim.fmitypes): floats, integers, the
+    integers whose bits the rows hold, or the Strings / Binaries whose ids they hold."""
+    if fmt == "real":
+        return values
+    if fmt == "int":
+        return integer_column(values, name)
+    if fmt in BIT_COLUMNS:
+        return np.ascontiguousarray(values).view(BIT_COLUMNS[fmt])
+    return [texts[int(i)] for i in values]
 
 
 class MemoryWriter(ObserverBase):
@@ -322,7 +338,9 @@ class MemoryWriter(ObserverBase):
         info = self.info
         columns = list(info.columns) if info is not None else []
         ints = info.integer_columns if info is not None else frozenset()
-        return Result(None, self.meta, columns=columns, data=self.data(), integer_columns=ints)
+        formats = [info.format_of(i) for i in range(len(columns))] if info is not None else []
+        return Result(None, self.meta, columns=columns, data=self.data(), integer_columns=ints, formats=formats,
+                      texts=info.texts if info is not None else None)
 
 
 WRITERS: dict[str, type[StreamingWriter]] = {w.format: w for w in (CsvWriter, ParquetWriter)}

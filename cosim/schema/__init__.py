@@ -614,7 +614,8 @@ INPUT = Section("inputs", form="array", rules=_input_rules,
         "with file ([inputs.map]): the input each column drives", attr="mapping"),
     Key("time_column", String(), "time", "with file: the time column (case-insensitive)"),
     Key("interpolation", Choice(INTERPOLATIONS), "linear", "with file: linear, or hold (last row with time <= t)"),
-    Key("constant", Number(), None, "a constant value instead of a table"),
+    Key("constant", AnyOf((Integer(), Number(), Boolean(), String()), doc="number, boolean or string"), None,
+        "a constant of the input's type instead of a table (Boolean: true/false, Binary: a hex string)"),
     Key("to", NAME, None, "with constant: the input it drives", attr="target"),
 ))
 
