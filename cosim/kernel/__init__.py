@@ -21,12 +21,14 @@ from typing import Mapping
 import numpy as np
 
 from ..errors import CosimError
+from ..fmitypes import DISCRETE_KINDS
+from ..transfer import CHECK_BYTES, GuardedBuffer, overrun_message
 
 SOURCE = Path(__file__).with_name("kernel.c")
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 CHUNK = 4096   # the most steps per call (bounds the row buffer)
 
-FAIL_SET, FAIL_STEP, FAIL_GET, FAIL_TERMINATE, FAIL_NONFINITE, FAIL_BOUNDS = 1, 2, 3, 4, 5, 6
+FAIL_SET, FAIL_STEP, FAIL_GET, FAIL_TERMINATE, FAIL_NONFINITE, FAIL_BOUNDS, FAIL_OVERRUN = 1, 2, 3, 4, 5, 6, 7
 #: the FMI function each failure code stands for, by FMI major version
 FUNCTIONS = {FAIL_SET: {2: "fmi2SetReal", 3: "fmi3SetFloat64"}, FAIL_STEP: {2: "fmi2DoStep", 3: "fmi3DoStep"},
              FAIL_GET: {2: "fmi2GetReal", 3: "fmi3GetFloat64"}}
@@ -39,7 +41,9 @@ class KComp(Structure):
                 ("set_real", c_void_p), ("get_real", c_void_p), ("do_step", c_void_p),
                 ("n_in", c_long), ("in_vr", c_void_p), ("in_buf", c_void_p), ("in_src", c_void_p),
                 ("in_scale", c_void_p), ("in_offset", c_void_p), ("in_affine", c_int),
-                ("n_out", c_long), ("out_vr", c_void_p), ("out_buf", c_void_p)]
+                ("n_out", c_long), ("out_vr", c_void_p), ("out_buf", c_void_p),
+                ("n_in_vr", c_long), ("n_out_vr", c_long), ("out_stage", c_void_p), ("out_check", c_void_p),
+                ("check_len", c_long)]
 
 
 class KPlan(Structure):
@@ -94,14 +98,18 @@ def eligible(plan, components: Mapping) -> bool:
     if plan.n_steps == 0:
         return False
     for cp in plan.components:
-        if any(cp.outputs[k] for k in ("int", "bool")) or set(cp.inputs) - {"real"}:
+        if any(cp.outputs[k] for k in DISCRETE_KINDS) or set(cp.inputs) - {"real"}:
+            return False
+        real = list(cp.outputs["real"]) + (list(cp.inputs["real"].variables) if "real" in cp.inputs else [])
+        if any(v.type not in ("Real", "Float64") for v in real):   # Float32 is converted in Python
             return False
         comp = components[cp.name]
         # Model Exchange adapters inherit the CS adapters' native_stepping(), which may find a doStep in
         # an FMU that also has co-simulation: never step them as CS
         if isinstance(comp, (Fmi2MeComponent, Fmi3MeComponent)) or comp.native_stepping() is None:
             return False
-    return all(r.source == "once" or (r.source == "bus" and r.kind == "real") for r in plan.record)
+    return all((r.source == "once" or (r.source == "bus" and r.kind == "real")) and r.format in ("real", "int")
+               for r in plan.record)
 
 
 class KernelLoop:
@@ -143,17 +151,26 @@ class KernelLoop:
         kc.fmi, kc.k, kc.instance = native.fmi_major, cp.step_multiple, native.instance
         kc.set_real, kc.get_real, kc.do_step = native.set_real, native.get_real, native.do_step
         route = cp.inputs.get("real")
+        guarded = native.fmi_major == 3   # FMI 3: the FMU reads and writes guarded buffers (cosim.transfer)
         if route is not None:
-            kc.n_in = len(route.variables)
+            kc.n_in, kc.n_in_vr = len(route.sources), len(route.variables)
             kc.in_vr = self._ptr([v.value_reference for v in route.variables], np.uint32)
-            kc.in_buf = self._ptr(np.zeros(kc.n_in), np.float64)   # the kernel's own input buffer
+            kc.in_buf = self._guarded(kc.n_in) if guarded else self._ptr(np.zeros(kc.n_in), np.float64)
             kc.in_src = self._ptr(route.sources, np.int64)
             kc.in_scale, kc.in_offset = self._ptr(route.scales, np.float64), self._ptr(route.offsets, np.float64)
             kc.in_affine = int(route.affine)
         outs = cp.outputs["real"]
-        kc.n_out = len(outs)
+        kc.n_out, kc.n_out_vr = sum(v.size for v in outs), len(outs)
         kc.out_vr = self._ptr([v.value_reference for v in outs], np.uint32)
         kc.out_buf = self.bus[cp.output_slice("real")].ctypes.data if outs else self._ptr([0.0], np.float64)
+        if guarded and kc.n_out:
+            kc.out_stage = self._guarded(kc.n_out)
+            kc.out_check, kc.check_len = kc.out_stage + 8 * kc.n_out, CHECK_BYTES
+
+    def _guarded(self, n: int) -> int:
+        guard = GuardedBuffer(np.float64, n)
+        self.keep.append(guard)
+        return guard.address
 
     def _kplan(self, once_values: Mapping[int, float]) -> KPlan:
         plan = self.plan
@@ -214,6 +231,10 @@ class KernelLoop:
         detail = {FAIL_SET: " (" + ", ".join(v.name for v in cp.inputs["real"].variables) + ")"
                   if "real" in cp.inputs else "",
                   FAIL_STEP: f"(t={t:.6g}, h={h:.6g})", FAIL_GET: ""}.get(res.what, "")
+        if res.what == FAIL_OVERRUN:
+            outs = cp.outputs["real"]
+            raise comp.fail(overrun_message(comp.name, FUNCTIONS[FAIL_GET][fmi],
+                                            f" ({', '.join(v.name for v in outs)})", sum(v.size for v in outs)))
         if res.what in FUNCTIONS:
             comp.raise_status(res.status, FUNCTIONS[res.what][fmi], detail,
                               step=(t, h) if res.what == FAIL_STEP else None)

@@ -10,10 +10,17 @@
  * right after that component's doStep: Python completes the step), a non-finite output
  * (FAIL_NONFINITE) or an output outside its bounds (FAIL_BOUNDS); for the last two the step is
  * complete and its row recorded.
+ *
+ * FMI 3 arrays: nValues is the number of values (n_in / n_out), the value references are fewer
+ * (n_in_vr / n_out_vr). An FMI 3 FMU reads its inputs from, and writes its outputs into, buffers that
+ * Python allocated with canary slack and a guard page after them (cosim.transfer.GuardedBuffer);
+ * outputs are copied into the bus only after the slack was found intact (else FAIL_OVERRUN): a binary
+ * that writes more values than its model description declares never touches the bus.
  */
 #include <math.h>
 #include <stdbool.h>
 #include <stddef.h>
+#include <string.h>
 
 typedef int (*set_real2_t)(void *, const unsigned *, size_t, const double *);
 typedef int (*get_real2_t)(void *, const unsigned *, size_t, double *);
@@ -36,6 +43,10 @@ typedef struct {
     long n_out;
     const unsigned *out_vr;
     double *out_buf;         /* a view into the bus */
+    long n_in_vr, n_out_vr;  /* value references (FMI 3 arrays: fewer than values) */
+    double *out_stage;       /* FMI 3: the guarded buffer the FMU writes into (NULL: straight into the bus) */
+    const unsigned char *out_check;   /* FMI 3: the slack after out_stage's n_out values */
+    long check_len;
 } KComp;
 
 typedef struct {
@@ -58,7 +69,9 @@ typedef struct {
     const double *bound_lo, *bound_hi;
 } KPlan;
 
-enum { OK = 0, FAIL_SET = 1, FAIL_STEP = 2, FAIL_GET = 3, FAIL_TERMINATE = 4, FAIL_NONFINITE = 5, FAIL_BOUNDS = 6 };
+enum { OK = 0, FAIL_SET = 1, FAIL_STEP = 2, FAIL_GET = 3, FAIL_TERMINATE = 4, FAIL_NONFINITE = 5, FAIL_BOUNDS = 6,
+       FAIL_OVERRUN = 7 };
+#define CANARY 0xa5
 
 typedef struct {
     int what;       /* one of the FAIL_* codes, or OK */
@@ -86,13 +99,25 @@ static void gather(const KComp *c, const double *bus) {
 static int set_inputs(const KComp *c) {
     if (c->n_in == 0) return 0;
     if (c->fmi == 2) return ((set_real2_t)c->set_real)(c->instance, c->in_vr, (size_t)c->n_in, c->in_buf);
-    return ((set_real3_t)c->set_real)(c->instance, c->in_vr, (size_t)c->n_in, c->in_buf, (size_t)c->n_in);
+    return ((set_real3_t)c->set_real)(c->instance, c->in_vr, (size_t)c->n_in_vr, c->in_buf, (size_t)c->n_in);
 }
 
-static int get_outputs(const KComp *c) {
+/* The FMI status; *overrun = 1 if an FMI 3 FMU wrote past its n_out values (then the bus is unchanged). */
+static int get_outputs(const KComp *c, int *overrun) {
+    long j;
+    int status;
+    *overrun = 0;
     if (c->n_out == 0) return 0;
     if (c->fmi == 2) return ((get_real2_t)c->get_real)(c->instance, c->out_vr, (size_t)c->n_out, c->out_buf);
-    return ((get_real3_t)c->get_real)(c->instance, c->out_vr, (size_t)c->n_out, c->out_buf, (size_t)c->n_out);
+    status = ((get_real3_t)c->get_real)(c->instance, c->out_vr, (size_t)c->n_out_vr, c->out_stage, (size_t)c->n_out);
+    for (j = 0; j < c->check_len; j++) {
+        if (c->out_check[j] != CANARY) {
+            *overrun = 1;
+            return status;
+        }
+    }
+    memcpy(c->out_buf, c->out_stage, (size_t)c->n_out * sizeof(double));
+    return status;
 }
 
 static int step(const KComp *c, double t, double h, int *terminate) {
@@ -134,7 +159,7 @@ static int fail(KResult *res, int what, int comp, int status, long n) {
 static int one_step(const KPlan *p, long n, int multirate, KResult *res) {
     double t = p->t0 + (double)n * p->h;
     long i;
-    int status, term;
+    int status, term, overrun;
     for (i = 0; i < p->n_order; i++) {
         const KComp *c = &p->comps[p->order[i]];
         if (multirate && n % c->k) continue;
@@ -145,7 +170,8 @@ static int one_step(const KPlan *p, long n, int multirate, KResult *res) {
         status = step(c, t, (double)c->k * p->h, &term);
         if (status > 1) return fail(res, FAIL_STEP, p->order[i], status, n);
         if (term) return fail(res, FAIL_TERMINATE, p->order[i], status, n);
-        status = get_outputs(c);
+        status = get_outputs(c, &overrun);
+        if (overrun) return fail(res, FAIL_OVERRUN, p->order[i], status, n);
         if (status > 1) return fail(res, FAIL_GET, p->order[i], status, n);
     }
     if (!p->jacobi) return 0;
@@ -155,7 +181,8 @@ static int one_step(const KPlan *p, long n, int multirate, KResult *res) {
         status = step(c, t, (double)c->k * p->h, &term);
         if (status > 1) return fail(res, FAIL_STEP, p->order[i], status, n);
         if (term) return fail(res, FAIL_TERMINATE, p->order[i], status, n);
-        status = get_outputs(c);
+        status = get_outputs(c, &overrun);
+        if (overrun) return fail(res, FAIL_OVERRUN, p->order[i], status, n);
         if (status > 1) return fail(res, FAIL_GET, p->order[i], status, n);
     }
     return 0;

@@ -5,7 +5,8 @@
  *                  reading n back), n > 16 is refused with an Error.
  *   vr 2  overrun  Int32 parameter: the binary writes this many values past nValues in every
  *                  fmi3GetFloat64 (and reads as many past nValues in fmi3SetFloat64): a binary whose
- *                  arrays are larger than its model description says.
+ *                  arrays are larger than its model description says ...
+ *   vr 12 overrun_after  Int32 parameter: ... once it has done this many steps (0: from the start).
  *   vr 3  u        Float64[3] input (start 1 2 3)
  *   vr 4  y        Float64[3] output, y[i] = (i + 1) u[i] + t
  *   vr 5  offset2  Float64[2,3] parameter (start 0)
@@ -30,11 +31,11 @@
 #define UNUSED(x) (void)(x)
 #define Z_CAP 8
 
-enum { VR_N = 1, VR_OVERRUN, VR_U, VR_Y, VR_OFFSET2, VR_M, VR_K, VR_KI, VR_Z, VR_S, VR_FLAGS };
+enum { VR_N = 1, VR_OVERRUN, VR_U, VR_Y, VR_OFFSET2, VR_M, VR_K, VR_KI, VR_Z, VR_S, VR_FLAGS, VR_OVERRUN_AFTER };
 
 typedef struct {
     uint64_t n;
-    int32_t overrun;
+    int32_t overrun, overrun_after;
     double u[3], y[3], offset2[6], m[6], z[Z_CAP], s;
     int32_t k[2], ki[2];
     bool flags[2];
@@ -89,13 +90,18 @@ static double *f64(Model *m, unsigned vr, size_t *count) {
 static int32_t *i32(Model *m, unsigned vr, size_t *count) {
     switch (vr) {
     case VR_OVERRUN: *count = 1; return &m->overrun;
+    case VR_OVERRUN_AFTER: *count = 1; return &m->overrun_after;
     case VR_K: *count = 2; return m->k;
     case VR_KI: *count = 2; return m->ki;
     default: return NULL;
     }
 }
 
-static int settable(unsigned vr) { return vr == VR_U || vr == VR_OFFSET2 || vr == VR_K || vr == VR_OVERRUN; }
+static int settable(unsigned vr) {
+    return vr == VR_U || vr == VR_OFFSET2 || vr == VR_K || vr == VR_OVERRUN || vr == VR_OVERRUN_AFTER;
+}
+
+static int32_t overrun(const Model *m) { return m->steps >= m->overrun_after ? m->overrun : 0; }
 
 fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 v[], size_t nv) {
     Model *m = (Model *)c;
@@ -109,7 +115,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
         pos += count;
     }
     if (pos != nv) return (fmi3Status)fail(m, "fmi3GetFloat64: nValues = %zu, the variables hold %zu", nv, pos);
-    for (int32_t e = 0; e < m->overrun; e++) v[nv + (size_t)e] = -12345.0;   /* the careless part */
+    for (int32_t e = 0; e < overrun(m); e++) v[nv + (size_t)e] = -12345.0;   /* the careless part */
     return fmi3OK;
 }
 
@@ -127,7 +133,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
         pos += count;
     }
     if (pos != nv) return (fmi3Status)fail(m, "fmi3SetFloat64: nValues = %zu, the variables hold %zu", nv, pos);
-    for (int32_t e = 0; e < m->overrun; e++) sink += v[nv + (size_t)e];       /* reads past the end */
+    for (int32_t e = 0; e < overrun(m); e++) sink += v[nv + (size_t)e];       /* reads past the end */
     UNUSED(sink);
     outputs(m);
     return fmi3OK;

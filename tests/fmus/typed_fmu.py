@@ -163,11 +163,15 @@ ARRAYS = [
     TVar("z", 9, "Float64", "output", "continuous", dims=("vr:1",), initial="calculated"),
     TVar("s", 10, "Float64", "output", "continuous", initial="calculated"),
     TVar("flags", 11, "Boolean", "output", "discrete", dims=(2,), initial="calculated"),
+    TVar("overrun_after", 12, "Int32", "parameter", "fixed", 0),
 ]
 
 
-def build_arrays(dest: Path, *, declared_y: int = 3, identifier: str = "arrays3") -> Path:
-    """arrays3.c; ``declared_y`` != 3 writes a model description whose y disagrees with the binary."""
+def build_arrays(dest: Path, *, declared_y: int = 3, real_only: bool = False, identifier: str = "arrays3") -> Path:
+    """arrays3.c; ``declared_y`` != 3 writes a model description whose y disagrees with the binary;
+    ``real_only`` declares only its Float64 inputs and outputs (a system the compiled loop runs)."""
     variables = [TVar(v.name, v.vr, v.type, v.causality, v.variability, v.start, (declared_y,), v.initial)
                  if v.name == "y" else v for v in ARRAYS]
+    if real_only:
+        variables = [v for v in variables if v.type == "Float64" or v.causality in ("parameter", "structuralParameter")]
     return build(HERE / "arrays3.c", dest, 3, variables, identifier)
