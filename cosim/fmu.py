@@ -557,11 +557,23 @@ def describe(info: FmuInfo) -> str:
             caps.append(f"fixedInternalStepSize={cs.fixedInternalStepSize}")
         lines.append("capabilities " + (", ".join(caps) or "-"))
     lines.append("")
-    header = f"{'name':32} {'causality':20} {'variability':11} {'type':8} {'unit':8} {'start':>12}  description"
+    header = f"{'name':32} {'causality':20} {'variability':11} {'type':12} {'unit':8} {'start':>12}  description"
     lines.append(header)
     lines.append("-" * len(header))
-    order = {"parameter": 0, "calculatedParameter": 1, "input": 2, "output": 3, "local": 4, "independent": 5}
+    order = {"structuralParameter": 0, "parameter": 0, "calculatedParameter": 1, "input": 2, "output": 3, "local": 4,
+             "independent": 5}
     for v in sorted(info.variables.values(), key=lambda v: (order.get(v.causality, 9), v.name)):
-        start = "" if v.start is None else str(v.start)
-        lines.append(f"{v.name:32} {v.causality:20} {v.variability:11} {v.type:8} {(v.unit or ''):8} {start:>12}  {v.description or ''}")
+        start = "" if v.start is None else " ".join(map(str, v.start)) if isinstance(v.start, tuple) else \
+            ("0x" + v.start.hex() if isinstance(v.start, bytes) else str(v.start))
+        lines.append(f"{v.name:32} {v.causality:20} {v.variability:11} {_type_text(info, v):12} {(v.unit or ''):8} "
+                     f"{start:>12}  {v.description or ''}")
     return "\n".join(lines)
+
+
+def _type_text(info: FmuInfo, v: Variable) -> str:
+    """``Float64``, ``Float64[3]``, ``Float64[2,3]``, ``Float64[n]`` (sized by the structural parameter n)."""
+    if not v.dimensions:
+        return v.type
+    by_vr = {x.value_reference: x.name for x in info.variables.values()}
+    dims = [str(fixed) if vr is None else by_vr.get(vr, f"vr{vr}") for fixed, vr in v.dimensions]
+    return f"{v.type}[{','.join(dims)}]"

@@ -11,7 +11,7 @@ text, Binary as hex (``0x00ff`` or ``00ff``).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping
+from typing import Iterable, Mapping
 
 import numpy as np
 import pandas as pd
@@ -47,11 +47,12 @@ def _time_column(df: pd.DataFrame, wanted: str) -> str | None:
     return None
 
 
-def check_csv_table(table: InputTable, types: Mapping[str, str] | None = None) -> list[str]:
+def check_csv_table(table: InputTable, types: Mapping[str, str] | None = None,
+                    numeric: Iterable[str] | None = None) -> list[str]:
     """Every problem of a CSV input table, as messages (empty list when fine).
 
     ``types``: column -> FMI type of the input it drives; columns of discrete types are checked by
-    ``check_held_columns`` instead of as numbers."""
+    ``check_held_columns`` instead of as numbers (``numeric``: only these mapped columns are numbers)."""
     try:
         df = _read_csv(table)
     except CosimError as exc:
@@ -68,6 +69,8 @@ def check_csv_table(table: InputTable, types: Mapping[str, str] | None = None) -
             problems.append(f"{table.label}: column {col!r} not in {table.file.name}"
                             + (f"; did you mean {near[0]!r}?" if near else f" (columns: {', '.join(df.columns[:8])})"))
     held = {c for c, t in (types or {}).items() if kind_of(t) != "real"}
+    if numeric is not None:
+        held |= set(table.mapping) - set(numeric)
     cols = ([tcol] if tcol else []) + [c for c in table.mapping if c in df.columns and c not in held]
     for col in cols:
         values = pd.to_numeric(df[col], errors="coerce").to_numpy(float)
@@ -161,7 +164,7 @@ class HeldSource:
     The values are those the bus carries (integers, 0/1, ids of Strings and Binaries in ``texts``)."""
 
     def __init__(self, table: InputTable, columns: list[str], types: list[str], texts: TextTable) -> None:
-        problems = check_csv_table(table, dict(zip(columns, types, strict=True)))
+        problems = check_csv_table(table, dict(zip(columns, types, strict=True)), numeric=())
         if problems:
             raise CosimError(problems[0])
         df = _read_text(table, columns)
@@ -184,7 +187,7 @@ class CsvSource:
     """One CSV table feeding some bus entries; sampled per chunk of steps."""
 
     def __init__(self, table: InputTable, columns: list[str]) -> None:
-        problems = check_csv_table(table)
+        problems = check_csv_table(table, numeric=columns)
         if problems:
             raise CosimError(problems[0])
         df = _read_csv(table)

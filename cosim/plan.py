@@ -362,7 +362,8 @@ def _partial_arrays(resolved: ResolvedSystem, routes: dict[str, Route], bus_size
             if len(set(driven)) > 1:
                 raise CosimError(f"input {name}.{var.name}: its elements are driven by values of different kinds "
                                  f"({', '.join(sorted(set(driven)))}); drive them all from one kind of output")
-            start = list(var.start) if isinstance(var.start, (list, tuple)) else [var.start] * var.size
+            given = resolved.start_values.get(name, {}).get(var.name, var.start)
+            start = [x for x in _flat(given)] if isinstance(given, (list, tuple)) else [given] * var.size
             for j, v in enumerate(values):
                 if v not in routes:
                     kind = driven[0]
@@ -370,6 +371,13 @@ def _partial_arrays(resolved: ResolvedSystem, routes: dict[str, Route], bus_size
                     feeds.append(ConstantFeed(_start_of(start, j, kind), kind, bus_size[kind]))
                     bus_size[kind] += 1
     return feeds
+
+
+def _flat(value: object) -> list:
+    """A (nested, row-major) start value as a flat list."""
+    if isinstance(value, (list, tuple)):
+        return [x for v in value for x in _flat(v)]
+    return [value]
 
 
 def _start_of(start: list, j: int, kind: str) -> object:

@@ -726,7 +726,10 @@ def _effective_connection(c: Connection, src: Variable, dst: Variable, spec: Sys
 
 
 def _short(value: Any) -> str:
-    text = repr(value)
+    """A value as the system file wrote it (frozen arrays are tuples: shown as TOML arrays)."""
+    def toml(v: Any) -> Any:
+        return [toml(x) for x in v] if isinstance(v, (list, tuple)) else v
+    text = repr(toml(value))
     return text if len(text) <= 60 else text[:57] + "..."
 
 

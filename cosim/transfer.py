@@ -253,6 +253,13 @@ def _writer(group: Group, fmi_values: np.ndarray) -> Callable[[], None]:
             np.not_equal(source(), 0, out=fmi_values)
         return before
     check = _check_for(group)
+    if group.fmi_type == "Float32":
+        def before_float32() -> None:
+            src = source()
+            with np.errstate(over="ignore"):   # a value beyond float32 becomes inf: the check names it
+                np.copyto(fmi_values, src, casting="unsafe")
+            check(src, fmi_values)   # type: ignore[misc]
+        return before_float32
 
     def before_checked() -> None:
         src = source()

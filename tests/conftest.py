@@ -69,3 +69,24 @@ def loop(request, monkeypatch) -> str:
     """Run the test under each stepping loop (COSIM_KERNEL=1 / 0); the sidecar must say which ran."""
     monkeypatch.setenv("COSIM_KERNEL", "1" if request.param == "compiled" else "0")
     return request.param
+
+
+def load_test_module(name: str):
+    """A helper module of tests/fmus (not a package) by file name."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(name, TEST_FMUS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module   # (its dataclasses look their module up)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="session")
+def typed_fmus(tmp_path_factory) -> dict[str, Path]:
+    """tests/fmus/typed.c (FMI 2 and 3: one input and output of every type) and arrays3.c (FMI 3 arrays:
+    all of them, and a real-only variant the compiled loop runs)."""
+    typed = load_test_module("typed_fmu")
+    dest = tmp_path_factory.mktemp("typed")
+    return {"typed2": typed.build_typed(dest, 2), "typed3": typed.build_typed(dest, 3),
+            "arrays3": typed.build_arrays(dest), "arrays3r": typed.build_arrays(dest, real_only=True,
+                                                                                identifier="arrays3r")}

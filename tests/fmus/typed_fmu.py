@@ -2,7 +2,7 @@
 
 The model descriptions are written here from a table of variables (any FMI 2 / FMI 3 type,
 ``<Dimension>`` elements, an enumeration type), and the C file is compiled with fmpy's FMI headers
-(``tests/fmus/c_fmu.py``'s flags).
+(the flags of ``tests/fmus/c_fmu.py``).
 """
 
 from __future__ import annotations
@@ -15,7 +15,9 @@ from xml.sax.saxutils import quoteattr
 
 import fmpy
 
-from .c_fmu import CFLAGS, HEADERS, HERE
+HERE = Path(__file__).resolve().parent
+HEADERS = Path(fmpy.__file__).resolve().parent / "c-code"
+CFLAGS = ["-std=c99", "-shared", "-fPIC", "-O2", "-Wall", "-Wextra", "-Werror"]   # as tests/fmus/c_fmu.py
 
 #: the C enum order of typed.c: input vr = 1 + 2t, output vr = 2 + 2t
 TYPED3 = ("Float32", "Float64", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64",
