@@ -24,7 +24,7 @@ from abc import ABC, abstractmethod
 from ctypes import POINTER, byref, c_bool, c_char, c_char_p, c_double, c_int, c_size_t, c_uint8, c_void_p
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping, cast
 
 import numpy as np
 
@@ -226,7 +226,7 @@ class PythonComponent(Component):
             buf = self.out_buf[k]
             for i, var in enumerate(self.out_vars[k]):
                 value = self.values[var.name]
-                buf[i] = self.texts.id(value) if k in ("string", "binary") else value
+                buf[i] = self.texts.id(cast("str | bytes", value)) if k in ("string", "binary") else value
 
     def do_step(self, t: float, h: float) -> None:
         self.calls.append(("do_step", t))
@@ -429,7 +429,8 @@ class FmuComponent(Component):
 
         FMI 3 structural parameters are set first, in Configuration Mode, so that the arrays they
         size have those sizes before anything else is set."""
-        structural, other = {}, {}
+        structural: dict[str, Any] = {}
+        other: dict[str, Any] = {}
         for name, value in values.items():
             var = self.variables.get(name)
             if var is None:
@@ -476,8 +477,8 @@ class FmuComponent(Component):
             return
         ctype = fmi.TYPES[self.fmi_major][fmi_type]
         values_c, guard = transfer.values_buffer(self.fmi_major, ctype, n)
-        keep = [_to_c(fmi_type, x) for x in flat]   # (String: the bytes must live through the call)
-        for j, x in enumerate(keep):
+        keep_c: list[Any] = [_to_c(fmi_type, x) for x in flat]   # (String: the bytes must live through the call)
+        for j, x in enumerate(keep_c):
             values_c[j] = x
         self.call(fn, vrs, len(variables), values_c, *((n,) if self.fmi_major == 3 else ()), detail=detail)
 

@@ -127,6 +127,7 @@ def check_held_columns(table: InputTable, types: Mapping[str, str], items: Mappi
     except CosimError as exc:
         return [str(exc)]
     problems = []
+    file_name = table.file.name if table.file is not None else table.label
     for col, type_name in types.items():
         if col not in df.columns:
             continue   # reported by check_csv_table
@@ -135,12 +136,12 @@ def check_held_columns(table: InputTable, types: Mapping[str, str], items: Mappi
                 value = _parse_cell(text, type_name)
             except ValueError:
                 what = {"bool": "true/false or 1/0", "binary": "hex digits"}.get(kind_of(type_name), "an integer")
-                problems.append(f"{table.label}: column {col!r} has {text!r} at line {line} of {table.file.name}, "
+                problems.append(f"{table.label}: column {col!r} has {text!r} at line {line} of {file_name}, "
                                 f"but its input is {type_name} and needs {what}")
                 break
             problem = value_problem(type_name, value, items.get(col)) if kind_of(type_name) != "string" else None
             if problem:
-                problems.append(f"{table.label}: column {col!r} = {text} at line {line} of {table.file.name} "
+                problems.append(f"{table.label}: column {col!r} = {text} at line {line} of {file_name} "
                                 f"{problem} (the type of the input it drives)")
                 break
     return problems

@@ -44,7 +44,7 @@ from __future__ import annotations
 import logging
 import math
 import time as _time
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Sequence, cast
 
 import numpy as np
 
@@ -350,7 +350,7 @@ class Execution:
                  np.asarray(f.bus_index)) for f in ext.csv if f.kind != "real"]
         external = ExternalInputs(
             [(CsvSource(f.table, list(f.columns)), np.asarray(f.bus_index)) for f in real],
-            [(c.value, c.bus_index) for c in ext.constants if c.kind == "real"], plan.start, plan.step, held=held)
+            [(cast(float, c.value), c.bus_index) for c in ext.constants if c.kind == "real"], plan.start, plan.step, held=held)
         for feed in ext.constants:
             self.bus[feed.kind][feed.bus_index] = start_ids(feed.kind, feed.value, self.texts)
         return external

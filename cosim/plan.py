@@ -333,7 +333,7 @@ def _external_schedule(resolved: ResolvedSystem, routes: dict[str, Route], origi
                     (col, route(table.mapping[col], var.kind, f"{table.label} column {col!r}"), var.type))
             for kind, feeds in by_kind.items():
                 cols, idx, types = (tuple(x) for x in zip(*feeds, strict=True))
-                csv.append(CsvFeed(table, cols, idx, kind, types))   # type: ignore[arg-type]
+                csv.append(CsvFeed(table, cols, idx, kind, types))
         elif table.target is not None:
             var = _target_variable(resolved, table.target)
             value = float(table.constant or 0.0) if var.kind == "real" else table.constant
@@ -384,7 +384,7 @@ def _start_of(start: list, j: int, kind: str) -> object:
     value = start[j] if j < len(start) and start[j] is not None else None
     if value is None:
         return "" if kind == "string" else b"" if kind == "binary" else 0.0 if kind == "real" else 0
-    return float(value) if kind == "real" else value   # type: ignore[arg-type]
+    return float(value) if kind == "real" else value
 
 
 def _component_plan(name: str, resolved: ResolvedSystem, component: Component,

@@ -159,7 +159,7 @@ def _int_check(group: Group, items: np.ndarray | None) -> Callable[[np.ndarray, 
     def check(src: np.ndarray, dst: np.ndarray) -> None:
         if not np.array_equal(dst, src):
             for j, x in enumerate(src.tolist()):
-                if not lo <= x <= hi:   # type: ignore[operator]
+                if not lo <= x <= hi:
                     group.out_of_range(j, x, f"is outside the range of {group.fmi_type} ({lo}..{hi})")
         if items is not None and not np.isin(src, items).all():
             for j, x in enumerate(src.tolist()):
@@ -300,7 +300,7 @@ def _strings(group: Group, texts: Callable[[], TextTable]) -> tuple[Any, Callabl
         keep[:] = [str(table[int(i)]).encode() for i in source()]
         for j, data in enumerate(keep):
             array[j] = data
-    before.guards = (guard,)   # type: ignore[attr-defined]  (the array points into the guard's pages)
+    before.guards = (guard,)   # type: ignore[attr-defined]  # (the array points into the guard's pages)
     return array, before, None
 
 
@@ -330,7 +330,7 @@ def _binaries(group: Group, texts: Callable[[], TextTable]) -> tuple[tuple, Call
         for j, (d, b) in enumerate(zip(data, keep, strict=True)):
             sizes[j] = len(d)
             values[j] = ctypes.addressof(b)
-    before.guards = (size_guard, value_guard)   # type: ignore[attr-defined]  (the arrays live in their pages)
+    before.guards = (size_guard, value_guard)   # type: ignore[attr-defined]  # (the arrays live in their pages)
     return pointers, before, None
 
 

@@ -85,14 +85,15 @@ class Result:
     def _arrays(self) -> tuple[list[str], np.ndarray, frozenset[int], tuple[str, ...], Any]:
         """Columns, rows (as writers take them), integer columns, column formats, text table."""
         if self._data is not None and self._columns is not None:
-            formats = self._formats or tuple("int" if i in self._integer_columns else "real"
-                                             for i in range(len(self._columns)))
-            return self._columns, self._data, self._integer_columns, formats, self._texts
+            stored = self._formats or tuple("int" if i in self._integer_columns else "real"
+                                            for i in range(len(self._columns)))
+            return self._columns, self._data, self._integer_columns, stored, self._texts
         from ..fmitypes import TextTable
         df = self.df
         given = self.meta.get("column_formats") or {}
         texts = TextTable()
-        cols, formats, arrays = ["time"], ["real"], [df.index.to_numpy(np.float64)]
+        cols, arrays = ["time"], [df.index.to_numpy(np.float64)]
+        formats: list[str] = ["real"]
         for c in df.columns:
             fmt = given.get(c) or ("int" if df[c].dtype.kind in "iub" else "real")
             cols.append(c)
