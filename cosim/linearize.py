@@ -1,0 +1,594 @@
+"""``cosim linearize``: a continuous-time state-space model (A, B, C, D) of any FMU at an operating point.
+
+The FMU is set up by cosim's own adapter (``cosim.me.fmu_adapter``: co-simulation, or Model Exchange
+under the master's RK4), started with the given parameters and inputs, and stepped for ``settle``
+seconds with the inputs held. Then one of four methods, the best the FMU allows (``method="auto"``):
+
+* ``directional`` (Model Exchange with ``providesDirectionalDerivative(s)``): the Jacobians of the
+  state derivatives and outputs with respect to states and inputs from the FMU's own directional
+  derivatives, one seed per state and input. Exact up to the FMU's arithmetic.
+* ``derivatives`` (Model Exchange without them): central finite differences of the state
+  derivatives and outputs, states set with ``SetContinuousStates`` (and put back).
+* ``states`` (co-simulation FMUs built by ``cosim.fmubuild``: the serialized FMU state publishes
+  where the continuous states live): central differences of the one-step map
+  x(t+h) = Phi(x(t), u) with the FMU state saved, perturbed and restored, then the exact
+  zero-order-hold conversion to continuous time, [A B; 0 0] = logm([Ad Bd; 0 I]) / h.
+* ``identification`` (any other co-simulation FMU): pulse responses, one +-delta pulse of one step
+  per input (from a saved FMU state, or from a fresh instance when the FMU cannot save its state),
+  sampled every ``id_step`` seconds, a minimal realisation by the eigensystem realisation algorithm
+  (python-control's ``eigensys_realization``), then the same conversion to continuous time. The
+  model has the states the chosen inputs excite and the chosen outputs see (a minimal realisation).
+
+Each result says which method was used and how accurate it is: the finite-difference methods repeat
+the computation with a ten times larger perturbation and report the largest relative change of the
+poles (a step-size study); identification reports the Hankel singular value at the cut and how
+well the model reproduces the measured pulse responses. ``directional`` needs no study.
+
+Names may be an interface's (``mapping``): values are converted to the FMU's names and units on the
+way in, and B, C, D are scaled so that the model is in interface units.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import itertools
+import json
+import math
+from ctypes import POINTER, c_double
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable
+
+import numpy as np
+
+from .errors import CosimError
+
+METHODS = ("auto", "directional", "derivatives", "states", "identification")
+_NAMES = itertools.count(1)
+
+
+@dataclass
+class Linearization:
+    """x' = A x + B u, y = C x + D u about an operating point (deviations from it)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    inputs: list[str]
+    outputs: list[str]
+    states: list[str]
+    method: str
+    accuracy: dict = field(default_factory=dict)
+    operating_point: dict = field(default_factory=dict)
+    fmu: str = ""
+
+    def ss(self):
+        """The model as a python-control ``StateSpace`` (continuous time)."""
+        import control
+
+        return control.ss(self.A, self.B, self.C, self.D, inputs=self.inputs, outputs=self.outputs,
+                          states=self.states or None)
+
+    def poles(self) -> np.ndarray:
+        return np.linalg.eigvals(self.A) if self.A.size else np.zeros(0, complex)
+
+    def modes(self) -> list[dict]:
+        """Poles as natural frequency [Hz] and damping ratio, slowest first (complex pairs once)."""
+        out = []
+        for s in sorted(self.poles(), key=lambda p: (abs(p), -p.imag)):
+            if s.imag < -1e-12 * max(1.0, abs(s)):
+                continue
+            wn = abs(s)
+            out.append(dict(pole=complex(s), natural_hz=wn / (2 * math.pi),
+                            damping=(-s.real / wn) if wn > 0 else float("nan"), oscillatory=bool(s.imag > 0)))
+        return out
+
+    def to_dict(self) -> dict:
+        def m(a):
+            return np.asarray(a).tolist()
+        return dict(A=m(self.A), B=m(self.B), C=m(self.C), D=m(self.D), inputs=self.inputs, outputs=self.outputs,
+                    states=self.states, method=self.method, accuracy=self.accuracy,
+                    operating_point=self.operating_point, fmu=self.fmu,
+                    poles=[[p.real, p.imag] for p in self.poles()])
+
+    def save(self, path: str | Path) -> Path:
+        """``.npz`` (matrices + a JSON ``meta`` entry) or ``.json`` (everything as lists)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        meta = {k: v for k, v in self.to_dict().items() if k not in ("A", "B", "C", "D")}
+        if path.suffix == ".json":
+            path.write_text(json.dumps(self.to_dict(), indent=1, default=str) + "\n")
+        elif path.suffix == ".npz":
+            np.savez(path, A=self.A, B=self.B, C=self.C, D=self.D, meta=json.dumps(meta, default=str))
+        else:
+            raise CosimError(f"{path}: write the model as .npz or .json")
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Linearization":
+        path = Path(path)
+        if path.suffix == ".json":
+            d = json.loads(path.read_text())
+        else:
+            with np.load(path) as z:
+                d = dict(json.loads(str(z["meta"])), A=z["A"], B=z["B"], C=z["C"], D=z["D"])
+        mats = {k: np.asarray(d[k], dtype=float) for k in ("A", "B", "C", "D")}
+        keys = ("inputs", "outputs", "states", "method", "accuracy", "operating_point", "fmu")
+        return cls(**mats, **{k: d[k] for k in keys})
+
+
+# ---------------------------------------------------------------------------------------------
+# names: the FMU's own, or an interface's through a mapping
+# ---------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class _Name:
+    """One variable as the user names it: interface value = scale * fmu value + offset."""
+
+    name: str
+    target: str
+    vr: int
+    scale: float = 1.0
+    offset: float = 0.0
+
+
+def _resolve_names(info, mapping) -> dict[str, _Name]:
+    """Every real variable under the user's names (the mapping's aliases win over the FMU's names)."""
+    from .mapping import load_interface, resolve_aliases
+
+    names = {n: _Name(n, n, v.value_reference) for n, v in info.variables.items() if v.kind == "real"}
+    if mapping is None:
+        return names
+    interface = None
+    if mapping.interface:
+        interface = load_interface(mapping.interface, mapping.path.parent if mapping.path else None)
+    problems: list[str] = []
+    aliases = resolve_aliases("fmu", mapping, info.variables, info.units, interface, problems)
+    if problems:
+        raise CosimError("; ".join(problems))
+    for alias, a in aliases.items():
+        if a.target.kind == "real":
+            names[alias] = _Name(alias, a.target.name, a.target.value_reference, a.scale, a.offset)
+    return names
+
+
+def _select(patterns: Iterable[str] | None, candidates: list[str], what: str) -> list[str]:
+    if not patterns:
+        return candidates
+    out: list[str] = []
+    for pat in patterns:
+        hits = [c for c in candidates if fnmatch.fnmatchcase(c, pat)]
+        if not hits:
+            raise CosimError(f"--{what} {pat!r} matches no real {what[:-1]} of the FMU "
+                             f"(known: {', '.join(candidates[:12])}{' ...' if len(candidates) > 12 else ''})")
+        out += [h for h in hits if h not in out]
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# the FMU session: the adapter for the lifecycle, fmpy's object for what the adapter does not do
+# ---------------------------------------------------------------------------------------------
+
+class _Session:
+    """One started FMU instance. Every FMI call the adapter does not make is in this class."""
+
+    def __init__(self, info, interface: str, start: dict[str, float], settle: float, step: float,
+                 solver_step: float | None = None):
+        from .me import AdapterOptions, fmu_adapter
+
+        self.info = info
+        self.comp = fmu_adapter(f"lin{next(_NAMES)}", info, AdapterOptions(
+            interface=interface, solver_step=solver_step, logging=False))
+        self.me = interface == "me"
+        self.fmi3 = info.fmi_version.startswith("3")
+        self.time = 0.0
+        self.step = step
+        self.comp.instantiate(0.0, 1e9)
+        try:
+            self.comp.bind({}, {}, {})
+            self.comp.set_start_values(start)
+            self.comp.enter_initialization()
+            self.comp.exit_initialization()
+            self.advance(int(round(settle / step)) if settle > 0 else 0)
+        except Exception:
+            self.close()
+            raise
+
+    def advance(self, n: int, each: Callable[[int], None] | None = None) -> None:
+        for k in range(n):
+            self.comp.do_step(self.time, self.step)
+            self.time += self.step
+            if each is not None:
+                each(k)
+
+    def set(self, values: dict[int, float]) -> None:
+        f = self.comp.fmu
+        vrs, vals = list(values), [float(v) for v in values.values()]
+        (f.setFloat64 if self.fmi3 else f.setReal)(vrs, vals)
+
+    def get(self, vrs: list[int]) -> np.ndarray:
+        f = self.comp.fmu
+        return np.array((f.getFloat64 if self.fmi3 else f.getReal)(vrs), dtype=float) if vrs else np.zeros(0)
+
+    # -- FMU state -----------------------------------------------------------------------------
+    def save(self):
+        f = self.comp.fmu
+        return f.getFMUState() if self.fmi3 else f.getFMUstate()
+
+    def restore(self, state) -> None:
+        f = self.comp.fmu
+        (f.setFMUState if self.fmi3 else f.setFMUstate)(state)
+
+    def serialize(self) -> bytes:
+        f = self.comp.fmu
+        st = self.save()
+        blob = bytes(f.serializeFMUState(st) if self.fmi3 else f.serializeFMUstate(st))
+        (f.freeFMUState if self.fmi3 else f.freeFMUstate)(st)
+        return blob
+
+    def deserialize(self, blob: bytes) -> None:
+        f = self.comp.fmu
+        st = f.deserializeFMUState(blob) if self.fmi3 else f.deSerializeFMUstate(blob)
+        self.restore(st)
+        (f.freeFMUState if self.fmi3 else f.freeFMUstate)(st)
+
+    # -- Model Exchange ------------------------------------------------------------------------
+    def me_states(self) -> np.ndarray:
+        x = np.zeros(self.comp.nx)
+        self.comp.fmu.getContinuousStates(x.ctypes.data_as(POINTER(c_double)), x.size)
+        return x
+
+    def me_derivatives(self, x: np.ndarray) -> np.ndarray:
+        f = self.comp.fmu
+        x = np.ascontiguousarray(x, dtype=float)
+        dx = np.zeros_like(x)
+        f.setContinuousStates(x.ctypes.data_as(POINTER(c_double)), x.size)
+        get = f.getContinuousStateDerivatives if self.fmi3 else f.getDerivatives
+        get(dx.ctypes.data_as(POINTER(c_double)), dx.size)
+        return dx
+
+    def directional(self, unknowns: list[int], knowns: list[int], seed: list[float]) -> np.ndarray:
+        f = self.comp.fmu
+        if self.fmi3:
+            return np.array(f.getDirectionalDerivative(unknowns, knowns, seed, len(unknowns)), dtype=float)
+        return np.array(f.getDirectionalDerivative(unknowns, knowns, seed), dtype=float)
+
+    def close(self) -> None:
+        self.comp.terminate()
+
+
+def _capabilities(info) -> dict[str, bool]:
+    md = info.model_description
+
+    def flag(obj, *names):
+        return obj is not None and any(getattr(obj, n, False) in (True, "true") for n in names)
+    me, cs = md.modelExchange, md.coSimulation
+    return dict(me=me is not None, cs=cs is not None,
+                me_directional=flag(me, "providesDirectionalDerivative", "providesDirectionalDerivatives"),
+                cs_state=flag(cs, "canGetAndSetFMUstate", "canGetAndSetFMUState"),
+                fmubuild=(md.generationTool or "").startswith("cabin-cosim cosim.fmubuild"))
+
+
+def _choose(info, method: str) -> tuple[str, str]:
+    """(method, adapter interface) for ``method`` ('auto' picks the best the FMU supports)."""
+    cap = _capabilities(info)
+    if method == "auto":
+        if cap["me"] and cap["me_directional"]:
+            method = "directional"
+        elif cap["me"]:
+            method = "derivatives"
+        elif cap["fmubuild"] and cap["cs_state"]:
+            method = "states"
+        else:
+            method = "identification"
+    needs_me = method in ("directional", "derivatives")
+    if needs_me and not cap["me"]:
+        raise CosimError(f"--method {method} needs a Model Exchange FMU; {info.path.name} is co-simulation only "
+                         "(use states or identification)")
+    if method == "directional" and not cap["me_directional"]:
+        raise CosimError(f"{info.path.name} does not provide directional derivatives (use --method derivatives)")
+    if method == "states" and not (cap["fmubuild"] and cap["cs"] and cap["cs_state"]):
+        raise CosimError(f"--method states needs a co-simulation FMU built by cosim.fmubuild (its FMU state "
+                         f"publishes the continuous states); {info.path.name} is not: use identification")
+    if method == "identification" and not cap["cs"]:
+        method = "derivatives"
+    return method, "me" if needs_me or not cap["cs"] else "cs"
+
+
+# ---------------------------------------------------------------------------------------------
+# the four methods; each returns (A, B, C, D, state names, accuracy) in the FMU's own units
+# ---------------------------------------------------------------------------------------------
+
+def _delta(values: np.ndarray, eps: float) -> np.ndarray:
+    return eps * np.maximum(np.abs(values), 1.0)
+
+
+def _me_states(info) -> tuple[list[int], list[int], list[str]]:
+    """(state value references, derivative value references, state names) from the model structure."""
+    ders = info.model_description.derivatives
+    if not ders:
+        return [], [], []
+    states = [d.variable.derivative for d in ders]
+    return ([s.valueReference for s in states], [d.variable.valueReference for d in ders], [s.name for s in states])
+
+
+def _directional(s: _Session, u_vr, y_vr, eps) -> tuple:
+    x_vr, dx_vr, names = _me_states(s.info)
+    if len(x_vr) != s.comp.nx:
+        raise CosimError(f"{s.info.path.name}: the model structure lists {len(x_vr)} state derivatives, the FMU "
+                         f"has {s.comp.nx} states (use --method derivatives)")
+    unknowns, knowns = dx_vr + y_vr, x_vr + u_vr
+    J = np.column_stack([s.directional(unknowns, knowns, list(np.eye(len(knowns))[j]))
+                         for j in range(len(knowns))]) if knowns else np.zeros((len(unknowns), 0))
+    nx = len(x_vr)
+    return J[:nx, :nx], J[:nx, nx:], J[nx:, :nx], J[nx:, nx:], names, {"exact": "directional derivatives of the FMU"}
+
+
+def _me_jacobian(s: _Session, u_vr, y_vr, u0, eps) -> np.ndarray:
+    """[[A B]; [C D]] by central differences of the derivatives and outputs (states and inputs put back)."""
+    x0 = s.me_states()
+    z0 = np.r_[x0, u0]
+    nx, cols = x0.size, []
+    dz = _delta(z0, eps)
+    for j in range(z0.size):
+        pair = []
+        for sign in (1.0, -1.0):
+            z = z0.copy()
+            z[j] += sign * dz[j]
+            if u_vr:
+                s.set(dict(zip(u_vr, z[nx:])))
+            pair.append(np.r_[s.me_derivatives(z[:nx]), s.get(y_vr)])
+        cols.append((pair[0] - pair[1]) / (2 * dz[j]))
+    if u_vr:
+        s.set(dict(zip(u_vr, u0)))
+    s.me_derivatives(x0)
+    return np.column_stack(cols) if cols else np.zeros((nx + len(y_vr), 0))
+
+
+def _derivatives(s: _Session, u_vr, y_vr, u0, eps) -> tuple:
+    nx = s.comp.nx
+    J = _me_jacobian(s, u_vr, y_vr, u0, eps)
+    acc = _study(J[:nx, :nx], _me_jacobian(s, u_vr, y_vr, u0, 10 * eps)[:nx, :nx], eps)
+    _, _, names = _me_states(s.info)
+    return J[:nx, :nx], J[:nx, nx:], J[nx:, :nx], J[nx:, nx:], names if len(names) == nx else [], acc
+
+
+def _study(A1: np.ndarray, A2: np.ndarray, eps: float) -> dict:
+    """Largest relative change of the poles between perturbations eps and 10 eps."""
+    p1, p2 = np.sort_complex(np.linalg.eigvals(A1)), np.sort_complex(np.linalg.eigvals(A2))
+    rel = float(np.max(np.abs(p1 - p2) / np.maximum(np.abs(p1), 1e-9))) if p1.size else 0.0
+    return {"perturbation": eps, "pole_change_at_10x_perturbation": rel}
+
+
+def _d2c(Ad: np.ndarray, Bd: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold inverse: [A B; 0 0] h = logm([Ad Bd; 0 I])."""
+    from scipy.linalg import logm
+
+    n, m = Bd.shape
+    M = np.block([[Ad, Bd], [np.zeros((m, n)), np.eye(m)]])
+    L = logm(M)
+    if np.max(np.abs(L.imag)) > 1e-6 * max(1.0, np.max(np.abs(L.real))):
+        raise CosimError("the sampled model has poles on the negative real axis (no real continuous model); "
+                         "use a smaller --step")
+    L = L.real / h
+    return L[:n, :n], L[:n, n:]
+
+
+def _one_step_map(s: _Session, base: bytes, u_vr, y_vr, u0, eps):
+    """Discrete [Ad Bd] of one communication step and the outputs' [C D] at the base point."""
+    from .fmubuild.runner import FmuRunner
+
+    x0 = FmuRunner.states_of(base)
+    z0 = np.r_[x0, u0]
+    nx, dz = x0.size, _delta(z0, eps)
+    step_cols, out_cols = [], []
+    for j in range(z0.size):
+        nxt, out = [], []
+        for sign in (1.0, -1.0):
+            z = z0.copy()
+            z[j] += sign * dz[j]
+            s.deserialize(FmuRunner.with_states(base, z[:nx]))
+            if u_vr:
+                s.set(dict(zip(u_vr, z[nx:])))
+            out.append(s.get(y_vr))
+            s.comp.do_step(s.time, s.step)
+            nxt.append(FmuRunner.states_of(s.serialize()))
+        step_cols.append((nxt[0] - nxt[1]) / (2 * dz[j]))
+        out_cols.append((out[0] - out[1]) / (2 * dz[j]))
+    s.deserialize(base)
+    P, Q = np.column_stack(step_cols), np.column_stack(out_cols)
+    return P[:, :nx], P[:, nx:], Q[:, :nx], Q[:, nx:]
+
+
+def _states(s: _Session, u_vr, y_vr, u0, eps) -> tuple:
+    from .fmubuild.runner import FmuRunner
+
+    base = s.serialize()
+    if FmuRunner.states_of(base).size == 0:
+        raise CosimError(f"{s.info.path.name} publishes no continuous states (use --method identification)")
+    Ad, Bd, C, D = _one_step_map(s, base, u_vr, y_vr, u0, eps)
+    A, B = _d2c(Ad, Bd, s.step)
+    Ad2 = _one_step_map(s, base, u_vr, y_vr, u0, 10 * eps)[0]
+    acc = _study(A, _d2c(Ad2, Bd, s.step)[0], eps)
+    acc["step"] = s.step
+    names = [f"x{i}" for i in range(A.shape[0])]
+    return A, B, C, D, names, acc
+
+
+@dataclass(frozen=True)
+class IdentificationOptions:
+    """Pulse-response identification: sampling, window, pulse size, model order."""
+
+    id_step: float = 5e-3       # sample the responses every id_step [s] (a multiple of the step)
+    window: float = 2.0         # record this long after the pulse [s]
+    tolerance: float = 1e-8     # keep Hankel singular values above tolerance x the largest
+    order: int | None = None    # or a fixed model order
+
+
+def _pulse_responses(new_session, s: _Session, u_vr, y_vr, u0, eps, K: int, L: int):
+    """Markov parameters (p, m, L+1) of the K-step-sampled responses to a one-step +-pulse per input.
+
+    From a saved FMU state when the FMU can save it, else each run from a fresh instance (settled again).
+    """
+    base = s.save() if _capabilities(s.info)["cs_state"] else None
+    t_base = s.time
+    du = _delta(u0, eps)
+    Y = np.zeros((len(y_vr), len(u_vr), L + 1))
+    fresh = iter(range(10**9))
+    for j in range(len(u_vr)):
+        runs = []
+        for sign in (1.0, -1.0):
+            if base is not None:
+                s.restore(base)
+                s.time, run = t_base, s
+            else:
+                run = s if next(fresh) == 0 else new_session()
+            rows = np.zeros((L + 1, len(y_vr)))
+            run.set({u_vr[j]: u0[j] + sign * du[j]})
+            rows[0] = run.get(y_vr)              # direct feedthrough, if the FMU updates outputs on a set
+            run.advance(1)
+            run.set({u_vr[j]: u0[j]})
+
+            def sample(k, run=run, rows=rows):
+                if (k + 2) % K == 0:
+                    rows[(k + 2) // K] = run.get(y_vr)
+            run.advance(L * K - 1, sample)
+            runs.append(rows)
+            if run is not s:
+                run.close()
+        Y[:, j, :] = ((runs[0] - runs[1]) / (2 * du[j])).T
+    if base is not None:
+        s.restore(base)
+        s.time = t_base
+    return Y
+
+
+def _era_order(Y: np.ndarray, opts: IdentificationOptions) -> tuple[int, np.ndarray]:
+    import control
+
+    half = (Y.shape[2] - 1) // 2
+    _, S = control.eigensys_realization(Y, 1, m=half, n=half)
+    if opts.order:
+        return opts.order, S
+    return max(1, int(np.count_nonzero(S > opts.tolerance * S[0]))), S
+
+
+def _identification(new_session, s: _Session, u_vr, y_vr, u0, eps, opts: IdentificationOptions) -> tuple:
+    import control
+    from scipy.linalg import expm
+
+    K = max(1, int(round(opts.id_step / s.step)))
+    L = max(8, int(round(opts.window / (K * s.step))))
+    Y = _pulse_responses(new_session, s, u_vr, y_vr, u0, eps, K, L)
+    r, S = _era_order(Y, opts)
+    half = (L - 1) // 2
+    sysd, _ = control.eigensys_realization(Y, r, m=half, n=half)
+    Ap, Bp, C, D = (np.asarray(a, float) for a in (sysd.A, sysd.B, sysd.C, sysd.D))
+    # sampled every K steps after a one-step pulse: A' = Ad^K, B' = Ad^(K-1) Bd
+    A = _d2c(Ap, np.zeros((r, 0)), K * s.step)[0]
+    n, h = r, s.step
+    Phi = expm(np.block([[A, np.eye(n)], [np.zeros((n, 2 * n))]]) * h)
+    B = np.linalg.solve(expm(A * (K - 1) * h) @ Phi[:n, n:], Bp)
+    fit = _markov(Ap, Bp, C, D, L)
+    err = float(np.linalg.norm(fit - Y) / max(np.linalg.norm(Y), 1e-300))
+    acc = {"order": r, "hankel_sv_kept_last": float(S[r - 1] / S[0]),
+           "hankel_sv_first_dropped": float(S[r] / S[0]) if r < S.size else 0.0,
+           "pulse_response_fit_error": err, "id_step": K * s.step, "window": L * K * s.step,
+           "perturbation": eps}
+    return A, B, C, D, [f"x{i}" for i in range(r)], acc
+
+
+def _markov(A, B, C, D, L) -> np.ndarray:
+    out = np.zeros((C.shape[0], B.shape[1], L + 1))
+    out[:, :, 0] = D
+    AkB = B
+    for k in range(1, L + 1):
+        out[:, :, k] = C @ AkB
+        AkB = A @ AkB
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# the entry point
+# ---------------------------------------------------------------------------------------------
+
+def _to_fmu(n: _Name, value: float) -> float:
+    return (float(value) - n.offset) / n.scale
+
+
+def linearize(fmu: str | Path, *, inputs: Iterable[str] | None = None, outputs: Iterable[str] | None = None,
+              parameters: dict | None = None, input_values: dict | None = None, settle: float = 0.0,
+              step: float | None = None, method: str = "auto", eps: float = 1e-6, mapping=None,
+              solver_step: float | None = None,
+              identification: IdentificationOptions | None = None) -> Linearization:
+    """Linearise ``fmu`` (path) about the state reached after ``settle`` seconds with inputs held.
+
+    ``inputs``/``outputs``: names or globs (default: every real input / output). ``parameters`` and
+    ``input_values`` are start values (interface units with a ``mapping``, a :class:`cosim.mapping.Mapping`).
+    """
+    from .fmu import load_fmu_info
+
+    if method not in METHODS:
+        raise CosimError(f"unknown method {method!r} (use {', '.join(METHODS)})")
+    info = load_fmu_info(fmu)
+    names = _resolve_names(info, mapping)
+    by_causality = {c: [n for n, v in names.items() if info.variables[v.target].causality == c]
+                    for c in ("input", "output")}
+    u_names = _select(inputs, by_causality["input"], "inputs")
+    y_names = _select(outputs, by_causality["output"], "outputs")
+    start = _start_values(names, info, parameters, input_values)
+    chosen, interface = _choose(info, method)
+    h = step or (info.model_description.defaultExperiment.stepSize
+                 if info.model_description.defaultExperiment and
+                 info.model_description.defaultExperiment.stepSize else 1e-3)
+    h = float(h)
+
+    def new_session() -> _Session:
+        return _Session(info, interface, start, settle, h, solver_step)
+
+    s = new_session()
+    try:
+        u_vr = [names[n].vr for n in u_names]
+        y_vr = [names[n].vr for n in y_names]
+        u0 = s.get(u_vr)
+        y0 = s.get(y_vr)
+        if chosen == "directional":
+            A, B, C, D, st, acc = _directional(s, u_vr, y_vr, eps)
+        elif chosen == "derivatives":
+            A, B, C, D, st, acc = _derivatives(s, u_vr, y_vr, u0, eps)
+        elif chosen == "states":
+            A, B, C, D, st, acc = _states(s, u_vr, y_vr, u0, eps)
+        else:
+            A, B, C, D, st, acc = _identification(new_session, s, u_vr, y_vr, u0, eps,
+                                                  identification or IdentificationOptions())
+        time = s.time
+    finally:
+        s.close()
+    su = np.array([names[n].scale for n in u_names])
+    sy = np.array([names[n].scale for n in y_names])
+    op = dict(time=time, settle=settle, step=h,
+              inputs={n: names[n].scale * v + names[n].offset for n, v in zip(u_names, u0)},
+              outputs={n: names[n].scale * v + names[n].offset for n, v in zip(y_names, y0)},
+              start_values={k: v for k, v in (parameters or {}).items()} | dict(input_values or {}))
+    return Linearization(A=A, B=B / su, C=sy[:, None] * C, D=sy[:, None] * D / su, inputs=u_names, outputs=y_names,
+                         states=st, method=chosen, accuracy=acc, operating_point=op, fmu=str(fmu))
+
+
+def _start_values(names: dict[str, _Name], info, parameters: dict | None, input_values: dict | None) -> dict:
+    """Start values by the FMU's own names, converted from the user's names and units."""
+    out: dict[str, object] = {}
+    for what, values in (("parameter", parameters), ("input", input_values)):
+        for key, value in (values or {}).items():
+            n = names.get(key)
+            if n is None:
+                if key in info.variables:   # an Integer/Boolean parameter: no conversion
+                    out[key] = value
+                    continue
+                raise CosimError(f"--{'set' if what == 'parameter' else 'input'} {key}: the FMU has no such "
+                                 f"variable (check the name{' and the mapping' if len(names) > len(info.variables) else ''})")
+            if what == "input" and info.variables[n.target].causality != "input":
+                raise CosimError(f"--input {key}: {n.target!r} is not an input of the FMU (use --set for parameters)")
+            out[n.target] = _to_fmu(n, value) if isinstance(value, (int, float)) and not isinstance(value, bool) \
+                else value
+    return out
