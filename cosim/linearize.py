@@ -16,7 +16,7 @@ seconds with the inputs held. Then one of four methods, the best the FMU allows 
 * ``identification`` (any other co-simulation FMU): pulse responses, one +-delta pulse of one step
   per input (from a saved FMU state, or from a fresh instance when the FMU cannot save its state),
   sampled every ``id_step`` seconds, a minimal realisation by the eigensystem realisation algorithm
-  (python-control's ``eigensys_realization``), then the same conversion to continuous time. The
+  (ERA, written out: ``_era``), then the same conversion to continuous time. The
   model has the states the chosen inputs excite and the chosen outputs see (a minimal realisation).
 
 Each result says which method was used and how accurate it is: the finite-difference methods repeat
@@ -421,8 +421,9 @@ class IdentificationOptions:
     """Pulse-response identification: sampling, window, pulse size, model order."""
 
     id_step: float = 5e-3       # sample the responses every id_step [s] (a multiple of the step)
-    window: float = 2.0         # record this long after the pulse [s]
-    tolerance: float = 1e-8     # keep Hankel singular values above tolerance x the largest
+    window: float = 1.0         # record this long after the pulse [s]
+    blocks: int = 60            # block rows = columns of the Hankel matrix (at most half the samples)
+    tolerance: float = 1e-6     # keep Hankel singular values above tolerance x the largest (balanced data)
     order: int | None = None    # or a fixed model order
 
 
@@ -464,34 +465,42 @@ def _pulse_responses(new_session, s: _Session, u_vr, y_vr, u0, eps, K: int, L: i
     return Y
 
 
-def _era_order(Y: np.ndarray, opts: IdentificationOptions) -> tuple[int, np.ndarray]:
-    import control
+def _era(Y: np.ndarray, opts: IdentificationOptions):
+    """Eigensystem realisation: (A', B', C, D, Hankel singular values, order) from Markov parameters (p, m, L+1).
 
-    half = (Y.shape[2] - 1) // 2
-    _, S = control.eigensys_realization(Y, 1, m=half, n=half)
-    if opts.order:
-        return opts.order, S
-    return max(1, int(np.count_nonzero(S > opts.tolerance * S[0]))), S
+    Written out rather than python-control's ``eigensys_realization``, which takes a full SVD of the
+    Hankel matrix (minutes for 24 outputs x 6 inputs x 200 blocks; the economy SVD here takes ~1 s).
+    """
+    p, m, n1 = Y.shape
+    k = min((n1 - 2) // 2, opts.blocks)
+    H0 = np.block([[Y[:, :, 1 + i + j] for j in range(k)] for i in range(k)])
+    H1 = np.block([[Y[:, :, 2 + i + j] for j in range(k)] for i in range(k)])
+    U, S, Vt = np.linalg.svd(H0, full_matrices=False)
+    r = min(opts.order or max(1, int(np.count_nonzero(S > opts.tolerance * S[0]))), S.size)
+    Ur, Vr, sq = U[:, :r], Vt[:r].T, np.sqrt(S[:r])
+    A = (Ur.T @ H1 @ Vr) / sq[:, None] / sq[None, :]
+    return A, (sq[:, None] * Vr.T)[:, :m], (Ur * sq[None, :])[:p], Y[:, :, 0].copy(), S, r
 
 
 def _identification(new_session, s: _Session, u_vr, y_vr, u0, eps, opts: IdentificationOptions) -> tuple:
-    import control
     from scipy.linalg import expm
 
     K = max(1, int(round(opts.id_step / s.step)))
     L = max(8, int(round(opts.window / (K * s.step))))
     Y = _pulse_responses(new_session, s, u_vr, y_vr, u0, eps, K, L)
-    r, S = _era_order(Y, opts)
-    half = (L - 1) // 2
-    sysd, _ = control.eigensys_realization(Y, r, m=half, n=half)
-    Ap, Bp, C, D = (np.asarray(a, float) for a in (sysd.A, sysd.B, sysd.C, sysd.D))
+    # balance the Hankel matrix: every output and input channel to unit energy (units differ wildly)
+    wy = np.sqrt((Y ** 2).sum(axis=(1, 2)))
+    wu = np.sqrt((Y ** 2).sum(axis=(0, 2)))
+    wy[wy == 0], wu[wu == 0] = 1.0, 1.0
+    Ap, Bp, C, D, S, r = _era(Y / wy[:, None, None] / wu[None, :, None], opts)
+    Bp, C, D = Bp * wu[None, :], wy[:, None] * C, wy[:, None] * D * wu[None, :]
     # sampled every K steps after a one-step pulse: A' = Ad^K, B' = Ad^(K-1) Bd
     A = _d2c(Ap, np.zeros((r, 0)), K * s.step)[0]
-    n, h = r, s.step
-    Phi = expm(np.block([[A, np.eye(n)], [np.zeros((n, 2 * n))]]) * h)
-    B = np.linalg.solve(expm(A * (K - 1) * h) @ Phi[:n, n:], Bp)
+    h = s.step
+    Phi = expm(np.block([[A, np.eye(r)], [np.zeros((r, 2 * r))]]) * h)
+    B = np.linalg.solve(expm(A * (K - 1) * h) @ Phi[:r, r:], Bp)
     fit = _markov(Ap, Bp, C, D, L)
-    err = float(np.linalg.norm(fit - Y) / max(np.linalg.norm(Y), 1e-300))
+    err = float(np.linalg.norm(fit - Y) / max(float(np.linalg.norm(Y)), 1e-300))
     acc = {"order": r, "hankel_sv_kept_last": float(S[r - 1] / S[0]),
            "hankel_sv_first_dropped": float(S[r] / S[0]) if r < S.size else 0.0,
            "pulse_response_fit_error": err, "id_step": K * s.step, "window": L * K * s.step,
