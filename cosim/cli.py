@@ -217,6 +217,9 @@ def build_parser() -> argparse.ArgumentParser:
     except ImportError:
         pass
 
+    from .linearize import register as register_linearize
+    register_linearize(sub)
+
     for ep in _plugin_commands():
         try:
             ep.load()(sub)

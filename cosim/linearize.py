@@ -259,15 +259,21 @@ class _Session:
 
 
 def _capabilities(info) -> dict[str, bool]:
-    md = info.model_description
+    """What the FMU declares, read from its modelDescription.xml (fmpy 0.3 drops FMI 3's plural
+    ``providesDirectionalDerivatives``, so the attributes are read here)."""
+    import xml.etree.ElementTree as ET
+    import zipfile
 
-    def flag(obj, *names):
-        return obj is not None and any(getattr(obj, n, False) in (True, "true") for n in names)
-    me, cs = md.modelExchange, md.coSimulation
+    with zipfile.ZipFile(info.path) as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+    me, cs = root.find("ModelExchange"), root.find("CoSimulation")
+
+    def flag(node, *names):
+        return node is not None and any(node.get(n) in ("true", "1") for n in names)
     return dict(me=me is not None, cs=cs is not None,
                 me_directional=flag(me, "providesDirectionalDerivative", "providesDirectionalDerivatives"),
                 cs_state=flag(cs, "canGetAndSetFMUstate", "canGetAndSetFMUState"),
-                fmubuild=(md.generationTool or "").startswith("cabin-cosim cosim.fmubuild"))
+                fmubuild=(root.get("generationTool") or "").startswith("cabin-cosim cosim.fmubuild"))
 
 
 def _choose(info, method: str) -> tuple[str, str]:
@@ -337,11 +343,11 @@ def _me_jacobian(s: _Session, u_vr, y_vr, u0, eps) -> np.ndarray:
             z = z0.copy()
             z[j] += sign * dz[j]
             if u_vr:
-                s.set(dict(zip(u_vr, z[nx:])))
+                s.set(dict(zip(u_vr, z[nx:], strict=True)))
             pair.append(np.r_[s.me_derivatives(z[:nx]), s.get(y_vr)])
         cols.append((pair[0] - pair[1]) / (2 * dz[j]))
     if u_vr:
-        s.set(dict(zip(u_vr, u0)))
+        s.set(dict(zip(u_vr, u0, strict=True)))
     s.me_derivatives(x0)
     return np.column_stack(cols) if cols else np.zeros((nx + len(y_vr), 0))
 
@@ -390,7 +396,7 @@ def _one_step_map(s: _Session, base: bytes, u_vr, y_vr, u0, eps):
             z[j] += sign * dz[j]
             s.deserialize(FmuRunner.with_states(base, z[:nx]))
             if u_vr:
-                s.set(dict(zip(u_vr, z[nx:])))
+                s.set(dict(zip(u_vr, z[nx:], strict=True)))
             out.append(s.get(y_vr))
             s.comp.do_step(s.time, s.step)
             nxt.append(FmuRunner.states_of(s.serialize()))
@@ -577,8 +583,8 @@ def linearize(fmu: str | Path, *, inputs: Iterable[str] | None = None, outputs: 
     su = np.array([names[n].scale for n in u_names])
     sy = np.array([names[n].scale for n in y_names])
     op = dict(time=time, settle=settle, step=h,
-              inputs={n: names[n].scale * v + names[n].offset for n, v in zip(u_names, u0)},
-              outputs={n: names[n].scale * v + names[n].offset for n, v in zip(y_names, y0)},
+              inputs={n: names[n].scale * v + names[n].offset for n, v in zip(u_names, u0, strict=True)},
+              outputs={n: names[n].scale * v + names[n].offset for n, v in zip(y_names, y0, strict=True)},
               start_values={k: v for k, v in (parameters or {}).items()} | dict(input_values or {}))
     return Linearization(A=A, B=B / su, C=sy[:, None] * C, D=sy[:, None] * D / su, inputs=u_names, outputs=y_names,
                          states=st, method=chosen, accuracy=acc, operating_point=op, fmu=str(fmu))
@@ -601,3 +607,124 @@ def _start_values(names: dict[str, _Name], info, parameters: dict | None, input_
             out[n.target] = _to_fmu(n, value) if isinstance(value, (int, float)) and not isinstance(value, bool) \
                 else value
     return out
+
+
+# ---------------------------------------------------------------------------------------------
+# text, plots and the command line
+# ---------------------------------------------------------------------------------------------
+
+def summary(lin: Linearization) -> str:
+    """What a user reads: method, accuracy, size and the poles as frequency / damping."""
+    acc = ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in lin.accuracy.items())
+    lines = [f"{Path(lin.fmu).name}: {len(lin.states)} states, {len(lin.inputs)} inputs, {len(lin.outputs)} outputs "
+             f"at t = {lin.operating_point.get('time', 0.0):g} s",
+             f"method       {lin.method} ({acc})", "",
+             f"{'pole':>28}  {'f_n [Hz]':>10}  {'zeta':>7}  {'tau [s]':>9}"]
+    for m in lin.modes():
+        p = m["pole"]
+        pole = f"{p.real:.5g} {'+-' if m['oscillatory'] else '  '} {abs(p.imag):.5g}j" if m["oscillatory"] \
+            else f"{p.real:.5g}"
+        tau = f"{-1.0 / p.real:9.4g}" if p.real < 0 else "unstable" if p.real > 0 else "      inf"
+        lines.append(f"{pole:>28}  {m['natural_hz']:10.4f}  {m['damping']:7.4f}  {tau:>9}")
+    return "\n".join(lines)
+
+
+def bode_png(lin: Linearization, path: str | Path, pairs: list[tuple[str, str]] | None = None) -> Path:
+    """Bode plots (magnitude and phase, 0.1-100 Hz) of the chosen input -> output pairs (default: all)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import control
+    import matplotlib.pyplot as plt
+
+    pairs = pairs or [(u, y) for u in lin.inputs for y in lin.outputs]
+    f = np.logspace(-1, 2, 400)
+    resp = control.frequency_response(lin.ss(), 2 * np.pi * f)
+    H = np.asarray(resp.complex).reshape(len(lin.outputs), len(lin.inputs), f.size)
+    fig, (ax_m, ax_p) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    for u, y in pairs:
+        h = H[lin.outputs.index(y), lin.inputs.index(u)]
+        if not np.any(np.abs(h) > 0):
+            continue
+        ax_m.loglog(f, np.abs(h), label=f"{u} -> {y}")
+        ax_p.semilogx(f, np.degrees(np.unwrap(np.angle(h))))
+    ax_m.set_ylabel("|H| (model units)")
+    ax_p.set_ylabel("phase [deg]")
+    ax_p.set_xlabel("frequency [Hz]")
+    if len(pairs) <= 12:
+        ax_m.legend(fontsize=7)
+    ax_m.set_title(f"{Path(lin.fmu).name} ({lin.method})")
+    for ax in (ax_m, ax_p):
+        ax.grid(True, which="both", alpha=0.3)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _parse_values(items: list[str], flag: str) -> dict[str, object]:
+    import tomllib
+
+    out: dict[str, object] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise CosimError(f"{flag} {item!r}: write it as NAME=VALUE")
+        name, text = item.split("=", 1)
+        try:
+            out[name.strip()] = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            raise CosimError(f"{flag} {item!r}: {text.strip()!r} is not a number or true/false") from None
+    return out
+
+
+def _names(items: list[str] | None) -> list[str] | None:
+    return [n.strip() for item in items for n in item.split(",") if n.strip()] if items else None
+
+
+def cmd_linearize(args) -> int:
+    from .mapping import load_mapping
+    from .system import BUILTIN_PREFIX, resolve_builtin
+
+    fmu = resolve_builtin(args.fmu[len(BUILTIN_PREFIX):], args.fmi_version) if args.fmu.startswith(BUILTIN_PREFIX) \
+        else Path(args.fmu)
+    if not Path(fmu).exists():
+        raise CosimError(f"FMU not found: {fmu}")
+    mapping = load_mapping(args.mapping, Path.cwd()) if args.mapping else None
+    opts = IdentificationOptions(id_step=args.id_step, window=args.window, order=args.order)
+    lin = linearize(fmu, inputs=_names(args.inputs), outputs=_names(args.outputs),
+                    parameters=_parse_values(args.set, "--set"), input_values=_parse_values(args.input, "--input"),
+                    settle=args.settle, step=args.step, method=args.method, eps=args.eps, mapping=mapping,
+                    identification=opts)
+    print(summary(lin))
+    if args.out:
+        print(f"model written to {lin.save(args.out)}")
+    if args.bode:
+        print(f"Bode plots written to {bode_png(lin, args.bode)}")
+    return 0
+
+
+def register(sub) -> None:
+    """The ``cosim linearize`` subcommand (registered by cosim/cli.py)."""
+    p = sub.add_parser("linearize", help="state-space model (A, B, C, D) of an FMU at an operating point",
+                       description="Linearise an FMU after a settle time with inputs held: directional derivatives "
+                                   "or finite differences (Model Exchange), FMU-state perturbation (our co-simulation "
+                                   "FMUs) or pulse-response identification (any co-simulation FMU). Prints the poles.")
+    p.add_argument("fmu", help="path to the .fmu, or builtin:NAME")
+    p.add_argument("--fmi-version", default="2.0", help="variant of a builtin FMU (2.0 or 3.0)")
+    p.add_argument("--mapping", metavar="FILE", help="mapping file: use an interface's names and units")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="parameter value (repeatable)")
+    p.add_argument("--input", action="append", default=[], metavar="NAME=VALUE",
+                   help="input value at the operating point, held during the settle time (repeatable)")
+    p.add_argument("--inputs", action="append", metavar="GLOB", help="inputs of the model (default: all real inputs)")
+    p.add_argument("--outputs", action="append", metavar="GLOB", help="outputs of the model (default: all real outputs)")
+    p.add_argument("--settle", type=float, default=0.0, metavar="S", help="simulate this long before linearising [s]")
+    p.add_argument("--step", type=float, help="communication step [s] (default: the FMU's default experiment, else 1 ms)")
+    p.add_argument("--method", choices=METHODS, default="auto")
+    p.add_argument("--eps", type=float, default=1e-6, help="relative perturbation of states and inputs (default 1e-6)")
+    p.add_argument("--id-step", type=float, default=5e-3, help="identification: sampling of the pulse responses [s]")
+    p.add_argument("--window", type=float, default=1.0, help="identification: length of the pulse responses [s]")
+    p.add_argument("--order", type=int, help="identification: model order (default: from the Hankel singular values)")
+    p.add_argument("-o", "--out", metavar="FILE", help="write the model as .npz or .json")
+    p.add_argument("--bode", metavar="PNG", help="write Bode plots of every input -> output pair")
+    p.set_defaults(func=cmd_linearize)
