@@ -37,7 +37,7 @@ import math
 from ctypes import POINTER, c_double
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Any, Callable, Iterable
 
 import numpy as np
 
@@ -113,9 +113,9 @@ class Linearization:
         else:
             with np.load(path) as z:
                 d = dict(json.loads(str(z["meta"])), A=z["A"], B=z["B"], C=z["C"], D=z["D"])
-        mats = {k: np.asarray(d[k], dtype=float) for k in ("A", "B", "C", "D")}
-        keys = ("inputs", "outputs", "states", "method", "accuracy", "operating_point", "fmu")
-        return cls(**mats, **{k: d[k] for k in keys})
+        A, B, C, D = (np.asarray(d[k], dtype=float) for k in ("A", "B", "C", "D"))
+        return cls(A, B, C, D, inputs=d["inputs"], outputs=d["outputs"], states=d["states"], method=d["method"],
+                   accuracy=d["accuracy"], operating_point=d["operating_point"], fmu=d["fmu"])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -178,7 +178,7 @@ class _Session:
         from .me import AdapterOptions, fmu_adapter
 
         self.info = info
-        self.comp = fmu_adapter(f"lin{next(_NAMES)}", info, AdapterOptions(
+        self.comp: Any = fmu_adapter(f"lin{next(_NAMES)}", info, AdapterOptions(
             interface=interface, solver_step=solver_step, logging=False))
         self.me = interface == "me"
         self.fmi3 = info.fmi_version.startswith("3")
