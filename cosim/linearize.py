@@ -590,6 +590,27 @@ def linearize(fmu: str | Path, *, inputs: Iterable[str] | None = None, outputs: 
                          states=st, method=chosen, accuracy=acc, operating_point=op, fmu=str(fmu))
 
 
+def held_outputs(fmu: str | Path, outputs: Iterable[str], *, parameters: dict | None = None,
+                 input_values: dict | None = None, settle: float = 0.0, step: float | None = None,
+                 mapping=None) -> dict[str, float]:
+    """Output values after ``settle`` seconds with the inputs held (the user's names and units)."""
+    from .fmu import load_fmu_info
+
+    info = load_fmu_info(fmu)
+    names = _resolve_names(info, mapping)
+    missing = [n for n in outputs if n not in names]
+    if missing:
+        raise CosimError(f"{Path(fmu).name} has no output {', '.join(map(repr, missing))}")
+    _, interface = _choose(info, "auto")
+    s = _Session(info, interface, _start_values(names, info, parameters, input_values), settle,
+                 float(step or 1e-3))
+    try:
+        values = s.get([names[n].vr for n in outputs])
+    finally:
+        s.close()
+    return {n: names[n].scale * v + names[n].offset for n, v in zip(outputs, values, strict=True)}
+
+
 def _start_values(names: dict[str, _Name], info, parameters: dict | None, input_values: dict | None) -> dict:
     """Start values by the FMU's own names, converted from the user's names and units."""
     out: dict[str, object] = {}
