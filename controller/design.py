@@ -226,6 +226,62 @@ def slowest_time_constants(p: CabinParameters, d_s: float | None = None,
     return {k: float(-1.0 / np.max(v.real)) for k, v in closed_loop_poles(p, d_s, include_pendulum).items()}
 
 
+# ---------------------------------------------------------------------------------------------
+# redesign for another cabin: the same closed-loop modal poles as Table I on the nominal cabin
+# ---------------------------------------------------------------------------------------------
+
+#: CabinParameters fields that are parameters of the controller FMU under the same name
+#: (controller/fmu/variables.py); lowpass_cutoff_hz and force_limit are the FMU's lowpass_cutoff, force_limit.
+FMU_FIELDS = ("l_f", "l_r", "b_l", "b_r", "h", "m", "g", "c_s", "d_s", "I_z", "I_phi", "I_theta", "c_z", "c_phi",
+              "c_theta", "d_z", "d_phi", "d_theta")
+GAIN_FIELDS = {"heave": ("d_z", "c_z", "I_z"), "roll": ("d_phi", "c_phi", "I_phi"),
+               "pitch": ("d_theta", "c_theta", "I_theta")}
+
+
+def target_poles(nominal: CabinParameters | None = None, d_s: float | None = None) -> dict[str, np.ndarray]:
+    """Closed-loop modal poles of the Table I gains on the nominal cabin (chassis fixed, m g h included).
+
+    ``d_s``: the corner damper of the plant to be controlled (the nominal cabin's poles with that damper).
+    """
+    return closed_loop_poles(nominal or CabinParameters(), d_s=d_s, include_pendulum=True)
+
+
+def place_gains(p: CabinParameters, poles: dict[str, np.ndarray]) -> tuple[CabinParameters, list[str]]:
+    """Gains of eq. 18 that put each mode of cabin ``p`` at ``poles``, and notes on any gain clipped at 0.
+
+    Per mode M s^3 + (d_sky + d_pass) s^2 + (c - k_pend) s + I = M (s - p1)(s - p2)(s - p3): the
+    skyhook gain supplies the damping the passive dampers do not, the stiffness loop the stiffness
+    the m g h pendulum takes away, the integral gain the product of the poles.
+    """
+    M, d_pass, k_pend = modal_mass(p), passive_modal_damping(p), pendulum_stiffness(p)
+    changes: dict[str, float] = {}
+    notes: list[str] = []
+    for j, mode in enumerate(MODES):
+        a = M[j] * np.real(np.poly(poles[mode]))            # [M, M s2, M s1, M s0]
+        d_sky, c, integral = a[1] - d_pass[j], a[2] + k_pend[j], a[3]
+        if d_sky < 0:
+            notes.append(f"{mode}: the passive dampers alone damp more than the target; skyhook gain clipped "
+                         f"from {d_sky:.0f} to 0")
+            d_sky = 0.0
+        for name, value in zip(GAIN_FIELDS[mode], (d_sky, c, integral), strict=True):
+            changes[name] = float(value)
+    return p.replace(**changes), notes
+
+
+def redesign(plant: CabinParameters, nominal: CabinParameters | None = None) -> tuple[CabinParameters, list[str]]:
+    """Controller parameters for an identified cabin: its geometry, mass and springs (decoupling, compensation,
+    feed-forward, static weight split follow from them) and gains placed for the nominal Table I poles."""
+    return place_gains(plant, target_poles(nominal, d_s=plant.d_s))
+
+
+def fmu_parameters(p: CabinParameters, carry_static_weight: bool = True) -> dict[str, object]:
+    """The controller FMU's parameters for design ``p`` (a parameter set for scenario files)."""
+    out: dict[str, object] = {name: float(getattr(p, name)) for name in FMU_FIELDS}
+    out.update(lowpass_cutoff=float(p.lowpass_cutoff_hz), force_limit=float(p.force_limit),
+               carry_static_weight=bool(carry_static_weight))
+    return out
+
+
 def summary(p: CabinParameters | None = None) -> str:
     """A human-readable design report (``python -m controller.design``)."""
     p = p or CabinParameters()
