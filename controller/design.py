@@ -214,7 +214,7 @@ def closed_loop_poles(p: CabinParameters, d_s: float | None = None,
     Heave, Table I: d_s = 0 gives -15.96, -10.0, -0.964; d_s = 4000 gives -33.9, -4.24, -1.07.
     """
     out = {}
-    for mode, coeffs in zip(MODES, characteristic_polynomials(p, d_s, include_pendulum)):
+    for mode, coeffs in zip(MODES, characteristic_polynomials(p, d_s, include_pendulum), strict=True):
         r = np.roots(coeffs)
         out[mode] = r[np.argsort(r.real)]
     return out

@@ -283,8 +283,6 @@ def _level(plant: _Plant, log: list[str]) -> np.ndarray:
 def identify_cabin(fmu: str | Path, *, mapping=None, parameters: dict | None = None, g: float = 9.81,
                    settle: float = SETTLE, method: str = "auto") -> Identification:
     """Linearise the plant at its levelled rest point and identify the cabin (see the module docstring)."""
-    import control
-
     plant = _Plant(Path(fmu), mapping, dict(parameters or {}), settle, method, g)
     log: list[str] = []
     F = plant.initial_forces()
@@ -299,10 +297,12 @@ def identify_cabin(fmu: str | Path, *, mapping=None, parameters: dict | None = N
     params, res = cabin_from_model(lin, g)
     forces = np.array([lin.operating_point["outputs"][n] for n in ACTUATORS])
     share = 1.0 - float(forces.sum()) / (params.m * g)
-    sub = lin.ss()[[lin.outputs.index(n) for n in STROKES], [lin.inputs.index(n) for n in FORCES]]
+    rows, cols = [lin.outputs.index(n) for n in STROKES], [lin.inputs.index(n) for n in FORCES]
+    # DC gain -C A^+ B + D: the pseudo-inverse ignores frozen states (a plant option switched off)
+    dc = -lin.C[rows] @ np.linalg.pinv(lin.A) @ lin.B[:, cols] + lin.D[np.ix_(rows, cols)]
     return Identification(params=params, spring_share=share, residuals=res, commands=plant._cmd(F),
                           strokes={n: float(v) for n, v in zip(STROKES, s, strict=True)},
-                          static_gain=np.asarray(control.dcgain(sub)), linearization=lin, history=log)
+                          static_gain=dc, linearization=lin, history=log)
 
 
 def report(ident: Identification, reference: dict[str, float] | None = None) -> str:

@@ -29,7 +29,8 @@ def _params() -> dict[str, float]:
             for i in range(M.shape[0]) for j in range(M.shape[1])}
 
 
-def _fresp(sys_, f=np.logspace(-1, 1.5, 25)):
+def _fresp(sys_):
+    f = np.logspace(-1, 1.5, 25)
     return np.asarray(control.frequency_response(sys_, 2 * np.pi * f).complex).reshape(2, 2, -1)
 
 
@@ -73,8 +74,8 @@ def test_plant_eigenfrequencies_match_its_linear_model():
     lin = linearize(cabin_plant("2.0"), parameters={"configuration": 3},
                     input_values={f"force_cmd_{c}": F[i] for i, c in enumerate(("fl", "fr", "rl", "rr"))},
                     inputs=["force_cmd_*"], outputs=["stroke_*"])
-    assert lin.method == "states" and lin.A.shape == (30, 30)
     ref = np.linalg.eigvals(linear_model.state_matrix(p))
+    assert lin.method == "states" and lin.A.shape == (ref.size, ref.size)
     got = lin.poles()
     osc = [np.sort(np.abs(s[s.imag > 1e-6])) / (2 * np.pi) for s in (ref, got)]
     assert len(osc[0]) == len(osc[1]) == 13
