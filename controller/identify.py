@@ -231,26 +231,23 @@ def _levelled(strokes: np.ndarray) -> bool:
     return bool(np.max(np.abs(strokes)) < LEVEL_TOLERANCE)
 
 
-def _first_guess(plant: _Plant, log: list[str]) -> tuple[float, float]:
-    """(m, spring share) from the cabin's heave acceleration over one step at nominal height.
+def _first_guess(plant: _Plant, log: list[str]) -> tuple[float, float] | None:
+    """(m, spring share) from the cabin's heave acceleration over one step at nominal height, or None.
 
     Two starts at rest at nominal height, with all commands 0 and with all commands delta: the cab
     accelerates at a = (sum F_act + spring preloads - m g) / m, so m = 4 delta / (a_delta - a_0) and
-    the springs' share of m g is (a_0 + g) / g. Valid when the actuators start at the commanded force.
+    the springs' share of m g is (a_0 + g) / g. Only when the actuators start at the commanded force.
     """
     delta, h = 1000.0, 1e-3
     acc = []
     for F in (0.0, delta):
         start = plant.held(np.full(4, F), ACTUATORS + ("cabin_heave_velocity",), 0.0)
         if not np.allclose([start[n] for n in ACTUATORS], F, atol=1e-6 * delta):
-            raise CosimError("the plant is not level at rest with its own initial actuator forces, and its actuators "
-                             "do not start at the commanded force: give the levelling commands with "
-                             "--input force_cmd_fl=... (see the plant's documentation)")
+            return None
         after = plant.held(np.full(4, F), ("cabin_heave_velocity",), h)
         acc.append((after["cabin_heave_velocity"] - start["cabin_heave_velocity"]) / h)
     m = 4 * delta / (acc[1] - acc[0])
-    g = plant.g
-    share = (acc[0] + g) / g
+    share = (acc[0] + plant.g) / plant.g
     share = 0.0 if share < 0.05 else 1.0 if share > 0.95 else share   # the two conventions of §1.4, else a mix
     log.append(f"one-step test at nominal height: m ~ {m:.1f} kg, springs carry ~{share * 100:.0f} % of m g")
     if not (m > 0 and math.isfinite(m)):
@@ -259,18 +256,37 @@ def _first_guess(plant: _Plant, log: list[str]) -> tuple[float, float]:
     return m, share
 
 
-def _level(plant: _Plant, log: list[str]) -> np.ndarray:
-    """Commands that level the cab: first guess from the one-step test, then Newton steps on the strokes."""
-    m, share = _first_guess(plant, log)
-    F = np.full(4, (1.0 - share) * m * plant.g / 4)
-    s = plant.strokes(F)
-    log.append(f"uniform commands {F[0]:.1f} N -> strokes {np.round(s * 1e3, 3).tolist()} mm")
+def _convention(plant: _Plant, params: CabinParameters, log: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Commands and strokes of the better of the two static-load conventions (docs/assumptions.md §1.4)."""
+    best = None
+    for label, F in (("actuators carry m g", static_actuator_forces(params)), ("springs carry m g", np.zeros(4))):
+        s = plant.strokes(F)
+        log.append(f"{label}: commands {np.round(F, 1).tolist()} N -> strokes {np.round(s * 1e3, 3).tolist()} mm")
+        if best is None or np.max(np.abs(s)) < np.max(np.abs(best[1])):
+            best = (F, s)
+    assert best is not None
+    return best
+
+
+def _level(plant: _Plant, F0: np.ndarray, s0: np.ndarray, log: list[str]) -> np.ndarray:
+    """Commands that level the cab: a first guess, the identified static split, then Newton steps."""
+    guess = _first_guess(plant, log)
+    if guess is not None:   # uniform support of the estimated weight: off the bump stops
+        m, share = guess
+        F = np.full(4, (1.0 - share) * m * plant.g / 4)
+        s = plant.strokes(F)
+        log.append(f"uniform commands {F[0]:.1f} N -> strokes {np.round(s * 1e3, 3).tolist()} mm")
+    else:                   # actuators start where the plant says: identify where it settled
+        F, s, share = F0, s0, None
     P = np.eye(4) - np.outer(WARP, WARP)          # no warp: what the controller's allocation commands
-    for step in range(4):
+    for step in range(5):
         if _levelled(s):
             return F
         params, _ = cabin_from_model(plant.linearize(F), plant.g)
-        # first the static split of the identified geometry, then Newton steps (the cab is in its linear range)
+        if step == 0 and share is None:
+            F, s = _convention(plant, params, log)
+            continue
+        # the static split of the identified geometry, then Newton steps (the cab is in its linear range)
         F = (1.0 - share) * static_actuator_forces(params) if step == 0 else F - params.c_s * (P @ s)
         s = plant.strokes(F)
         log.append(f"commands {np.round(F, 1).tolist()} N -> strokes {np.round(s * 1e3, 3).tolist()} mm")
@@ -291,7 +307,7 @@ def identify_cabin(fmu: str | Path, *, mapping=None, parameters: dict | None = N
     log.append(f"start: commands {np.round(F, 1).tolist()} N (the plant's actuator forces at t = 0) -> strokes "
                f"{np.round(s * 1e3, 3).tolist()} mm after {settle:g} s")
     if not _levelled(s):
-        F = _level(plant, log)
+        F = _level(plant, F, s, log)
         lin = plant.linearize(F)
         s = np.array([lin.operating_point["outputs"][n] for n in STROKES])
     params, res = cabin_from_model(lin, g)
