@@ -135,8 +135,33 @@ def run_scenario(args: argparse.Namespace) -> int:
     """``cosim scenario NAME``."""
     scenarios = resolve_scenarios([args.name])
     out = Path(args.out) if args.out else Path("results") / args.name
-    return _report(args, scenarios, out, f"cosim scenario {args.name}" + (f" --out {args.out}" if args.out else ""),
-                   seeds=1)
+    with _controller_parameters(getattr(args, "controller_params", None)):
+        return _report(args, scenarios, out,
+                       f"cosim scenario {args.name}" + (f" --out {args.out}" if args.out else ""), seeds=1)
+
+
+class _controller_parameters:
+    """``--controller-params FILE`` (a parameter set of ``cosim design``): its ``[controller]`` table
+    overrides the controller parameters of every controlled configuration while the command runs."""
+
+    def __init__(self, path: str | None) -> None:
+        self.path, self.saved = path, dict(CONFIGURATIONS)
+
+    def __enter__(self):
+        if self.path:
+            import dataclasses
+
+            from controller.cli import load_parameter_set
+
+            values = load_parameter_set(self.path)
+            for name, c in self.saved.items():
+                if c.controlled:
+                    CONFIGURATIONS[name] = dataclasses.replace(
+                        c, controller_parameters={**c.controller_parameters, **values})
+        return self
+
+    def __exit__(self, *exc) -> None:
+        CONFIGURATIONS.update(self.saved)
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -176,6 +201,8 @@ def register_scenario(subparsers) -> argparse.ArgumentParser:
                     "and the change against the passive air cab, and write CSV, PNG and report.md.")
     p.add_argument("name", help=f"scenario: {', '.join(SCENARIOS)} (aliases: {', '.join(ALIASES)})")
     p.add_argument("--out", metavar="DIR", help="output directory (default: results/NAME)")
+    p.add_argument("--controller-params", metavar="TOML",
+                   help="controller parameter set for the active configurations (written by `cosim design`)")
     _common(p)
     p.set_defaults(func=run_scenario)
     return p

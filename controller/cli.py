@@ -1,0 +1,147 @@
+"""``cosim design``: controller parameters for a plant (a ``cosim.commands`` plugin of the controller package).
+
+    cosim design --plant MyPlant.fmu [--mapping my_mapping.toml] [--set NAME=VALUE ...] -o params.toml
+
+identifies the cabin (controller/identify.py), redesigns the controller for it (controller/design.py:
+its geometry, mass and springs, gains placed for the closed-loop modal poles Table I gives on the
+nominal cabin) and writes the controller FMU's parameters as a parameter set:
+
+    cosim scenario bump_20kmh --plant MyPlant.fmu --mapping my_mapping.toml --controller-params params.toml
+
+The file's ``[controller]`` table holds the FMU parameters; ``[identified]`` and ``[design]`` record
+where they come from (identified values, fit residuals, target and achieved poles, the decoupling
+matrices the FMU computes from the geometry).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from .design import (CabinParameters, allocation_matrix, closed_loop_poles, fmu_parameters, redesign,
+                     spring_compensation_matrix, static_actuator_forces, stroke_to_modal_matrix, target_poles)
+
+#: the table of a parameter set that holds the controller FMU's parameters
+SECTION = "controller"
+
+
+def _toml(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float, np.floating)):
+        v = float(value)
+        return repr(v) if math.isfinite(v) else '"nan"'
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    return "[" + ", ".join(_toml(v) for v in value) + "]"
+
+
+def _table(name: str, values: dict) -> list[str]:
+    return [f"[{name}]", *[f"{k} = {_toml(v)}" for k, v in values.items()], ""]
+
+
+def parameter_set_text(design: CabinParameters, ident, notes: list[str], command: str) -> str:
+    """The TOML text of a parameter set (deterministic)."""
+    poles = closed_loop_poles(design, include_pendulum=True)
+    target = target_poles(d_s=design.d_s)
+    lines = [f"# Controller parameters for {Path(ident.linearization.fmu).name}, written by `{command}`",
+             "# [controller]: parameters of builtin:cabin_controller (cosim scenario ... --controller-params FILE)", ""]
+    lines += _table(SECTION, fmu_parameters(design, ident.carry_static_weight))
+    lines += ["# the cabin as identified from the plant's responses (controller/identify.py)"]
+    lines += _table("identified", {**ident.values(), "spring_share": ident.spring_share,
+                                   "linearization": ident.linearization.method,
+                                   **{f"residual_{k}": v for k, v in ident.residuals.items()},
+                                   **{f"levelling_{k}": v for k, v in ident.commands.items()}})
+    record = {"target": "Table I gains on the nominal cabin (chassis fixed, m g h included), "
+                        f"d_s = {design.d_s:.6g}", "notes": notes}
+    for mode in poles:
+        record[f"target_poles_{mode}"] = [f"{p:.6g}" for p in target[mode]]
+        record[f"poles_{mode}"] = [f"{p:.6g}" for p in poles[mode]]
+    record["allocation_Tt_inv"] = [list(r) for r in allocation_matrix(design)]
+    record["stroke_to_modal"] = [list(r) for r in stroke_to_modal_matrix(design)]
+    record["spring_compensation_Gt_s"] = [list(r) for r in spring_compensation_matrix(design)]
+    record["static_commands"] = static_actuator_forces(design) if ident.carry_static_weight else np.zeros(4)
+    lines += ["# where the gains come from, and the matrices the FMU computes from the geometry (for the record)"]
+    lines += _table("design", record)
+    return "\n".join(lines)
+
+
+def load_parameter_set(path: str | Path) -> dict[str, object]:
+    """The controller FMU parameters of a parameter set file (its ``[controller]`` table)."""
+    from cosim.errors import CosimError
+
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise CosimError(f"parameter set not found: {path} (write one with `cosim design --plant FMU -o FILE`)") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise CosimError(f"{path}: malformed TOML: {exc}") from None
+    table = data.get(SECTION)
+    if not isinstance(table, dict) or not table:
+        raise CosimError(f"{path}: no [{SECTION}] table of controller parameters")
+    return dict(table)
+
+
+def _values(items: list[str]) -> dict[str, object]:
+    from cosim.linearize import _parse_values
+
+    return _parse_values(items, "--set")
+
+
+def cmd_design(args) -> int:
+    import shlex
+    import sys
+
+    from cosim.errors import CosimError
+    from cosim.mapping import load_mapping
+    from cosim.system import BUILTIN_PREFIX, resolve_builtin
+
+    from .identify import identify_cabin, report
+
+    plant = resolve_builtin(args.plant[len(BUILTIN_PREFIX):], args.fmi_version) \
+        if args.plant.startswith(BUILTIN_PREFIX) else Path(args.plant)
+    if not Path(plant).exists():
+        raise CosimError(f"plant FMU not found: {plant}")
+    mapping = load_mapping(args.mapping, Path.cwd()) if args.mapping else None
+    ident = identify_cabin(plant, mapping=mapping, parameters=_values(args.set), g=args.gravity,
+                           settle=args.settle, method=args.method)
+    print(report(ident))
+    design, notes = redesign(ident.params)
+    for note in notes:
+        print(f"note: {note}")
+    for mode, poles in closed_loop_poles(design, include_pendulum=True).items():
+        print(f"poles {mode:5s}: {np.array2string(poles, precision=4)} (Table I on the nominal cabin)")
+    command = "cosim " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["design"] \
+        else "cosim design"
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(parameter_set_text(design, ident, notes, command) + "\n")
+    print(f"parameter set written to {out}: cosim scenario NAME --plant {args.plant} "
+          + (f"--mapping {args.mapping} " if args.mapping else "") + f"--controller-params {out}")
+    return 0
+
+
+def register(subparsers):
+    """``cosim design`` (entry point in pyproject.toml, group ``cosim.commands``)."""
+    p = subparsers.add_parser(
+        "design", help="identify a plant's cabin and write controller parameters for it",
+        description="Linearise a plant that follows the cabin plant interface at its levelled rest point, identify "
+                    "the cabin (geometry, mass, inertias, CG height, corner springs and dampers, static-load "
+                    "convention) and redesign the controller for it: decoupling, compensation and feed-forward from "
+                    "the identified cabin, gains for the closed-loop modal poles of Table I on the nominal cabin.")
+    p.add_argument("--plant", required=True, help="plant FMU (or builtin:cabin_plant)")
+    p.add_argument("--mapping", metavar="FILE", help="mapping file of the plant onto the cabin plant interface")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="plant parameter (repeatable)")
+    p.add_argument("--fmi-version", default="2.0", help="variant of a builtin plant (2.0 or 3.0)")
+    p.add_argument("--gravity", type=float, default=9.81, help="g [m/s2] (default 9.81)")
+    p.add_argument("--settle", type=float, default=5.0, help="settle time before each linearisation [s]")
+    p.add_argument("--method", default="auto", help="linearisation method (see cosim linearize --help)")
+    p.add_argument("-o", "--out", required=True, metavar="TOML", help="parameter set to write")
+    p.set_defaults(func=cmd_design)
+    return p
