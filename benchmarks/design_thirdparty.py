@@ -1,0 +1,77 @@
+"""Controller redesign against Table I on third-party plants with other cabins (full-length runs).
+
+    python benchmarks/design_thirdparty.py [--out DIR]
+
+Builds the pythonfmu plant (examples/thirdparty), and for each variant (its FMU parameters):
+identifies the cabin (controller/identify.py), redesigns the controller (controller/design.py) and
+runs both the redesigned and the Table I controller through the 20 km/h bump, the class-A asphalt
+and the small I/O step test (controller/objectives.py). Prints one table per variant: RCI, I/O
+leakage, levelling times, peak force and peak / mean actuator power. Takes a few minutes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from controller.design import fmu_parameters, redesign  # noqa: E402
+from controller.identify import identify_cabin  # noqa: E402
+from controller.objectives import Plant, constraints, evaluate_design  # noqa: E402
+from cosim.mapping import load_mapping  # noqa: E402
+
+TP = ROOT / "examples" / "thirdparty"
+MAPPING = TP / "pythonfmu_plant_mapping.toml"
+#: pythonfmu parameter names and units (k_corner kN/m, c_corner kN s/m)
+VARIANTS = {
+    "geometry (S forward, wider, lower CG)": dict(l_front=0.70, l_rear=1.40, b_left=0.65, b_right=0.65, h_cg=0.80),
+    "heavier, softer (1650 kg, 45 kN/m)": dict(l_front=0.75, l_rear=1.35, b_left=0.62, b_right=0.62, h_cg=0.85,
+                                               m_cab=1650.0, Jx_cab=1350.0, Jy_cab=1900.0, k_corner=45.0,
+                                               c_corner=3.0),
+    "lighter (1000 kg)": dict(l_front=0.80, l_rear=1.00, b_left=0.60, b_right=0.60, h_cg=0.90, m_cab=1000.0,
+                              Jx_cab=800.0, Jy_cab=750.0, k_corner=50.0, c_corner=3.5),
+}
+ROWS = ("bump_rci", "asphalt_rci", "io_leak_heave_pitch", "io_leak_pitch_heave", "io_level_time_heave",
+        "io_level_time_roll", "bump_force_peak", "bump_power_peak", "bump_power_mean", "asphalt_power_mean")
+
+
+def _build(dest: Path) -> Path:
+    spec = importlib.util.spec_from_file_location("tp_build", TP / "build.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.build_pythonfmu(dest)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="out/design_thirdparty")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    fmu = _build(out / "fmu")
+    mapping = load_mapping(MAPPING, ROOT)
+    for label, params in VARIANTS.items():
+        t0 = time.perf_counter()
+        ident = identify_cabin(fmu, mapping=mapping, parameters=params, settle=2.0)
+        design, notes = redesign(ident.params)
+        plant = Plant(fmu, str(MAPPING), params)
+        key = label.split()[0]
+        res = {name: evaluate_design(plant, ctl, out / key / name)
+               for name, ctl in (("table1", None), ("redesign", fmu_parameters(design, ident.carry_static_weight)))}
+        print(f"\n### {label}: {params}  ({time.perf_counter() - t0:.0f} s)")
+        print("identified: " + ", ".join(f"{k} {v:.5g}" for k, v in ident.values().items()) + (f"; {notes}" if notes else ""))
+        print(f"| {'':22s} | Table I | redesign | change |\n|---|---:|---:|---:|")
+        for k in ROWS:
+            a, b = res["table1"][k], res["redesign"][k]
+            print(f"| {k:22s} | {a:.4g} | {b:.4g} | {(b / a - 1) * 100:+.1f} % |")
+        for name in res:
+            print(f"{name}: constraints {constraints(res[name])}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
