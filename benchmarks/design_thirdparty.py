@@ -47,27 +47,38 @@ def _build(dest: Path) -> Path:
     return module.build_pythonfmu(dest)
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None) -> int:  # noqa: C901
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="out/design_thirdparty")
+    ap.add_argument("--variant", action="append", help="only these variants (first word of the label)")
+    ap.add_argument("--extras", action="store_true",
+                    help="also run the redesign with 1.3 x skyhook and with compensate_damping = true")
     args = ap.parse_args(argv)
     out = Path(args.out)
     fmu = _build(out / "fmu")
     mapping = load_mapping(MAPPING, ROOT)
     for label, params in VARIANTS.items():
+        if args.variant and label.split()[0] not in args.variant:
+            continue
         t0 = time.perf_counter()
         ident = identify_cabin(fmu, mapping=mapping, parameters=params, settle=2.0)
         design, notes = redesign(ident.params)
         plant = Plant(fmu, str(MAPPING), params)
         key = label.split()[0]
-        res = {name: evaluate_design(plant, ctl, out / key / name)
-               for name, ctl in (("table1", None), ("redesign", fmu_parameters(design, ident.carry_static_weight)))}
+        cands = {"table1": None, "redesign": fmu_parameters(design, ident.carry_static_weight)}
+        if args.extras:
+            sky = design.replace(d_z=1.3 * design.d_z, d_phi=1.3 * design.d_phi, d_theta=1.3 * design.d_theta)
+            cands["skyhook x1.3"] = fmu_parameters(sky, ident.carry_static_weight)
+            cands["damper comp."] = {**cands["redesign"], "compensate_damping": True}
+        res = {name: evaluate_design(plant, ctl, out / key / name) for name, ctl in cands.items()}
         print(f"\n### {label}: {params}  ({time.perf_counter() - t0:.0f} s)")
         print("identified: " + ", ".join(f"{k} {v:.5g}" for k, v in ident.values().items()) + (f"; {notes}" if notes else ""))
-        print(f"| {'':22s} | Table I | redesign | change |\n|---|---:|---:|---:|")
+        names = list(res)
+        print(f"| {'':22s} | " + " | ".join(names) + " | redesign vs Table I |")
+        print("|---|" + "---:|" * (len(names) + 1))
         for k in ROWS:
             a, b = res["table1"][k], res["redesign"][k]
-            print(f"| {k:22s} | {a:.4g} | {b:.4g} | {(b / a - 1) * 100:+.1f} % |")
+            print(f"| {k:22s} | " + " | ".join(f"{res[n][k]:.4g}" for n in names) + f" | {(b / a - 1) * 100:+.1f} % |")
         for name in res:
             print(f"{name}: constraints {constraints(res[name])}")
     return 0

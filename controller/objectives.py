@@ -110,13 +110,15 @@ def evaluate_design(plant: Plant, controller: Mapping[str, object] | None, out: 
     return res
 
 
-def constraints(res: Mapping[str, float]) -> dict[str, bool]:
-    """The paper's constraints on one evaluation (True = met)."""
+def constraints(res: Mapping[str, float]) -> dict[str, bool | None]:
+    """The paper's constraints on one evaluation: True = met, False = violated, None = not measurable
+    (a plant without bump-stop outputs)."""
     level = [res.get(f"io_level_time_{m}", math.nan) for m in ("heave", "roll")]
-    return {"no bump-stop contact on the bump": res.get("bump_stop_contacts", math.nan) == 0,
+    contacts = res.get("bump_stop_contacts", math.nan)
+    peak = max(res.get(f"{k}_force_peak", 0.0) for k in ("bump", "asphalt", "io"))
+    return {"no bump-stop contact on the bump": None if math.isnan(contacts) else contacts == 0,
             "levelled within 5 s (heave, roll)": all(v <= LEVEL_LIMIT for v in level),
-            "actuator force within its limit": max(res.get(f"{k}_force_peak", 0.0) for k in ("bump", "asphalt", "io"))
-            < res.get("force_limit", 10_000.0)}
+            "actuator force within its limit": peak < res.get("force_limit", 10_000.0)}
 
 
 def objective(res: Mapping[str, float]) -> float:
