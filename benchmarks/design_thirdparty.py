@@ -47,7 +47,7 @@ def _build(dest: Path) -> Path:
     return module.build_pythonfmu(dest)
 
 
-def main(argv: list[str] | None = None) -> int:  # noqa: C901
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="out/design_thirdparty")
     ap.add_argument("--variant", action="append", help="only these variants (first word of the label)")

@@ -57,7 +57,7 @@ def parameter_set_text(design: CabinParameters, ident, notes: list[str], command
                                    "linearization": ident.linearization.method,
                                    **{f"residual_{k}": v for k, v in ident.residuals.items()},
                                    **{f"levelling_{k}": v for k, v in ident.commands.items()}})
-    record = {"target": "Table I gains on the nominal cabin (chassis fixed, m g h included), "
+    record: dict[str, object] = {"target": "Table I gains on the nominal cabin (chassis fixed, m g h included), "
                         f"d_s = {design.d_s:.6g}", "notes": notes}
     for mode in poles:
         record[f"target_poles_{mode}"] = [f"{p:.6g}" for p in target[mode]]

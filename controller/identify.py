@@ -47,7 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim.errors import CosimError
-from cosim.linearize import Linearization, held_outputs, linearize
+from cosim.linearize import Linearization, held_outputs, linearize, variable_names
 
 from .design import CabinParameters, static_actuator_forces
 
@@ -287,7 +287,7 @@ def _level(plant: _Plant, F0: np.ndarray, s0: np.ndarray, log: list[str]) -> np.
             F, s = _convention(plant, params, log)
             continue
         # the static split of the identified geometry, then Newton steps (the cab is in its linear range)
-        F = (1.0 - share) * static_actuator_forces(params) if step == 0 else F - params.c_s * (P @ s)
+        F = (1.0 - (share or 0.0)) * static_actuator_forces(params) if step == 0 else F - params.c_s * (P @ s)
         s = plant.strokes(F)
         log.append(f"commands {np.round(F, 1).tolist()} N -> strokes {np.round(s * 1e3, 3).tolist()} mm")
     if not _levelled(s):
@@ -300,6 +300,13 @@ def identify_cabin(fmu: str | Path, *, mapping=None, parameters: dict | None = N
                    settle: float = SETTLE, method: str = "auto") -> Identification:
     """Linearise the plant at its levelled rest point and identify the cabin (see the module docstring)."""
     plant = _Plant(Path(fmu), mapping, dict(parameters or {}), settle, method, g)
+    names = variable_names(plant.fmu, mapping)
+    missing = [n for n in INPUTS if names.get(n) != "input"] + [n for n in OUTPUTS if names.get(n) != "output"]
+    if missing:
+        raise CosimError(f"{plant.fmu.name} lacks {', '.join(missing)}" + (" (through the mapping)" if mapping else "")
+                         + ": the identification needs the cabin plant interface's force_cmd_*, manoeuvre_ax/ay, "
+                         "strokes, stroke rates, cabin rates and the optional actuator_force_* and "
+                         "chassis_heave/roll/pitch (map them in a mapping file: cosim check FMU --write-mapping)")
     log: list[str] = []
     F = plant.initial_forces()
     lin = plant.linearize(F)

@@ -90,7 +90,7 @@ def evaluate_design(plant: Plant, controller: Mapping[str, object] | None, out: 
 
     stop_times = dict(stop_times or {})
     res: dict[str, float] = {}
-    limit = float((controller or {}).get("force_limit", 10_000.0))
+    limit = float((controller or {}).get("force_limit", 10_000.0))  # type: ignore[arg-type]
     for name in (BUMP, ASPHALT, IO):
         s, c, df = run_case(name, plant, controller, Path(out) / name, stop_time=stop_times.get(name))
         m = evaluate(s, c, df)

@@ -590,6 +590,14 @@ def linearize(fmu: str | Path, *, inputs: Iterable[str] | None = None, outputs: 
                          states=st, method=chosen, accuracy=acc, operating_point=op, fmu=str(fmu))
 
 
+def variable_names(fmu: str | Path, mapping=None) -> dict[str, str]:
+    """Real variables under the user's names (an interface's through ``mapping``) -> their causality."""
+    from .fmu import load_fmu_info
+
+    info = load_fmu_info(fmu)
+    return {n: info.variables[v.target].causality for n, v in _resolve_names(info, mapping).items()}
+
+
 def held_outputs(fmu: str | Path, outputs: Iterable[str], *, parameters: dict | None = None,
                  input_values: dict | None = None, settle: float = 0.0, step: float | None = None,
                  mapping=None) -> dict[str, float]:

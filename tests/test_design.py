@@ -115,3 +115,13 @@ def test_redesign_decouples_better_on_another_geometry(tmp_path):
     # controller/README.md "Redesign for another plant" says why)
     for k in ("bump_rci", "asphalt_rci"):
         assert res["redesign"][k] == pytest.approx(res["table1"][k], rel=0.08)
+
+
+def test_cosim_design_bad_input_is_one_line(cli, tmp_path):
+    from cosim.fmubuild import ensure_fmu
+
+    other = ensure_fmu(Path(__file__).resolve().parent / "fmus" / "linear_ss_cs", "2.0")
+    for plant, needle in (("nope.fmu", "plant FMU not found"), (str(other), "lacks force_cmd_fl")):
+        r = cli("design", "--plant", plant, "-o", str(tmp_path / "p.toml"))
+        assert r.returncode == 2 and r.stderr.startswith("error: ") and needle in r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "p.toml").exists()
