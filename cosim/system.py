@@ -127,6 +127,7 @@ class InputTable:
 class Outputs:
     variables: Sequence[str] = ("*",)        # a tuple
     interval: float | None = None            # None: every base step
+    format: str = "csv"                      # result file format, one of cosim.results.FORMATS
     extras: Mapping[str, Any] = field(default_factory=FrozenDict)
 
     def __post_init__(self) -> None:

@@ -27,6 +27,8 @@ import sys
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Iterable
 
+from ..results import FORMATS
+
 # ---------------------------------------------------------------------------------------------
 # read-only collections for the frozen specs
 # ---------------------------------------------------------------------------------------------
@@ -620,6 +622,7 @@ OUTPUT = Section("outputs", doc="what the result records", keys=(
     Key("variables", StringList(doc="array of names or globs"), ("*",),
         "globs match outputs and inputs; exact names may be any variable", default_doc="all outputs"),
     Key("interval", POSITIVE, None, "recording interval [s], a multiple of step", default_doc="every step"),
+    Key("format", Choice(FORMATS), "csv", "result file: result.csv, or result.parquet (`cosim run --format` overrides)"),
 ))
 
 SYSTEM_FILE = Document("system file", (EXPERIMENT, COMPONENT, CONNECTION, INPUT, OUTPUT))
