@@ -2,7 +2,10 @@
 
 Everything here is plain numpy on a frozen :class:`CabinParameters`. The controller FMU (``controller/fmu``)
 and the Python reference implementation (:mod:`controller.reference`) take their matrices from this module,
-so the design and the implementation cannot drift apart.
+so the design and the implementation cannot drift apart. For another cabin (identified by
+:mod:`controller.identify`), :func:`redesign` keeps every matrix a function of its parameters and places
+the eq. 18 gains for the closed-loop modal poles Table I gives on the nominal cabin (:func:`target_poles`,
+:func:`place_gains`); :func:`fmu_parameters` is the controller FMU's parameter set (``cosim design``).
 
 Sign convention (docs/assumptions.md §0): x forward, y left, z up; roll phi > 0 lifts the left side; pitch theta > 0
 puts the nose down. Corner order everywhere: fl, fr, rl, rr at (x, y) = (+l_f, +b_l), (+l_f, -b_r),
