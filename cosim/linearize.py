@@ -34,7 +34,7 @@ import fnmatch
 import itertools
 import json
 import math
-from ctypes import POINTER, c_double
+from ctypes import POINTER, c_double, c_uint
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable
@@ -171,7 +171,8 @@ def _select(patterns: Iterable[str] | None, candidates: list[str], what: str) ->
 # ---------------------------------------------------------------------------------------------
 
 class _Session:
-    """One started FMU instance. Every FMI call the adapter does not make is in this class."""
+    """One started FMU instance. Every FMI call the adapter does not make itself is in this class,
+    through the adapter's choke point (``FmuComponent.call``; a failing status raises SimulationError)."""
 
     def __init__(self, info, interface: str, start: dict[str, float], settle: float, step: float,
                  solver_step: float | None = None):
@@ -202,57 +203,69 @@ class _Session:
             if each is not None:
                 each(k)
 
+    # every call below goes through the adapter's FMI choke point (``comp.call``, cosim/fmi.py)
+    def _fn(self, fmi2: str, fmi3: str) -> str:
+        return fmi3 if self.fmi3 else fmi2
+
     def set(self, values: dict[int, float]) -> None:
-        f = self.comp.fmu
-        vrs, vals = list(values), [float(v) for v in values.values()]
-        (f.setFloat64 if self.fmi3 else f.setReal)(vrs, vals)
+        n = len(values)
+        vrs, vals = (c_uint * n)(*values), (c_double * n)(*[float(v) for v in values.values()])
+        self.comp.call(*((self._fn("fmi2SetReal", "fmi3SetFloat64"), vrs, n, vals) + ((n,) if self.fmi3 else ())))
 
     def get(self, vrs: list[int]) -> np.ndarray:
-        f = self.comp.fmu
-        return np.array((f.getFloat64 if self.fmi3 else f.getReal)(vrs), dtype=float) if vrs else np.zeros(0)
+        n = len(vrs)
+        out = np.zeros(n)
+        if n:
+            args = ((c_uint * n)(*vrs), n, out.ctypes.data_as(POINTER(c_double))) + ((n,) if self.fmi3 else ())
+            self.comp.call(self._fn("fmi2GetReal", "fmi3GetFloat64"), *args)
+        return out
 
-    # -- FMU state -----------------------------------------------------------------------------
+    # -- FMU state (the adapter's FmuCalls, named as fmpy names them) --------------------------
     def save(self):
-        f = self.comp.fmu
-        return f.getFMUState() if self.fmi3 else f.getFMUstate()
+        return self.comp.fmu.getFMUstate()
 
     def restore(self, state) -> None:
-        f = self.comp.fmu
-        (f.setFMUState if self.fmi3 else f.setFMUstate)(state)
+        self.comp.fmu.setFMUstate(state)
 
     def serialize(self) -> bytes:
         f = self.comp.fmu
-        st = self.save()
-        blob = bytes(f.serializeFMUState(st) if self.fmi3 else f.serializeFMUstate(st))
-        (f.freeFMUState if self.fmi3 else f.freeFMUstate)(st)
+        st = f.getFMUstate()
+        blob = f.serializeFMUstate(st)
+        f.freeFMUstate(st)
         return blob
 
     def deserialize(self, blob: bytes) -> None:
         f = self.comp.fmu
-        st = f.deserializeFMUState(blob) if self.fmi3 else f.deSerializeFMUstate(blob)
-        self.restore(st)
-        (f.freeFMUState if self.fmi3 else f.freeFMUstate)(st)
+        st = f.deSerializeFMUstate(blob)
+        f.setFMUstate(st)
+        f.freeFMUstate(st)
 
     # -- Model Exchange ------------------------------------------------------------------------
     def me_states(self) -> np.ndarray:
         x = np.zeros(self.comp.nx)
-        self.comp.fmu.getContinuousStates(x.ctypes.data_as(POINTER(c_double)), x.size)
+        self.comp.call(self._fn("fmi2GetContinuousStates", "fmi3GetContinuousStates"),
+                       x.ctypes.data_as(POINTER(c_double)), x.size)
         return x
 
     def me_derivatives(self, x: np.ndarray) -> np.ndarray:
-        f = self.comp.fmu
         x = np.ascontiguousarray(x, dtype=float)
         dx = np.zeros_like(x)
-        f.setContinuousStates(x.ctypes.data_as(POINTER(c_double)), x.size)
-        get = f.getContinuousStateDerivatives if self.fmi3 else f.getDerivatives
-        get(dx.ctypes.data_as(POINTER(c_double)), dx.size)
+        self.comp.call(self._fn("fmi2SetContinuousStates", "fmi3SetContinuousStates"),
+                       x.ctypes.data_as(POINTER(c_double)), x.size)
+        self.comp.call(self._fn("fmi2GetDerivatives", "fmi3GetContinuousStateDerivatives"),
+                       dx.ctypes.data_as(POINTER(c_double)), dx.size)
         return dx
 
     def directional(self, unknowns: list[int], knowns: list[int], seed: list[float]) -> np.ndarray:
-        f = self.comp.fmu
+        nu, nk = len(unknowns), len(knowns)
+        u, k = (c_uint * nu)(*unknowns), (c_uint * nk)(*knowns)
+        dv, out = (c_double * nk)(*seed), np.zeros(nu)
+        res = out.ctypes.data_as(POINTER(c_double))
         if self.fmi3:
-            return np.array(f.getDirectionalDerivative(unknowns, knowns, seed, len(unknowns)), dtype=float)
-        return np.array(f.getDirectionalDerivative(unknowns, knowns, seed), dtype=float)
+            self.comp.call("fmi3GetDirectionalDerivative", u, nu, k, nk, dv, nk, res, nu)
+        else:
+            self.comp.call("fmi2GetDirectionalDerivative", u, nu, k, nk, dv, res)
+        return out
 
     def close(self) -> None:
         self.comp.terminate()
