@@ -118,8 +118,10 @@ def cmd_info(args: argparse.Namespace) -> int:
 def cmd_check(args: argparse.Namespace) -> int:
     from .fmu import load_fmu_info
     from .mapping import check_against_interface, interface_names, load_interface, load_mapping, starter_mapping
+    from .system import BUILTIN_PREFIX, resolve_builtin
 
-    info = load_fmu_info(args.fmu)
+    info = load_fmu_info(resolve_builtin(args.fmu[len(BUILTIN_PREFIX):], args.fmi_version)
+                         if args.fmu.startswith(BUILTIN_PREFIX) else args.fmu)
     mapping = load_mapping(args.mapping, Path.cwd()) if args.mapping else None
     ref = args.interface or (mapping.interface if mapping else None)
     if ref is None:
@@ -138,16 +140,22 @@ def cmd_check(args: argparse.Namespace) -> int:
     for n in notes:
         print(f"  note     {n}")
     print(f"{len(problems)} problem(s), {len(notes)} note(s)")
-    if problems and not mapping:
-        text = starter_mapping(interface, info.variables, guesses)
+    if problems:
+        text = starter_mapping(interface, info.variables, guesses, mapping)
         if args.write_mapping:
             Path(args.write_mapping).write_text(text)
             print(f"starter mapping written to {args.write_mapping}: complete it, then "
                   f"`cosim check {args.fmu} --mapping {args.write_mapping}`")
-        else:
-            print("\nstarter mapping (save it, complete the TODOs, pass it with --mapping):\n")
+        elif not mapping:
+            print("\nstarter mapping (save it, replace the TODOs, check the guesses, pass it with --mapping):\n")
             print(text)
-    return 1 if problems else 0
+        if args.probe:
+            print("probe skipped: fix the problems above first (the experiments need every required name)")
+        return 1
+    if args.probe:
+        from .probe import run_probe
+        return run_probe(info, args, interface)
+    return 0
 
 
 def cmd_export(args: argparse.Namespace) -> int:
@@ -205,10 +213,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("check", help="check an FMU against a published interface (e.g. the cabin plant's)")
-    p.add_argument("fmu", help="path to the .fmu")
+    p.add_argument("fmu", help="path to the .fmu, or builtin:NAME")
+    p.add_argument("--fmi-version", default="2.0", help="variant of a builtin FMU (2.0 or 3.0)")
     p.add_argument("--mapping", metavar="FILE", help="mapping file (interface names -> FMU names, units)")
     p.add_argument("--interface", metavar="NAME|FILE", help="interface name (installed) or .toml path")
     p.add_argument("--write-mapping", metavar="FILE", help="write the starter mapping file here")
+    p.add_argument("--probe", action="store_true",
+                   help="also run the interface's short open-loop experiments on the FMU (signs, corners, unit "
+                        "factors, static weight, stiffness, modes); exit 1 on any finding")
+    p.add_argument("--solver", choices=["rk4", "cvode"], help="with --probe: Model Exchange solver")
+    p.add_argument("--solver-step", type=float, metavar="S", help="with --probe: rk4 substep [s]")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", default=[],
+                   help="with --probe: a parameter of the FMU for the experiments (repeatable)")
+    p.add_argument("--probe-out", metavar="DIR", help="with --probe: keep each experiment's result here")
     p.set_defaults(func=cmd_check)
 
     try:

@@ -55,6 +55,7 @@ class ComponentSpec:
     tolerance: float | None = None         # cvode relative tolerance; None: 1e-6
     timeout: float | None = None           # isolate = true: watchdog per call [s]; None: 60 (cosim.isolation)
     mapping: str | dict | None = None      # interface names -> this FMU's names (cosim.mapping)
+    guards: bool = True                    # false: no run-time plausibility bounds for this component
     instance: Component | None = None      # a ready component (Python API, tests)
     base_dir: Path = field(default_factory=Path.cwd)
 
@@ -147,6 +148,7 @@ def resolve_builtin(name: str, fmi_version: str) -> Path:
 _TOP_KEYS = {"experiment", "components", "connections", "inputs", "outputs"}
 _COMPONENT_KEYS = {"fmu", "fmi_version", "parameters", "start", "step_multiple", "isolate", "logging", "mapping"}
 _COMPONENT_KEYS |= {"interface", "solver", "solver_step", "tolerance", "timeout"}   # cosim.me, cosim.isolation
+_COMPONENT_KEYS |= {"guards"}   # cosim.mapping: plausible ranges of the interface
 
 
 def _number(value: Any, what: str, problems: list[str]) -> float | None:
@@ -243,6 +245,9 @@ def parse_system(data: dict, *, base_dir: Path, path: Path | None = None, text: 
         parse_adapter_keys(name, c, spec, problems)
         spec.isolate = bool(c.get("isolate", False))
         spec.logging = bool(c.get("logging", True))
+        if not isinstance(c.get("guards", True), bool):
+            problems.append(f"components.{name}.guards must be true or false (false: no run-time plausibility checks)")
+        spec.guards = c.get("guards", True) is not False
         components[name] = spec
 
     connections: list[Connection] = []
@@ -368,6 +373,8 @@ class ResolvedSystem:
     aliases: dict[str, dict] = field(default_factory=dict)          # comp -> alias -> cosim.mapping.Alias
     start_values: dict[str, dict] = field(default_factory=dict)     # comp -> real name -> value
     input_targets: dict[str, tuple[str, float, float]] = field(default_factory=dict)  # full -> (real, s, o)
+    #: run-time guards: "comp.fmu_var" -> (low, high, source), e.g. an interface's plausible ranges (cosim.mapping)
+    output_bounds: dict[str, tuple[float, float, str]] = field(default_factory=dict)
 
     def real_name(self, full: str) -> tuple[str, float, float]:
         """(component.real_variable, scale, offset) with interface value = scale * real + offset."""
@@ -460,22 +467,24 @@ def validate(spec: SystemSpec) -> ResolvedSystem:
         from .me import check_options
         problems.extend(check_options(name, c, info))
 
-    from .mapping import alias_variable, load_interface, load_mapping, resolve_aliases
+    from .mapping import alias_variable, load_mapping, mapping_interface, plausibility_bounds, resolve
     aliases: dict[str, dict] = {}
+    output_bounds: dict[str, tuple[float, float, str]] = {}
     for name, c in spec.components.items():
         if c.mapping is None or name not in variables:
             continue
         try:
             mapping = load_mapping(c.mapping, c.base_dir)
-            interface = load_interface(mapping.interface, (mapping.path or c.base_dir / "x").parent) \
-                if mapping.interface else None
+            interface = mapping_interface(mapping, c.base_dir)
         except CosimError as exc:
             problems.append(f"component {name!r}: {exc}")
             continue
-        units = infos[name].units if name in infos else {}
-        table = resolve_aliases(name, mapping, variables[name], units, interface, problems)
-        aliases[name] = table
-        variables[name] = {**variables[name], **{a: alias_variable(a, al, interface) for a, al in table.items()}}
+        res = resolve(mapping, variables[name], infos[name].units if name in infos else {}, interface)
+        problems.extend(f"components.{name}.mapping: {p}" for p in res.problems)   # the same words as cosim check
+        aliases[name] = res.aliases
+        variables[name] = {**variables[name], **{a: alias_variable(a, al, interface) for a, al in res.aliases.items()}}
+        if getattr(c, "guards", True):
+            output_bounds.update(plausibility_bounds(name, res.aliases, interface))
 
     def lookup(full: str, role: str) -> Variable | None:
         parts = split_name(full)
@@ -636,7 +645,7 @@ def validate(spec: SystemSpec) -> ResolvedSystem:
         raise ValidationError([prefix + p for p in problems])
     return ResolvedSystem(spec=spec, variables=variables, infos=infos, order=order,
                           connections=resolved_connections, aliases=aliases, start_values=start_values,
-                          input_targets=input_targets)
+                          input_targets=input_targets, output_bounds=output_bounds)
 
 
 def _effective_connection(c: Connection, src: Variable, dst: Variable, spec: SystemSpec,
