@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 import time
 import tomllib
@@ -141,7 +142,9 @@ def cmd_check(args: argparse.Namespace) -> int:
         print(f"  note     {n}")
     print(f"{len(problems)} problem(s), {len(notes)} note(s)")
     if problems:
-        text = starter_mapping(interface, info.variables, guesses, mapping)
+        where = Path(args.write_mapping).resolve().parent if args.write_mapping else Path.cwd()
+        written_ref = ref if ref in interface_names() else os.path.relpath(interface.path, where)
+        text = starter_mapping(interface, info.variables, guesses, mapping, written_ref)
         if args.write_mapping:
             Path(args.write_mapping).write_text(text)
             print(f"starter mapping written to {args.write_mapping}: complete it, then "

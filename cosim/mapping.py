@@ -277,8 +277,8 @@ def _fmu_unit(m: MappedVariable, var: Variable, units: dict[str, UnitDef], where
         notes.append(f"{where}: the FMU's unit {var.unit!r} is unknown; the mapping's {m.unit!r} is used")
     elif declared is not None and not _same_unit(declared, given):
         problems.append(f"{where}: the mapping says unit {m.unit!r} but the FMU declares {var.unit!r} for "
-                        f"{var.name!r}; remove unit (the FMU's {var.unit} converts automatically) or, if the FMU "
-                        "is wrong, give the true unit of its values")
+                        f"{var.name!r}; remove unit (the FMU's {var.unit} converts automatically; if the FMU's "
+                        "declaration is wrong, correct it with scale)")
         return False, None
     return True, m.unit
 
@@ -336,19 +336,21 @@ def _resolve_entry(m: MappedVariable, variables: dict[str, Variable], units: dic
                             + (f"{iv.description} [{iv.unit or '-'}, {iv.sign or 'sign as the interface'}]" if iv
                                else "variable meant") + ", then delete confirmed = false")
     ok, fmu_unit = _fmu_unit(m, var, units, where, res.problems, res.notes)
-    if not ok:
-        return
     scale, offset = m.scale, m.offset
+    if not ok:   # the name still resolves (the problem is reported once, not again by every use of it)
+        res.aliases[m.alias] = Alias(target=var, scale=scale, offset=offset)
+        return
     if iv is not None:
         if iv.causality in ("input", "output") and var.causality != iv.causality:
             res.problems.append(f"{where}: the interface needs an {iv.causality}, {m.target!r} is a {var.causality}")
             return
         if _KINDS.get(iv.type, "real") != var.kind:
-            res.problems.append(f"{where}: the interface needs a {iv.type}, {m.target!r} is a {var.type}")
+            res.problems.append(f"{where}: the interface needs a {iv.type} variable, {m.target!r} is of type {var.type}")
             return
         if var.kind == "real":
             tf = _unit_transform(iv, var, fmu_unit, units, where, res.problems, res.notes)
             if tf is None:
+                res.aliases[m.alias] = Alias(target=var, scale=scale, offset=offset)
                 return
             scale, offset = m.scale * tf[0], m.scale * tf[1] + m.offset
     res.aliases[m.alias] = Alias(target=var, scale=scale, offset=offset, unit=m.unit if iv is None else None)
@@ -607,12 +609,15 @@ def guess_mapping(interface: Interface, variables: dict[str, Variable], units: d
 
 
 def starter_mapping(interface: Interface, variables: dict[str, Variable], guesses: dict[str, Guess],
-                    mapping: Mapping | None = None) -> str:
-    """A mapping file for the FMU author to complete: every interface name, guesses marked unconfirmed."""
+                    mapping: Mapping | None = None, ref: str | None = None) -> str:
+    """A mapping file for the FMU author to complete: every interface name, guesses marked unconfirmed.
+
+    ``ref`` is how the file names the interface (an installed name, or a path from the mapping's folder).
+    """
     lines = [f"# mapping of this FMU onto interface {interface.name!r}: interface = scale * fmu + offset",
              "# Replace every TODO. A guess has confirmed = false: check it (name, sign, unit), then delete",
              "# confirmed = false; `cosim check` counts it as a problem until then. Then run `cosim check --probe`.",
-             f'interface = "{interface.name}"', "", "[variables]"]
+             f'interface = "{ref or interface.name}"', "", "[variables]"]
     given = mapping.variables if mapping else {}
     for name, iv in interface.variables.items():
         about = f"{iv.causality}, {iv.unit or '-'}: {iv.description}"
