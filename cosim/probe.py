@@ -295,6 +295,14 @@ class ProbeReport:
         return "\n".join(lines)
 
 
+def _si(x: float, unit: str) -> str:
+    """3 significant digits with a k/M prefix (73.8 kN/m)."""
+    for factor, prefix in ((1e6, "M"), (1e3, "k")):
+        if abs(x) >= factor:
+            return f"{x / factor:.3g} {prefix}{unit}"
+    return f"{x:.3g} {unit}"
+
+
 def _mm(x: float) -> str:
     return f"{x * 1e3:+.1f} mm"
 
@@ -666,7 +674,7 @@ def _analyse(report: ProbeReport, plan: Plan, runs: dict[str, Run], base: Run) -
             _relation_ratio(report, plan, rel, runs, base)
     _modes(report, plan, runs, base)
     if report.stiffness:
-        report.facts.append("static stiffness: " + ", ".join(f"{k} {v:.4g} N/m" for k, v in report.stiffness.items()))
+        report.facts.append("static stiffness: " + ", ".join(f"{k} {_si(v, 'N/m')}" for k, v in report.stiffness.items()))
     if report.modes:
         ordered = sorted(report.modes.items(), key=lambda kv: kv[1][0])
         report.facts.append("lowest modes seen: " + ", ".join(f"{n} {f:.2f} Hz (damping ratio {z:.2f})"

@@ -4,6 +4,7 @@
     cosim report                              # every scenario -> results/report.md
     cosim report --scenario asphalt_85kmh --config air --config active_ds4000
     cosim report --update-references         # regenerate tests/data/reference/ on purpose
+    cosim scenario bump_20kmh --plant MyPlant.fmu --mapping my_mapping.toml   # another tool's plant, next to ours
 
 Both are plugins of the ``cosim`` CLI (entry points in pyproject.toml, group ``cosim.commands``);
 ``python -m scenarios ...`` runs the same commands without the entry points.
@@ -92,9 +93,32 @@ def _prebuild(quiet: bool) -> None:
                   file=sys.stderr, flush=True)
 
 
+def _swap(args: argparse.Namespace, scenarios: list[str] | None, out: Path, command: str) -> int:
+    """``--plant FMU``: the scenarios on that plant and on ours, side by side (scenarios.swap)."""
+    from .swap import comparison_lines, plant_swap, run_swap
+
+    notes: list[str] = []
+    plant, properties = plant_swap(args.plant, args.mapping, solver=args.solver, solver_step=args.solver_step,
+                                   tolerance=args.tolerance, isolate=args.isolate, notes=notes)
+    _prebuild(args.quiet)
+    cmp = run_swap(out, plant, properties, scenarios, _configs(args.configurations), stop_time=args.stop_time,
+                   quiet=args.quiet, command=command, notes=notes)
+    for line in comparison_lines(cmp):
+        print(line)
+    print(f"comparison: {out / 'comparison.md'}; our report: {out / 'ours' / 'report.md'}; "
+          f"{plant.label}'s runs: {out / 'plant' / 'runs'}/<case>/result.csv")
+    return 1 if cmp.theirs.failed or cmp.ours.failed else 0
+
+
 def _report(args: argparse.Namespace, scenarios: list[str] | None, out: Path, command: str) -> int:
+    from cosim.errors import CosimError
+
     from .report import run_report, summary_lines
 
+    if getattr(args, "plant", None):
+        return _swap(args, scenarios, out, command)
+    if getattr(args, "mapping", None):
+        raise CosimError("--mapping belongs to --plant FMU (the mapping of that plant onto the interface)")
     configs = _configs(args.configurations)
     _prebuild(args.quiet)
     report = run_report(out, scenarios, configs, stop_time=args.stop_time, quiet=args.quiet, command=command,
@@ -124,8 +148,10 @@ def run(args: argparse.Namespace) -> int:
 def run_scenario(args: argparse.Namespace) -> int:
     """``cosim scenario NAME``."""
     scenarios = resolve_scenarios([args.name])
-    out = Path(args.out) if args.out else Path("results") / args.name
-    return _report(args, scenarios, out, f"cosim scenario {args.name}" + (f" --out {args.out}" if args.out else ""))
+    out = Path(args.out) if args.out else Path("results") / (args.name + (f"_{Path(args.plant).stem}" if args.plant else ""))
+    command = "cosim scenario " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if sys.argv[1:2] == ["scenario"] \
+        else f"cosim scenario {args.name}" + (f" --out {args.out}" if args.out else "")
+    return _report(args, scenarios, out, command.strip())
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -133,6 +159,14 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help=f"only these configurations (repeatable or comma list; {', '.join(CONFIGURATIONS)})")
     p.add_argument("--stop-time", type=float, help="cut every run at this time [s] (quick look; bands need full runs)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    g = p.add_argument_group("another plant", "run the scenarios on another tool's plant FMU too, side by side with "
+                                              "ours (with our controller; see README, Swap in your own plant)")
+    g.add_argument("--plant", metavar="FMU", help="the plant FMU (check it first: cosim check FMU --probe)")
+    g.add_argument("--mapping", metavar="FILE", help="its mapping onto the cabin plant interface")
+    g.add_argument("--solver", choices=["rk4", "cvode"], help="Model Exchange plant: the master's solver")
+    g.add_argument("--solver-step", type=float, metavar="S", help="rk4 substep [s] (default: step / 10)")
+    g.add_argument("--tolerance", type=float, metavar="TOL", help="cvode relative tolerance")
+    g.add_argument("--isolate", action="store_true", help="run the plant in a child process")
 
 
 def register(subparsers) -> argparse.ArgumentParser:

@@ -18,8 +18,11 @@ from . import comfort
 
 __all__ = [
     "CORNERS",
+    "METRIC_NEEDS",
     "peak_strokes",
     "bump_stop_contacts",
+    "stroke_contacts",
+    "unavailable_metrics",
     "actuator_power_metrics",
     "uniform_resample",
     "compute_metrics",
@@ -74,6 +77,49 @@ def bump_stop_contacts(
     last_step = float(np.median(step)) if step.size else 0.0
     held = np.r_[step, last_step]
     return int(rising.size), float(np.sum(held[contact]))
+
+
+def stroke_contacts(time: np.ndarray, strokes: Mapping[str, np.ndarray], free_travel: float) -> tuple[int, float]:
+    """Contacts of the cab with its stops (any corner) from the strokes, for a plant without stop forces.
+
+    A contact lasts while some |stroke| exceeds ``free_travel`` (the mapping states it); counted and
+    timed as ``bump_stop_contacts`` counts a force above its threshold.
+    """
+    if not strokes:
+        raise ValueError("no strokes to count contacts from")
+    beyond = np.max([np.abs(np.asarray(s, dtype=float)) for s in strokes.values()], axis=0) - float(free_travel)
+    return bump_stop_contacts(np.asarray(time, dtype=float), np.maximum(beyond, 0.0), threshold=0.0)
+
+
+#: The plant outputs a metric needs (any one of them), by the start of the metric's name; a plant
+#: without them gets "n/a (no ... output)" for that metric instead of an empty cell.
+METRIC_NEEDS: dict[str, tuple[str, ...]] = {
+    "rci": ("driver_accel_x", "driver_accel_y", "driver_accel_z"),
+    "a_wx": ("driver_accel_x",), "a_wy": ("driver_accel_y",), "a_wz_cg": ("cabin_accel_z",), "a_wz": ("driver_accel_z",),
+    "stroke": tuple(f"stroke_{c}" for c in CORNERS),
+    "bumpstop": tuple(f"bumpstop_force_{c}" for c in CORNERS),
+    "power": ("actuator_power",),
+    "cabin_roll_accel": ("cabin_roll_accel",), "cabin_pitch_accel": ("cabin_pitch_accel",),
+    "roll_accel": ("cabin_roll_accel",), "roll_psd": ("cabin_roll_accel",),
+    "io_peak": ("cabin_accel_z", "cabin_roll_accel", "cabin_pitch_accel"),
+    "io_leak": ("cabin_accel_z", "cabin_roll_accel", "cabin_pitch_accel"),
+    "io_level": ("cabin_heave", "cabin_roll", "cabin_pitch"),
+    "pitch": ("cabin_pitch", "chassis_pitch"), "roll": ("cabin_roll", "chassis_roll"),
+}
+_NEED_TEXT = {"bumpstop": "bump-stop force", "power": "actuator power", "stroke": "stroke"}
+
+
+def unavailable_metrics(columns, prefix: str = "plant.", free_travel: float | None = None) -> dict[str, str]:
+    """{metric name start: "n/a (no ... output)"} for the metrics this result's plant outputs cannot give."""
+    have = {str(c)[len(prefix):] for c in columns if str(c).startswith(prefix)}
+    out: dict[str, str] = {}
+    for key, needs in METRIC_NEEDS.items():
+        if any(n in have for n in needs):
+            continue
+        if key == "bumpstop" and free_travel is not None and any(f"stroke_{c}" in have for c in CORNERS):
+            continue   # counted from the strokes against the free travel instead
+        out[key] = f"n/a (no {_NEED_TEXT.get(key, ' / '.join(needs))} output)"
+    return out
 
 
 def _time_mean(t: np.ndarray, y: np.ndarray) -> float:

@@ -164,7 +164,8 @@ def _keep(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def run_cases(selected: Iterable[tuple[Scenario, Configuration]], out: Path, *, stop_time: float | None = None,
-              quiet: bool = False, systems_dir: Path | None = None, report: Report | None = None) -> Report:
+              quiet: bool = False, systems_dir: Path | None = None, report: Report | None = None,
+              outputs: list[str] | None = None) -> Report:
     """Run the cases one after another (progress on stderr), evaluate each; failures are kept, not hidden."""
     from cosim.cli import Progress
     from cosim.errors import CosimError
@@ -179,7 +180,7 @@ def run_cases(selected: Iterable[tuple[Scenario, Configuration]], out: Path, *, 
         t0 = time.perf_counter()
         try:
             result = run_case(s, c, out, stop_time=stop_time, progress=None if quiet else Progress(),
-                              systems_dir=systems_dir, outputs=REPORT_OUTPUTS)
+                              systems_dir=systems_dir, outputs=outputs or REPORT_OUTPUTS)
             df = result.df
             report.meta[key] = dict(result.meta)
             report.metrics[key] = evaluate(s, c, df)
