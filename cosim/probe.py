@@ -409,7 +409,7 @@ def _stiffness(report: ProbeReport, plan: Plan, x: Experiment, runs: dict[str, R
         report.stiffness_off.append((st["input"], st["output"], k))
         why = _factor_into(k, lo, hi, plan.data.get("factors", [])) if k > 0 else \
             " (negative: a force up compresses the corner; the sign of the force or the stroke is flipped)"
-        report.findings.append(f"static stiffness {st['input']} -> {st['output']} is {k:.4g} {st.get('unit', '')}, "
+        report.findings.append(f"static stiffness {st['input']} -> {st['output']} is {_si(k, st.get('unit', ''))}, "
                                f"outside the plausible {lo:g} to {hi:g} ({st.get('reason', '')}){why}")
 
 
