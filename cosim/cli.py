@@ -143,7 +143,8 @@ def cmd_check(args: argparse.Namespace) -> int:
     print(f"{len(problems)} problem(s), {len(notes)} note(s)")
     if problems:
         where = Path(args.write_mapping).resolve().parent if args.write_mapping else Path.cwd()
-        written_ref = ref if ref in interface_names() else os.path.relpath(interface.path, where)
+        written_ref = str(ref) if ref in interface_names() or interface.path is None \
+            else os.path.relpath(str(interface.path), str(where))
         text = starter_mapping(interface, info.variables, guesses, mapping, written_ref)
         if args.write_mapping:
             Path(args.write_mapping).write_text(text)

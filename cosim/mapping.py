@@ -498,7 +498,7 @@ def _tokens(*texts: str, pairs: bool = True) -> set[str]:
         words = _words(text)
         out.update(words)
         if pairs:
-            out.update(a[0] + b[0] for a, b in zip(words, words[1:]) if a.isalpha() and b.isalpha())
+            out.update(a[0] + b[0] for a, b in zip(words, words[1:], strict=False) if a.isalpha() and b.isalpha())
     return out
 
 
@@ -566,7 +566,7 @@ def _shared(mine: set[str], theirs: set[str]) -> set[str]:
 
 
 def guess_mapping(interface: Interface, variables: dict[str, Variable], units: dict[str, UnitDef],
-                  names: list[str], taken: set[str] = frozenset()) -> dict[str, Guess]:
+                  names: list[str], taken: set[str] | frozenset[str] = frozenset()) -> dict[str, Guess]:
     """Best guesses for ``names``: each FMU variable at most once, only of compatible causality and unit.
 
     A guess scores the words its name and description share with the interface variable's name,
@@ -598,10 +598,10 @@ def guess_mapping(interface: Interface, variables: dict[str, Variable], units: d
             pairs.append((round(score, 3), order[v.name], n, v, tuple(sorted(shared)), described))
     guesses: dict[str, Guess] = {}
     used: set[str] = set()
-    for score, _, n, v, shared, described in sorted(pairs, key=lambda p: (-p[0], p[1])):
+    for score, _, n, v, common, described in sorted(pairs, key=lambda p: (-p[0], p[1])):
         if n in guesses or v.name in used or score < 0.6:
             continue
-        words = tuple(w for w in shared if len(w) > 2 or w in name_tokens[n])
+        words = tuple(w for w in common if len(w) > 2 or w in name_tokens[n])
         guesses[n] = Guess(v.name, score, words, described.name if described else None,
                            _flipped(interface.variables[n], v))
         used.add(v.name)

@@ -89,7 +89,7 @@ def _expectation(e: dict, groups: dict[str, list[str]], where: str) -> Expectati
         raise CosimError(f"{where}: sign must be \"+\" or \"-\"")
     ratio = tuple(e["ratio"]) if "ratio" in e else None
     return Expectation(e["signal"], e["measure"], sign, tuple(groups.get(group, ())) if group else (),
-                       ratio)  # type: ignore[arg-type]
+                       (float(ratio[0]), float(ratio[1])) if ratio else None)
 
 
 def load_plan(interface: Interface) -> Plan:
@@ -380,8 +380,11 @@ def _check_expectation(report: ProbeReport, plan: Plan, x: Experiment, e: Expect
 
 def _check_largest(report: ProbeReport, plan: Plan, x: Experiment, e: Expectation, runs: dict[str, Run],
                    base: Run) -> None:
-    values = {s: measure(runs[x.name], base, s, e.measure, plan) for s in e.largest_of}
-    values = {s: v for s, v in values.items() if v is not None}
+    values: dict[str, float] = {}
+    for s in e.largest_of:
+        v = measure(runs[x.name], base, s, e.measure, plan)
+        if v is not None:
+            values[s] = v
     if e.signal not in values:
         return
     values = {s: v for s, v in values.items() if s not in report.inconsistent or s == e.signal}
@@ -514,7 +517,7 @@ def dominant_mode(t: np.ndarray, y: np.ndarray, t0: float, rate: float = 200.0,
     vander = np.vander(z, n, increasing=True).T
     amp = np.abs(np.linalg.lstsq(vander, yy.astype(complex), rcond=None)[0])
     best = None
-    for zk, ak in zip(z, amp):
+    for zk, ak in zip(z, amp, strict=True):
         s = np.log(zk) * fs
         if s.imag <= 1e-6:
             continue

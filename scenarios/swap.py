@@ -197,7 +197,7 @@ def comparison_lines(cmp: Comparison) -> list[str]:
         lines.append(f"{SCENARIOS[scenario].title}: our plant against {cmp.plant.fmu.name}, both with our controller")
         for row in [header, *body]:
             lines.append("  " + "  ".join(v.ljust(w) if i == 0 else v.rjust(w) for i, (v, w) in
-                                          enumerate(zip(row, widths))))
+                                          enumerate(zip(row, widths, strict=True))))
     for key, msg in cmp.theirs.failed.items():
         lines.append(f"  FAILED {cmp.plant.label} {key[0]}/{key[1]}: {msg}")
     lines += [f"  note: {n}" for n in cmp.notes]
@@ -218,7 +218,7 @@ def _overlay(cmp: Comparison, scenario: str, out: Path) -> Path | None:
     units = {n: v.unit for n, v in load_interface(cmp.plant.interface).variables.items()}
     signals = OVERLAY[_kind(scenario)]
     fig, axes = plt.subplots(len(signals), 1, figsize=(8, 2.0 * len(signals)), sharex=True)
-    for ax, sig in zip(axes, signals):
+    for ax, sig in zip(axes, signals, strict=True):
         ax.plot(mine.index, mine[P + sig], "k-", lw=1.0, label=f"our plant ({config})")
         if P + sig in theirs.columns:
             ax.plot(theirs.index, theirs[P + sig], "r--", lw=1.0, label=cmp.plant.label)

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .definitions import CONFIGURATIONS, STEP, Configuration, Scenario, ScenarioInputs, case_name, cases
+from .definitions import STEP, Configuration, Scenario, ScenarioInputs, case_name, cases
 
 __all__ = ["SYSTEMS_DIR", "PLANT_TO_CONTROLLER", "CONTROLLER_TO_PLANT", "PlantSwap", "sparse_indices",
            "system_toml", "write_inputs", "write_systems", "write_swapped_systems", "system_path", "main"]

@@ -228,7 +228,7 @@ def test_check_and_validate_print_the_same_message(tmp_path, third_party_fmus):
             "'stroke' -> 'y': unknown unit 'degps'",
         good + 'pitch = { name = "y", unit = "rad" }\n': "'y' plays 'stroke' and 'pitch'",
     }
-    system = (f'[experiment]\nstop = 0.1\nstep = 0.01\n[components.plant]\nfmu = "plant.fmu"\nmapping = "map.toml"\n'
+    system = ('[experiment]\nstop = 0.1\nstep = 0.01\n[components.plant]\nfmu = "plant.fmu"\nmapping = "map.toml"\n'
               '[[inputs]]\nconstant = 1.0\nto = "plant.force"\n')
     (tmp_path / "system.toml").write_text(system)
     for body, message in mistakes.items():
