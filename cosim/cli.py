@@ -164,13 +164,15 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     from .api import load_system
-    from .ssp import export_ssp
+    from .ssp import export_notes, export_ssp
 
     system = load_system(args.system)
     for name, value in _parse_set(args.set).items():
         system.set(name, value)
     resolved = system.validate(stop_time=args.stop_time, step=args.step)
     out = export_ssp(resolved, args.out)
+    for note in export_notes(resolved):
+        print(f"warning: {note}", file=sys.stderr)
     print(f"wrote {out} ({len(resolved.spec.components)} FMUs, {len(resolved.connections)} connections)")
     return 0
 

@@ -648,3 +648,22 @@ def _entry_text(m: MappedVariable) -> str:
         + ([f"offset = {m.offset!r}"] if m.offset else []) + ([f'unit = "{m.unit}"'] if m.unit else []) \
         + ([] if m.confirmed else ["confirmed = false"])
     return "{ " + ", ".join(parts) + " }"
+
+
+def _toml_scalar(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    return '"' + str(value).replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def mapping_toml(mapping: Mapping, interface_ref: str | None) -> str:
+    """A mapping as a TOML file (e.g. inside an exported .ssp), entries exactly as parsed."""
+    lines = ["# written by cosim (cosim.mapping.mapping_toml)"]
+    if interface_ref:
+        lines.append(f"interface = {_toml_scalar(interface_ref)}")
+    lines += ["", "[variables]"] + [f"{alias} = {_entry_text(m)}" for alias, m in mapping.variables.items()]
+    if mapping.properties:
+        lines += ["", "[properties]"] + [f"{k} = {_toml_scalar(v)}" for k, v in mapping.properties.items()]
+    return "\n".join(lines) + "\n"

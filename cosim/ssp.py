@@ -18,6 +18,30 @@ the masters make different numbers and kinds of passes, a transient of ~1e-3 of 
 decays in about a second), and ecospy's ``get_real`` after a step reads outputs after the next
 inputs were set, so a direct-feedthrough output (e.g. an acceleration fed by the manoeuvre
 input) shows the input at t_n+1 there, while the coupling itself is the same.
+
+Units and mappings. Connectors carry the FMUs' units (``ssc:Real unit="mm"``, defined in
+``ssd:Units``). A connection between variables of different units holds the whole transform cosim
+applies (unit conversion, mapping sign and scale, explicit scale/offset) as its
+``ssc:LinearTransformation`` and says ``suppressUnitConversion="true"``, so a master converts
+exactly once whether it reads units or not; importing a foreign SSP without that flag, cosim
+converts units first and applies the transformation after, as SSP 1.0 says.
+
+The cabin-cosim annotation (``ssc:Annotation type="org.cabin-cosim"``, elements in the namespace
+``urn:org.cabin-cosim:ssp:1``, prefix ``cosim``) keeps what SSP 1.0 cannot say, so that cosim
+re-imports the system it exported and runs it bit for bit:
+
+* on the root: ``step``, ``algorithm``, ``order`` (also readable by older cosim) and
+  ``cosim:System version="1" connections="<digest>"`` with one ``cosim:Connection from to scale
+  offset`` per connection and input column *as the system file names them* (interface names of
+  mapped components) and ``cosim:Outputs [interval]`` with the recorded ``cosim:Variable`` patterns;
+* on a component: ``cosim:Component`` with ``interface``, ``solver``, ``solver_step``,
+  ``tolerance``, ``isolate``, ``timeout``, ``logging``, ``guards``, ``step_multiple`` where they
+  differ from the defaults, and ``mapping="resources/<name>.mapping.toml"`` (the mapping file,
+  with its interface file next to it when it is not an installed one).
+
+If another tool edits the SSD's connections, the digest no longer matches and cosim uses the SSD
+as it is (FMU names, no mappings), with a warning. ``export_notes`` lists what other masters will
+not see (Model Exchange only FMUs, the settings above, interface names).
 """
 
 from __future__ import annotations
@@ -27,7 +51,7 @@ import shutil
 import tempfile
 import zipfile
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import CosimError
@@ -129,8 +153,10 @@ def import_ssp(path: Path | str, *, extract_to: Path | None = None, step: float 
         if lt is not None:
             scale = float(lt.get("factor", 1.0))
             offset = float(lt.get("offset", 0.0))
-        connections.append(Connection(f"{c.get('startElement')}.{c.get('startConnector')}",
-                                      f"{c.get('endElement')}.{c.get('endConnector')}", scale, offset))
+        connection = Connection(f"{c.get('startElement')}.{c.get('startConnector')}",
+                                f"{c.get('endElement')}.{c.get('endConnector')}", scale, offset)
+        connections.append(_unsuppress(connection, c, components) if c.get("suppressUnitConversion") in
+                           ("true", "1") else connection)
 
     experiment = Experiment()
     de = root.find("ssd:DefaultExperiment", NS)
@@ -152,8 +178,10 @@ def import_ssp(path: Path | str, *, extract_to: Path | None = None, step: float 
         experiment.step = float(annotation_step.text)
     else:
         experiment.step = float("nan")   # SSP carries no step size: validation asks for --step
-    return SystemSpec(experiment=experiment, components=components, connections=connections, outputs=Outputs(),
-                      path=path)
+    result = SystemSpec(experiment=experiment, components=components, connections=connections, outputs=Outputs(),
+                        path=path)
+    _read_cosim_annotation(root, system, result, root_dir)   # cabin-cosim's own export: the system as it was
+    return result
 
 
 # ---------------------------------------------------------------------------------------------
@@ -178,6 +206,7 @@ class _TableComponent:
     name: str
     info: FmuInfo
     connections: list[Connection]
+    targets: list[tuple[str, str]] = field(default_factory=list)   # (output, target as the system file names it)
 
 
 def _table_name(i: int, taken: set[str]) -> str:
@@ -234,7 +263,7 @@ def _input_tables(resolved: ResolvedSystem, build_dir: Path,
         for out_name, target in zip(names, targets):
             real, scale, offset = target_of(target)
             connections.append(Connection(f"{name}.{out_name}", real, scale, offset))
-        tables.append(_TableComponent(name, load_fmu_info(path), connections))
+        tables.append(_TableComponent(name, load_fmu_info(path), connections, list(zip(names, targets, strict=True))))
     return tables
 
 
@@ -263,6 +292,8 @@ def _export(resolved: ResolvedSystem, out: Path, build_dir: Path) -> Path:
     system = ET.SubElement(root, _q("ssd", "System"), name="root")
     elements = ET.SubElement(system, _q("ssd", "Elements"))
     files: dict[str, Path] = {}
+    units_used: dict[str, object] = {}
+    extra_files: dict[str, bytes] = {}
     for name, info in infos.items():
         source = f"resources/{name}.fmu"
         files[source] = info.path
@@ -272,7 +303,7 @@ def _export(resolved: ResolvedSystem, out: Path, build_dir: Path) -> Path:
         for var in info.variables.values():
             if var.causality in ("input", "output", "parameter") and var.kind in _TYPE_TAGS:
                 con = ET.SubElement(connectors, _q("ssd", "Connector"), name=var.name, kind=var.causality)
-                ET.SubElement(con, _q("ssc", _TYPE_TAGS[var.kind]))
+                ET.SubElement(con, _q("ssc", _TYPE_TAGS[var.kind]), attrib=_connector_unit(var, info, units_used))
         values = start_values.get(name, {})
         if values:
             bindings = ET.SubElement(comp, _q("ssd", "ParameterBindings"))
@@ -283,16 +314,19 @@ def _export(resolved: ResolvedSystem, out: Path, build_dir: Path) -> Path:
             for var_name, value in values.items():
                 p = ET.SubElement(params, _q("ssv", "Parameter"), name=var_name)
                 _value_element(p, info.variables[var_name].kind, value)
+        if name in spec.components:
+            _component_annotation(comp, spec.components[name], extra_files)
     conns = ET.SubElement(system, _q("ssd", "Connections"))
     for c in [*resolved.connections, *(c for t in tables for c in t.connections)]:
         sc, sv = split_name(c.source)
         tc, tv = split_name(c.target)
-        el = ET.SubElement(conns, _q("ssd", "Connection"), startElement=sc, startConnector=sv, endElement=tc,
-                           endConnector=tv)
+        el = ET.SubElement(conns, _q("ssd", "Connection"), attrib=_suppress_conversion(infos, sc, sv, tc, tv),
+                           startElement=sc, startConnector=sv, endElement=tc, endConnector=tv)
         if c.is_affine:
             # + 0.0: an inverted mapping's -0.0 is written as 0.0
             ET.SubElement(el, _q("ssc", "LinearTransformation"), factor=repr(c.scale + 0.0),
                           offset=repr(c.offset + 0.0))
+    _units_element(root, units_used)
     exp = spec.experiment
     ET.SubElement(root, _q("ssd", "DefaultExperiment"), startTime=repr(exp.start), stopTime=repr(exp.stop))
     annotations = ET.SubElement(root, _q("ssd", "Annotations"))
@@ -301,11 +335,218 @@ def _export(resolved: ResolvedSystem, out: Path, build_dir: Path) -> Path:
     ET.SubElement(ann, "algorithm").text = exp.algorithm
     # the tables step last: their consumers see the value at t_n when stepping from t_n (module docstring)
     ET.SubElement(ann, "order").text = " ".join([*resolved.order, *(t.name for t in tables)])
+    _system_annotation(ann, resolved, tables, conns)
     ET.indent(root)
     tmp = out.with_suffix(out.suffix + ".tmp")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("SystemStructure.ssd", ET.tostring(root, xml_declaration=True, encoding="UTF-8"))
         for arc, src in files.items():
             z.write(src, arc)
+        for arc, data in extra_files.items():
+            z.writestr(arc, data)
     shutil.move(tmp, out)
     return out
+
+
+# ---------------------------------------------------------------------------------------------
+# connector units and the cabin-cosim annotation (see the module docstring)
+# ---------------------------------------------------------------------------------------------
+
+ANNOTATION_TYPE = "org.cabin-cosim"
+COSIM_NS = "urn:org.cabin-cosim:ssp:1"
+ET.register_namespace("cosim", COSIM_NS)
+#: ComponentSpec keys kept in the component annotation, with the type they are read back as.
+_COMPONENT_OPTIONS: dict[str, type] = {"interface": str, "solver": str, "solver_step": float, "tolerance": float,
+                                       "isolate": bool, "timeout": float, "logging": bool, "guards": bool,
+                                       "step_multiple": int}
+
+
+def _c(tag: str) -> str:
+    return f"{{{COSIM_NS}}}{tag}"
+
+
+def _connector_unit(var, info: FmuInfo, used: dict) -> dict[str, str]:
+    """{"unit": name} for a real connector whose unit is defined (FMU definitions or common units)."""
+    from .units import lookup
+
+    if var.kind != "real" or not var.unit:
+        return {}
+    u = lookup(var.unit, info.units)
+    if u is None:
+        return {}
+    used.setdefault(var.unit, u)
+    return {"unit": var.unit}
+
+
+def _units_element(root: ET.Element, used: dict) -> None:
+    from .units import DIMENSIONS
+
+    if not used:
+        return
+    units = ET.SubElement(root, _q("ssd", "Units"))
+    for name, u in used.items():
+        attrs = {d: str(e) for d, e in zip(DIMENSIONS, u.exponents, strict=True) if e}
+        if u.factor != 1.0:
+            attrs["factor"] = repr(u.factor)
+        if u.offset != 0.0:
+            attrs["offset"] = repr(u.offset)
+        ET.SubElement(ET.SubElement(units, _q("ssc", "Unit"), name=name), _q("ssc", "BaseUnit"), attrib=attrs)
+
+
+def _conversion(infos: dict[str, FmuInfo], sc: str, sv: str, tc: str, tv: str) -> tuple[float, float] | None:
+    """The unit conversion an SSP tool would apply between two FMU variables, or None (none, or unknown)."""
+    from .units import UnitMismatch, conversion, lookup
+
+    a, b = infos[sc].variables.get(sv), infos[tc].variables.get(tv)
+    if a is None or b is None or a.kind != "real" or not a.unit or not b.unit or a.unit == b.unit:
+        return None
+    ua, ub = lookup(a.unit, infos[sc].units), lookup(b.unit, infos[tc].units)
+    if ua is None or ub is None:
+        return None
+    try:
+        su, ou = conversion(ua, ub)
+    except UnitMismatch:
+        return None
+    return None if (su, ou) == (1.0, 0.0) else (su, ou)
+
+
+def _suppress_conversion(infos: dict[str, FmuInfo], sc: str, sv: str, tc: str, tv: str) -> dict[str, str]:
+    """The exported factor already holds the unit conversion: tell SSP tools not to convert again."""
+    return {"suppressUnitConversion": "true"} if _conversion(infos, sc, sv, tc, tv) else {}
+
+
+def _unsuppress(connection: Connection, element: ET.Element, components: dict[str, ComponentSpec]) -> Connection:
+    """A connection with suppressUnitConversion in cosim, which converts units itself: divide it out."""
+    src, dst = split_name(connection.source), split_name(connection.target)
+    if src is None or dst is None:
+        return connection
+    (sc, sv), (tc, tv) = src, dst
+    try:
+        infos = {n: load_fmu_info(components[n].resolve_path()) for n in (sc, tc)}
+    except (CosimError, KeyError):
+        return connection   # validation reports the missing component or FMU
+    conv = _conversion(infos, sc, sv, tc, tv)
+    if conv is None:
+        return connection
+    scale = connection.scale / conv[0]
+    return Connection(connection.source, connection.target, scale, connection.offset - scale * conv[1])
+
+
+def _option_text(value: object) -> str:
+    return ("true" if value else "false") if isinstance(value, bool) else repr(value) if isinstance(value, float) \
+        else str(value)
+
+
+def _component_annotation(element: ET.Element, spec: ComponentSpec, files: dict[str, bytes]) -> None:
+    """The component's cosim settings (Model Exchange, solver, isolation, ...) and its mapping."""
+    from .mapping import interface_names, load_interface, load_mapping, mapping_toml
+
+    default = ComponentSpec(name=spec.name)
+    attrs = {k: _option_text(getattr(spec, k)) for k in _COMPONENT_OPTIONS
+             if getattr(spec, k, None) is not None and getattr(spec, k) != getattr(default, k, None)}
+    if spec.mapping is not None:
+        mapping = load_mapping(spec.mapping, spec.base_dir)
+        ref = mapping.interface
+        if ref and ref not in interface_names():   # a file: it travels along
+            iface = load_interface(ref, mapping.path.parent if mapping.path else spec.base_dir)
+            files[f"resources/{spec.name}.interface.toml"] = Path(str(iface.path)).read_bytes()
+            ref = f"{spec.name}.interface.toml"
+        files[f"resources/{spec.name}.mapping.toml"] = mapping_toml(mapping, ref).encode()
+        attrs["mapping"] = f"resources/{spec.name}.mapping.toml"
+    if attrs:
+        ann = ET.SubElement(ET.SubElement(element, _q("ssd", "Annotations")), _q("ssc", "Annotation"),
+                            type=ANNOTATION_TYPE)
+        ET.SubElement(ann, _c("Component"), attrib=attrs)
+
+
+def _connections_digest(connections: ET.Element | None) -> str:
+    """A fingerprint of the SSD's connections: an edit by another tool makes the annotation stale."""
+    import hashlib
+
+    items = [] if connections is None else [
+        "|".join(c.get(k, "") for k in ("startElement", "startConnector", "endElement", "endConnector",
+                                        "suppressUnitConversion"))
+        + "|" + "|".join(lt.get(k, "") for lt in c.findall("ssc:LinearTransformation", NS) for k in ("factor", "offset"))
+        for c in connections.findall("ssd:Connection", NS)]
+    return hashlib.sha256("\n".join(items).encode()).hexdigest()[:16]
+
+
+def _system_annotation(ann: ET.Element, resolved: ResolvedSystem, tables: list, connections: ET.Element) -> None:
+    """The connections, inputs and recorded columns as the system file names them (interface names)."""
+    spec = resolved.spec
+    el = ET.SubElement(ann, _c("System"), version="1", connections=_connections_digest(connections))
+    for c in spec.connections:
+        ET.SubElement(el, _c("Connection"), {"from": c.source, "to": c.target, "scale": repr(c.scale),
+                                             "offset": repr(c.offset)})
+    for t in tables:
+        for out, target in t.targets:
+            ET.SubElement(el, _c("Connection"), {"from": f"{t.name}.{out}", "to": target})
+    outputs = ET.SubElement(el, _c("Outputs"), attrib={"interval": repr(spec.outputs.interval)}
+                            if spec.outputs.interval is not None else {})
+    for pattern in spec.outputs.variables:
+        ET.SubElement(outputs, _c("Variable")).text = pattern
+
+
+def _read_component_options(system: ET.Element, spec: SystemSpec, root_dir: Path) -> None:
+    for comp in system.findall("ssd:Elements/ssd:Component", NS):
+        el = comp.find(f"ssd:Annotations/ssc:Annotation[@type='{ANNOTATION_TYPE}']/{_c('Component')}", NS)
+        target = spec.components.get(comp.get("name", ""))
+        if el is None or target is None:
+            continue
+        for key, kind in _COMPONENT_OPTIONS.items():
+            raw = el.get(key)
+            if raw is not None:
+                setattr(target, key, raw.lower() == "true" if kind is bool and raw.lower() in ("true", "false")
+                        else raw if kind is bool else kind(raw))
+        if (mapping := el.get("mapping")) is not None:
+            target.mapping = str(root_dir / mapping)
+
+
+def _read_cosim_annotation(root: ET.Element, system: ET.Element, spec: SystemSpec, root_dir: Path) -> None:
+    """cabin-cosim's own export: component settings, mappings, connections and outputs as they were."""
+    import logging
+
+    el = root.find(f"ssd:Annotations/ssc:Annotation[@type='{ANNOTATION_TYPE}']/{_c('System')}", NS)
+    if el is None:
+        return
+    if el.get("connections") != _connections_digest(system.find("ssd:Connections", NS)):
+        logging.getLogger("cosim.ssp").warning(
+            "%s: its connections were edited after cosim exported it; using them, not the mappings and "
+            "connections cosim recorded in its annotation", spec.path)
+        return
+    _read_component_options(system, spec, root_dir)
+    spec.connections = [Connection(c.get("from", ""), c.get("to", ""), float(c.get("scale", 1.0)),
+                                   float(c.get("offset", 0.0))) for c in el.findall(_c("Connection"))]
+    outputs = el.find(_c("Outputs"))
+    if outputs is not None:
+        spec.outputs = Outputs(variables=[v.text or "" for v in outputs.findall(_c("Variable"))] or ["*"],
+                               interval=float(interval) if (interval := outputs.get("interval")) else None)
+
+
+def export_notes(resolved: ResolvedSystem) -> list[str]:
+    """What other SSP masters will not see or cannot do with this export (``cosim export`` prints them)."""
+    from .me import chosen_interface
+
+    notes = []
+    for name, c in resolved.spec.components.items():
+        info = resolved.infos.get(name)
+        if info is None:
+            continue
+        md = info.model_description
+        if md.coSimulation is None:
+            notes.append(f"component {name!r} ({info.path.name}) is Model Exchange only: cosim integrates it "
+                         f"({c.solver or 'rk4'}); a co-simulation master (ecospy, libcosim, OMSimulator's CS mode) "
+                         "cannot run it")
+        elif chosen_interface(info, c.interface) == "me":
+            notes.append(f"component {name!r} runs as Model Exchange in cosim (interface = \"me\"); other masters "
+                         "run its co-simulation interface")
+        kept = [k for k in ("solver", "solver_step", "tolerance", "isolate", "timeout", "logging", "guards",
+                            "step_multiple") if getattr(c, k, None) not in (None, getattr(ComponentSpec(name=name), k))]
+        if kept:
+            notes.append(f"component {name!r}: {', '.join(kept)} kept in the {ANNOTATION_TYPE} annotation; other "
+                         "masters ignore it")
+        if c.mapping is not None:
+            notes.append(f"component {name!r} answers to its mapping's names in cosim only: the SSD connects the "
+                         "FMU's own variables, with the unit conversion and sign in each connection's "
+                         "LinearTransformation (suppressUnitConversion = true where the units differ)")
+    return notes

@@ -24,8 +24,7 @@ def test_export_then_import_runs_identically(oscillator_dir):
     assert spec.experiment.step == 0.001 and spec.experiment.order == ["position", "velocity"]
     a = cosim.run(oscillator_dir / "osc.ssp", out=oscillator_dir / "a").df
     sys_ = cosim.load_system(oscillator_dir / "system.toml")
-    sys_.set("position.x0", 2.0)
-    sys_.spec.outputs.interval = None
+    sys_.set("position.x0", 2.0)      # the .ssp keeps the recorded columns and interval (cabin-cosim annotation)
     b = sys_.run(out=oscillator_dir / "b").df
     assert a["position.x"].iloc[0] == 2.0
     assert np.array_equal(a["position.x"].to_numpy(), b["position.x"].to_numpy())
