@@ -320,8 +320,9 @@ def _export(resolved: ResolvedSystem, out: Path, build_dir: Path) -> Path:
     for c in [*resolved.connections, *(c for t in tables for c in t.connections)]:
         sc, sv = split_name(c.source)
         tc, tv = split_name(c.target)
-        el = ET.SubElement(conns, _q("ssd", "Connection"), attrib=_suppress_conversion(infos, sc, sv, tc, tv),
-                           startElement=sc, startConnector=sv, endElement=tc, endConnector=tv)
+        el = ET.SubElement(conns, _q("ssd", "Connection"), attrib={
+            "startElement": sc, "startConnector": sv, "endElement": tc, "endConnector": tv,
+            **_suppress_conversion(infos, sc, sv, tc, tv)})
         if c.is_affine:
             # + 0.0: an inverted mapping's -0.0 is written as 0.0
             ET.SubElement(el, _q("ssc", "LinearTransformation"), factor=repr(c.scale + 0.0),
