@@ -467,7 +467,14 @@ def check_against_interface(variables: dict[str, Variable], units: dict[str, Uni
             notes.append(f"extra {v.causality}: {v.name!r} [{v.unit or '-'}] is not part of the interface")
     unresolved = [n for n in interface.variables if n not in res.aliases]
     guesses = guess_mapping(interface, variables, units, unresolved, taken=used)
-    return res.problems, notes, guesses
+    problems = [p + (f" — guess: {guesses[name].target!r} (see the starter mapping)"
+                     if (name := _missing_name(p)) in guesses else "") for p in res.problems]
+    return problems, notes, guesses
+
+
+def _missing_name(problem: str) -> str | None:
+    m = re.match(r"missing: \w+ '([^']+)'", problem)
+    return m.group(1) if m else None
 
 
 @dataclass(frozen=True)

@@ -119,8 +119,10 @@ def _stroke_contacts(cmp: Comparison, scenario: Scenario, key: tuple[str, str]) 
     if strokes:
         count, duration = stroke_contacts(t[sel], strokes, float(travel))
         cmp.theirs.metrics[key].update(bumpstop_contacts=float(count), bumpstop_duration=duration)
-        cmp.notes.append(f"{scenario.name}: {cmp.plant.label} has no bump-stop force outputs; its stop contacts are "
-                         f"counted as |stroke| > free_travel = {float(travel) * 1e3:g} mm (mapping)")
+        note = (f"{cmp.plant.label} has no bump-stop force outputs; its stop contacts are counted as |stroke| > "
+                f"free_travel = {float(travel) * 1e3:g} mm (mapping)")
+        if note not in cmp.notes:
+            cmp.notes.append(note)
 
 
 def run_swap(out: Path | str, plant: PlantSwap, properties: dict, scenarios: list[str] | None = None,
