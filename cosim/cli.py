@@ -164,7 +164,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     from .api import load_system
-    from .ssp import export_notes, export_ssp
+    from .ssp import export_notes, export_ssp, ssp_summary
 
     system = load_system(args.system)
     for name, value in _parse_set(args.set).items():
@@ -173,7 +173,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     out = export_ssp(resolved, args.out)
     for note in export_notes(resolved):
         print(f"warning: {note}", file=sys.stderr)
-    print(f"wrote {out} ({len(resolved.spec.components)} FMUs, {len(resolved.connections)} connections)")
+    print(f"wrote {out} ({ssp_summary(out)})")   # counted in the archive as written
     return 0
 
 

@@ -17,7 +17,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from .definitions import CONFIGURATIONS, SCENARIOS
+from .definitions import CAB_MODELS, CONFIGURATIONS, MIN_REALISATIONS, SCENARIOS
 
 __all__ = ["ALIASES", "register", "register_scenario", "run", "run_scenario", "resolve_scenarios"]
 
@@ -93,16 +93,21 @@ def _prebuild(quiet: bool) -> None:
                   file=sys.stderr, flush=True)
 
 
-def _swap(args: argparse.Namespace, scenarios: list[str] | None, out: Path, command: str) -> int:
+def _swap(args: argparse.Namespace, scenarios: list[str] | None, out: Path, command: str, seeds: int) -> int:
     """``--plant FMU``: the scenarios on that plant and on ours, side by side (scenarios.swap)."""
+    from cosim.errors import CosimError
+
     from .swap import comparison_lines, plant_swap, run_swap
 
+    if args.cab == "both":
+        raise CosimError("--plant compares with one of our cab models: give --cab rigid or --cab warp")
     notes: list[str] = []
     plant, properties = plant_swap(args.plant, args.mapping, solver=args.solver, solver_step=args.solver_step,
                                    tolerance=args.tolerance, isolate=args.isolate, notes=notes)
     _prebuild(args.quiet)
     cmp = run_swap(out, plant, properties, scenarios, _configs(args.configurations), stop_time=args.stop_time,
-                   quiet=args.quiet, command=command, notes=notes)
+                   quiet=args.quiet, command=command, notes=notes, cab_model=args.cab,
+                   asphalt_seeds=args.asphalt_seeds if args.asphalt_seeds is not None else seeds)
     for line in comparison_lines(cmp):
         print(line)
     print(f"comparison: {out / 'comparison.md'}; our report: {out / 'ours' / 'report.md'}; "
@@ -110,23 +115,33 @@ def _swap(args: argparse.Namespace, scenarios: list[str] | None, out: Path, comm
     return 1 if cmp.theirs.failed or cmp.ours.failed else 0
 
 
-def _report(args: argparse.Namespace, scenarios: list[str] | None, out: Path, command: str) -> int:
+def _report(args: argparse.Namespace, scenarios: list[str] | None, out: Path, command: str,
+            seeds: int = MIN_REALISATIONS) -> int:
     from cosim.errors import CosimError
 
-    from .report import run_report, summary_lines
+    from .report import comparison_lines, run_comparison, run_report, summary_lines
 
     if getattr(args, "plant", None):
-        return _swap(args, scenarios, out, command)
+        return _swap(args, scenarios, out, command, seeds)
     if getattr(args, "mapping", None):
         raise CosimError("--mapping belongs to --plant FMU (the mapping of that plant onto the interface)")
     configs = _configs(args.configurations)
+    seeds = args.asphalt_seeds if args.asphalt_seeds is not None else seeds
     _prebuild(args.quiet)
-    report = run_report(out, scenarios, configs, stop_time=args.stop_time, quiet=args.quiet, command=command,
-                        asphalt_seeds=getattr(args, "asphalt_seeds", 0))
+    kwargs = dict(stop_time=args.stop_time, quiet=args.quiet, command=command, asphalt_seeds=seeds)
+    if args.cab == "both":
+        reports = run_comparison(out, scenarios, configs, **kwargs)
+        for report in reports.values():
+            print("\n".join(summary_lines(report)))
+        print("\n".join(comparison_lines(reports)))
+        print(f"report: {out / 'report.md'} (claims side by side); full reports in "
+              + ", ".join(str(out / m / "report.md") for m in reports))
+        return 1 if any(r.failed for r in reports.values()) else 0
+    report = run_report(out, scenarios, configs, cab_model=args.cab, **kwargs)
     for line in summary_lines(report):
         print(line)
     print(f"report: {out / 'report.md'}; figures: {len(report.figures)} PNG in {out}; "
-          f"results: {out / 'runs'}/<case>/result.csv")
+          f"results: {out / 'runs'}/<case>/result.csv; system files and inputs: {out / 'systems'}")
     return 1 if report.failed else 0
 
 
@@ -151,7 +166,7 @@ def run_scenario(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("results") / (args.name + (f"_{Path(args.plant).stem}" if args.plant else ""))
     command = "cosim scenario " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if sys.argv[1:2] == ["scenario"] \
         else f"cosim scenario {args.name}" + (f" --out {args.out}" if args.out else "")
-    return _report(args, scenarios, out, command.strip())
+    return _report(args, scenarios, out, command.strip(), seeds=1)
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -159,6 +174,12 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help=f"only these configurations (repeatable or comma list; {', '.join(CONFIGURATIONS)})")
     p.add_argument("--stop-time", type=float, help="cut every run at this time [s] (quick look; bands need full runs)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--cab", choices=[*CAB_MODELS, "both"], default="rigid",
+                   help="cab model: rigid (the paper's Assumption 1, default), warp (a cab that twists), or both "
+                        "(two reports and the claims side by side)")
+    p.add_argument("--asphalt-seeds", type=int, metavar="N",
+                   help=f"road realisations of the asphalt scenario, the main one included (report default "
+                        f"{MIN_REALISATIONS}, the number its claims are graded over; scenario default 1)")
     g = p.add_argument_group("another plant", "run the scenarios on another tool's plant FMU too, side by side with "
                                               "ours (with our controller; see README, Swap in your own plant)")
     g.add_argument("--plant", metavar="FMU", help="the plant FMU (check it first: cosim check FMU --probe)")
@@ -179,9 +200,6 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help=f"only these scenarios (repeatable or comma list): {', '.join(SCENARIOS)}; "
                         f"aliases {', '.join(ALIASES)}")
     p.add_argument("--out", default="results", metavar="DIR", help="output directory (default: results)")
-    p.add_argument("--asphalt-seeds", type=int, default=3, metavar="N",
-                   help="rerun the asphalt scenario with N other road seeds and report the spread (default 3; "
-                        "0 to skip)")
     p.add_argument("--update-references", action="store_true",
                    help="instead of a report, regenerate the regression references in tests/data/reference/")
     _common(p)

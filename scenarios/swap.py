@@ -78,8 +78,7 @@ def plant_swap(fmu: str | Path, mapping: str | Path | None = None, *, solver: st
                      "[properties]")
     plant = PlantSwap(fmu=fmu, mapping=Path(mapping).resolve() if mapping else None, solver=solver,
                       solver_step=solver_step, tolerance=tolerance, isolate=isolate, controller=controller,
-                      interface=interface.name,
-                      outputs=tuple(n for n in res.aliases if interface.variables[n].causality == "output"))
+                      interface=interface.name, names=tuple(res.aliases))
     return plant, props
 
 
@@ -127,18 +126,19 @@ def _stroke_contacts(cmp: Comparison, scenario: Scenario, key: tuple[str, str]) 
 
 def run_swap(out: Path | str, plant: PlantSwap, properties: dict, scenarios: list[str] | None = None,
              configurations: list[str] | None = None, *, stop_time: float | None = None, quiet: bool = False,
-             command: str = "", notes: list[str] | None = None) -> Comparison:
-    """Our runs and the other plant's, evaluated the same way; then the comparison files."""
-    from .report import REPORT_OUTPUTS, Report, finish, run_cases
+             command: str = "", notes: list[str] | None = None, asphalt_seeds: int = 1,
+             cab_model: str = "rigid") -> Comparison:
+    """Our runs (``cosim report`` of the selection, into ``out/ours``) and the other plant's, evaluated
+    the same way; then the comparison files."""
+    from .report import REPORT_OUTPUTS, Report, run_cases, run_report
 
     out = Path(out)
     selected = cases(scenarios, configurations)
-    ours = run_cases(selected, out / "ours", stop_time=stop_time, quiet=quiet,
-                     report=Report(out=out / "ours", command=command))
-    finish(ours)
+    ours = run_report(out / "ours", scenarios, configurations, stop_time=stop_time, quiet=quiet, command=command,
+                      asphalt_seeds=asphalt_seeds, cab_model=cab_model)
     theirs_cases = _their_cases(selected)
     systems = write_swapped_systems(out / "systems", theirs_cases, plant)
-    recorded = [o for o in REPORT_OUTPUTS if not o.startswith(P) or o[len(P):] in plant.outputs]
+    recorded = [o for o in REPORT_OUTPUTS if not o.startswith(P) or o[len(P):] in plant.names]
     theirs = run_cases(theirs_cases, out / "plant", stop_time=stop_time, quiet=quiet, systems_dir=systems,
                        report=Report(out=out / "plant", command=command), outputs=recorded)
     cmp = Comparison(plant=plant, ours=ours, theirs=theirs, properties=properties,

@@ -174,7 +174,7 @@ class PlantSwap:
     isolate: bool = False
     controller: dict[str, object] = field(default_factory=dict)
     interface: str = "cabin_plant"
-    outputs: tuple[str, ...] = ()      # the interface outputs the plant has (through its mapping)
+    names: tuple[str, ...] = ()        # the interface names the plant has (through its mapping)
 
     @property
     def label(self) -> str:
