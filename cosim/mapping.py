@@ -428,11 +428,11 @@ def alias_variable(alias: str, a: Alias, interface: Interface | None) -> Variabl
 
 def plausibility_bounds(component: str, aliases: dict[str, Alias],
                         interface: Interface | None) -> dict[str, tuple[float, float, str]]:
-    """The interface's plausible ranges of a component's outputs, in the FMU's own units and names.
+    """The interface's plausible ranges of a component's outputs, for the master's run-time guards.
 
-    ``{"comp.fmu_var": (low, high, source)}`` for the master's run-time guards: the interface
-    range [lo, hi] of ``stroke_fl`` becomes ((lo - offset) / scale, ...) of the FMU variable that
-    plays it, so the check runs on the values the FMU writes, without a conversion per step.
+    ``{"comp.interface_name": (low, high, source)}`` in the interface's units: the master converts
+    them through the mapping (cosim.plan), so a stroke range of +-0.15 m bounds an FMU stroke in mm
+    at +-150, and its "implausible" message names the interface name and unit.
     """
     out: dict[str, tuple[float, float, str]] = {}
     if interface is None:
@@ -441,12 +441,10 @@ def plausibility_bounds(component: str, aliases: dict[str, Alias],
         iv = interface.variables.get(name)
         if iv is None or iv.range is None or a.target.causality != "output" or a.target.kind != "real":
             continue
-        ends = sorted(((iv.range[0] - a.offset) / a.scale, (iv.range[1] - a.offset) / a.scale))
-        unit = f" {iv.unit}" if iv.unit else ""
-        source = (f"plausible range of {name} ({interface.name} interface: {iv.range[0]:g} to {iv.range[1]:g}{unit}"
-                  + (f", {iv.range_reason}" if iv.range_reason else "") + "; guards = false on the component "
-                  "turns it off)")
-        out[f"{component}.{a.target.name}"] = (ends[0], ends[1], source)
+        source = (f"{interface.name} interface range {iv.range[0]:g} to {iv.range[1]:g}"
+                  + (f" {iv.unit}" if iv.unit else "") + (f": {iv.range_reason}" if iv.range_reason else "")
+                  + "; guards = false on the component turns it off")
+        out[f"{component}.{name}"] = (iv.range[0], iv.range[1], source)
     return out
 
 

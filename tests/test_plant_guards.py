@@ -35,7 +35,7 @@ def _load(name: str, path: Path):
 
 @pytest.fixture(scope="module")
 def pythonfmu_plant(tmp_path_factory) -> Path:
-    return _load("thirdparty_build_guards", TP / "build.py").build_pythonfmu(tmp_path_factory.mktemp("guard_fmus"))
+    return _load("thirdparty_build_plant_guards", TP / "build.py").build_pythonfmu(tmp_path_factory.mktemp("guard_fmus"))
 
 
 def test_every_required_output_of_the_cabin_interface_has_a_range_with_a_reason():
