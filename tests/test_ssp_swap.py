@@ -96,7 +96,7 @@ def test_the_standard_part_alone_runs_the_same(tree, tmp_path):
             z.writestr(item, data)
     plain = cosim.load_system(tmp_path / "plain.ssp")
     assert plain.spec.components["plant"].mapping is None
-    plain.spec.outputs.variables = ["plant.defl_1", "plant.q_cab", "controller.force_cmd_fl"]
+    plain.spec = plain.spec.with_outputs(variables=["plant.defl_1", "plant.q_cab", "controller.force_cmd_fl"])
     a = plain.run(stop_time=STOP, out=tmp_path / "a").df
     b = cosim.run(tree / "bump_20kmh_pythonfmu.toml", stop_time=STOP, out=tmp_path / "b").df
     for col in a.columns:
