@@ -54,7 +54,7 @@ import zipfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence, cast
 
 from .errors import CosimError, ValidationError
 from .fmu import FmuInfo, load_fmu_info
@@ -111,9 +111,9 @@ def import_ssp(path: Path | str, *, extract_to: Path | None = None, step: float 
     experiment = _experiment(root, label, step, problems)
     if problems:
         raise ValidationError(problems)
-    spec = SystemSpec(experiment=experiment, components=components, connections=connections, outputs=Outputs(),
-                      path=path)
-    return _read_cosim_annotation(root, system, spec, root_dir)   # cabin-cosim's own export: the system as it was
+    result = SystemSpec(experiment=experiment, components=components, connections=connections, outputs=Outputs(),
+                        path=path)
+    return _read_cosim_annotation(root, system, result, root_dir)   # cabin-cosim's own export: the system as it was
 
 
 def _unpack(path: Path, extract_to: Path | None) -> Path:
@@ -559,7 +559,7 @@ def _component_annotation(element: ET.Element, spec: ComponentSpec, files: dict[
     attrs = {k: _option_text(getattr(spec, k)) for k in _COMPONENT_OPTIONS
              if getattr(spec, k, None) is not None and getattr(spec, k) != getattr(default, k, None)}
     if spec.mapping is not None:
-        mapping = load_mapping(spec.mapping, spec.base_dir)
+        mapping = load_mapping(cast(Any, spec.mapping), spec.base_dir)   # a path or a (frozen) table
         ref = mapping.interface
         if ref and ref not in interface_names():   # a file: it travels along
             iface = load_interface(ref, mapping.path.parent if mapping.path else spec.base_dir)
