@@ -273,14 +273,14 @@ def test_readme_example_uses_only_known_keys():
 def test_a_new_key_is_one_line_and_reaches_the_spec(monkeypatch):
     """How another module adds a key: one Key in the section's table; no field -> ``extras``."""
     import cosim.system as system
-    guards = COMPONENT.with_key(Key("guards", Integer(minimum=0), 0, "a test key"))
-    monkeypatch.setattr(system, "COMPONENT", guards)
-    monkeypatch.setattr(system, "SYSTEM_FILE", SYSTEM_FILE.with_section(guards))
-    data = {"experiment": {"stop": 1.0, "step": 0.1}, "components": {"a": {"fmu": "a.fmu", "guards": 3}}}
-    assert system.parse_system(data, base_dir=ROOT).components["a"].extras == {"guards": 3}
-    with pytest.raises(ValidationError, match="guards must be an integer >= 0"):
-        system.parse_system({**data, "components": {"a": {"fmu": "a.fmu", "guards": -1}}}, base_dir=ROOT)
-    assert "| `guards` |" in markdown(system.SYSTEM_FILE)
+    limits = COMPONENT.with_key(Key("limits", Integer(minimum=0), 0, "a test key"))
+    monkeypatch.setattr(system, "COMPONENT", limits)
+    monkeypatch.setattr(system, "SYSTEM_FILE", SYSTEM_FILE.with_section(limits))
+    data = {"experiment": {"stop": 1.0, "step": 0.1}, "components": {"a": {"fmu": "a.fmu", "limits": 3}}}
+    assert system.parse_system(data, base_dir=ROOT).components["a"].extras == {"limits": 3}
+    with pytest.raises(ValidationError, match="limits must be an integer >= 0"):
+        system.parse_system({**data, "components": {"a": {"fmu": "a.fmu", "limits": -1}}}, base_dir=ROOT)
+    assert "| `limits` |" in markdown(system.SYSTEM_FILE)
 
 
 def test_the_machinery_checks_other_files_too():

@@ -8,11 +8,11 @@ Nothing is guessed: booleans must be TOML booleans, numbers finite, choices spel
 
 Adding a key is one line in its section's tuple below, e.g. in ``COMPONENT``::
 
-    Key("guards", Table(), None, "limits per variable"),
+    Key("limits", Table(), None, "limits per variable"),
 
 The parsed value reaches the spec object's field of the same name (``Key.attr`` when the TOML
 name is not a Python name, e.g. ``from``), or its ``extras`` mapping when it has no such field
-(``ComponentSpec.extras["guards"]``); the README reference and the unknown-key suggestions pick
+(``ComponentSpec.extras["limits"]``); the README reference and the unknown-key suggestions pick
 it up by themselves. ``Section.with_key`` / ``Document.with_section`` derive variants. The
 README's system-file reference is ``python -m cosim.schema --markdown`` (a test compares).
 Other files (mapping files, study files) declare their own sections and ``Document`` the same way.
