@@ -1,23 +1,25 @@
 """The Python API: load a system, change a value, run, get a DataFrame — in a few lines.
 
->>> sys = cosim.load_system("examples/oscillator/system.toml")
->>> sys.set("mass.m", 2.0)
->>> df = sys.run(stop_time=5.0).df
+>>> import cosim
+>>> system = cosim.load_system("scenarios/systems/bump_20kmh_active_ds4000.toml")
+>>> result = system.set("controller.d_s", 2000.0).run(stop_time=1.0)   # in memory: nothing written
+>>> float(result.df.index[-1]), result.complete
+(1.0, True)
 """
 
 from __future__ import annotations
 
 import math
-import tempfile
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 from .components import Component
-from .errors import CosimError
+from .errors import CosimError, SimulationError
 from .master import Execution, ProgressCallback
 from .observers import CallbackProgress, Observer
-from .recorder import CsvResultObserver, Result
+from .results import FORMATS, MemoryWriter, Result, file_writer
+from .results.writers import StreamingWriter
 from .system import (ComponentSpec, Connection, Experiment, InputTable, Outputs, ResolvedSystem, SystemSpec,
                      load_system_spec, validate)
 
@@ -82,24 +84,40 @@ class System:
 
     def run(self, *, stop_time: float | None = None, step: float | None = None, algorithm: str | None = None,
             out: Path | str | None = None, progress: ProgressCallback | Observer | None = None,
-            result_name: str = "result", observers: Sequence[Observer] = ()) -> Result:
-        """Validate and run; results stream to ``out`` (a temporary directory if not given).
+            result_name: str = "result", format: str | None = None,
+            observers: Sequence[Observer] = ()) -> Result:
+        """Validate and run.
 
-        ``observers`` (cosim.observers) watch the run besides the CSV recorder, e.g.
+        ``out``: a directory for ``result.csv`` (or ``.parquet``, by ``format`` or the system's
+        ``[outputs] format``) and its ``result.json`` sidecar; None keeps the result in memory and
+        writes nothing (``Result.to_csv``/``to_parquet`` write it later). A run that fails raises
+        ``SimulationError`` with the rows so far in its ``result``. ``observers``
+        (cosim.observers) watch the run besides the result writer, e.g.
         ``cosim.observers.RealTimePacer(1.0)``; ``progress`` is an observer or a plain
         ``callback(steps_done, n_steps, elapsed_s)``.
         """
         resolved = validate(self._spec_for_run(stop_time, step, algorithm))
-        out_dir = Path(out) if out is not None else Path(tempfile.mkdtemp(prefix="cosim-result-"))
-        recorder = CsvResultObserver(out_dir / f"{result_name}.csv")
+        fmt = format or resolved.spec.outputs.format
+        if fmt not in FORMATS:
+            raise CosimError(f"format {fmt!r}: use one of {', '.join(FORMATS)}")
+        writer: MemoryWriter | StreamingWriter
+        if out is None:
+            writer = MemoryWriter()
+        else:
+            for suffix in (".csv", ".parquet", ".json"):   # no stale result of any format left behind
+                (Path(out) / f"{result_name}{suffix}").unlink(missing_ok=True)
+            writer = file_writer(fmt, out, result_name)
         extra: list[Observer] = list(observers)
         if isinstance(progress, Observer):
             extra.append(progress)
         elif progress is not None:
             extra.append(CallbackProgress(progress))
-        Execution(resolved, [recorder, *extra], overrides=dict(self.overrides)).run()
-        assert recorder.result is not None
-        return recorder.result
+        try:
+            Execution(resolved, [writer, *extra], overrides=dict(self.overrides)).run()
+        except SimulationError as exc:
+            exc.result = writer.result()   # type: ignore[attr-defined]
+            raise
+        return writer.result()
 
 
 #: how messages name an experiment value that came from an override (the CLI options of the same name)
