@@ -4,6 +4,7 @@
     cosim report                              # every scenario -> results/report.md
     cosim report --scenario asphalt_85kmh --config air --config active_ds4000
     cosim report --update-references         # regenerate tests/data/reference/ on purpose
+    cosim scenario bump_20kmh --plant MyPlant.fmu --mapping my_mapping.toml   # another tool's plant, next to ours
 
 Both are plugins of the ``cosim`` CLI (entry points in pyproject.toml, group ``cosim.commands``);
 ``python -m scenarios ...`` runs the same commands without the entry points.
@@ -92,10 +93,38 @@ def _prebuild(quiet: bool) -> None:
                   file=sys.stderr, flush=True)
 
 
+def _swap(args: argparse.Namespace, scenarios: list[str] | None, out: Path, command: str, seeds: int) -> int:
+    """``--plant FMU``: the scenarios on that plant and on ours, side by side (scenarios.swap)."""
+    from cosim.errors import CosimError
+
+    from .swap import comparison_lines, plant_swap, run_swap
+
+    if args.cab == "both":
+        raise CosimError("--plant compares with one of our cab models: give --cab rigid or --cab warp")
+    notes: list[str] = []
+    plant, properties = plant_swap(args.plant, args.mapping, solver=args.solver, solver_step=args.solver_step,
+                                   tolerance=args.tolerance, isolate=args.isolate, notes=notes)
+    _prebuild(args.quiet)
+    cmp = run_swap(out, plant, properties, scenarios, _configs(args.configurations), stop_time=args.stop_time,
+                   quiet=args.quiet, command=command, notes=notes, cab_model=args.cab,
+                   asphalt_seeds=args.asphalt_seeds if args.asphalt_seeds is not None else seeds)
+    for line in comparison_lines(cmp):
+        print(line)
+    print(f"comparison: {out / 'comparison.md'}; our report: {out / 'ours' / 'report.md'}; "
+          f"{plant.label}'s runs: {out / 'plant' / 'runs'}/<case>/result.csv")
+    return 1 if cmp.theirs.failed or cmp.ours.failed else 0
+
+
 def _report(args: argparse.Namespace, scenarios: list[str] | None, out: Path, command: str,
             seeds: int = MIN_REALISATIONS) -> int:
+    from cosim.errors import CosimError
+
     from .report import comparison_lines, run_comparison, run_report, summary_lines
 
+    if getattr(args, "plant", None):
+        return _swap(args, scenarios, out, command, seeds)
+    if getattr(args, "mapping", None):
+        raise CosimError("--mapping belongs to --plant FMU (the mapping of that plant onto the interface)")
     configs = _configs(args.configurations)
     seeds = args.asphalt_seeds if args.asphalt_seeds is not None else seeds
     _prebuild(args.quiet)
@@ -134,10 +163,11 @@ def run(args: argparse.Namespace) -> int:
 def run_scenario(args: argparse.Namespace) -> int:
     """``cosim scenario NAME``."""
     scenarios = resolve_scenarios([args.name])
-    out = Path(args.out) if args.out else Path("results") / args.name
+    out = Path(args.out) if args.out else Path("results") / (args.name + (f"_{Path(args.plant).stem}" if args.plant else ""))
+    command = "cosim scenario " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if sys.argv[1:2] == ["scenario"] \
+        else f"cosim scenario {args.name}" + (f" --out {args.out}" if args.out else "")
     with _controller_parameters(getattr(args, "controller_params", None)):
-        return _report(args, scenarios, out,
-                       f"cosim scenario {args.name}" + (f" --out {args.out}" if args.out else ""), seeds=1)
+        return _report(args, scenarios, out, command.strip(), seeds=1)
 
 
 class _controller_parameters:
@@ -175,6 +205,14 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--asphalt-seeds", type=int, metavar="N",
                    help=f"road realisations of the asphalt scenario, the main one included (report default "
                         f"{MIN_REALISATIONS}, the number its claims are graded over; scenario default 1)")
+    g = p.add_argument_group("another plant", "run the scenarios on another tool's plant FMU too, side by side with "
+                                              "ours (with our controller; see README, Swap in your own plant)")
+    g.add_argument("--plant", metavar="FMU", help="the plant FMU (check it first: cosim check FMU --probe)")
+    g.add_argument("--mapping", metavar="FILE", help="its mapping onto the cabin plant interface")
+    g.add_argument("--solver", choices=["rk4", "cvode"], help="Model Exchange plant: the master's solver")
+    g.add_argument("--solver-step", type=float, metavar="S", help="rk4 substep [s] (default: step / 10)")
+    g.add_argument("--tolerance", type=float, metavar="TOL", help="cvode relative tolerance")
+    g.add_argument("--isolate", action="store_true", help="run the plant in a child process")
 
 
 def register(subparsers) -> argparse.ArgumentParser:
