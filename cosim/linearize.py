@@ -135,18 +135,17 @@ class _Name:
 
 def _resolve_names(info, mapping) -> dict[str, _Name]:
     """Every real variable under the user's names (the mapping's aliases win over the FMU's names)."""
-    from .mapping import load_interface, resolve_aliases
+    from .mapping import mapping_interface, resolve
 
     names = {n: _Name(n, n, v.value_reference) for n, v in info.variables.items() if v.kind == "real"}
     if mapping is None:
         return names
-    interface = None
-    if mapping.interface:
-        interface = load_interface(mapping.interface, mapping.path.parent if mapping.path else None)
-    problems: list[str] = []
-    aliases = resolve_aliases("fmu", mapping, info.variables, info.units, interface, problems)
+    interface = mapping_interface(mapping, mapping.path.parent if mapping.path else Path.cwd())
+    res = resolve(mapping, info.variables, info.units, interface)
+    problems = [p for p in res.problems if not p.startswith("missing")]   # a linearization may take a subset
     if problems:
         raise CosimError("; ".join(problems))
+    aliases = res.aliases
     for alias, a in aliases.items():
         if a.target.kind == "real":
             names[alias] = _Name(alias, a.target.name, a.target.value_reference, a.scale, a.offset)
