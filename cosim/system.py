@@ -74,6 +74,7 @@ class ComponentSpec:
     tolerance: float | None = None         # cvode relative tolerance; None: 1e-6
     timeout: float | None = None           # isolate = true: watchdog per call [s]; None: 60 (cosim.isolation)
     mapping: str | Mapping | None = None   # interface names -> this FMU's names (cosim.mapping)
+    guards: bool = True                    # false: no run-time bounds (FMI min/max, interface ranges) here
     instance: Component | None = None      # a ready component (Python API, tests)
     base_dir: Path = field(default_factory=Path.cwd)
     extras: Mapping[str, Any] = field(default_factory=FrozenDict)
@@ -274,9 +275,14 @@ class ResolvedSystem:
     aliases: Mapping[str, Mapping[str, Any]] = field(default_factory=FrozenDict)   # comp -> alias -> Alias
     start_values: Mapping[str, Mapping[str, Any]] = field(default_factory=FrozenDict)  # comp -> real name -> value
     input_targets: Mapping[str, tuple[str, float, float]] = field(default_factory=FrozenDict)  # full -> (real, s, o)
+    #: run-time guards (cosim.plan): "comp.name" -> (low, high, source) in that name's units (cosim.mapping:
+    #: the interfaces' plausible ranges), and the components with guards = false (no bounds at all)
+    output_bounds: Mapping[str, tuple[float, float, str]] = field(default_factory=FrozenDict)
+    unguarded: frozenset[str] = frozenset()
 
     def __post_init__(self) -> None:
-        _freeze(self, "variables", "infos", "order", "connections", "aliases", "start_values", "input_targets")
+        _freeze(self, "variables", "infos", "order", "connections", "aliases", "start_values", "input_targets",
+                "output_bounds")
 
     def real_name(self, full: str) -> tuple[str, float, float]:
         """(component.real_variable, scale, offset) with interface value = scale * real + offset."""
@@ -392,6 +398,7 @@ class _Validation:
         self.infos: dict[str, FmuInfo] = {}
         self.aliases: dict[str, dict] = {}
         self.driven: dict[str, str] = {}
+        self.output_bounds: dict[str, tuple[float, float, str]] = {}
 
     def run(self) -> ResolvedSystem:
         spec = self.spec
@@ -415,7 +422,8 @@ class _Validation:
             raise ValidationError([prefix + p for p in self.problems])
         return ResolvedSystem(spec=spec, variables=self.variables, infos=self.infos, order=derive_order(spec),
                               connections=connections, aliases=self.aliases, start_values=self.start_values(),
-                              input_targets=self.input_targets())
+                              input_targets=self.input_targets(), output_bounds=self.output_bounds,
+                              unguarded=frozenset(n for n, c in spec.components.items() if not c.guards))
 
     # -- the FMUs and their mappings ----------------------------------------------------------------
     def load_fmus(self) -> None:
@@ -439,14 +447,13 @@ class _Validation:
                 self.problems.extend(_isolation_problems(name, info))
 
     def load_mappings(self) -> None:
-        from .mapping import alias_variable, load_interface, load_mapping, resolve_aliases
+        from .mapping import alias_variable, load_mapping, mapping_interface, plausibility_bounds, resolve
         for name, c in self.spec.components.items():
             if c.mapping is None or name not in self.variables:
                 continue
             try:
                 mapping = load_mapping(cast(Any, c.mapping), c.base_dir)   # a str or a (frozen) dict
-                interface = load_interface(mapping.interface, (mapping.path or c.base_dir / "x").parent) \
-                    if mapping.interface else None
+                interface = mapping_interface(mapping, c.base_dir)
             except CosimError as exc:
                 self.problems.append(f"component {name!r}: {exc}")
                 continue
@@ -454,10 +461,12 @@ class _Validation:
                 self.problems.append(f"component {name!r}: cannot read its mapping {c.mapping!r} "
                                      f"({getattr(exc, 'strerror', None) or exc}); give a mapping .toml file")
                 continue
-            units = self.infos[name].units if name in self.infos else {}
-            table = resolve_aliases(name, mapping, self.variables[name], units, interface, self.problems)
-            self.aliases[name] = table
-            self.variables[name].update({a: alias_variable(a, al, interface) for a, al in table.items()})
+            res = resolve(mapping, self.variables[name], self.infos[name].units if name in self.infos else {},
+                          interface)
+            self.problems.extend(f"components.{name}.mapping: {p}" for p in res.problems)   # as cosim check says it
+            self.aliases[name] = res.aliases
+            self.variables[name].update({a: alias_variable(a, al, interface) for a, al in res.aliases.items()})
+            self.output_bounds.update(plausibility_bounds(name, res.aliases, interface))
 
     # -- names -----------------------------------------------------------------------------------
     def lookup(self, full: str, role: str) -> Variable | None:

@@ -8,11 +8,11 @@ Nothing is guessed: booleans must be TOML booleans, numbers finite, choices spel
 
 Adding a key is one line in its section's tuple below, e.g. in ``COMPONENT``::
 
-    Key("guards", Table(), None, "limits per variable"),
+    Key("limits", Table(), None, "limits per variable"),
 
 The parsed value reaches the spec object's field of the same name (``Key.attr`` when the TOML
 name is not a Python name, e.g. ``from``), or its ``extras`` mapping when it has no such field
-(``ComponentSpec.extras["guards"]``); the README reference and the unknown-key suggestions pick
+(``ComponentSpec.extras["limits"]``); the README reference and the unknown-key suggestions pick
 it up by themselves. ``Section.with_key`` / ``Document.with_section`` derive variants. The
 README's system-file reference is ``python -m cosim.schema --markdown`` (a test compares).
 Other files (mapping files, study files) declare their own sections and ``Document`` the same way.
@@ -573,6 +573,8 @@ COMPONENT = Section("components", form="named", rules=_component_rules,
         "category, debug included"),
     Key("mapping", AnyOf((String(doc="file path"), Table())), None,
         "answer to a published interface's names: a mapping file or an inline table"),
+    Key("guards", Boolean(), True, "false: no run-time bounds for this component (its FMI min/max, the plausible "
+        "ranges of its mapping's interface)"),
     Key("isolate", Boolean(), False, "run the FMU in a child process; a crash or hang ends the run cleanly"),
     Key("timeout", POSITIVE, None, "with isolate = true: the watchdog per call [s]", default_doc="60"),
     Key("interface", Choice(INTERFACES), None, "co-simulation or Model Exchange (integrated by the master)",
