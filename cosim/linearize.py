@@ -134,10 +134,11 @@ class _Name:
 
 
 def _resolve_names(info, mapping) -> dict[str, _Name]:
-    """Every real variable under the user's names (the mapping's aliases win over the FMU's names)."""
+    """Every scalar Float64 / Real variable under the user's names (the mapping's aliases win over the
+    FMU's names); arrays and Float32 are left out: get/set here move one float64 per value reference."""
     from .mapping import mapping_interface, resolve
 
-    names = {n: _Name(n, n, v.value_reference) for n, v in info.variables.items() if v.kind == "real"}
+    names = {n: _Name(n, n, v.value_reference) for n, v in info.variables.items() if _scalar_float64(v)}
     if mapping is None:
         return names
     interface = mapping_interface(mapping, mapping.path.parent if mapping.path else Path.cwd())
@@ -147,20 +148,28 @@ def _resolve_names(info, mapping) -> dict[str, _Name]:
         raise CosimError("; ".join(problems))
     aliases = res.aliases
     for alias, a in aliases.items():
-        if a.target.kind == "real":
+        if _scalar_float64(a.target):
             names[alias] = _Name(alias, a.target.name, a.target.value_reference, a.scale, a.offset)
     return names
 
 
+def _scalar_float64(v) -> bool:
+    return v.type in ("Real", "Float64") and not v.is_array
+
+
 def _select(patterns: Iterable[str] | None, candidates: list[str], what: str) -> list[str]:
     if not patterns:
+        if not candidates:
+            raise CosimError(f"the FMU has no scalar Float64/Real {what} to linearise "
+                             "(arrays, Float32 and discrete types are left out)")
         return candidates
     out: list[str] = []
     for pat in patterns:
         hits = [c for c in candidates if fnmatch.fnmatchcase(c, pat)]
         if not hits:
             raise CosimError(f"--{what} {pat!r} matches no real {what[:-1]} of the FMU "
-                             f"(known: {', '.join(candidates[:12])}{' ...' if len(candidates) > 12 else ''})")
+                             f"(known: {', '.join(candidates[:12])}{' ...' if len(candidates) > 12 else ''}; arrays, Float32 "
+                             "and discrete types are left out)")
         out += [h for h in hits if h not in out]
     return out
 

@@ -30,7 +30,7 @@ import difflib
 import math
 import re
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any
@@ -421,9 +421,8 @@ def alias_variable(alias: str, a: Alias, interface: Interface | None) -> Variabl
         unit = interface.variables[alias].unit
     else:   # no interface: the unit the mapping declares for the FMU variable, else the FMU's own
         unit = a.unit or v.unit
-    return Variable(name=alias, value_reference=v.value_reference, type=v.type, kind=v.kind,
-                    causality=v.causality, variability=v.variability, initial=v.initial, start=v.start,
-                    unit=unit, description=v.description)
+    # (the FMU's min/max are in its units: the interface's ranges bound aliases, plausibility_bounds)
+    return replace(v, name=alias, unit=unit, min=None, max=None)   # an array stays an array (shape, sizes)
 
 
 def plausibility_bounds(component: str, aliases: dict[str, Alias],

@@ -90,3 +90,31 @@ def typed_fmus(tmp_path_factory) -> dict[str, Path]:
     return {"typed2": typed.build_typed(dest, 2), "typed3": typed.build_typed(dest, 3),
             "arrays3": typed.build_arrays(dest), "arrays3r": typed.build_arrays(dest, real_only=True,
                                                                                 identifier="arrays3r")}
+
+
+def fmpy_columns(result) -> dict[str, list]:
+    """fmpy.simulate_fmu's structured result under cosim's column names (arrays: ``name[i]`` /
+    ``name[i,j]``, row-major, 1-based) as Python values (Booleans as 0/1), for exact comparison."""
+    import numpy as np
+    cols: dict[str, list] = {}
+    for name in result.dtype.names[1:]:
+        data = result[name]
+        for idx in np.ndindex(*data.shape[1:]):
+            label = name + (f"[{','.join(str(i + 1) for i in idx)}]" if idx else "")
+            column = data[(slice(None),) + idx]
+            cols[label] = [int(x) if column.dtype == bool else x.item() for x in column]
+    return cols
+
+
+def assert_same_as_fmpy(df, component: str, result) -> None:
+    """Every value fmpy recorded is the value cosim recorded, bit for bit (floats compared as float64
+    bytes: a Float32 both read is the same float32 widened)."""
+    import numpy as np
+    cols = fmpy_columns(result)
+    assert df.index.tolist() == result["time"].tolist()
+    assert cols, "fmpy recorded nothing"
+    for name, values in cols.items():
+        ours = df[f"{component}.{name}"].tolist()
+        assert [int(x) if isinstance(x, bool) else x for x in ours] == values, name
+        if isinstance(values[0], float):
+            assert np.asarray(ours, np.float64).tobytes() == np.asarray(values, np.float64).tobytes(), name

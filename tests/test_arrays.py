@@ -16,6 +16,7 @@ import sys
 import pytest
 
 import cosim
+from conftest import assert_same_as_fmpy
 from cosim import SimulationError
 from cosim.errors import ValidationError
 
@@ -202,6 +203,47 @@ def test_cosim_info_shows_shapes(typed_fmus, cli):
     line = next(x for x in r.stdout.splitlines() if x.startswith("z "))
     assert "Float64[n]" in line
     assert "Float64[2,3]" in next(x for x in r.stdout.splitlines() if x.startswith("m "))
+
+
+def test_fmpy_second_opinion_on_arrays(tmp_path, typed_fmus):
+    """fmpy.simulate_fmu on the same FMU with the same array start values: every element bit-identical
+    (y, m, z, s, ki, flags; fmpy sizes z from the model description, so n keeps its default)."""
+    import fmpy
+    fmu = typed_fmus["arrays3"]
+    path = tmp_path / "one.toml"
+    path.write_text(f"[experiment]\nstop = 0.5\nstep = 0.1\n[components.a]\nfmu = '{fmu}'\n"
+                    "start = { u = [1.0, 2.0, 4.0], k = [10, 20] }\n"
+                    "parameters = { offset2 = [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]] }\n")
+    df = cosim.load_system(path).run().df
+    ref = fmpy.simulate_fmu(str(fmu), stop_time=0.5, step_size=0.1, output_interval=0.1, validate=False,
+                            start_values={"u": [1.0, 2.0, 4.0], "k": [10, 20], "offset2": [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]})
+    assert_same_as_fmpy(df, "a", ref)
+    assert "a.z[4]" in df.columns and df["a.ki[2]"].tolist() == [20, 21, 22, 23, 24, 25]
+
+
+def test_a_mapping_alias_of_an_array_is_an_array(tmp_path, typed_fmus):
+    """An alias keeps the shape (it used to become a scalar: read with nValues = 1); scale per element."""
+    fmu = typed_fmus["arrays3r"]
+    (tmp_path / "map.toml").write_text('[variables]\nyy = { name = "y", scale = 2.0 }\n')
+    path = tmp_path / "s.toml"
+    path.write_text(f"[experiment]\nstop = 0.2\nstep = 0.1\n[components.a]\nfmu = '{fmu}'\nmapping = 'map.toml'\n"
+                    f"[components.b]\nfmu = '{fmu}'\n[[connections]]\nfrom = 'a.yy'\nto = 'b.u'\n")
+    df = cosim.load_system(path).run().df
+    for i in (1, 2, 3):
+        assert (df[f"b.y[{i}]"] == i * 2.0 * df[f"a.y[{i}]"] + df.index).all(), i
+    path.write_text(path.read_text().replace("to = 'b.u'", "to = 'c.u_Float64'")
+                    + f"[components.c]\nfmu = '{typed_fmus['typed3']}'\n")
+    with pytest.raises(ValidationError, match="a.yy is an array of shape \\[3\\]"):
+        cosim.load_system(path).validate()
+
+
+def test_linearize_leaves_arrays_and_float32_out(typed_fmus, cli):
+    """cosim linearize moves one float64 per value reference: arrays and Float32 are not offered (they
+    used to be read with nValues = 1 as Float64 scalars)."""
+    r = cli("linearize", str(typed_fmus["arrays3r"]))
+    assert r.returncode == 2 and "no scalar Float64/Real inputs to linearise" in r.stderr, r.stderr
+    r = cli("linearize", str(typed_fmus["typed3"]), "--inputs", "u_Float32")
+    assert r.returncode == 2 and "matches no real input" in r.stderr and "known: u_Float64" in r.stderr, r.stderr
 
 
 VALGRIND_SCRIPT = """

@@ -14,6 +14,7 @@ import pyarrow.parquet as pq
 import pytest
 
 import cosim
+from conftest import assert_same_as_fmpy
 from cosim import SimulationError
 from cosim.errors import ValidationError
 
@@ -119,6 +120,25 @@ def test_fmi2_string_enumeration_integer_boolean(tmp_path, typed_fmus):
             assert df[f"a.y_{t}"].iloc[k] == a and df[f"b.y_{t}"].iloc[k] == moved_on(
                 "Int32" if t == "Integer" else t, a, k), (t, k)
     assert df["b.y_String"].iloc[3] == "x,y#3#3"
+
+
+@pytest.mark.parametrize("fmu, types", [("typed3", TYPES3), ("typed2", ("Real", "Integer", "Boolean", "Enumeration",
+                                                                       "String"))])
+def test_fmpy_second_opinion_on_every_type(tmp_path, typed_fmus, fmu, types):
+    """fmpy.simulate_fmu with the same start values records the numeric and Boolean outputs (it leaves
+    String and Binary out): every value bit-identical to cosim's."""
+    import fmpy
+    start = {t: START.get(t, {"Real": 0.5, "Integer": 2 ** 31 - 2}.get(t)) for t in types}
+    starts = ", ".join(f"u_{t} = {toml_value(v)}" for t, v in start.items())
+    path = tmp_path / "one.toml"
+    path.write_text(f"[experiment]\nstop = 0.5\nstep = 0.1\n[components.a]\nfmu = '{typed_fmus[fmu]}'\n"
+                    f"start = {{ {starts} }}\n")
+    df = cosim.load_system(path).run().df
+    ref = fmpy.simulate_fmu(str(typed_fmus[fmu]), stop_time=0.5, step_size=0.1, output_interval=0.1, validate=False,
+                            start_values={f"u_{t}": v for t, v in start.items() if t not in ("String", "Binary")})
+    assert_same_as_fmpy(df, "a", ref)
+    recorded = set(ref.dtype.names)
+    assert {f"y_{t}" for t in types if t not in ("String", "Binary")} <= recorded
 
 
 @pytest.mark.parametrize("source, target", [("Float32", "Float64"), ("Float64", "Float32"), ("Int8", "Int64"),
