@@ -72,6 +72,8 @@ BUS_DTYPE = {"real": np.float64, "int": np.int64, "uint": np.uint64, "bool": np.
              "string": np.int64, "binary": np.int64}
 #: kinds whose values change only at events (Model Exchange: a change is an event; CSV: hold)
 DISCRETE_KINDS = tuple(k for k in KINDS if k != "real")
+#: kinds whose bus values are ids into the run's TextTable
+TEXT_KINDS = ("string", "binary")
 #: kinds that connect to each other (a value travels on its source's kind)
 _COMPATIBLE = {"real": {"real"}, "int": {"int", "uint"}, "uint": {"int", "uint"}, "bool": {"bool"},
                "string": {"string"}, "binary": {"binary"}}

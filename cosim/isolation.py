@@ -41,6 +41,7 @@ import numpy as np
 
 from .components import BUS_DTYPE, KINDS, Component
 from .errors import CosimError, SimulationError, TerminationRequested
+from .fmitypes import TEXT_KINDS
 from .fmu import FmuInfo, owned_temp_dir
 from .me import AdapterOptions, fmu_adapter
 
@@ -291,6 +292,10 @@ class IsolatedComponent(Component):
         for k in KINDS:
             self.in_buf[k] = self._in_shm[k]     # the master gathers inputs straight into shared memory
         self._copy_out = [(self._out_shm[k], self.out_buf[k]) for k in KINDS if counts_out[k]]
+        # Strings and Binaries: the bus holds ids into the run's table, the child's ids are its own, so
+        # their values cross as values (one more round trip per write / read, only for such components)
+        self._text_in = [k for k in TEXT_KINDS if counts_in[k]]
+        self._text_out = [k for k in TEXT_KINDS if counts_out[k]]
         self._call("bind", {k: [v.name for v in self.in_vars[k]] for k in KINDS},
                    {k: [v.name for v in self.out_vars[k]] for k in KINDS}, self._off_in, self._off_out)
 
@@ -306,6 +311,10 @@ class IsolatedComponent(Component):
 
     def write_inputs(self) -> None:
         # the inputs are already in shared memory; the child writes them into the FMU with the next request
+        if self._text_in:
+            texts = self.texts
+            self._call("set_texts", {k: [texts[int(i)] for i in self._in_shm[k]] for k in self._text_in},
+                       t=self.sim_time)
         self._dirty = True
         self._fresh = False
 
@@ -318,6 +327,10 @@ class IsolatedComponent(Component):
             self._fresh = True
         for src, dst in self._copy_out:
             np.copyto(dst, src)
+        if self._text_out:
+            values = self._call("texts_out", self._text_out, t=self.sim_time)
+            for k in self._text_out:
+                self.out_buf[k][:] = [self.texts.id(x) for x in values[k]]
 
     def do_step(self, t: float, h: float) -> None:
         _STEP.pack_into(self._frame, 0, _STEP.size - 4, STEP, self._dirty, t, h)
@@ -475,7 +488,17 @@ class _Child:
         self.in_shm = _views(self.shm, off_in, {k: sum(x.size for x in v) for k, v in in_vars.items()})
         out_views = _views(self.shm, off_out, {k: sum(x.size for x in v) for k, v in out_vars.items()})
         a.bind(in_vars, out_vars, out_views)   # the adapter reads outputs straight into shared memory
-        self.copy_in = [(a.in_buf[k], self.in_shm[k]) for k in KINDS if len(in_vars[k])]
+        self.copy_in = [(a.in_buf[k], self.in_shm[k]) for k in KINDS if len(in_vars[k]) and k not in TEXT_KINDS]
+
+    def set_texts(self, values: dict) -> None:
+        """The String / Binary inputs as values (ids into this process's table go to the adapter)."""
+        a: Any = self.adapter
+        for k, texts in values.items():
+            a.in_buf[k][:] = [a.texts.id(x) for x in texts]
+
+    def texts_out(self, kinds: list[str]) -> dict:
+        a: Any = self.adapter
+        return {k: [a.texts[int(i)] for i in a.out_buf[k]] for k in kinds}
 
     def write(self) -> None:
         for dst, src in self.copy_in:
@@ -535,7 +558,7 @@ class _Child:
             self.sock.sendall(self._ok)
         elif kind == CALL:
             method, args = pickle.loads(bytes(body))
-            target = self if method in ("create", "bind") else a
+            target = self if method in ("create", "bind", "set_texts", "texts_out") else a
             self.send(RESULT, getattr(target, method)(*args))
         return kind != EXIT
 

@@ -443,8 +443,6 @@ class _Validation:
             self.infos[name] = info
             self.variables[name] = dict(info.variables)
             self.problems.extend(check_options(name, c, info))
-            if c.isolate:
-                self.problems.extend(_isolation_problems(name, info))
 
     def load_mappings(self) -> None:
         from .mapping import alias_variable, load_mapping, mapping_interface, plausibility_bounds, resolve
@@ -750,13 +748,3 @@ def _shape_problem(c: Connection, src: Variable, dst: Variable) -> str | None:
         return f"an array of shape {list(v.shape)}" if v.is_array else "a scalar"
     return (f"{c.source} is {shape(src)} and {c.target} is {shape(dst)}: connect whole arrays of the same shape, "
             f"or element by element (e.g. {c.source}[1] -> ...)" if src.is_array or dst.is_array else None)
-
-
-def _isolation_problems(name: str, info: FmuInfo) -> list[str]:
-    """What ``isolate = true`` cannot carry: String and Binary values (their texts live in the master)."""
-    texts = [v.name for v in info.variables.values() if v.kind in ("string", "binary")
-             and v.causality in ("input", "output")]
-    if not texts:
-        return []
-    return [f"component {name!r}: isolate = true does not exchange String or Binary variables "
-            f"({', '.join(texts[:4])}{', ...' if len(texts) > 4 else ''}); run it in-process (isolate = false)"]

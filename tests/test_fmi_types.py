@@ -288,12 +288,22 @@ def test_constants_of_every_kind(tmp_path, typed_fmus):
     assert "constant 3 -> 'b.u_String' (String): needs a string" in str(err.value)
 
 
-def test_isolation_refuses_strings_with_a_clear_message(tmp_path, typed_fmus):
-    path = chain_system(tmp_path, typed_fmus["typed3"], ("Float64",), extra="")
-    path.write_text(path.read_text().replace("[components.b]\n", "[components.b]\nisolate = true\n"))
-    with pytest.raises(ValidationError) as err:
-        cosim.load_system(path).validate()
-    assert "isolate = true does not exchange String or Binary variables (u_String, y_String, u_Binary" in str(err.value)
+def test_isolated_components_exchange_every_type(tmp_path, typed_fmus):
+    """isolate = true carries every type, Strings and Binaries included (their values cross the process
+    boundary as values: the ids are each process's own): the same frame as in-process, FMI 2 and 3."""
+    for fmu, types, start in (("typed3", TYPES3, START),
+                              ("typed2", ("Real", "Integer", "Boolean", "Enumeration", "String"),
+                               {"Real": 0.5, "Integer": 7, "Boolean": True, "Enumeration": 3, "String": "x,y"})):
+        path = chain_system(tmp_path, typed_fmus[fmu], types, start)
+        plain = cosim.load_system(path).run().df
+        for which in ("a", "b"):
+            path.write_text(path.read_text().replace(f"[components.{which}]\n", f"[components.{which}]\nisolate = true\n"))
+        isolated = cosim.load_system(path).run(out=tmp_path / f"iso_{fmu}")
+        assert isolated.meta["components"]["b"]["isolated"] is True, isolated.meta["components"]["b"]
+        assert list(isolated.df.columns) == list(plain.columns)
+        for c in plain.columns:
+            assert isolated.df[c].tolist() == plain[c].tolist(), (fmu, c)
+        assert isolated.df["b.y_String"].iloc[3] == moved_on("String", moved_on("String", start["String"], 3), 3)
 
 
 def test_a_run_time_range_error_keeps_the_rows_so_far(tmp_path, typed_fmus):
