@@ -328,7 +328,7 @@ class IsolatedComponent(Component):
         for src, dst in self._copy_out:
             np.copyto(dst, src)
         if self._text_out:
-            values = self._call("texts_out", self._text_out, t=self.sim_time)
+            values: Any = self._call("texts_out", self._text_out, t=self.sim_time)
             for k in self._text_out:
                 self.out_buf[k][:] = [self.texts.id(x) for x in values[k]]
 
