@@ -290,7 +290,25 @@ def _load_cached(path_str: str, mtime_ns: int, size: int) -> FmuInfo:
     variables: dict[str, Variable] = {}
     for v in md.modelVariables:
         variables[v.name] = _to_variable(v, fmi3=version.startswith("3"))
+    if version.startswith("3"):
+        for name, starts in _text_array_starts(path).items():
+            if name in variables:   # (fmpy keeps only the first <Start> of a String / Binary array)
+                var = variables[name]
+                variables[name] = replace(var, start=tuple(_parse_start(x, var.kind) for x in starts))
     return FmuInfo(path=path, model_description=md, variables=variables)
+
+
+def _text_array_starts(path: Path) -> dict[str, list[str]]:
+    """The start values of FMI 3 String and Binary arrays: one ``<Start value=...>`` per element."""
+    with _open_archive(path) as archive:
+        data = archive.read(next(n for n in archive.namelist() if n.replace("\\", "/") == "modelDescription.xml"))
+    out: dict[str, list[str]] = {}
+    for element in ElementTree.fromstring(data).iterfind("ModelVariables/*"):
+        if element.tag in ("String", "Binary") and element.find("Dimension") is not None:
+            starts = [s.get("value", "") for s in element.iterfind("Start")]
+            if starts:
+                out[element.get("name", "")] = starts
+    return out
 
 
 def sized(info: FmuInfo, values: Mapping[str, Any]) -> tuple[FmuInfo, list[str]]:

@@ -419,18 +419,20 @@ def _component_plan(name: str, resolved: ResolvedSystem, component: Component,
 
 
 def _record_columns(resolved: ResolvedSystem, slots: dict[str, tuple[str, int]]):
-    """Columns to record: globs match outputs and inputs (array elements one by one); exact names may name
-    any variable (a whole array: all its elements). Returns the columns and their formats."""
+    """Columns to record: globs match outputs and inputs (an array by its name, ``*.y``, or element by
+    element, ``*.y[1]``); exact names may name any variable (a whole array: all its elements). Returns
+    the columns and their formats."""
     spec = resolved.spec
     variables = resolved.variables
-    candidates = [f"{name}.{e}" for name in spec.components for var in variables[name].values()
+    candidates = [(f"{name}.{e}", f"{name}.{var.name}") for name in spec.components for var in variables[name].values()
                   if var.causality in ("output", "input") and var.kind in KINDS for e in var.element_names()]
     columns: list[str] = []
     for pattern in spec.outputs.variables or ["*"]:
         if pattern == "*":
-            matched = [c for c in candidates if c in slots]
+            matched = [c for c, _ in candidates if c in slots]
         elif any(ch in pattern for ch in "*?[") and not _is_element(resolved, pattern):
-            matched = [c for c in candidates if fnmatch.fnmatchcase(c, pattern)]
+            matched = [c for c, whole in candidates
+                       if fnmatch.fnmatchcase(c, pattern) or fnmatch.fnmatchcase(whole, pattern)]
         else:
             var, position = _variable(resolved, pattern)
             matched = _values_of(_split(pattern)[0], var) if position < 0 and var.is_array else [pattern]

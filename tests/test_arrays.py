@@ -60,7 +60,8 @@ def test_arrays_of_every_shape_are_recorded_element_by_element(tmp_path, typed_f
     df = res.df
     a_cols = [c[2:] for c in df.columns if c.startswith("a.")]
     assert a_cols == ["y[1]", "y[2]", "y[3]", "m[1,1]", "m[1,2]", "m[1,3]", "m[2,1]", "m[2,2]", "m[2,3]",
-                      "ki[1]", "ki[2]", "z[1]", "z[2]", "z[3]", "s", "flags[1]", "flags[2]"]   # n = 3: z[1..3]
+                      "ki[1]", "ki[2]", "z[1]", "z[2]", "z[3]", "s", "flags[1]", "flags[2]",
+                      "echo[1]", "echo[2]"]   # n = 3: z[1..3]
     assert [c for c in df.columns if c.startswith("b.z")] == ["b.z[1]", "b.z[2]", "b.z[3]", "b.z[4]"]   # default 4
     for row, t in enumerate(df.index):
         want = expected_a(t, [1.0, 2.0, 4.0], 3, offset2, [10, 20], row)
@@ -125,6 +126,28 @@ def test_array_mistakes_are_validation_errors(tmp_path, typed_fmus, connections,
     with pytest.raises(ValidationError) as err:
         cosim.load_system(path).validate()
     assert message in str(err.value), str(err.value)
+
+
+def test_string_arrays_whole_per_element_and_isolated(tmp_path, typed_fmus):
+    """String[2] arrays: start values from the model description (one <Start> per element) or the system
+    file, connected whole and per element, in-process and isolated (texts cross as values)."""
+    conns = ("[[connections]]\nfrom = 'a.echo'\nto = 'b.words'\n"
+             "[[connections]]\nfrom = 'b.echo[2]'\nto = 'c.words[1]'\n")
+    path = system(tmp_path, typed_fmus["arrays3"], a_start='words = ["x,y", "he said \\"hi\\""]', connections=conns,
+                  extra=f"[components.c]\nfmu = '{typed_fmus['arrays3']}'\n"
+                        "[outputs]\nvariables = ['*.echo', 'c.words']\n")
+    df = cosim.load_system(path).run().df
+    for k in range(4):
+        assert df["a.echo[1]"].iloc[k] == f"x,y#{k}" and df["a.echo[2]"].iloc[k] == f'he said "hi"#{k}'
+        assert df["b.echo[2]"].iloc[k] == f'he said "hi"#{k}#{k}'
+        assert df["c.words[1]"].iloc[k] == df["b.echo[2]"].iloc[k]
+        assert df["c.words[2]"].iloc[k] == "b" and df["c.echo[2]"].iloc[k] == f"b#{k}"   # the description's start
+    assert cosim.load_system(path).run(out=tmp_path / "csv").df.equals(df)
+    text = path.read_text()
+    for name in ("a", "b", "c"):
+        text = text.replace(f"[components.{name}]\n", f"[components.{name}]\nisolate = true\n")
+    path.write_text(text)
+    assert cosim.load_system(path).run().df.equals(df)
 
 
 def test_2d_start_values_nested_or_flat(tmp_path, typed_fmus):

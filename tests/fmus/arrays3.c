@@ -7,6 +7,8 @@
  *                  fmi3GetFloat64 (and reads as many past nValues in fmi3SetFloat64): a binary whose
  *                  arrays are larger than its model description says ...
  *   vr 12 overrun_after  Int32 parameter: ... once it has done this many steps (0: from the start).
+ *   vr 13 words    String[2] input (start "a" "b")
+ *   vr 14 echo     String[2] output, echo[i] = words[i] + "#" + steps done (a word set is cut at 63 bytes)
  *   vr 3  u        Float64[3] input (start 1 2 3)
  *   vr 4  y        Float64[3] output, y[i] = (i + 1) u[i] + t
  *   vr 5  offset2  Float64[2,3] parameter (start 0)
@@ -31,7 +33,9 @@
 #define UNUSED(x) (void)(x)
 #define Z_CAP 8
 
-enum { VR_N = 1, VR_OVERRUN, VR_U, VR_Y, VR_OFFSET2, VR_M, VR_K, VR_KI, VR_Z, VR_S, VR_FLAGS, VR_OVERRUN_AFTER };
+enum { VR_N = 1, VR_OVERRUN, VR_U, VR_Y, VR_OFFSET2, VR_M, VR_K, VR_KI, VR_Z, VR_S, VR_FLAGS, VR_OVERRUN_AFTER,
+       VR_WORDS, VR_ECHO };
+#define TEXT_CAP 64
 
 typedef struct {
     uint64_t n;
@@ -39,6 +43,8 @@ typedef struct {
     double u[3], y[3], offset2[6], m[6], z[Z_CAP], s;
     int32_t k[2], ki[2];
     bool flags[2];
+    char words[2][TEXT_CAP], echo[2][TEXT_CAP + 24];
+    const char *echo_ptr[2];
     long steps;
     double time;
     int configuring;
@@ -72,6 +78,11 @@ static void outputs(Model *m) {
     }
     m->flags[0] = (m->steps & 1) != 0;
     m->flags[1] = m->s > 10.0;
+    for (int i = 0; i < 2; i++) {
+        char *e = m->echo[i];
+        snprintf(e, sizeof m->echo[i], "%s#%ld", m->words[i], m->steps);
+        m->echo_ptr[i] = e;
+    }
 }
 
 /* where the values of a Float64 variable live, and how many there are */
@@ -210,6 +221,35 @@ fmi3Status fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     return nvr ? (fmi3Status)fail((Model *)c, "fmi3SetBoolean: nothing to set") : fmi3OK;
 }
 
+fmi3Status fmi3GetString(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3String v[], size_t nv) {
+    Model *m = (Model *)c;
+    size_t pos = 0;
+    for (size_t j = 0; j < nvr; j++) {
+        if (vr[j] != VR_WORDS && vr[j] != VR_ECHO)
+            return (fmi3Status)fail(m, "fmi3GetString: value reference %u is not a String", vr[j]);
+        if (pos + 2 > nv) return (fmi3Status)fail(m, "fmi3GetString: nValues = %zu is too small", nv);
+        for (int i = 0; i < 2; i++) v[pos++] = vr[j] == VR_ECHO ? m->echo_ptr[i] : m->words[i];
+    }
+    if (pos != nv) return (fmi3Status)fail(m, "fmi3GetString: nValues = %zu, the variables hold %zu", nv, pos);
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetString(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3String v[], size_t nv) {
+    Model *m = (Model *)c;
+    size_t pos = 0;
+    for (size_t j = 0; j < nvr; j++) {
+        if (vr[j] != VR_WORDS) return (fmi3Status)fail(m, "fmi3SetString: value reference %u cannot be set", vr[j]);
+        if (pos + 2 > nv) return (fmi3Status)fail(m, "fmi3SetString: nValues = %zu is too small", nv);
+        for (int i = 0; i < 2; i++, pos++) {
+            if (!v[pos]) return (fmi3Status)fail(m, "fmi3SetString: NULL string");
+            snprintf(m->words[i], TEXT_CAP, "%s", v[pos]);
+        }
+    }
+    if (pos != nv) return (fmi3Status)fail(m, "fmi3SetString: nValues = %zu, the variables hold %zu", nv, pos);
+    outputs(m);
+    return fmi3OK;
+}
+
 const char *fmi3GetVersion(void) { return "3.0"; }
 fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean on, size_t n, const fmi3String cat[]) {
     UNUSED(c); UNUSED(on); UNUSED(n); UNUSED(cat);
@@ -226,6 +266,8 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3
     if (!m) return NULL;
     m->n = 4;
     m->u[0] = 1.0; m->u[1] = 2.0; m->u[2] = 3.0;
+    strcpy(m->words[0], "a");
+    strcpy(m->words[1], "b");
     m->log = log;
     m->env = env;
     outputs(m);
@@ -269,7 +311,7 @@ STUB(fmi3GetContinuousStateDerivatives) STUB(fmi3GetEventIndicators) STUB(fmi3Ge
 STUB(fmi3GetNominalsOfContinuousStates) STUB(fmi3GetNumberOfEventIndicators) STUB(fmi3GetNumberOfContinuousStates)
 STUB(fmi3GetFloat32) STUB(fmi3SetFloat32) STUB(fmi3GetInt8) STUB(fmi3SetInt8) STUB(fmi3GetUInt8) STUB(fmi3SetUInt8)
 STUB(fmi3GetInt16) STUB(fmi3SetInt16) STUB(fmi3GetUInt16) STUB(fmi3SetUInt16) STUB(fmi3GetUInt32) STUB(fmi3SetUInt32)
-STUB(fmi3GetInt64) STUB(fmi3SetInt64) STUB(fmi3GetString) STUB(fmi3SetString)
+STUB(fmi3GetInt64) STUB(fmi3SetInt64)
 STUB(fmi3GetBinary) STUB(fmi3SetBinary) STUB(fmi3GetClock) STUB(fmi3SetClock) STUB(fmi3GetIntervalDecimal)
 STUB(fmi3SetIntervalDecimal) STUB(fmi3GetIntervalFraction) STUB(fmi3SetIntervalFraction) STUB(fmi3GetShiftDecimal)
 STUB(fmi3SetShiftDecimal) STUB(fmi3GetShiftFraction) STUB(fmi3SetShiftFraction) STUB(fmi3GetFMUState)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import subprocess
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -65,8 +65,9 @@ def _v3(v: TVar) -> str:
     if v.declared:
         attrs += f' declaredType="{v.declared}"'
     inner = _dims(v)
-    if v.start is not None and v.type in ("String", "Binary"):
-        inner += f"<Start value={quoteattr(_start_text(v))}/>"
+    if v.start is not None and v.type in ("String", "Binary"):   # one <Start> per element
+        starts = v.start if isinstance(v.start, (list, tuple)) else (v.start,)
+        inner += "".join(f"<Start value={quoteattr(_start_text(replace(v, start=x)))}/>" for x in starts)
     elif v.start is not None:
         attrs += f" start={quoteattr(_start_text(v))}"
     return f"<{v.type} {attrs}>{inner}</{v.type}>" if inner else f"<{v.type} {attrs}/>"
@@ -166,6 +167,8 @@ ARRAYS = [
     TVar("s", 10, "Float64", "output", "continuous", initial="calculated"),
     TVar("flags", 11, "Boolean", "output", "discrete", dims=(2,), initial="calculated"),
     TVar("overrun_after", 12, "Int32", "parameter", "fixed", 0),
+    TVar("words", 13, "String", "input", "discrete", ("a", "b"), dims=(2,)),
+    TVar("echo", 14, "String", "output", "discrete", dims=(2,), initial="calculated"),
 ]
 
 
