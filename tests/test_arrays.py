@@ -180,6 +180,21 @@ def test_structural_parameters_the_binary_does_not_take_are_refused_before_t0(tm
         assert json.loads((tmp_path / "out" / "result.json").read_text()).get("rows", 0) == 0   # nothing stepped
 
 
+@pytest.mark.parametrize("declared, words", [(4, "nValues = 15, the variables hold 14"),
+                                             (2, "nValues = 13 is too small for the variables asked for")])
+def test_a_description_whose_sizes_the_binary_does_not_have_stops_before_t0(tmp_path, cli, declared, words):
+    """y declared with 4 (or 2) elements, the binary has 3: every call is sized from the description,
+    the careful binary refuses it, and the run stops in initialization with one line and no row."""
+    from conftest import load_test_module
+    fmu = load_test_module("typed_fmu").build_arrays(tmp_path, declared_y=declared)
+    path = tmp_path / "s.toml"
+    path.write_text(f"[experiment]\nstop = 0.2\nstep = 0.1\n[components.a]\nfmu = '{fmu}'\n")
+    r = cli("run", str(path), "--out", str(tmp_path / "out"), "--quiet")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "fmi3GetFloat64 (y, m, z, s) returned Error during initialization" in r.stderr and words in r.stderr
+    assert json.loads((tmp_path / "out" / "result.json").read_text())["rows"] == 0
+
+
 @pytest.mark.parametrize("stepping", ["compiled", "python"])
 def test_a_binary_that_writes_past_its_arrays_cannot_corrupt_memory(tmp_path, typed_fmus, monkeypatch, stepping):
     """The FMU writes 2 values past nValues (from its 2nd step on): one-line error, the bus untouched."""
