@@ -109,6 +109,10 @@ class Component(ABC):
         """C entry points for the compiled stepping loop, or None if this component cannot use it."""
         return None
 
+    def native_me(self, step: float):
+        """Model Exchange: C entry points and buffers for the compiled loop (cosim.me.NativeMe), or None."""
+        return None
+
     def fail(self, message: str) -> SimulationError:
         return SimulationError(message, component=self.name, time=self.sim_time)
 

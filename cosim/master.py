@@ -51,7 +51,7 @@ import numpy as np
 from .components import BUS_DTYPE, KINDS, Component
 from .errors import SimulationError, TerminationRequested
 from .inputs import CsvSource, ExternalInputs
-from .kernel import CHUNK as KERNEL_CHUNK, FAIL_BOUNDS, FAIL_NONFINITE, FAIL_TERMINATE, KernelLoop
+from .kernel import CHUNK as KERNEL_CHUNK, FAIL_BOUNDS, FAIL_ME, FAIL_NONFINITE, FAIL_TERMINATE, KernelLoop
 from .observers import Observer, ObserverGroup, RunInfo, RunOutcome
 from .plan import ComponentPlan, StepPlan, build_plan
 from .system import ResolvedSystem
@@ -237,8 +237,12 @@ class PythonLoop:
                 return s.index
         raise SimulationError(f"a terminate request names an unknown component {component!r}")
 
-    def complete_step(self, n: int, index: int, req: TerminationRequested) -> None:
-        """Finish step n after component ``index`` asked to terminate in it (see the module docstring)."""
+    def complete_step(self, n: int, index: int, req: TerminationRequested | None = None) -> None:
+        """Finish step n after component ``index`` stepped in it, as the loop above would.
+
+        With ``req`` that component asked to terminate (see the module docstring); without, the compiled
+        loop handed the step over (a Model Exchange event), and a later request in it ends the run the same way.
+        """
         ex, plan = self.ex, self.ex.plan
         due = [self.steppers[i] for i in plan.due(n)]
         pos = next(j for j, p in enumerate(due) if p.index == index)
@@ -250,15 +254,17 @@ class PythonLoop:
                 p.component.write_inputs()
             try:
                 p.component.do_step(t, p.k * plan.step)
-            except TerminationRequested:
-                pass   # the first request is the one reported; this component completed its step too
+            except TerminationRequested as later:
+                req = req or later   # the first request is the one reported; this component completed its step too
             p.component.read_outputs()
         done = n + 1
         ex.steps_done = done
         self.stop_if_implausible(done)
-        ex.external.apply(done, ex.bus["real"])
-        ex.record(plan.time(done))
-        ex.terminated = req
+        if req is not None or done % plan.record_every == 0:
+            ex.external.apply(done, ex.bus["real"])
+            ex.record(plan.time(done))
+        if req is not None:
+            ex.terminated = req
 
 
 class Execution:
@@ -386,7 +392,7 @@ class Execution:
     def _step(self) -> None:
         plan = self.plan
         self.progress(0)   # right before the first step (a pacer starts its schedule here)
-        kernel = KernelLoop.create(plan, self.components, self.bus["real"], self.external, self.once_values)
+        kernel = KernelLoop.create(plan, self.components, self.bus, self.external, self.once_values)
         self.stepping = "compiled" if kernel is not None else "python"
         if kernel is not None:
             self._run_kernel(kernel)
@@ -411,6 +417,11 @@ class Execution:
             res = kernel.run(n, count)
             if res.rows:
                 rows.extend(kernel.rows[: res.rows])
+            if res.what == FAIL_ME:   # a Model Exchange step needs Python: it finishes the step here
+                if not self._kernel_handback(kernel, res):
+                    return
+                n = self.steps_done
+                continue
             if res.what:
                 self._kernel_stopped(kernel, res)
                 return
@@ -422,6 +433,17 @@ class Execution:
                 rows.flush_if_due()
                 took = _time.perf_counter() - started
                 count = max(1, min(KERNEL_CHUNK, 4 * count, int(count * CHUNK_S / took) if took > 0 else 4 * count))
+
+    def _kernel_handback(self, kernel: KernelLoop, res) -> bool:
+        """Step res.step in Python from where the compiled loop stopped; False if the run ended (terminate)."""
+        self.steps_done = res.step
+        try:
+            kernel.resume(res)   # the component's own do_step code from there on (or its error)
+        except TerminationRequested as req:
+            self.loop.complete_step(res.step, res.comp, req)
+            return False
+        self.loop.complete_step(res.step, res.comp)
+        return self.terminated is None
 
     def _kernel_stopped(self, kernel: KernelLoop, res) -> None:
         """A chunk that ended early: an output check (row recorded), a failure, or a terminate request."""

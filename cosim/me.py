@@ -33,6 +33,7 @@ ctypes functions on buffers allocated once, as the co-simulation adapters do.
 
 from __future__ import annotations
 
+import ctypes
 import math
 from ctypes import POINTER, byref, c_bool, c_double, c_int, c_size_t, c_void_p
 from dataclasses import dataclass
@@ -110,6 +111,48 @@ def fmu_adapter(name: str, info: FmuInfo, options: AdapterOptions | None = None)
     return cls(name, info, options)
 
 
+@dataclass(frozen=True)
+class NativeMe:
+    """What the compiled loop needs to run a Model Exchange adapter's rk4 steps in C (``native_me``).
+
+    Function addresses, sizes, the substep, and the addresses of the adapter's own buffers: the C loop
+    (cosim/kernel/me_step.h, the same operations as ``do_step``) integrates in them, so wherever it
+    stops (an event, a status to act on: NATIVE_STOPS) Python's ``resume_step`` goes on from there.
+    """
+
+    fmi_major: int
+    instance: int
+    set_real: int                   # fmi2SetReal / fmi3SetFloat64 (inputs)
+    get_real: int                   # fmi2GetReal / fmi3GetFloat64 (outputs)
+    get_integer: int                # fmi2GetInteger / fmi3GetInt32
+    get_boolean: int                # fmi2GetBoolean / fmi3GetBoolean
+    set_time: int
+    set_states: int                 # SetContinuousStates
+    get_derivatives: int            # fmi2GetDerivatives / fmi3GetContinuousStateDerivatives
+    get_event_indicators: int
+    completed_integrator_step: int
+    n_states: int
+    n_indicators: int
+    needs_completed: bool           # call CompletedIntegratorStep after every substep
+    substep: float                  # [s]
+    states: int                     # x (n_states doubles)
+    substep_start: int              # xa: x at the start of the current substep
+    stage: int                      # xs: the RK4 stage state
+    derivatives: int                # K: k1..k4, 4 rows of n_states doubles
+    indicators: int                 # z (n_indicators doubles)
+    domains: int                    # zpos: z > 0 since the last event or input (n_indicators bytes)
+    enter_flag: int                 # CompletedIntegratorStep's enterEventMode (fmi2Boolean int / bool)
+    terminate_flag: int             # and its terminateSimulation
+
+
+#: where the compiled loop stops inside a Model Exchange step (numbered from 1 in this order in
+#: cosim/kernel/me_step.h): a bad status of GetEventIndicators after the inputs were set; a time
+#: event due; an indicator that changed domain in a substep; CompletedIntegratorStep asking for
+#: event mode or termination or returning a bad status; a bad status of an RK4 substep, of SetTime
+#: (no states) or of GetEventIndicators after a substep.
+NATIVE_STOPS = ("inputs", "time", "crossed", "completed", "rk4", "set_time", "indicators")
+
+
 class _NoInput:
     """fmpy's CVodeSolver re-applies inputs in its root function; ours are held constant."""
 
@@ -149,10 +192,12 @@ class _MeMixin:
         self.k1, self.k2, self.k3, self.k4 = self.K
         self._weights = np.zeros(4, np.float64)
         self._weights_dt = None
+        self._wcol = self._weights.reshape(4, 1)                 # (a view: broadcasts over the rows of K)
+        self._KW = np.zeros((4, max(1, nx)), np.float64)         # the weighted stage derivatives
         self.z, self.zpos, self.ztmp = arr(nz), np.zeros(max(1, nz), np.bool_), np.zeros(max(1, nz), np.bool_)
         if nx == 0:
             self.x, self.xa, self.xs, self.xhi = (a[:0] for a in (self.x, self.xa, self.xs, self.xhi))
-            self.K = self.K[:, :0]
+            self.K, self._KW = self.K[:, :0], self._KW[:, :0]
         if nz == 0:
             self.z, self.zpos, self.ztmp = self.z[:0], self.zpos[:0], self.ztmp[:0]
         ptr = lambda a: a.ctypes.data_as(POINTER(c_double))  # noqa: E731
@@ -257,28 +302,34 @@ class _MeMixin:
 
     # -- stepping -------------------------------------------------------------------------------
     def do_step(self, t: float, h: float) -> None:
-        t_end = t + h
         if self._dt is None:
             self._dt = h / DEFAULT_SUBSTEPS
+        self._event_loop(t + h, t, None)
+
+    def _event_loop(self, t_end: float, time: float, pending: tuple[float, str | None] | None) -> None:
+        """Integrate from ``time`` to t_end, handling events; ``pending``: an integration already done
+        (reached, event kind), from ``resume_step``."""
         eps = 1e-12 * max(1.0, abs(t_end))
-        time = t
         events_here = 0
         integrate = self._integrate_rk4 if self.solver == "rk4" else self._integrate_cvode
         while True:
-            te = self._next_event
-            if te <= time + eps:
-                # a time event now (also one at the end of the step: outputs are read after it)
-                events_here += 1
-                if events_here > MAX_EVENTS_PER_INSTANT:
-                    raise self.fail(f"component {self.name!r}: more than {MAX_EVENTS_PER_INSTANT} events at "
-                                    f"t={time:.6g} s (nextEventTime does not advance)")
-                self._status(self._set_time(self.instance, time), "SetTime")
-                self._handle_event(time, "time")
-                continue
-            if time >= t_end - eps:
-                break
-            target = te if te < t_end - eps else t_end
-            reached, kind = integrate(time, target)
+            if pending is None:
+                te = self._next_event
+                if te <= time + eps:
+                    # a time event now (also one at the end of the step: outputs are read after it)
+                    events_here += 1
+                    if events_here > MAX_EVENTS_PER_INSTANT:
+                        raise self.fail(f"component {self.name!r}: more than {MAX_EVENTS_PER_INSTANT} events at "
+                                        f"t={time:.6g} s (nextEventTime does not advance)")
+                    self._status(self._set_time(self.instance, time), "SetTime")
+                    self._handle_event(time, "time")
+                    continue
+                if time >= t_end - eps:
+                    break
+                target = te if te < t_end - eps else t_end
+                pending = integrate(time, target)
+            reached, kind = pending
+            pending = None
             if reached > time:
                 events_here = 0
             time = reached
@@ -297,7 +348,7 @@ class _MeMixin:
     def _rk4(self, ta: float, dt: float, x_in: np.ndarray, x_in_ptr, x_out: np.ndarray, x_out_ptr,
              finish: bool = True) -> None:
         """One classical RK4 step from (ta, x_in) to x_out; with ``finish`` the FMU is left at (ta + dt, x_out)."""
-        k1, k2, k3, k4 = self.k1, self.k2, self.k3, self.k4
+        k1, k2, k3 = self.k1, self.k2, self.k3
         p1, p2, p3, p4 = self._pk
         xs, pxs = self.xs, self._pxs
         half = 0.5 * dt
@@ -315,13 +366,22 @@ class _MeMixin:
         if dt != self._weights_dt:
             self._weights[:] = (dt / 6.0, dt / 3.0, dt / 3.0, dt / 6.0)
             self._weights_dt = dt
-        np.dot(self._weights, self.K, out=x_out)
+        # term by term, ((w1 k1 + w2 k2) + w3 k3) + w4 k4 + x_in: a BLAS dot product fuses multiply-adds in an
+        # order that depends on the machine, and the compiled loop (cosim/kernel/me_step.h) does exactly this
+        kw = self._KW
+        np.multiply(self.K, self._wcol, out=kw)
+        np.add(kw[0], kw[1], out=x_out)
+        x_out += kw[2]
+        x_out += kw[3]
         x_out += x_in
         if finish:
             inst = self.instance
             st |= self._set_time(inst, ta + dt) | self._set_x(inst, x_out_ptr, self.nx)
         if st > 1:
-            self._check(st, self._prefix + "GetDerivatives/SetContinuousStates", f" (t={ta:.6g} s)")
+            self._rk4_failed(st, ta)
+
+    def _rk4_failed(self, status: int, ta: float) -> None:
+        self._check(status, self._prefix + "GetDerivatives/SetContinuousStates", f" (t={ta:.6g} s)")
 
     def _crossed(self) -> bool:
         """Read the indicators at the FMU's current point: has any changed domain since zpos?"""
@@ -330,7 +390,10 @@ class _MeMixin:
         return bool(np.any(self.ztmp != self.zpos))
 
     def _completed_step(self, t: float) -> bool:
-        st = self._completed(self.instance, 1, *self._completed_refs)
+        return self._completed_result(self._completed(self.instance, 1, *self._completed_refs), t)
+
+    def _completed_result(self, st: int, t: float) -> bool:
+        """CompletedIntegratorStep returned ``st`` (flags in _enter_flag/_term_flag): True if it asks for event mode."""
         self._status(st, "CompletedIntegratorStep")
         if self._term_flag.value:
             raise self.fail(f"component {self.name!r} asked to terminate the simulation at t={t:.6g} s"
@@ -356,17 +419,21 @@ class _MeMixin:
                 self._status(self._set_time(self.instance, t1), "SetTime")
             self.n_substeps += 1
             if nz and self._crossed():
-                t_event = self._locate(t0, t1)
-                if self._needs_completed:
-                    self._completed_step(t_event)
-                return t_event, "state"
+                return self._state_event(t0, t1)
             if self._needs_completed and self._completed_step(t1):
                 return t1, "step"
         return tb, None
 
+    def _state_event(self, t0: float, t1: float) -> tuple[float, str]:
+        """An indicator changed domain within the substep [t0, t1] (states xa at t0, x at t1)."""
+        t_event = self._locate(t0, t1)
+        if self._needs_completed:
+            self._completed_step(t_event)
+        return t_event, "state"
+
     def _locate(self, t0: float, t1: float) -> float:
         """Bisect [t0, t1] (states xa at t0) to the first domain change; leave the FMU right of it."""
-        xa, pxa, xhi, pxhi, xs = self.xa, self._pxa, self.xhi, self._pxhi, self.x
+        xa, pxa, xhi, xs = self.xa, self._pxa, self.xhi, self.x
         xhi[:] = self.x
         lo, hi = t0, t1
         tol = max(1e-12, 4 * np.finfo(float).eps * abs(t1))
@@ -468,6 +535,61 @@ class _MeMixin:
         if self._needs_completed and self._completed_step(t_ret):
             return t_ret, "step"
         return t_ret, None
+
+    # -- the compiled loop (cosim/kernel) ---------------------------------------------------------
+    def native_stepping(self) -> None:
+        """Never stepped as co-simulation (even if the FMU also has it): see ``native_me``."""
+        return None
+
+    def native_me(self, step: float) -> NativeMe | None:
+        """C entry points and buffers for rk4 steps of ``step`` seconds in the compiled loop (None: CVODE)."""
+        if self.solver != "rk4" or self.instance is None:
+            return None
+        f = self._fn
+        io = (("fmi2SetReal", "fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean") if self.fmi_major == 2
+              else ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3GetInt32", "fmi3GetBoolean"))
+        addr = [ctypes.cast(f[n], c_void_p).value or 0 for n in io]
+        me = [ctypes.cast(fn, c_void_p).value or 0 for fn in
+              (self._set_time, self._set_x, self._get_dx, self._get_z, self._completed)]
+        return NativeMe(self.fmi_major, int(ctypes.cast(self.instance, c_void_p).value or 0), *addr, *me,
+                        n_states=self.nx, n_indicators=self.nz, needs_completed=self._needs_completed,
+                        substep=self._dt if self._dt is not None else step / DEFAULT_SUBSTEPS,
+                        states=self.x.ctypes.data, substep_start=self.xa.ctypes.data, stage=self.xs.ctypes.data,
+                        derivatives=self.K.ctypes.data, indicators=self.z.ctypes.data,
+                        domains=self.zpos.ctypes.data, enter_flag=ctypes.addressof(self._enter_flag),
+                        terminate_flag=ctypes.addressof(self._term_flag))
+
+    @property
+    def next_event_time(self) -> float:
+        """The FMU's next time event (inf: none), as of its last event iteration."""
+        return self._next_event
+
+    def resume_step(self, t: float, h: float, stop: str, status: int, time: float, t0: float, t1: float) -> None:
+        """Finish ``do_step(t, h)`` where the compiled loop stopped it (``stop``: one of NATIVE_STOPS).
+
+        The C loop ran this step on this adapter's buffers up to there: ``time`` is where its current
+        integration started, [t0, t1] the substep, ``status`` the FMI status it got. From here on it
+        is do_step's own code (a failure raises what the Python loop raises).
+        """
+        if self._dt is None:
+            self._dt = h / DEFAULT_SUBSTEPS
+        pending = None
+        if stop in ("inputs", "indicators"):
+            self._status(status, "GetEventIndicators")
+        elif stop == "rk4":
+            self._rk4_failed(status, t0)
+        elif stop == "set_time":
+            self._status(status, "SetTime")
+        elif stop == "crossed":
+            pending = self._state_event(t0, t1)
+        elif stop == "completed":
+            self._completed_result(status, t1)   # raises unless it asks for event mode
+            pending = (t1, "step")
+        elif stop != "time":
+            raise CosimError(f"component {self.name!r}: the compiled loop stopped for an unknown reason {stop!r}")
+        if pending is None and stop != "time":
+            raise CosimError(f"component {self.name!r}: status {status} at {stop!r} did not fail as it should")
+        self._event_loop(t + h, time, pending)
 
     # -- metadata -------------------------------------------------------------------------------
     def provenance(self) -> dict:

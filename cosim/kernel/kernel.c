@@ -1,5 +1,6 @@
 /* cosim stepping kernel: the master's fixed-step loop in C, for systems of FMI 2 / FMI 3
- * co-simulation FMUs exchanging real values. It executes cosim.plan.StepPlan exactly as
+ * co-simulation FMUs and Model Exchange FMUs under rk4 (me_step.h) exchanging real values (Model
+ * Exchange FMUs may also have integer and boolean outputs). It executes cosim.plan.StepPlan exactly as
  * cosim/master.py's Python loop does, in the same order and with the same floating-point
  * operations (compiled without FMA contraction), so results are bit-identical; Python keeps
  * everything else (initialization, observers, error messages) and calls this for chunks of steps.
@@ -9,11 +10,15 @@
  * component whether it means a terminate request), an FMI 3 terminateSimulation (FAIL_TERMINATE,
  * right after that component's doStep: Python completes the step), a non-finite output
  * (FAIL_NONFINITE) or an output outside its bounds (FAIL_BOUNDS); for the last two the step is
- * complete and its row recorded.
+ * complete and its row recorded. A Model Exchange component stops a chunk with FAIL_ME, right where
+ * it stopped (its KMe says where: an event or a status for Python to act on): Python resumes that
+ * component's step, finishes the step and calls this again for the next one.
  */
 #include <math.h>
 #include <stdbool.h>
 #include <stddef.h>
+
+#include "me_step.h"
 
 typedef int (*set_real2_t)(void *, const unsigned *, size_t, const double *);
 typedef int (*get_real2_t)(void *, const unsigned *, size_t, double *);
@@ -21,6 +26,9 @@ typedef int (*do_step2_t)(void *, double, double, int);
 typedef int (*set_real3_t)(void *, const unsigned *, size_t, const double *, size_t);
 typedef int (*get_real3_t)(void *, const unsigned *, size_t, double *, size_t);
 typedef int (*do_step3_t)(void *, double, double, bool, bool *, bool *, bool *, double *);
+typedef int (*get_int2_t)(void *, const unsigned *, size_t, int *);
+typedef int (*get_int3_t)(void *, const unsigned *, size_t, int *, size_t);
+typedef int (*get_bool3_t)(void *, const unsigned *, size_t, bool *, size_t);
 
 typedef struct {
     int fmi;                 /* 2 or 3 */
@@ -36,6 +44,12 @@ typedef struct {
     long n_out;
     const unsigned *out_vr;
     double *out_buf;         /* a view into the bus */
+    void *get_int, *get_bool;
+    long n_out_int, n_out_bool;
+    const unsigned *out_vr_int, *out_vr_bool;
+    int *out_buf_int, *out_buf_bool;   /* views into the integer and boolean buses */
+    bool *bool_tmp;          /* FMI 3: fmi3Boolean values before they go onto the (int) boolean bus */
+    KMe *me;                 /* Model Exchange (no do_step), else NULL */
 } KComp;
 
 typedef struct {
@@ -53,12 +67,15 @@ typedef struct {
     const long *rec_src;
     const double *rec_scale, *rec_offset;
     const int *rec_affine;   /* 0 copy, 1 x * scale + offset, 2 constant (offset) */
+    const int *rec_kind;     /* the bus a column is read from: 0 real, 1 integer, 2 boolean */
+    const int *bus_int, *bus_bool;
     long n_bounded;          /* outputs with a finite bound */
     const long *bound_idx;
     const double *bound_lo, *bound_hi;
 } KPlan;
 
-enum { OK = 0, FAIL_SET = 1, FAIL_STEP = 2, FAIL_GET = 3, FAIL_TERMINATE = 4, FAIL_NONFINITE = 5, FAIL_BOUNDS = 6 };
+enum { OK = 0, FAIL_SET = 1, FAIL_STEP = 2, FAIL_GET = 3, FAIL_TERMINATE = 4, FAIL_NONFINITE = 5, FAIL_BOUNDS = 6,
+       FAIL_ME = 7, FAIL_GET_INT = 8, FAIL_GET_BOOL = 9 };
 
 typedef struct {
     int what;       /* one of the FAIL_* codes, or OK */
@@ -95,6 +112,23 @@ static int get_outputs(const KComp *c) {
     return ((get_real3_t)c->get_real)(c->instance, c->out_vr, (size_t)c->n_out, c->out_buf, (size_t)c->n_out);
 }
 
+static int get_integers(const KComp *c) {
+    size_t n = (size_t)c->n_out_int;
+    if (c->fmi == 2) return ((get_int2_t)c->get_int)(c->instance, c->out_vr_int, n, c->out_buf_int);
+    return ((get_int3_t)c->get_int)(c->instance, c->out_vr_int, n, c->out_buf_int, n);
+}
+
+static int get_booleans(const KComp *c) {
+    size_t n = (size_t)c->n_out_bool, j;
+    int status;
+    if (c->fmi == 2) return ((get_int2_t)c->get_bool)(c->instance, c->out_vr_bool, n, c->out_buf_bool);
+    status = ((get_bool3_t)c->get_bool)(c->instance, c->out_vr_bool, n, c->bool_tmp, n);
+    if (status <= 1) {
+        for (j = 0; j < n; j++) c->out_buf_bool[j] = c->bool_tmp[j] ? 1 : 0;
+    }
+    return status;
+}
+
 static int step(const KComp *c, double t, double h, int *terminate) {
     *terminate = 0;
     if (c->fmi == 2) return ((do_step2_t)c->do_step)(c->instance, t, h, 1);
@@ -115,7 +149,8 @@ static void record(const KPlan *p, double *rows, long *filled, double time) {
         if (p->rec_affine[j] == 2) {          /* a constant column (undriven input, parameter) */
             row[j + 1] = p->rec_offset[j];
         } else {
-            double x = p->bus[p->rec_src[j]];
+            long i = p->rec_src[j];
+            double x = p->rec_kind[j] == 0 ? p->bus[i] : (double)(p->rec_kind[j] == 1 ? p->bus_int[i] : p->bus_bool[i]);
             row[j + 1] = p->rec_affine[j] ? x * p->rec_scale[j] + p->rec_offset[j] : x;
         }
     }
@@ -130,33 +165,51 @@ static int fail(KResult *res, int what, int comp, int status, long n) {
     return 1;
 }
 
+/* write_inputs of component i (CS: its real inputs; ME: also its event indicators' domains) */
+static int write_inputs(const KPlan *p, int i, long n, KResult *res) {
+    const KComp *c = &p->comps[i];
+    int status;
+    gather(c, p->bus);
+    status = set_inputs(c);
+    if (status > 1) return fail(res, FAIL_SET, i, status, n);
+    if (c->me && me_inputs_set(c->me, c->n_in)) return fail(res, FAIL_ME, i, c->me->status, n);
+    return 0;
+}
+
+/* do_step and read_outputs of component i from t */
+static int step_and_read(const KPlan *p, int i, double t, long n, KResult *res) {
+    const KComp *c = &p->comps[i];
+    int status, term;
+    if (c->me) {
+        if (me_step(c->me, t, (double)c->k * p->h)) return fail(res, FAIL_ME, i, c->me->status, n);
+    } else {
+        status = step(c, t, (double)c->k * p->h, &term);
+        if (status > 1) return fail(res, FAIL_STEP, i, status, n);
+        if (term) return fail(res, FAIL_TERMINATE, i, status, n);
+    }
+    status = get_outputs(c);
+    if (status > 1) return fail(res, FAIL_GET, i, status, n);
+    if (c->n_out_int && (status = get_integers(c)) > 1) return fail(res, FAIL_GET_INT, i, status, n);
+    if (c->n_out_bool && (status = get_booleans(c)) > 1) return fail(res, FAIL_GET_BOOL, i, status, n);
+    return 0;
+}
+
 /* One base step from t_n: 0, or 1 with res filled in. */
 static int one_step(const KPlan *p, long n, int multirate, KResult *res) {
     double t = p->t0 + (double)n * p->h;
     long i;
-    int status, term;
     for (i = 0; i < p->n_order; i++) {
-        const KComp *c = &p->comps[p->order[i]];
-        if (multirate && n % c->k) continue;
-        gather(c, p->bus);
-        status = set_inputs(c);
-        if (status > 1) return fail(res, FAIL_SET, p->order[i], status, n);
-        if (p->jacobi) continue;      /* Jacobi: every input from the bus at t_n first, then every step */
-        status = step(c, t, (double)c->k * p->h, &term);
-        if (status > 1) return fail(res, FAIL_STEP, p->order[i], status, n);
-        if (term) return fail(res, FAIL_TERMINATE, p->order[i], status, n);
-        status = get_outputs(c);
-        if (status > 1) return fail(res, FAIL_GET, p->order[i], status, n);
+        int c = p->order[i];
+        if (multirate && n % p->comps[c].k) continue;
+        if (write_inputs(p, c, n, res)) return 1;
+        /* Jacobi: every input from the bus at t_n first, then every step */
+        if (!p->jacobi && step_and_read(p, c, t, n, res)) return 1;
     }
     if (!p->jacobi) return 0;
     for (i = 0; i < p->n_order; i++) {
-        const KComp *c = &p->comps[p->order[i]];
-        if (multirate && n % c->k) continue;
-        status = step(c, t, (double)c->k * p->h, &term);
-        if (status > 1) return fail(res, FAIL_STEP, p->order[i], status, n);
-        if (term) return fail(res, FAIL_TERMINATE, p->order[i], status, n);
-        status = get_outputs(c);
-        if (status > 1) return fail(res, FAIL_GET, p->order[i], status, n);
+        int c = p->order[i];
+        if (multirate && n % p->comps[c].k) continue;
+        if (step_and_read(p, c, t, n, res)) return 1;
     }
     return 0;
 }
