@@ -96,7 +96,9 @@ def library():
     if _LIB is None:
         try:
             from ..native import compile_shared
-            path = compile_shared(SOURCE, "cosim_kernel", CFLAGS, subdir="kernel", include_dirs=[SOURCE.parent],
+            # COSIM_KERNEL_CFLAGS: extra flags, e.g. "-fsanitize=address" for the memory checks of the tests
+            flags = CFLAGS + os.environ.get("COSIM_KERNEL_CFLAGS", "").split()
+            path = compile_shared(SOURCE, "cosim_kernel", flags, subdir="kernel", include_dirs=[SOURCE.parent],
                                   extra_hash=b"".join(h.read_bytes() for h in HEADERS))
             lib = ctypes.CDLL(str(path))
         except (CosimError, OSError) as exc:
