@@ -2,7 +2,8 @@
 
 What a step does is data: :mod:`cosim.plan` builds one frozen ``StepPlan`` before time zero, and
 both stepping loops execute it, the Python loop here and the compiled loop in :mod:`cosim.kernel`
-(systems of in-process CS FMUs exchanging reals). Results, recording and progress go to observers
+(in-process CS FMUs and rk4 Model Exchange FMUs exchanging reals; a Model Exchange event hands its
+step back to the Python loop). Results, recording and progress go to observers
 (:mod:`cosim.observers`): the master knows nothing about files.
 
 When a value written by one component is seen by another

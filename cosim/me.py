@@ -153,6 +153,11 @@ class NativeMe:
 NATIVE_STOPS = ("inputs", "time", "crossed", "completed", "rk4", "set_time", "indicators")
 
 
+def _address(pointer: Any) -> int:
+    """A ctypes function or pointer as an integer address."""
+    return int(ctypes.cast(pointer, c_void_p).value or 0)
+
+
 class _NoInput:
     """fmpy's CVodeSolver re-applies inputs in its root function; ours are held constant."""
 
@@ -170,6 +175,9 @@ class _MeMixin:
 
     fmi_major: int
     _prefix: str
+    name: str
+    instance: Any
+    _fn: dict
 
     def _me_init(self, options: AdapterOptions) -> None:
         if options.solver not in SOLVERS:
@@ -548,16 +556,17 @@ class _MeMixin:
         f = self._fn
         io = (("fmi2SetReal", "fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean") if self.fmi_major == 2
               else ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3GetInt32", "fmi3GetBoolean"))
-        addr = [ctypes.cast(f[n], c_void_p).value or 0 for n in io]
-        me = [ctypes.cast(fn, c_void_p).value or 0 for fn in
-              (self._set_time, self._set_x, self._get_dx, self._get_z, self._completed)]
-        return NativeMe(self.fmi_major, int(ctypes.cast(self.instance, c_void_p).value or 0), *addr, *me,
-                        n_states=self.nx, n_indicators=self.nz, needs_completed=self._needs_completed,
-                        substep=self._dt if self._dt is not None else step / DEFAULT_SUBSTEPS,
-                        states=self.x.ctypes.data, substep_start=self.xa.ctypes.data, stage=self.xs.ctypes.data,
-                        derivatives=self.K.ctypes.data, indicators=self.z.ctypes.data,
-                        domains=self.zpos.ctypes.data, enter_flag=ctypes.addressof(self._enter_flag),
-                        terminate_flag=ctypes.addressof(self._term_flag))
+        set_real, get_real, get_integer, get_boolean = (_address(f[n]) for n in io)
+        return NativeMe(
+            fmi_major=self.fmi_major, instance=_address(self.instance), set_real=set_real, get_real=get_real,
+            get_integer=get_integer, get_boolean=get_boolean, set_time=_address(self._set_time),
+            set_states=_address(self._set_x), get_derivatives=_address(self._get_dx),
+            get_event_indicators=_address(self._get_z), completed_integrator_step=_address(self._completed),
+            n_states=self.nx, n_indicators=self.nz, needs_completed=self._needs_completed,
+            substep=self._dt if self._dt is not None else step / DEFAULT_SUBSTEPS,
+            states=self.x.ctypes.data, substep_start=self.xa.ctypes.data, stage=self.xs.ctypes.data,
+            derivatives=self.K.ctypes.data, indicators=self.z.ctypes.data, domains=self.zpos.ctypes.data,
+            enter_flag=ctypes.addressof(self._enter_flag), terminate_flag=ctypes.addressof(self._term_flag))
 
     @property
     def next_event_time(self) -> float:
