@@ -1,5 +1,8 @@
 """Model Exchange FMUs (FMI 2.0 and 3.0) integrated by the master: accuracy, events, options.
 
+The accuracy and event tests run under both stepping loops (the ``loop`` fixture): rk4 components
+step in the compiled loop unless COSIM_KERNEL=0 (tests/test_me_kernel.py: byte-identical results).
+
 FMUs: me_ball.c compiled here as FMI 2.0 and FMI 3.0 ME (bouncing ball with a state event, a
 first-order lag, a ramp started by a time event, optional step events), and a damped oscillator
 exported by CasADi's DaeBuilder as FMI 3.0 ME (a third-party exporter).
@@ -10,6 +13,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
+import os
 import shutil
 import subprocess
 import sys
@@ -67,7 +71,16 @@ fmu = "{fmu.name}"
 def run_cli(path: Path, out: str = "out") -> pd.DataFrame:
     proc = cosim_cli("run", path.name, "--out", out, "--quiet", cwd=path.parent)
     assert proc.returncode == 0, proc.stderr
+    meta = json.loads((path.parent / out / "result.json").read_text())
+    assert meta["stepping"] == expected_loop(meta), meta["stepping"]
     return pd.read_csv(path.parent / out / "result.csv")
+
+
+def expected_loop(meta: dict) -> str:
+    """rk4 components step in the compiled loop unless COSIM_KERNEL=0 (the ``loop`` fixture) says otherwise."""
+    python = os.environ.get("COSIM_KERNEL") == "0" or any(
+        c.get("solver") == "cvode" or c.get("isolated") for c in meta["components"].values())
+    return "python" if python else "compiled"
 
 
 def ball_height(t: np.ndarray) -> np.ndarray:
@@ -97,7 +110,7 @@ def impact_times(n: int) -> list[float]:
 # ---- accuracy ----------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("version", [2, 3])
-def test_rk4_error_falls_with_fourth_power_of_substep(tmp_path, me_fmus, version):
+def test_rk4_error_falls_with_fourth_power_of_substep(tmp_path, me_fmus, version, loop):
     """x' = (u - x)/tau, u = 1: x = 1 - exp(-t/tau); no events (g = 0, switch after the stop)."""
     errors = []
     for i, dt in enumerate((0.02, 0.01, 0.005)):
@@ -113,7 +126,7 @@ def test_rk4_error_falls_with_fourth_power_of_substep(tmp_path, me_fmus, version
 
 
 @pytest.mark.skipif(not importlib.util.find_spec("casadi"), reason="casadi not installed")
-def test_casadi_fmi3_me_oscillator_with_rk4_and_cvode(tmp_path, me_fmus):
+def test_casadi_fmi3_me_oscillator_with_rk4_and_cvode(tmp_path, me_fmus, loop):
     """x'' = -k x - c x' + u (k = 4, c = 0.2, u = 1) from x = 1: the analytic damped response."""
     w = math.sqrt(4.0 - 0.01)
     inputs = '[[inputs]]\nconstant = 1.0\nto = "m.u"'
@@ -136,7 +149,7 @@ def test_casadi_fmi3_me_oscillator_with_rk4_and_cvode(tmp_path, me_fmus):
 
 
 @pytest.mark.parametrize("solver", ["rk4", "cvode"])
-def test_pythonfmu3_me_lag(tmp_path, me_fmus, solver):
+def test_pythonfmu3_me_lag(tmp_path, me_fmus, solver, loop):
     """A Model Exchange FMU written in Python (pythonfmu3, FMI 3.0): x' = (u - x)/tau, u = 1."""
     df = run_cli(system(tmp_path, me_fmus["pythonfmu3"], stop=1.0, extra=f'solver = "{solver}"',
                         inputs='[[inputs]]\nconstant = 1.0\nto = "m.u"'))
@@ -148,7 +161,7 @@ def test_pythonfmu3_me_lag(tmp_path, me_fmus, solver):
 # ---- events ------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("version,solver", [(2, "rk4"), (3, "rk4"), (2, "cvode"), (3, "cvode")])
-def test_bouncing_ball_state_events_are_located(tmp_path, me_fmus, version, solver):
+def test_bouncing_ball_state_events_are_located(tmp_path, me_fmus, version, solver, loop):
     df = run_cli(system(tmp_path, me_fmus[f"ball{version}"], extra=f'solver = "{solver}"'))
     t = df["time"].to_numpy()
     tol = 1e-9 if solver == "rk4" else 1e-4   # RK4 is exact for the parabola: only the bisection tolerance
@@ -164,7 +177,7 @@ def test_bouncing_ball_state_events_are_located(tmp_path, me_fmus, version, solv
 
 
 @pytest.mark.parametrize("version,solver", [(2, "rk4"), (3, "cvode")])
-def test_time_event_is_hit_exactly(tmp_path, me_fmus, version, solver):
+def test_time_event_is_hit_exactly(tmp_path, me_fmus, version, solver, loop):
     df = run_cli(system(tmp_path, me_fmus[f"ball{version}"], extra=f'solver = "{solver}"', parameters="g = 0.0"))
     t = df["time"].to_numpy()
     assert set(df["m.t_event"].iloc[35:]) == {T_SWITCH}     # the event ran at t_switch, not at a grid point
@@ -174,10 +187,12 @@ def test_time_event_is_hit_exactly(tmp_path, me_fmus, version, solver):
     assert np.max(np.abs(df["m.ramp"] - np.maximum(0.0, t - T_SWITCH))) < tol
 
 
-def test_step_events_from_completed_integrator_step(tmp_path, me_fmus):
+def test_step_events_from_completed_integrator_step(tmp_path, me_fmus, loop):
     path = system(tmp_path, me_fmus["ball2"], stop=1.0, step=0.01,
                   parameters="g = 0.0, t_switch = 100.0, step_every = 3")
-    df = cosim.run(path, out=tmp_path / "o").df
+    result = cosim.run(path, out=tmp_path / "o")
+    assert result.meta["stepping"] == loop
+    df = result.df
     # 100 steps of 10 RK4 substeps, event mode after every third completed step
     assert df["m.step_events"].iloc[-1] == 1000 // 3
 
