@@ -97,35 +97,49 @@ def bump(tmp: Path, stop: float, repeat: int) -> None:
     cases = {"our CS plant (C, own RK4), compiled loop": (ours, "compiled"),
              "CasADi ME plant, compiled loop": (casadi, "compiled"),
              "CasADi ME plant, Python loop": (casadi, "python")}
+    n_steps = int(round(stop / H))
+    floor_cmd = plain_c(tmp, tmp / "CabPlantCasadi.fmu", n_steps)
     walls: dict[str, list[float]] = {k: [] for k in cases}
     steps: dict[str, list[float]] = {k: [] for k in cases}
+    c_loop = []
     for r in range(repeat):
         for name, (system, loop) in cases.items():
             walls[name].append(run_timed(system, loop, tmp / f"bump{r}", stop_time=stop)[0])
             floor = cosim.System(system.spec.with_outputs(variables=["plant.stroke_fl"], interval=stop))
             steps[name].append(run_timed(floor, loop, tmp / f"floor{r}", stop_time=stop)[1])
+        c_loop.append(plain_c_seconds(floor_cmd) * n_steps)
     ref_wall, ref_step = min(walls[next(iter(cases))]), min(steps[next(iter(cases))])
     print(f"(a) bump 20 km/h, {stop:g} s at 1 ms with our controller, best of {repeat}: run() recording the "
           "scenario's columns to CSV; stepping alone (one column, one row)")
-    print(f"{'plant, stepping loop':44} {'run() s':>8} {'vs ours':>8} {'stepping s':>11} {'vs ours':>8}")
+    print(f"{'plant, stepping loop':52} {'run() s':>8} {'vs ours':>8} {'stepping s':>11} {'vs ours':>8}")
     for name in cases:
         wall, step = min(walls[name]), min(steps[name])
-        print(f"{name:44} {wall:8.2f} {wall / ref_wall:8.2f} {step:11.3f} {step / ref_step:8.2f}")
+        print(f"{name:52} {wall:8.2f} {wall / ref_wall:8.2f} {step:11.3f} {step / ref_step:8.2f}")
+    print(f"{'CasADi FMU alone: plain C RK4 loop (no controller)':52} {'':8} {'':8} {min(c_loop):11.3f} "
+          f"{min(c_loop) / ref_step:8.2f}")
 
 
 # ---- (b) 20 states, 10 substeps: compiled loop vs a plain C RK4 loop ---------------------------------
 
 def plain_c(tmp: Path, fmu: Path, steps: int) -> list[str]:
-    """The command that runs benchmarks/me_rk4_loop.c on the chain's binary (compiled here)."""
-    exe = tmp / "me_rk4_loop"
-    subprocess.run([compiler(), "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", f"-I{fmi_header_dir()}",
-                    "-o", str(exe), str(DRIVER), "-ldl", "-lm"], check=True)
-    with zipfile.ZipFile(fmu) as z:
-        z.extractall(tmp / "chain")
+    """The command that runs benchmarks/me_rk4_loop.c (compiled here) on the FMU's binary."""
     from fmpy import read_model_description
+    exe = tmp / "me_rk4_loop"
+    if not exe.exists():
+        subprocess.run([compiler(), "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", f"-I{fmi_header_dir()}",
+                        "-o", str(exe), str(DRIVER), "-ldl", "-lm"], check=True)
     md = read_model_description(str(fmu))
-    so = tmp / "chain" / "binaries" / platform_dir(2) / "me_chain.so"
-    return [str(exe), str(so), md.guid, str(md.numberOfContinuousStates), str(steps), str(H), str(SUBSTEPS), "1"]
+    major = int(md.fmiVersion[0])
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(tmp / fmu.stem)
+    so = tmp / fmu.stem / "binaries" / platform_dir(major) / f"{md.modelExchange.modelIdentifier}.so"
+    return [str(exe), str(major), str(so), md.guid, str(md.numberOfContinuousStates), str(steps), str(H),
+            str(SUBSTEPS), "1"]
+
+
+def plain_c_seconds(cmd: list[str]) -> float:
+    """Seconds per communication step of one run of the plain C loop."""
+    return float(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.split()[0]) * 1e-6
 
 
 def chain_system(tmp: Path, fmu: Path, steps: int) -> cosim.System:
@@ -152,8 +166,7 @@ def criterion(tmp: Path, steps: int, repeat: int) -> None:
     compiled_sys, python_sys = chain_system(tmp, fmu, steps), chain_system(tmp, fmu, max(100, steps // 20))
     c_loop, compiled, python = [], [], []
     for r in range(repeat):
-        out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.split()
-        c_loop.append(float(out[0]) * 1e-6)
+        c_loop.append(plain_c_seconds(cmd))
         compiled.append(run_timed(compiled_sys, "compiled", tmp / f"c{r}")[1] / steps)
         if r < 2:
             python.append(run_timed(python_sys, "python", tmp / f"p{r}")[1] / max(100, steps // 20))
