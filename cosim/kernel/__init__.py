@@ -133,8 +133,8 @@ def eligible(plan, components: Mapping) -> bool:
         native = native_of(plan, cp, components[cp.name])
         if native is None or set(cp.inputs) - {"real"}:
             return False
-        if any(cp.outputs[k] for k in ("int", "bool")) and not hasattr(native, "get_integer"):
-            return False   # integer/boolean outputs: the Model Exchange description has their getters
+        if any(cp.outputs[k] for k in ("int", "bool")) and not isinstance(native, NativeMe):
+            return False   # integer/boolean outputs: only the Model Exchange description has their getters
     return all(r.source == "once" or r.source == "bus" for r in plan.record)
 
 
