@@ -35,11 +35,13 @@ HAS_CASADI = importlib.util.find_spec("casadi") is not None
 def _module(name: str, path: Path):
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault(name, module)   # (dataclasses look their module up there)
     spec.loader.exec_module(module)
     return module
 
 
 me_build = _module("me_build", HERE / "fmus" / "me_build.py")
+c_fmu = _module("c_fmu", HERE / "fmus" / "c_fmu.py")
 
 
 @pytest.fixture(scope="module")
@@ -49,6 +51,7 @@ def fmus(tmp_path_factory) -> dict[str, Path]:
     for v in (2, 3):
         out[f"chain{v}"] = dest / f"me_chain{v}.fmu"
         shutil.copyfile(ensure_fmu(CHAIN, f"{v}.0"), out[f"chain{v}"])
+        out[f"stiff{v}"] = c_fmu.build_stiff(dest, v)   # its own FMI glue (tests/fmus/me_stiff.c)
     return out
 
 
@@ -136,11 +139,10 @@ def test_chain_terminate_request_at_a_time_event(fmus, monkeypatch, tmp_path):
     path = write_system(tmp_path, fmus["chain3"], parameters="t_stop = 0.4567")
     out = run_both(path, monkeypatch, tmp_path)
     assert_identical(out, tmp_path)
-    (result, error, _) = out["compiled"]
-    if error is not None:   # the Python adapter reports a terminate request inside a step as an error
-        assert "asked to terminate" in str(error) and "t=0.4567" in str(error)
-    else:
-        assert result.meta["terminated"]["time"] == pytest.approx(0.457)
+    result, error, csv = out["compiled"]
+    assert error is None and result.complete, error
+    assert result.meta["terminated"]["component"] == "m" and result.meta["terminated"]["time"] == 0.4567
+    assert csv.splitlines()[-1].split(b",")[0] == b"0.457"   # the step of the request is completed
 
 
 # ---- failures --------------------------------------------------------------------------------------
@@ -152,7 +154,26 @@ def test_stiff_chain_diverges_with_the_same_error(fmus, monkeypatch, tmp_path, v
                    tmp_path)
     assert_identical(out, tmp_path)
     error = out["compiled"][1]
-    assert error is not None and re.search(r"m\.x\d+ became (nan|inf|-inf)", str(error)), error
+    assert error is not None and re.search(r"continuous state '[xv]\d+' (reached \S+ \(it diverges\)|became)",
+                                           str(error)), error
+    assert "set a smaller components.m.solver_step" in str(error)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_hand_written_stiff_fmu_diverges_or_terminates_the_same(fmus, monkeypatch, tmp_path, version):
+    """tests/fmus/me_stiff.c (x' = -1e4 (x - u)): diverges at the default substep; with a small substep
+    it runs until its time event t_stop asks to end the run."""
+    tail = '[[inputs]]\nconstant = 0.5\nto = "m.u"\n'
+    out = run_both(write_system(tmp_path, fmus[f"stiff{version}"], step=0.01, tail=tail, name="a.toml"),
+                   monkeypatch, tmp_path / "a")
+    assert_identical(out, tmp_path / "a")
+    assert "continuous state 'x' reached" in str(out["compiled"][1])
+    out = run_both(write_system(tmp_path, fmus[f"stiff{version}"], step=0.01, tail=tail, extra="solver_step = 1e-5",
+                                parameters="t_stop = 0.305", name="b.toml"), monkeypatch, tmp_path / "b")
+    assert_identical(out, tmp_path / "b")
+    result = out["compiled"][0]
+    assert result.meta["terminated"]["time"] == 0.305 and result.df.index[-1] == pytest.approx(0.31)
+    assert result.df["m.x"].iloc[-1] == pytest.approx(0.5 + 0.5 * np.exp(-1e4 * 0.305), abs=1e-12)
 
 
 def test_an_input_the_fmu_refuses_gives_the_same_error(fmus, monkeypatch, tmp_path):
@@ -209,12 +230,8 @@ to = "p.u"
     out = run_both(path, monkeypatch, tmp_path)
     assert_identical(out, tmp_path)
     result, error, csv = out["compiled"]
-    last_time = csv.splitlines()[-1].split(b",")[0]
-    if error is not None:   # an FMI 2 Discard the adapter does not (yet) read as a terminate request
-        assert "terminate_at reached" in str(error) and error.step == 300 and last_time == b"0.299"
-    else:
-        assert result.meta["terminated"]["component"] == "p" and last_time == b"0.3"
-        assert result.df["m.ticks"].iloc[-1] == 3
+    assert error is None and result.meta["terminated"]["component"] == "p", error
+    assert csv.splitlines()[-1].split(b",")[0] == b"0.3" and result.df["m.ticks"].iloc[-1] == 3
 
 
 @pytest.fixture(scope="module")
@@ -333,6 +350,6 @@ def test_compiled_model_exchange_under_address_sanitizer(fmus, probe_fmus, tmp_p
                           env=env, timeout=600)
     assert proc.returncode == 0 and "AddressSanitizer" not in proc.stderr, proc.stderr[-4000:]
     lines = proc.stdout.splitlines()
-    assert lines[0].endswith("compiled") and lines[1].endswith("compiled") and "became" in lines[2], proc.stdout
+    assert lines[0].endswith("compiled") and lines[1].endswith("compiled") and "diverges" in lines[2], proc.stdout
     built = list((tmp_path / "cache" / "kernel").rglob("*.so"))   # the instrumented kernel was built and used
     assert len(built) == 1 and b"__asan_report_store8" in built[0].read_bytes()

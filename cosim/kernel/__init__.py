@@ -52,9 +52,9 @@ class KMe(Structure):
     _fields_ = [("fmi", c_int), ("instance", c_void_p),
                 ("set_time", c_void_p), ("set_x", c_void_p), ("get_dx", c_void_p), ("get_z", c_void_p),
                 ("completed", c_void_p), ("nx", c_long), ("nz", c_long), ("needs_completed", c_int),
-                ("dt", c_double), ("x", c_void_p), ("xa", c_void_p), ("xs", c_void_p), ("k", c_void_p),
+                ("dt", c_double), ("diverged", c_double), ("x", c_void_p), ("xa", c_void_p), ("xs", c_void_p), ("k", c_void_p),
                 ("z", c_void_p), ("zpos", c_void_p), ("enter_flag", c_void_p), ("term_flag", c_void_p),
-                ("next_event", c_double), ("substeps", c_long), ("reason", c_int), ("status", c_int),
+                ("next_event", c_double), ("substeps", c_long), ("reason", c_int), ("status", c_int * 3),
                 ("time", c_double), ("t0", c_double), ("t1", c_double)]
 
 
@@ -204,7 +204,8 @@ class KernelLoop:
         me = KMe(fmi=native.fmi_major, instance=native.instance, set_time=native.set_time, set_x=native.set_states,
                  get_dx=native.get_derivatives, get_z=native.get_event_indicators,
                  completed=native.completed_integrator_step, nx=native.n_states, nz=native.n_indicators,
-                 needs_completed=int(native.needs_completed), dt=native.substep, x=native.states,
+                 needs_completed=int(native.needs_completed), dt=native.substep, diverged=native.diverged,
+                 x=native.states,
                  xa=native.substep_start, xs=native.stage, k=native.derivatives, z=native.indicators,
                  zpos=native.domains, enter_flag=native.enter_flag, term_flag=native.terminate_flag)
         kc.me = ctypes.pointer(me)
@@ -287,8 +288,8 @@ class KernelLoop:
         comp = self.components[res.comp]
         stop = NATIVE_STOPS[me.reason - 1]
         self.python_times(res.step, res.comp, "write" if stop == "inputs" else "step")
-        comp.resume_step(plan.time(res.step), plan.components[res.comp].step_multiple * plan.step, stop, me.status,
-                         me.time, me.t0, me.t1)
+        comp.resume_step(plan.time(res.step), plan.components[res.comp].step_multiple * plan.step, stop,
+                         tuple(me.status), me.time, me.t0, me.t1)
 
     def raise_failure(self, res: KResult) -> None:
         """Have the failing component raise what the status of its FMI call means (as in the Python loop).
@@ -303,10 +304,12 @@ class KernelLoop:
         h = cp.step_multiple * plan.step
         self.python_times(res.step, res.comp, {FAIL_SET: "write", FAIL_STEP: "step"}.get(res.what, "read"))
         fmi = self.comps[res.comp].fmi
-        detail = {FAIL_SET: " (" + ", ".join(v.name for v in cp.inputs["real"].variables) + ")"
-                  if "real" in cp.inputs else "",
-                  FAIL_STEP: f"(t={t:.6g}, h={h:.6g})"}.get(res.what, "")
+        names = {FAIL_SET: cp.inputs["real"].variables if "real" in cp.inputs else (), FAIL_GET: cp.outputs["real"],
+                 FAIL_GET_INT: cp.outputs["int"], FAIL_GET_BOOL: cp.outputs["bool"]}.get(res.what, ())
+        detail = f"(t={t:.6g}, h={h:.6g})" if res.what == FAIL_STEP else \
+            f" ({', '.join(v.name for v in names)})" if names else ""
         if res.what in FUNCTIONS:
-            comp.raise_status(res.status, FUNCTIONS[res.what][fmi], detail)
+            comp.raise_status(res.status, FUNCTIONS[res.what][fmi], detail,
+                              step=(t, h) if res.what == FAIL_STEP else None)
         raise comp.fail(f"component {comp.name!r}: the compiled stepping loop failed (code {res.what}, "
                         f"status {res.status})")

@@ -172,7 +172,7 @@ static int write_inputs(const KPlan *p, int i, long n, KResult *res) {
     gather(c, p->bus);
     status = set_inputs(c);
     if (status > 1) return fail(res, FAIL_SET, i, status, n);
-    if (c->me && me_inputs_set(c->me, c->n_in)) return fail(res, FAIL_ME, i, c->me->status, n);
+    if (c->me && me_inputs_set(c->me, c->n_in)) return fail(res, FAIL_ME, i, c->me->status[0], n);
     return 0;
 }
 
@@ -181,7 +181,7 @@ static int step_and_read(const KPlan *p, int i, double t, long n, KResult *res) 
     const KComp *c = &p->comps[i];
     int status, term;
     if (c->me) {
-        if (me_step(c->me, t, (double)c->k * p->h)) return fail(res, FAIL_ME, i, c->me->status, n);
+        if (me_step(c->me, t, (double)c->k * p->h)) return fail(res, FAIL_ME, i, c->me->status[0], n);
     } else {
         status = step(c, t, (double)c->k * p->h, &term);
         if (status > 1) return fail(res, FAIL_STEP, i, status, n);
