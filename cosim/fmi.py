@@ -163,6 +163,7 @@ def _fmi3_prototypes() -> dict[str, tuple]:
         "fmi3SerializeFMUState": (_S, (_P, c_void_p, POINTER(c_uint8), c_size_t)),
         "fmi3DeserializeFMUState": (_S, (_P, POINTER(c_uint8), c_size_t, POINTER(c_void_p))),
         "fmi3GetNumberOfContinuousStates": (_S, (_P, POINTER(c_size_t))),
+        "fmi3GetDirectionalDerivative": (_S, (_P, _VR3, c_size_t, _VR3, c_size_t, _REAL_P, c_size_t, _REAL_P, c_size_t)),
         "fmi3GetNumberOfEventIndicators": (_S, (_P, POINTER(c_size_t))),
         # model exchange
         "fmi3UpdateDiscreteStates": (_S, (_P, *[POINTER(b)] * 5, _REAL_P)),
