@@ -117,6 +117,10 @@ class Component(ABC):
         """C entry points for the compiled stepping loop, or None if this component cannot use it."""
         return None
 
+    def native_me(self, step: float):
+        """Model Exchange: C entry points and buffers for the compiled loop (cosim.me.NativeMe), or None."""
+        return None
+
     def raise_status(self, status: int, function: str, detail: str = "", *,
                      step: tuple[float, float] | None = None) -> None:
         """Act on the status ``function`` returned: nothing for OK, a log line for Warning, else raise.
