@@ -33,6 +33,8 @@ ctypes functions on buffers allocated once, as the co-simulation adapters do.
 
 from __future__ import annotations
 
+import ctypes
+import logging
 import math
 from ctypes import POINTER, byref, c_bool, c_double, c_int, c_size_t, c_void_p
 from dataclasses import dataclass
@@ -40,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from . import fmi
 from .components import DISCRETE_KINDS, FmuComponent, fmu_component
 from .errors import CosimError, TerminationRequested
 from .fmi import WARNING, Fmi2EventInfo
@@ -107,6 +110,51 @@ def fmu_adapter(name: str, info: FmuInfo, options: AdapterOptions | None = None)
     if chosen_interface(info, options.interface) == "cs":
         return fmu_component(name, info, logging_on=options.logging)
     return ModelExchangeComponent(name, info, options)
+
+
+@dataclass(frozen=True)
+class NativeMe:
+    """What the compiled loop needs to run a Model Exchange adapter's rk4 steps in C (``native_me``).
+
+    Function addresses, sizes, the substep, and the addresses of the adapter's own buffers: the C loop
+    (cosim/kernel/me_step.h, the same operations as ``do_step``) integrates in them, so wherever it
+    stops (an event, a status to act on: NATIVE_STOPS) Python's ``resume_step`` goes on from there.
+    """
+
+    fmi_major: int
+    instance: int
+    set_real: int                   # fmi2SetReal / fmi3SetFloat64 (inputs)
+    get_real: int                   # fmi2GetReal / fmi3GetFloat64 (outputs)
+    get_integer: int                # fmi2GetInteger / fmi3GetInt32
+    get_boolean: int                # fmi2GetBoolean / fmi3GetBoolean
+    set_time: int
+    set_states: int                 # SetContinuousStates
+    get_derivatives: int            # fmi2GetDerivatives / fmi3GetContinuousStateDerivatives
+    get_event_indicators: int
+    completed_integrator_step: int
+    n_states: int
+    n_indicators: int
+    needs_completed: bool           # call CompletedIntegratorStep after every substep
+    substep: float                  # [s]
+    diverged: float                 # a state of this magnitude (or NaN) has diverged (DIVERGED)
+    states: int                     # x (n_states doubles)
+    substep_start: int              # xa: x at the start of the current substep
+    stage: int                      # xs: the RK4 stage state
+    derivatives: int                # K: k1..k4, 4 rows of n_states doubles
+    indicators: int                 # z (n_indicators doubles)
+    domains: int                    # zpos: z > 0 since the last event or input (n_indicators bytes)
+    enter_flag: int                 # CompletedIntegratorStep's enterEventMode (fmi2Boolean int / bool)
+    terminate_flag: int             # and its terminateSimulation
+
+
+#: where the compiled loop stops inside a Model Exchange step (numbered from 1 in this order in
+#: cosim/kernel/me_step.h): a bad status of GetEventIndicators after the inputs were set; a time
+#: event due; an indicator that changed domain in a substep; CompletedIntegratorStep asking for
+#: event mode or termination or returning a bad status; a bad status in an RK4 stage's derivative
+#: evaluation, in putting the FMU at a substep's end, of SetTime (no states) or of GetEventIndicators
+#: after a substep; a diverged state.
+NATIVE_STOPS = ("inputs", "time", "crossed", "completed", "derivatives", "put", "set_time", "indicators",
+                "diverged")
 
 
 class _NoInput:
@@ -195,10 +243,12 @@ class ModelExchangeComponent(FmuComponent):
         self.k1, self.k2, self.k3, self.k4 = self.K
         self._weights = np.zeros(4, np.float64)
         self._weights_dt: float | None = None
+        self._wcol = self._weights.reshape(4, 1)                 # (a view: broadcasts over the rows of K)
+        self._KW = np.zeros((4, max(1, nx)), np.float64)         # the weighted stage derivatives
         self.z, self.zpos, self.ztmp = arr(nz), np.zeros(max(1, nz), np.bool_), np.zeros(max(1, nz), np.bool_)
         if nx == 0:
             self.x, self.xa, self.xs, self.xhi = (a[:0] for a in (self.x, self.xa, self.xs, self.xhi))
-            self.K = self.K[:, :0]
+            self.K, self._KW = self.K[:, :0], self._KW[:, :0]
         if nz == 0:
             self.z, self.zpos, self.ztmp = self.z[:0], self.zpos[:0], self.ztmp[:0]
         ptr = lambda a: a.ctypes.data_as(POINTER(c_double))  # noqa: E731
@@ -332,24 +382,30 @@ class ModelExchangeComponent(FmuComponent):
             self._advance(t, t + h)
         self.sim_time = t + h
 
-    def _advance(self, t: float, t_end: float) -> None:
-        """Integrate from t to t_end, handling every time, state and step event on the way."""
+    def _advance(self, t: float, t_end: float, pending: tuple[float, str | None] | None = None) -> None:
+        """Integrate from t to t_end, handling every time, state and step event on the way.
+
+        ``pending``: an integration from t already done, (reached, event kind) (``resume_step``).
+        """
         eps = 1e-12 * max(1.0, abs(t_end))
         time = t
         events_here = 0
         integrate = self._integrate_rk4 if self.solver == "rk4" else self._integrate_cvode
         while True:
-            te = self._next_event
-            if te <= time + eps:
-                # a time event now (also one at the end of the step: outputs are read after it)
-                events_here = self._count_event(events_here, time, "time")
-                self._status(self._set_time(self.instance, time), "SetTime")
-                self._handle_event(time, "time")
-                continue
-            if time >= t_end - eps:
-                break
-            target = te if te < t_end - eps else t_end
-            reached, kind = integrate(time, target)
+            if pending is None:
+                te = self._next_event
+                if te <= time + eps:
+                    # a time event now (also one at the end of the step: outputs are read after it)
+                    events_here = self._count_event(events_here, time, "time")
+                    self._status(self._set_time(self.instance, time), "SetTime")
+                    self._handle_event(time, "time")
+                    continue
+                if time >= t_end - eps:
+                    break
+                target = te if te < t_end - eps else t_end
+                pending = integrate(time, target)
+            reached, kind = pending
+            pending = None
             if reached > time:
                 events_here = 0
             time = reached
@@ -370,10 +426,13 @@ class ModelExchangeComponent(FmuComponent):
         s2 = self._set_x(inst, x_ptr, self.nx)
         s3 = self._get_dx(inst, k_ptr, self.nx)
         if s1 or s2 or s3:   # each on its own: statuses are never combined with |
-            detail = f" (t={t:.6g} s)"
-            for status, fn in ((s1, "SetTime"), (s2, "SetContinuousStates"),
-                               (s3, "GetDerivatives" if self.fmi_major == 2 else "GetContinuousStateDerivatives")):
-                self._status(status, fn, detail)
+            self._derivative_statuses(t, s1, s2, s3)
+
+    def _derivative_statuses(self, t: float, s1: int, s2: int, s3: int) -> None:
+        detail = f" (t={t:.6g} s)"
+        for status, fn in ((s1, "SetTime"), (s2, "SetContinuousStates"),
+                           (s3, "GetDerivatives" if self.fmi_major == 2 else "GetContinuousStateDerivatives")):
+            self._status(status, fn, detail)
 
     def _put(self, t: float, x_ptr) -> None:
         """Leave the FMU at (t, x)."""
@@ -381,8 +440,11 @@ class ModelExchangeComponent(FmuComponent):
         s1 = self._set_time(inst, t)
         s2 = self._set_x(inst, x_ptr, self.nx) if self.nx else 0
         if s1 or s2:
-            self._status(s1, "SetTime", f" (t={t:.6g} s)")
-            self._status(s2, "SetContinuousStates", f" (t={t:.6g} s)")
+            self._put_statuses(t, s1, s2)
+
+    def _put_statuses(self, t: float, s1: int, s2: int) -> None:
+        self._status(s1, "SetTime", f" (t={t:.6g} s)")
+        self._status(s2, "SetContinuousStates", f" (t={t:.6g} s)")
 
     def _rk4(self, ta: float, dt: float, x_in: np.ndarray, x_in_ptr, x_out: np.ndarray, x_out_ptr,
              finish: bool = True) -> None:
@@ -405,7 +467,13 @@ class ModelExchangeComponent(FmuComponent):
         if dt != self._weights_dt:
             self._weights[:] = (dt / 6.0, dt / 3.0, dt / 3.0, dt / 6.0)
             self._weights_dt = dt
-        np.dot(self._weights, self.K, out=x_out)
+        # term by term, ((w1 k1 + w2 k2) + w3 k3) + w4 k4 + x_in: a BLAS dot product fuses multiply-adds in an
+        # order that depends on the machine, and the compiled loop (cosim/kernel/me_step.h) does exactly this
+        kw = self._KW
+        np.multiply(self.K, self._wcol, out=kw)
+        np.add(kw[0], kw[1], out=x_out)
+        x_out += kw[2]
+        x_out += kw[3]
         x_out += x_in
         if finish:
             self._put(ta + dt, x_out_ptr)
@@ -417,7 +485,10 @@ class ModelExchangeComponent(FmuComponent):
         return bool(np.any(self.ztmp != self.zpos))
 
     def _completed_step(self, t: float) -> bool:
-        st = self._completed(self.instance, 1, *self._completed_refs)
+        return self._completed_result(self._completed(self.instance, 1, *self._completed_refs), t)
+
+    def _completed_result(self, st: int, t: float) -> bool:
+        """CompletedIntegratorStep returned ``st`` (flags in _enter_flag/_term_flag): True if it asks for event mode."""
         self._status(st, "CompletedIntegratorStep")
         if self._term_flag.value:
             raise self._terminate_request(t)
@@ -442,16 +513,20 @@ class ModelExchangeComponent(FmuComponent):
                 self._status(self._set_time(self.instance, t1), "SetTime")
             self.n_substeps += 1
             if nz and self._crossed():
-                self._check_states(t0, t1)
-                t_event = self._locate(t0, t1)
-                if self._needs_completed:
-                    self._completed_step(t_event)
-                return t_event, "state"
+                return self._state_event(t0, t1)
             if self._needs_completed and self._completed_step(t1):
                 self._check_states(t0, t1)
                 return t1, "step"
         self._check_states(ta, tb)
         return tb, None
+
+    def _state_event(self, t0: float, t1: float) -> tuple[float, str]:
+        """An indicator changed domain within the substep [t0, t1] (states xa at t0, x at t1)."""
+        self._check_states(t0, t1)
+        t_event = self._locate(t0, t1)
+        if self._needs_completed:
+            self._completed_step(t_event)
+        return t_event, "state"
 
     def _check_states(self, ta: float, tb: float) -> None:
         """A diverging state under rk4 is almost always a substep too large for a stiff model: say so."""
@@ -581,6 +656,75 @@ class ModelExchangeComponent(FmuComponent):
         if self._needs_completed and self._completed_step(t_ret):
             return t_ret, "step"
         return t_ret, None
+
+    # -- the compiled loop (cosim/kernel) ---------------------------------------------------------
+    def native_me(self, step: float) -> NativeMe | None:
+        """C entry points and buffers for rk4 steps of ``step`` seconds in the compiled loop.
+
+        None under CVODE, and under ``--debug`` (every call is traced: the Python loop makes them visible).
+        """
+        if self.solver != "rk4" or self.instance is None or self._lib is None or fmi.log.isEnabledFor(logging.DEBUG):
+            return None
+        p, a = self._prefix, self._lib.address
+        io = (("fmi2SetReal", "fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean") if self.fmi_major == 2
+              else ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3GetInt32", "fmi3GetBoolean"))
+        set_real, get_real, get_integer, get_boolean = (a(n) for n in io)
+        return NativeMe(
+            fmi_major=self.fmi_major, instance=int(self.instance), set_real=set_real, get_real=get_real,
+            get_integer=get_integer, get_boolean=get_boolean, set_time=a(p + "SetTime"),
+            set_states=a(p + "SetContinuousStates"),
+            get_derivatives=a(p + ("GetDerivatives" if self.fmi_major == 2 else "GetContinuousStateDerivatives")),
+            get_event_indicators=a(p + "GetEventIndicators"), completed_integrator_step=a(p + "CompletedIntegratorStep"),
+            n_states=self.nx, n_indicators=self.nz, needs_completed=self._needs_completed,
+            substep=self._dt or step / DEFAULT_SUBSTEPS, diverged=DIVERGED,
+            states=self.x.ctypes.data, substep_start=self.xa.ctypes.data, stage=self.xs.ctypes.data,
+            derivatives=self.K.ctypes.data, indicators=self.z.ctypes.data, domains=self.zpos.ctypes.data,
+            enter_flag=ctypes.addressof(self._enter_flag), terminate_flag=ctypes.addressof(self._term_flag))
+
+    @property
+    def next_event_time(self) -> float:
+        """The FMU's next time event (inf: none), as of its last event iteration."""
+        return self._next_event
+
+    def resume_step(self, t: float, h: float, stop: str, statuses: tuple[int, int, int], time: float,
+                    t0: float, t1: float) -> None:
+        """Finish ``do_step(t, h)`` where the compiled loop stopped it (``stop``: one of NATIVE_STOPS).
+
+        The C loop ran this step on this adapter's buffers up to there: ``time`` is where its current
+        integration started, [t0, t1] the substep (for "derivatives" and "put" t0 is the calls' time),
+        ``statuses`` the FMI statuses it got. From here on it is do_step's own code (a failure raises
+        what the Python loop raises).
+        """
+        if not self._dt:
+            self._dt = h / DEFAULT_SUBSTEPS
+        with np.errstate(over="ignore", invalid="ignore"):
+            pending = self._native_stop(stop, statuses, time, t0, t1)
+            self._advance(time, t + h, pending)
+        self.sim_time = t + h
+
+    def _native_stop(self, stop: str, statuses: tuple[int, int, int], time: float, t0: float,
+                     t1: float) -> tuple[float, str | None] | None:
+        """What do_step does where the C loop stopped: raise, or the integration's (reached, kind), or None (a time event)."""
+        s1, s2, s3 = statuses
+        if stop in ("inputs", "indicators"):
+            self._status(s1, "GetEventIndicators")
+        elif stop == "derivatives":
+            self._derivative_statuses(t0, s1, s2, s3)
+        elif stop == "put":
+            self._put_statuses(t0, s1, s2)
+        elif stop == "set_time":
+            self._status(s1, "SetTime")
+        elif stop == "diverged":
+            self._check_states(time, t1)
+        elif stop == "crossed":
+            return self._state_event(t0, t1)
+        elif stop == "completed" and self._completed_result(s1, t1):   # (raises unless it asks for event mode)
+            self._check_states(t0, t1)
+            return t1, "step"
+        elif stop == "time":
+            return None
+        raise CosimError(f"component {self.name!r}: the compiled loop stopped at {stop!r} with statuses {statuses}, "
+                         "which do not fail as they should")
 
     # -- metadata -------------------------------------------------------------------------------
     def provenance(self) -> dict:
