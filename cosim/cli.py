@@ -216,6 +216,8 @@ def build_parser() -> argparse.ArgumentParser:
         register_compare(sub)
     except ImportError:
         pass
+    from .sweep.cli import register as register_sweep
+    register_sweep(sub)
 
     for ep in _plugin_commands():
         try:

@@ -1,0 +1,164 @@
+"""Running many independent calls on Dask distributed: a local cluster or an existing scheduler.
+
+``Engine(workers=N)`` starts a ``LocalCluster`` of N single-threaded worker processes (default:
+one per core); ``Engine(scheduler="tcp://host:8786")`` (or ``DASK_SCHEDULER_ADDRESS``) joins an
+existing cluster and fails within ``connect_timeout`` seconds if it cannot reach it. ``map``
+yields ``(index, value)`` as calls complete, a failed call as ``(index, exception)``, with one
+progress bar over all of them. Interrupting (Ctrl-C, SIGTERM) cancels what has not finished;
+what has is already yours. Used by ``cosim sweep`` and by ``cosim report --jobs``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import signal
+import sys
+import threading
+import time
+from typing import Any, Callable, Iterable, Iterator
+
+from ..errors import CosimError
+
+#: how long joining an existing scheduler may take before it is called unreachable [s]
+CONNECT_TIMEOUT = 10.0
+#: a worker that dies during a call (an in-process FMU that crashes it) is retried this often on
+#: another worker before the call counts as failed (local clusters; a remote scheduler keeps its own)
+ALLOWED_FAILURES = 1
+
+
+def default_workers() -> int:
+    """One worker per core this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:   # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def scheduler_address(given: str | None) -> str | None:
+    """``--scheduler``, else ``DASK_SCHEDULER_ADDRESS``; ``host:port`` gets ``tcp://``."""
+    address = given or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+    if address and "://" not in address:
+        address = "tcp://" + address
+    return address
+
+
+class Engine:
+    """A Dask client on a local or a remote cluster, open for as many ``map`` calls as needed."""
+
+    def __init__(self, workers: int | None = None, scheduler: str | None = None, *, quiet: bool = False,
+                 connect_timeout: float = CONNECT_TIMEOUT, log: Callable[[str], None] | None = None) -> None:
+        if workers is not None and workers < 1:
+            raise CosimError(f"--workers {workers}: give at least 1 worker")
+        self.address = scheduler_address(scheduler)
+        self.workers = workers
+        self.quiet = quiet
+        self.connect_timeout = connect_timeout
+        self.log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
+        self.client: Any = None
+        self.cluster: Any = None
+
+    # -- the cluster ------------------------------------------------------------------------------
+    def __enter__(self) -> "Engine":
+        self.start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    def start(self) -> None:
+        import dask
+        from distributed import Client, LocalCluster
+
+        logging.getLogger("distributed").setLevel(logging.ERROR)
+        if self.address:
+            if self.workers is not None:
+                raise CosimError("--workers applies to the local cluster; an existing scheduler (--scheduler or "
+                                 "DASK_SCHEDULER_ADDRESS) has its own workers")
+            try:
+                self.client = Client(self.address, timeout=self.connect_timeout)
+            except (OSError, TimeoutError) as exc:
+                raise CosimError(f"cannot reach the Dask scheduler at {self.address} within "
+                                 f"{self.connect_timeout:g} s ({type(exc).__name__}: {str(exc).splitlines()[0][:120]});"
+                                 " check the address and that `dask scheduler` runs there, or leave out --scheduler "
+                                 "(and DASK_SCHEDULER_ADDRESS) to run on this machine") from None
+            where = f"scheduler {self.address}, {len(self.client.scheduler_info()['workers'])} workers"
+        else:
+            n = self.workers or default_workers()
+            with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+                self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+                self.client = Client(self.cluster)
+            where = f"local cluster, {n} worker process{'es' if n > 1 else ''} x 1 thread"
+        if not self.quiet:
+            self.log(f"dask: {where}; dashboard: {self.dashboard()}")
+
+    def dashboard(self) -> str:
+        try:
+            import bokeh  # noqa: F401 - the dashboard needs it
+        except ImportError:
+            return "not available (pip install 'bokeh>=3.1')"
+        link = getattr(self.client, "dashboard_link", None)
+        return link or "not available"
+
+    def close(self) -> None:
+        client, cluster, self.client, self.cluster = self.client, self.cluster, None, None
+        with contextlib.suppress(Exception):
+            if client is not None:
+                client.close(timeout=10)
+        with contextlib.suppress(Exception):
+            if cluster is not None:
+                cluster.close(timeout=20)
+
+    def n_workers(self) -> int:
+        return len(self.client.scheduler_info()["workers"]) if self.client else 0
+
+    def scatter(self, value: Any) -> Any:
+        """A value every call may take as an argument; its bytes reach each worker once."""
+        return self.client.scatter(value, broadcast=False, hash=False)
+
+    # -- calls ------------------------------------------------------------------------------------
+    def map(self, fn: Callable[..., Any], calls: Iterable[tuple], *, names: Iterable[str] | None = None,
+            progress: Callable[[int, int, float], None] | None = None) -> Iterator[tuple[int, Any]]:
+        """``fn(*args)`` for every ``args`` of ``calls``; yields ``(i, value or exception)`` as they finish."""
+        from distributed import as_completed
+
+        calls = list(calls)
+        keys = list(names) if names is not None else [None] * len(calls)
+        futures = [self.client.submit(fn, *args, key=k, pure=False) for args, k in zip(calls, keys)]
+        index = {f.key: i for i, f in enumerate(futures)}
+        t0 = time.perf_counter()
+        done = 0
+        try:
+            for future in as_completed(futures):
+                try:
+                    value = future.result()
+                except Exception as exc:  # noqa: BLE001 - the caller decides what a failed call is
+                    value = exc
+                done += 1
+                if progress is not None:
+                    progress(done, len(calls), time.perf_counter() - t0)
+                yield index[future.key], value
+        finally:
+            pending = [f for f in futures if not f.done()]
+            if pending:
+                with contextlib.suppress(Exception):
+                    self.client.cancel(pending)
+
+
+@contextlib.contextmanager
+def sigterm_interrupts() -> Iterator[None]:
+    """SIGTERM ends a sweep like Ctrl-C (KeyboardInterrupt), so what is done is kept."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -1,0 +1,106 @@
+"""What other packages plug into a sweep: metric functions and scenario generators, by entry point.
+
+* ``cosim.metrics``: ``NAME = "module:function"``, ``function(result, run) -> {metric: float}`` where
+  ``result`` is the run's DataFrame (indexed by time, columns ``component.variable``) and ``run`` a
+  :class:`RunInfo`. cosim registers two generic ones (``final``, ``summary``); ``scenarios`` registers
+  the cabin's (RCI, strokes, bump stops, attitude, actuator power).
+* ``cosim.scenarios``: ``NAME = "module:object"``, an object with ``inputs`` (``{name: doc}``, what a
+  study may fix or vary as ``scenario.NAME``) and ``generate(inputs, directory) -> Path`` that writes a
+  system file (and its input files) for those inputs and returns its path. cosim never imports the
+  packages that provide them; it finds them through the entry points.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from dataclasses import dataclass, field
+from importlib.metadata import entry_points
+from pathlib import Path
+from typing import Any, Callable, Mapping, Protocol
+
+import pandas as pd
+
+from ..errors import CosimError
+
+METRICS_GROUP = "cosim.metrics"
+SCENARIOS_GROUP = "cosim.scenarios"
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """What a metric function knows about the run besides its result table."""
+
+    values: Mapping[str, Any]                    # the varied values of this run, by their study names
+    system_name: str = ""                        # stem of the system file (e.g. "bump_20kmh_active_ds4000")
+    generator: str | None = None                 # the scenario generator, if the system was generated
+    generator_inputs: Mapping[str, Any] = field(default_factory=dict)   # all its inputs, fixed and varied
+    options: Mapping[str, Any] = field(default_factory=dict)            # the study's metric_options
+    meta: Mapping[str, Any] = field(default_factory=dict)               # the run's sidecar data
+
+
+MetricFunction = Callable[[pd.DataFrame, RunInfo], Mapping[str, float]]
+
+
+class Generator(Protocol):
+    inputs: Mapping[str, str]
+
+    def generate(self, inputs: Mapping[str, Any], directory: Path) -> Path: ...
+
+
+def _group(group: str) -> dict[str, Any]:
+    return {ep.name: ep for ep in entry_points(group=group)}
+
+
+def _load(group: str, name: str, what: str) -> Any:
+    found = _group(group)
+    if name not in found:
+        near = difflib.get_close_matches(name, list(found), n=1)
+        raise CosimError(f"unknown {what} {name!r}" + (f"; did you mean {near[0]!r}?" if near else "")
+                         + f" (installed, entry-point group {group}: {', '.join(sorted(found)) or 'none'})")
+    try:
+        return found[name].load()
+    except Exception as exc:   # a broken plugin: say which, do not crash
+        raise CosimError(f"{what} {name!r} ({found[name].value}) failed to load: {exc}") from None
+
+
+def load_metric(name: str) -> MetricFunction:
+    return _load(METRICS_GROUP, name, "metric function")
+
+
+def load_generator(name: str) -> Generator:
+    return _load(SCENARIOS_GROUP, name, "scenario generator")
+
+
+def installed(group: str = METRICS_GROUP) -> dict[str, str]:
+    """``{name: "module:object"}`` of a group (``cosim sweep --list-metrics``)."""
+    return {n: ep.value for n, ep in sorted(_group(group).items())}
+
+
+# ---------------------------------------------------------------------------------------------
+# cosim's generic metric functions
+# ---------------------------------------------------------------------------------------------
+
+
+def final_values(result: pd.DataFrame, run: RunInfo) -> dict[str, float]:
+    """The last recorded value of every column (``final.<column>``)."""
+    if result.empty:
+        return {}
+    last = result.iloc[-1]
+    return {f"final.{c}": float(last[c]) for c in result.columns if _numeric(result[c])}
+
+
+def summary(result: pd.DataFrame, run: RunInfo) -> dict[str, float]:
+    """Minimum, maximum, mean and r.m.s. of every column over the run (``<column>.min`` ...)."""
+    out: dict[str, float] = {}
+    for c in result.columns:
+        if not _numeric(result[c]):
+            continue
+        y = result[c].to_numpy(dtype=float)
+        out.update({f"{c}.min": float(y.min()), f"{c}.max": float(y.max()), f"{c}.mean": float(y.mean()),
+                    f"{c}.rms": float(math.sqrt((y * y).mean()))})
+    return out
+
+
+def _numeric(series: pd.Series) -> bool:
+    return pd.api.types.is_numeric_dtype(series) or pd.api.types.is_bool_dtype(series)

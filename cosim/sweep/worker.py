@@ -1,0 +1,306 @@
+"""What runs on a Dask worker: one run of a study point, with the worker's FMU cache.
+
+A worker process keeps, for the whole sweep and across sweeps:
+
+* the files of a :class:`Bundle` (FMUs, input CSVs, mapping files) written once to its cache
+  directory under their content hash (the bytes reach a worker once, with the bundle);
+* per FMU (by content hash): the extracted archive and its shared library, kept loaded (a ctypes
+  handle stays open, so the adapters' own load is a reference count and their free does not unload);
+* the parsed model description (``cosim.fmu.load_fmu_info``'s cache, by file).
+
+Per run it creates a fresh adapter and instance (``fmi2Instantiate`` / ``fmi3InstantiateCoSimulation``),
+so nothing of one run's FMU state reaches the next one, except what an FMU keeps in global variables
+of its library (FMI forbids relying on it; ``reuse_fmus = false`` in the study extracts afresh per run).
+Isolated components (``isolate = true``) run in their own child process and are never reused.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import inspect
+import math
+import os
+import shutil
+import tempfile
+import threading
+import time
+import types
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+from .. import __version__
+from ..errors import CosimError, SimulationError
+from .plugins import RunInfo, load_generator, load_metric
+from .study import EXPERIMENT_KEYS, EXPERIMENT_PREFIX, SCENARIO_PREFIX
+
+
+@dataclass(frozen=True)
+class Bundle:
+    """Everything a worker needs for the runs of one study, shipped once per worker.
+
+    ``spec`` is the system (None when a generator makes one per run) with every file path it
+    names replaced by the content hash in ``files`` (``paths``: original path -> hash); ``refs``
+    maps the FMU references of generated systems (``builtin:NAME@VERSION``) to hashes.
+    """
+
+    key: str
+    spec: Any
+    blobs: Mapping[str, bytes]
+    suffixes: Mapping[str, str]
+    paths: Mapping[str, str] = field(default_factory=dict)
+    refs: Mapping[str, str] = field(default_factory=dict)
+    system_name: str = ""
+    generator: str | None = None
+    generator_inputs: Mapping[str, Any] = field(default_factory=dict)
+    fixed: Mapping[str, Any] = field(default_factory=dict)
+    metrics: tuple[str, ...] = ("final",)
+    metric_options: Mapping[str, Any] = field(default_factory=dict)
+    reuse_fmus: bool = True
+
+
+def content_hash(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()[:32]
+
+
+# ---------------------------------------------------------------------------------------------
+# the worker's caches (module state: one per worker process)
+# ---------------------------------------------------------------------------------------------
+
+_LOCK = threading.Lock()
+_FILES: dict[str, Path] = {}                 # content hash -> local file
+_HASH_OF: dict[str, str] = {}                # local file -> content hash
+_UNZIPPED: dict[str, tuple[Path, list]] = {}  # FMU hash -> (extracted dir, open library handles)
+_SPECS: dict[str, Any] = {}                  # bundle key -> spec with local paths
+_REUSABLE: dict[tuple, bool] = {}            # system structure -> adapters may be reused
+STATS = {"extractions": 0, "reused_opens": 0}
+
+
+def cache_root() -> Path:
+    """This machine's cache (shared by the worker processes of one host; files are content-addressed)."""
+    root = Path(os.environ.get("COSIM_SWEEP_CACHE") or Path(tempfile.gettempdir()) / f"cosim-sweep-{os.getuid()}")
+    root.mkdir(parents=True, exist_ok=True)
+    return root
+
+
+def _write_once(digest: str, suffix: str, data: bytes) -> Path:
+    path = cache_root() / "files" / f"{digest}{suffix}"
+    if not path.exists() or path.stat().st_size != len(data):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    return path
+
+
+def local_file(bundle: Bundle, digest: str) -> Path:
+    with _LOCK:
+        if digest not in _FILES:
+            path = _write_once(digest, bundle.suffixes.get(digest, ""), bundle.blobs[digest])
+            _FILES[digest] = path
+            _HASH_OF[str(path)] = digest
+        return _FILES[digest]
+
+
+def _unzipped(info: Any) -> Path:
+    """The FMU's archive extracted once per worker (by content hash), its libraries held loaded."""
+    from fmpy import extract
+
+    digest = _HASH_OF.get(str(info.path)) or content_hash(Path(info.path).read_bytes())
+    with _LOCK:
+        if digest in _UNZIPPED:
+            STATS["reused_opens"] += 1
+            return _UNZIPPED[digest][0]
+        target = cache_root() / "unzipped" / f"{digest}-{os.getpid()}"
+        shutil.rmtree(target, ignore_errors=True)
+        extract(str(info.path), unzipdir=str(target))
+        handles = []
+        for lib in target.glob(f"binaries/*/{info.model_identifier}.*"):
+            try:
+                handles.append(ctypes.CDLL(str(lib)))
+            except OSError:   # another platform's binary
+                pass
+        _UNZIPPED[digest] = (target, handles)
+        STATS["extractions"] += 1
+        return target
+
+
+def _cached_open(self: Any, fmpy_class: Any, model_identifier: str) -> None:
+    """The adapters' ``_open`` without extraction: fmpy loads the library from the worker's copy."""
+    self.fmu = fmpy_class(guid=self.info.token, unzipDirectory=str(_unzipped(self.info)),
+                          modelIdentifier=model_identifier, instanceName=self.name)
+
+
+def _reused_adapter(name: str, component: Any) -> Any:
+    from ..fmu import load_fmu_info
+    from ..me import AdapterOptions, fmu_adapter
+
+    adapter = fmu_adapter(name, load_fmu_info(component.resolve_path()), AdapterOptions.of(component))
+    adapter._open = types.MethodType(_cached_open, adapter)
+    return adapter
+
+
+def _with_reused_fmus(spec: Any) -> Any:
+    """The spec with a reusing adapter for each in-process FMU, if that resolves exactly as the plain spec.
+
+    Ready adapters skip the FMU file in validation, so the first time a system's structure is seen
+    both are validated and their connections (units, scales) and start values compared; any
+    difference (a mapping, a unit only the FMU defines) keeps the plain spec for that system.
+    """
+    from ..system import validate
+
+    eligible = [n for n, c in spec.components.items() if c.instance is None and not c.isolate and c.mapping is None]
+    if not eligible:
+        return spec
+    structure = (tuple((n, str(c.fmu)) for n, c in spec.components.items()), tuple(spec.connections))
+    reused = spec
+    for name in eligible:
+        reused = reused.with_component(name, instance=_reused_adapter(name, spec.components[name]))
+    if structure not in _REUSABLE:
+        try:
+            plain, fast = validate(spec), validate(reused)
+            _REUSABLE[structure] = (plain.connections == fast.connections
+                                    and dict(plain.start_values) == dict(fast.start_values))
+        except CosimError:
+            _REUSABLE[structure] = False
+    return reused if _REUSABLE[structure] else spec
+
+
+# ---------------------------------------------------------------------------------------------
+# the system of a run
+# ---------------------------------------------------------------------------------------------
+
+
+def _localize(spec: Any, bundle: Bundle, by_path: Mapping[str, str], by_ref: Mapping[str, str]) -> Any:
+    """The spec with every shipped file at its place in this worker's cache."""
+    from dataclasses import replace
+
+    components = {}
+    for name, c in spec.components.items():
+        ref = fmu_ref(c)
+        digest = by_ref.get(ref) if ref else by_path.get(str(_abs(c.base_dir, c.fmu))) if c.fmu else None
+        changes: dict[str, Any] = {}
+        if digest:
+            changes.update(fmu=str(local_file(bundle, digest)), fmi_version=None)
+        if isinstance(c.mapping, str) and (m := by_path.get(str(_abs(c.base_dir, c.mapping)))):
+            changes["mapping"] = str(local_file(bundle, m))
+        components[name] = replace(c, **changes) if changes else c
+    inputs = [replace(t, file=local_file(bundle, by_path[str(t.file)]))
+              if t.file is not None and str(t.file) in by_path else t for t in spec.inputs]
+    return spec.replace(components=components, inputs=inputs)
+
+
+def _abs(base: Path, name: str) -> Path:
+    p = Path(name).expanduser()
+    return (p if p.is_absolute() else Path(base) / p).resolve()
+
+
+def fmu_ref(component: Any) -> str | None:
+    """``builtin:NAME@VERSION`` for a builtin FMU (how generated systems name them), else None."""
+    from ..system import BUILTIN_PREFIX
+    fmu = component.fmu or ""
+    return f"{fmu}@{component.fmi_version or '2.0'}" if fmu.startswith(BUILTIN_PREFIX) else None
+
+
+def _bundle_spec(bundle: Bundle) -> Any:
+    with _LOCK:
+        spec = _SPECS.get(bundle.key)
+    if spec is None:
+        spec = _localize(bundle.spec, bundle, bundle.paths, bundle.refs)
+        with _LOCK:
+            _SPECS[bundle.key] = spec
+    return spec
+
+
+def split_values(values: Mapping[str, Any]) -> tuple[dict, dict, dict]:
+    """(experiment keywords of System.run, generator inputs, component.variable values)."""
+    run: dict[str, Any] = {}
+    gen: dict[str, Any] = {}
+    sets: dict[str, Any] = {}
+    for name, value in values.items():
+        if name.startswith(EXPERIMENT_PREFIX) and name[len(EXPERIMENT_PREFIX):] in EXPERIMENT_KEYS:
+            run[EXPERIMENT_KEYS[name[len(EXPERIMENT_PREFIX):]]] = value
+        elif name.startswith(SCENARIO_PREFIX):
+            gen[name[len(SCENARIO_PREFIX):]] = value
+        else:
+            sets[name] = value
+    return run, gen, sets
+
+
+# ---------------------------------------------------------------------------------------------
+# one run
+# ---------------------------------------------------------------------------------------------
+
+#: whether System.run(out=None) keeps the result in memory (the results work); else a scratch directory
+_IN_MEMORY = "format" in inspect.signature(__import__("cosim.api", fromlist=["System"]).System.run).parameters
+
+
+def _execute(system: Any, run_kwargs: dict, out: Path | None) -> tuple[Any, Any]:
+    """Run; (DataFrame, sidecar data). Nothing is written unless ``out`` is given."""
+    if out is not None or _IN_MEMORY:
+        result = system.run(out=out, **run_kwargs)
+        return result.df, dict(result.meta)
+    scratch = Path(tempfile.mkdtemp(prefix="cosim-sweep-run-"))
+    try:
+        result = system.run(out=scratch, **run_kwargs)
+        return result.df, dict(result.meta)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+def _error_text(exc: BaseException) -> str:
+    text = str(exc).strip()
+    first = text.splitlines()[0] if text else ""
+    if isinstance(exc, CosimError):
+        return "; ".join(text.splitlines()) if text else type(exc).__name__
+    return f"{type(exc).__name__}: {first}" if first else type(exc).__name__
+
+
+def run_point(bundle: Bundle, index: int, key: str, values: Mapping[str, Any],
+              keep_dir: str | None = None) -> dict[str, Any]:
+    """One run of the study: a row of the result table (never raises for a failing run)."""
+    from ..api import System
+
+    t0 = time.perf_counter()
+    row: dict[str, Any] = {"run": index, **values, "status": "ok", "error": ""}
+    scratch: Path | None = None
+    try:
+        all_values = {**bundle.fixed, **values}
+        run_kwargs, gen_values, sets = split_values(all_values)
+        gen_inputs = {**bundle.generator_inputs, **gen_values}
+        if bundle.generator:
+            scratch = Path(tempfile.mkdtemp(prefix="cosim-sweep-gen-"))
+            from ..system import load_system_spec
+            spec = _localize(load_system_spec(load_generator(bundle.generator).generate(gen_inputs, scratch)),
+                             bundle, {}, bundle.refs)
+        else:
+            spec = _bundle_spec(bundle)
+        if bundle.reuse_fmus:
+            spec = _with_reused_fmus(spec)
+        system = System(spec)
+        for name, value in sets.items():
+            system.set(name, value)
+        out = Path(keep_dir) / f"run{index:05d}-{key[:12]}" if keep_dir else None
+        df, meta = _execute(system, run_kwargs, out)
+        row["stepping_time_s"] = float(meta.get("wall_time_s", math.nan))
+        info = RunInfo(values=dict(values), system_name=bundle.system_name, generator=bundle.generator,
+                       generator_inputs=gen_inputs, options=dict(bundle.metric_options), meta=meta)
+        for name in bundle.metrics:
+            try:
+                row.update({k: float(v) for k, v in load_metric(name)(df, info).items()})
+            except Exception as exc:  # noqa: BLE001 - a metric that fails is this run's error
+                raise CosimError(f"metric {name!r}: {_error_text(exc)}") from exc
+    except (CosimError, SimulationError, Exception) as exc:  # noqa: BLE001 - every failure is a row
+        row.update(status="failed", error=_error_text(exc))
+    finally:
+        if scratch is not None:
+            shutil.rmtree(scratch, ignore_errors=True)
+    row.update(wall_time_s=time.perf_counter() - t0, key=key)
+    return row
+
+
+def worker_stats() -> dict[str, Any]:
+    """The cache counters of this worker process (tests, benchmarks)."""
+    return {"pid": os.getpid(), "version": __version__, **STATS, "files": len(_FILES), "fmus": len(_UNZIPPED)}
