@@ -99,7 +99,8 @@ def _report(args: argparse.Namespace, scenarios: list[str] | None, out: Path, co
     configs = _configs(args.configurations)
     seeds = args.asphalt_seeds if args.asphalt_seeds is not None else seeds
     _prebuild(args.quiet)
-    kwargs = dict(stop_time=args.stop_time, quiet=args.quiet, command=command, asphalt_seeds=seeds)
+    kwargs = dict(stop_time=args.stop_time, quiet=args.quiet, command=command, asphalt_seeds=seeds,
+                  jobs=_jobs(args.jobs))
     if args.cab == "both":
         reports = run_comparison(out, scenarios, configs, **kwargs)
         for report in reports.values():
@@ -139,11 +140,22 @@ def run_scenario(args: argparse.Namespace) -> int:
                    seeds=1)
 
 
+def _jobs(jobs: int | None) -> int:
+    from cosim.errors import CosimError
+    from cosim.sweep.engine import default_workers
+
+    if jobs is not None and jobs < 1:
+        raise CosimError(f"--jobs {jobs}: give at least 1 (1 runs the cases one after another)")
+    return jobs or default_workers()
+
+
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", action="append", dest="configurations", metavar="NAME",
                    help=f"only these configurations (repeatable or comma list; {', '.join(CONFIGURATIONS)})")
     p.add_argument("--stop-time", type=float, help="cut every run at this time [s] (quick look; bands need full runs)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--jobs", type=int, metavar="N", help="run the cases in N worker processes (default: one per "
+                   "core; results are identical to --jobs 1, which runs them one after another)")
     p.add_argument("--cab", choices=[*CAB_MODELS, "both"], default="rigid",
                    help="cab model: rigid (the paper's Assumption 1, default), warp (a cab that twists), or both "
                         "(two reports and the claims side by side)")

@@ -288,40 +288,90 @@ def _keep(df: pd.DataFrame) -> pd.DataFrame:
     return df[[c for c in wanted if c in df.columns]].copy()
 
 
+def _run_and_evaluate(s: Scenario, c: Configuration, out: Path, stop_time: float | None, progress: Callable | None,
+                      systems_dir: Path | None, outputs: list[str] | None) -> tuple[dict, dict, pd.DataFrame | None]:
+    """One case: run it (CSV in ``out/runs/<case>/``) and evaluate it; (sidecar, metrics, kept signals)."""
+    result = run_case(s, c, out, stop_time=stop_time, progress=progress, systems_dir=systems_dir, outputs=outputs)
+    df = result.df
+    return dict(result.meta), evaluate(s, c, df), (_keep(df) if s.name in SCENARIOS else None)
+
+
+def _failure(exc: BaseException) -> str:
+    from cosim.errors import CosimError
+
+    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    return text if isinstance(exc, CosimError) else f"{type(exc).__name__}: {text}"
+
+
+def _record(report: Report, key: tuple[str, str], outcome: object) -> None:
+    if isinstance(outcome, BaseException):
+        report.failed[key] = _failure(outcome)
+        return
+    meta, metrics, kept = outcome  # type: ignore[misc]
+    report.meta[key] = meta
+    report.metrics[key] = metrics
+    if kept is not None:
+        report.runs[key] = kept
+
+
+def _run_parallel(selected: list[tuple[Scenario, Configuration]], out: Path, report: Report, jobs: int, *,
+                  stop_time: float | None, quiet: bool, systems_dir: Path | None, outputs: list[str] | None) -> None:
+    """The cases on a local Dask cluster of ``jobs`` workers (cosim.sweep's engine), recorded in case order,
+    so report.md, metrics.csv and every result CSV are the same as from a sequential run."""
+    from cosim.cli import Progress
+    from cosim.sweep.engine import Engine
+
+    outcomes: dict[int, object] = {}
+    calls = [(s, c, out, stop_time, None, systems_dir, outputs) for s, c in selected]
+    with Engine(workers=min(jobs, len(selected)), quiet=quiet, log=_log) as engine:
+        for i, outcome in engine.map(_run_and_evaluate, calls, progress=None if quiet else Progress(delay=0.0)):
+            outcomes[i] = outcome
+            if not quiet:
+                s, c = selected[i]
+                m = outcome[1] if not isinstance(outcome, BaseException) else {}  # type: ignore[index]
+                _log(f"    {s.name} / {c.name}: " + (f"FAILED: {_failure(outcome)}"  # type: ignore[arg-type]
+                                                     if isinstance(outcome, BaseException)
+                                                     else f"RCI {m['rci']:.4f} m/s^2" if "rci" in m else "done"))
+    for i, (s, c) in enumerate(selected):
+        _record(report, (s.name, c.name), outcomes[i])
+
+
 def run_cases(selected: Iterable[tuple[Scenario, Configuration]], out: Path, *, stop_time: float | None = None,
               quiet: bool = False, systems_dir: Path | None = None, report: Report | None = None,
-              outputs: list[str] | None = REPORT_OUTPUTS) -> Report:
-    """Run the cases one after another (progress on stderr), evaluate each; failures are kept, not hidden.
+              outputs: list[str] | None = REPORT_OUTPUTS, jobs: int = 1) -> Report:
+    """Run the cases (progress on stderr), evaluate each; failures are kept, not hidden.
 
-    Road realisations (``<scenario>_seed<N>``) are evaluated but their time series are not kept in
-    memory (figures use the main realisation).
+    ``jobs`` > 1 runs them in parallel worker processes (identical results). Road realisations
+    (``<scenario>_seed<N>``) are evaluated but their time series are not kept in memory (figures
+    use the main realisation).
     """
     from cosim.cli import Progress
-    from cosim.errors import CosimError
 
     report = report or Report(out=Path(out))
     selected = list(selected)
     t_all = time.perf_counter()
+    if jobs > 1 and len(selected) > 1:
+        if not quiet:
+            _log(f"{len(selected)} runs on {min(jobs, len(selected))} worker processes ...")
+        _run_parallel(selected, out, report, jobs, stop_time=stop_time, quiet=quiet, systems_dir=systems_dir,
+                      outputs=outputs)
+        report.wall_time += time.perf_counter() - t_all
+        return report
     for i, (s, c) in enumerate(selected, start=1):
         key = (s.name, c.name)
         if not quiet:
             _log(f"[{i}/{len(selected)}] {s.name} / {c.name} ({(stop_time or s.duration):g} s simulated) ...")
         t0 = time.perf_counter()
         try:
-            result = run_case(s, c, out, stop_time=stop_time, progress=None if quiet else Progress(),
-                              systems_dir=systems_dir, outputs=outputs)
-            df = result.df
-            report.meta[key] = dict(result.meta)
-            report.metrics[key] = evaluate(s, c, df)
-            if s.name in SCENARIOS:
-                report.runs[key] = _keep(df)
+            outcome: object = _run_and_evaluate(s, c, out, stop_time, None if quiet else Progress(), systems_dir,
+                                                outputs)
         except Exception as exc:  # noqa: BLE001 - a failed run or evaluation is listed, never hidden
-            text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            report.failed[key] = text if isinstance(exc, CosimError) else f"{type(exc).__name__}: {text}"
-            if not quiet:
-                _log(f"    FAILED: {report.failed[key]}")
-            continue
+            outcome = exc
+        _record(report, key, outcome)
         if not quiet:
+            if key in report.failed:
+                _log(f"    FAILED: {report.failed[key]}")
+                continue
             m = report.metrics[key]
             rci = f"RCI {m['rci']:.4f} m/s^2" if "rci" in m else ""
             _log(f"    done in {time.perf_counter() - t0:.1f} s  {rci}")
@@ -548,12 +598,12 @@ def finish(report: Report) -> Report:
 def run_report(out: Path | str, scenarios: list[str] | None = None, configurations: list[str] | None = None, *,
                stop_time: float | None = None, quiet: bool = False, command: str = "",
                systems_dir: Path | None = None, asphalt_seeds: int = MIN_REALISATIONS,
-               cab_model: str = "rigid") -> Report:
+               cab_model: str = "rigid", jobs: int = 1) -> Report:
     """Run the selected scenarios (default: all) and write the report into ``out``.
 
     The system files and inputs are written into ``out/systems/`` first (with ``cab_model``'s plant
     parameters) and run from there; ``systems_dir`` runs existing system files instead (then the
-    cab model must be the default). A stochastic scenario (the asphalt) runs with ``asphalt_seeds``
+    cab model must be the default); ``jobs`` > 1 runs the cases in parallel. A stochastic scenario (the asphalt) runs with ``asphalt_seeds``
     road realisations in all (full-length runs only; at least ``MIN_REALISATIONS`` grade its claims).
     """
     if cab_model not in CAB_MODELS:
@@ -572,7 +622,7 @@ def run_report(out: Path | str, scenarios: list[str] | None = None, configuratio
     else:
         outputs = report_outputs(cab_model)
     run_cases(selected, out, stop_time=stop_time, quiet=quiet, systems_dir=systems_dir, report=report,
-              outputs=outputs)
+              outputs=outputs, jobs=jobs)
     return finish(report)
 
 

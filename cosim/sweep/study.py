@@ -113,8 +113,15 @@ STUDY = Section("study", doc="what every run gets", keys=(
         "(re-instantiated per run); false: a fresh extraction per run"),
 ))
 
-SCENARIO = Section("scenario", doc="a system generated per run by a registered scenario generator", keys=(
-    Key("generator", String(), REQUIRED, "a generator of the entry-point group cosim.scenarios (e.g. \"cabin\")"),
+def _scenario_rules(values: dict, given: frozenset, path: tuple, report: Callable[[tuple, str], None]) -> None:
+    if given and "generator" not in given:
+        report(path, '[scenario] needs generator = "NAME" (a scenario generator of the entry-point group '
+               'cosim.scenarios, e.g. "cabin"; `cosim sweep --list-metrics` lists them)')
+
+
+SCENARIO = Section("scenario", doc="a system generated per run by a registered scenario generator",
+                   rules=_scenario_rules, keys=(
+    Key("generator", String(), None, "a generator of the entry-point group cosim.scenarios (e.g. \"cabin\")"),
     Key("inputs", Table(), FrozenDict(), "its fixed inputs; vary others as scenario.NAME", default_doc="{ }"),
 ))
 
@@ -227,7 +234,7 @@ def study_from_data(data: Mapping[str, Any], *, name: str = "study", text: str |
     if problems:
         raise ValidationError(problems)
     scenario = values["scenario"]
-    given_scenario = isinstance(data, Mapping) and "scenario" in data
+    given_scenario = scenario["generator"] is not None
     return Study(name=values["study"]["name"] or (path.stem if path else "study"), path=path,
                  metrics=tuple(values["study"]["metrics"]), metric_options=values["study"]["metric_options"],
                  reuse_fmus=values["study"]["reuse_fmus"],
