@@ -47,7 +47,13 @@ class SweepInterrupted(CosimError):
 
 def _generator_spec(study_generator: str, inputs: Mapping[str, Any], directory: Path) -> Any:
     from ..system import load_system_spec
-    return load_system_spec(load_generator(study_generator).generate(dict(inputs), directory))
+    try:
+        path = load_generator(study_generator).generate(dict(inputs), directory)
+    except CosimError:
+        raise
+    except Exception as exc:  # the generator's own message for inputs it cannot take
+        raise CosimError(f"scenario generator {study_generator!r} with inputs {dict(inputs)}: {exc}") from None
+    return load_system_spec(path)
 
 
 def _files_of(spec: Any, generated: bool) -> tuple[dict, dict, dict, dict]:
@@ -122,7 +128,7 @@ def _near(name: str, options: Iterable[str]) -> str:
     return f"; did you mean {near[0]!r}?" if near else ""
 
 
-def check_names(study: Study, spec: Any, generator_inputs: Mapping[str, str] | None) -> None:
+def check_names(study: Study, spec: Any | None, generator_inputs: Mapping[str, str] | None) -> None:
     """Every varied and fixed name names something: an experiment setting, a generator input, a variable."""
     from ..fmu import load_fmu_info
 
@@ -144,6 +150,8 @@ def check_names(study: Study, spec: Any, generator_inputs: Mapping[str, str] | N
                                 f"(inputs: {', '.join(generator_inputs)})")
             continue
         comp, _, var = name.partition(".")
+        if spec is None:
+            continue
         if not var:
             problems.append(f"{where}{name}: write it as component.variable, experiment.stop or scenario.NAME")
         elif comp not in spec.components:
@@ -206,6 +214,7 @@ class Session:
                     raise CosimError(f"{study.path}: [scenario] inputs.{key}: the generator {study.generator!r} has "
                                      f"no input {key!r}{_near(key, generator_inputs)} "
                                      f"(inputs: {', '.join(generator_inputs)})")
+            check_names(study, None, generator_inputs)
             spec = _generator_spec(study.generator, base_inputs, self._tmp)
         elif system is None:
             raise CosimError("a sweep needs a system file, or a study with a [scenario] generator")

@@ -91,9 +91,8 @@ def _flatten(table: Mapping, prefix: str = "") -> dict[str, Any]:
 
 def _vary_rules(values: dict, given: frozenset, path: tuple, report: Callable[[tuple, str], None]) -> None:
     where = label(path)
-    if ("values" in given) == ("range" in given):
-        report(path, f"{where} needs either values = [...] or range = [low, high] (with count for a grid), "
-               f"not {'both' if 'values' in given else 'neither'}")
+    if "values" in given and "range" in given:
+        report(path, f"{where} needs either values = [...] or range = [low, high] (with count for a grid), not both")
     for key in ("count", "scale", "integer"):
         if key in given and "range" not in given:
             report(path + (key,), f"{where}.{key} applies to range = [low, high] only; remove it")
@@ -259,6 +258,9 @@ def make_points(varied: tuple[Varied, ...], design: Mapping[str, Any],
         if design.get(key) is not None and key != "seed" and kind not in applies:
             problems.append(f"{where(('design', key))}design.{key} applies to type = "
                             f"{' or '.join(repr(a) for a in applies)} only, not {kind!r}; remove it")
+    for v in varied:
+        if kind != "list" and v.values is None and v.range is None:
+            problems.append(f"{v.line}{v.name} needs values = [...] or range = [low, high] (with count for a grid)")
     if problems:
         raise ValidationError(problems)
     if kind == "grid":
