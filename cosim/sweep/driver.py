@@ -26,7 +26,7 @@ from ..errors import CosimError, ValidationError
 from .engine import Engine, sigterm_interrupts
 from .plugins import load_generator, load_metric
 from .study import EXPERIMENT_KEYS, EXPERIMENT_PREFIX, SCENARIO_PREFIX, Study
-from .worker import Bundle, _abs, content_hash, fmu_ref, run_point, split_values
+from .worker import Bundle, BundlePlugin, _abs, content_hash, fmu_ref, run_point, split_values
 
 #: columns of the result table besides the varied values and the metrics
 FIRST = ["run"]
@@ -195,7 +195,7 @@ class Session:
         except BaseException:
             shutil.rmtree(self._tmp, ignore_errors=True)
             raise
-        self._bundle_future: Any = None
+        self._installed = False
 
     def _prepare(self, system: Path | str | None) -> Bundle:
         study = self.study
@@ -252,6 +252,8 @@ class Session:
         self.close()
 
     def close(self) -> None:
+        if self._installed and self.engine.client is not None:
+            self.engine.uninstall(BundlePlugin(self.bundle).name)
         if self._own_engine:
             self.engine.close()
         shutil.rmtree(self._tmp, ignore_errors=True)
@@ -259,15 +261,16 @@ class Session:
     def _started(self) -> Engine:
         if self.engine.client is None:
             self.engine.start()
-        if self._bundle_future is None:
-            self._bundle_future = self.engine.scatter(self.bundle)
+        if not self._installed:
+            self.engine.install(BundlePlugin(self.bundle))
+            self._installed = True
         return self.engine
 
     def run(self, jobs: list[tuple[int, Mapping[str, Any]]], *, progress: Any = None) -> Iterable[dict]:
         """Rows of ``(index, point)`` jobs as they finish (a worker that died gives a failed row)."""
         engine = self._started()
         keys = self.keys(p for _, p in jobs)
-        calls = [(self._bundle_future, i, k, dict(p), self.keep_results) for (i, p), k in zip(jobs, keys)]
+        calls = [(self.bundle.key, i, k, dict(p), self.keep_results) for (i, p), k in zip(jobs, keys)]
         names = [f"cosim-run-{k[:16]}-{i}" for (i, _), k in zip(jobs, keys)]
         for j, value in engine.map(run_point, calls, names=names, progress=progress):
             if isinstance(value, BaseException):

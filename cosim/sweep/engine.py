@@ -86,7 +86,9 @@ class Engine:
             where = f"scheduler {self.address}, {len(self.client.scheduler_info()['workers'])} workers"
         else:
             n = self.workers or default_workers()
-            with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+            # one call per worker thread at a time: a worker that dies then takes only its own call with it
+            with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
+                                  "distributed.scheduler.worker-saturation": 1.0}):
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                             dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
                 self.client = Client(self.cluster)
@@ -114,9 +116,17 @@ class Engine:
     def n_workers(self) -> int:
         return len(self.client.scheduler_info()["workers"]) if self.client else 0
 
-    def scatter(self, value: Any) -> Any:
-        """A value every call may take as an argument; its bytes reach each worker once."""
-        return self.client.scatter(value, broadcast=False, hash=False)
+    def install(self, plugin: Any) -> None:
+        """A worker plugin on every worker, present and future (its bytes travel once per worker)."""
+        from distributed.diagnostics.plugin import WorkerPlugin
+
+        if not isinstance(plugin, WorkerPlugin):   # a plain object with setup/teardown and a name
+            plugin = _Plugin(plugin)
+        self.client.register_plugin(plugin, name=plugin.name)
+
+    def uninstall(self, name: str) -> None:
+        with contextlib.suppress(Exception):
+            self.client.unregister_worker_plugin(name)
 
     # -- calls ------------------------------------------------------------------------------------
     def map(self, fn: Callable[..., Any], calls: Iterable[tuple], *, names: Iterable[str] | None = None,
@@ -126,7 +136,9 @@ class Engine:
 
         calls = list(calls)
         keys = list(names) if names is not None else [None] * len(calls)
-        futures = [self.client.submit(fn, *args, key=k, pure=False) for args, k in zip(calls, keys)]
+        # in the given order (higher priority first), so an interrupted study has done its first runs
+        futures = [self.client.submit(fn, *args, key=k, pure=False, priority=len(calls) - i)
+                   for i, (args, k) in enumerate(zip(calls, keys))]
         index = {f.key: i for i, f in enumerate(futures)}
         t0 = time.perf_counter()
         done = 0
@@ -145,6 +157,26 @@ class Engine:
             if pending:
                 with contextlib.suppress(Exception):
                     self.client.cancel(pending)
+
+
+def _plugin_class() -> type:
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class Plugin(WorkerPlugin):
+        def __init__(self, inner: Any) -> None:
+            self.inner, self.name = inner, inner.name
+
+        def setup(self, worker: Any) -> None:
+            self.inner.setup(worker)
+
+        def teardown(self, worker: Any) -> None:
+            self.inner.teardown(worker)
+
+    return Plugin
+
+
+def _Plugin(inner: Any) -> Any:   # noqa: N802 - built on first use, so importing this module needs no Dask
+    return _plugin_class()(inner)
 
 
 @contextlib.contextmanager

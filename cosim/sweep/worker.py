@@ -60,6 +60,32 @@ class Bundle:
     reuse_fmus: bool = True
 
 
+class BundlePlugin:
+    """Installs a bundle on every worker of the cluster, now and any that joins or restarts later.
+
+    A Dask worker plugin (``Client.register_plugin``, the mechanism of ``upload_file``): its bytes
+    travel to each worker once; the runs then name the bundle by its key, so they carry no data
+    and do not depend on a worker that holds it (one that dies takes only its own run with it).
+    """
+
+    def __init__(self, bundle: Bundle) -> None:
+        self.bundle = bundle
+        self.name = f"cosim-bundle-{bundle.key[:16]}"
+
+    def setup(self, worker: Any = None) -> None:
+        install(self.bundle)
+
+    def teardown(self, worker: Any = None) -> None:
+        _BUNDLES.pop(self.bundle.key, None)
+
+
+def install(bundle: Bundle) -> None:
+    """Keep the bundle in this process and its files in the machine's cache."""
+    _BUNDLES[bundle.key] = bundle
+    for digest in bundle.blobs:
+        local_file(bundle, digest)
+
+
 def content_hash(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()[:32]
 
@@ -73,6 +99,7 @@ _FILES: dict[str, Path] = {}                 # content hash -> local file
 _HASH_OF: dict[str, str] = {}                # local file -> content hash
 _UNZIPPED: dict[str, tuple[Path, list]] = {}  # FMU hash -> (extracted dir, open library handles)
 _SPECS: dict[str, Any] = {}                  # bundle key -> spec with local paths
+_BUNDLES: dict[str, Bundle] = {}             # bundle key -> bundle (installed by BundlePlugin)
 _REUSABLE: dict[tuple, bool] = {}            # system structure -> adapters may be reused
 STATS = {"extractions": 0, "reused_opens": 0}
 
@@ -258,12 +285,15 @@ def _error_text(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {first}" if first else type(exc).__name__
 
 
-def run_point(bundle: Bundle, index: int, key: str, values: Mapping[str, Any],
+def run_point(bundle_key: str, index: int, key: str, values: Mapping[str, Any],
               keep_dir: str | None = None) -> dict[str, Any]:
     """One run of the study: a row of the result table (never raises for a failing run)."""
     from ..api import System
 
     t0 = time.perf_counter()
+    bundle = _BUNDLES.get(bundle_key)
+    if bundle is None:
+        raise CosimError(f"the study's bundle {bundle_key[:16]} is not installed on this worker")
     row: dict[str, Any] = {"run": index, **values, "status": "ok", "error": ""}
     scratch: Path | None = None
     try:
