@@ -155,7 +155,7 @@ def _list_study(points: list[tuple]) -> str:
     names = ["bad.fail_time", "bad.mode", "crash.fail_time", "crash.mode", "experiment.stop"]
     text = '[study]\nmetrics = ["final"]\n[design]\ntype = "list"\n'
     for p in points:
-        text += "[[design.points]]\n" + "".join(f'"{n}" = {v!r}\n' for n, v in zip(names, p))
+        text += "[[design.points]]\n" + "".join(f'"{n}" = {v!r}\n' for n, v in zip(names, p, strict=True))
     return text
 
 
@@ -166,7 +166,7 @@ def test_each_kind_of_failure_is_a_row_and_the_sweep_goes_on(tmp_path, third_par
     assert proc.returncode == 0, proc.stderr
     df = pd.read_parquet(d / "out" / "results.parquet")
     assert len(df) == len(POINTS)
-    for (_, words), (_, row) in zip(POINTS, df.iterrows()):
+    for (_, words), (_, row) in zip(POINTS, df.iterrows(), strict=True):
         if words:
             assert row["status"] == "failed" and words in row["error"], (words, row["error"])
             assert "\n" not in row["error"]

@@ -8,6 +8,7 @@ result table (Parquet and CSV) and the plot.
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 import json
 import math
@@ -26,7 +27,7 @@ from ..errors import CosimError, ValidationError
 from .engine import Engine, sigterm_interrupts
 from .plugins import load_generator, load_metric
 from .study import EXPERIMENT_KEYS, EXPERIMENT_PREFIX, SCENARIO_PREFIX, Study
-from .worker import Bundle, BundlePlugin, _abs, content_hash, fmu_ref, run_point, split_values
+from .worker import Bundle, BundlePlugin, _abs, content_hash, fmu_ref, run_point, split_values, warm_up
 
 #: columns of the result table besides the varied values and the metrics
 FIRST = ["run"]
@@ -264,14 +265,16 @@ class Session:
         if not self._installed:
             self.engine.install(BundlePlugin(self.bundle))
             self._installed = True
+            with contextlib.suppress(Exception):   # a worker that cannot import them reports it per run
+                self.engine.client.run(warm_up, list(self.study.metrics))
         return self.engine
 
     def run(self, jobs: list[tuple[int, Mapping[str, Any]]], *, progress: Any = None) -> Iterable[dict]:
         """Rows of ``(index, point)`` jobs as they finish (a worker that died gives a failed row)."""
         engine = self._started()
         keys = self.keys(p for _, p in jobs)
-        calls = [(self.bundle.key, i, k, dict(p), self.keep_results) for (i, p), k in zip(jobs, keys)]
-        names = [f"cosim-run-{k[:16]}-{i}" for (i, _), k in zip(jobs, keys)]
+        calls = [(self.bundle.key, i, k, dict(p), self.keep_results) for (i, p), k in zip(jobs, keys, strict=True)]
+        names = [f"cosim-run-{k[:16]}-{i}" for (i, _), k in zip(jobs, keys, strict=True)]
         for j, value in engine.map(run_point, calls, names=names, progress=progress):
             if isinstance(value, BaseException):
                 i, point = jobs[j]

@@ -138,7 +138,7 @@ class Engine:
         keys = list(names) if names is not None else [None] * len(calls)
         # in the given order (higher priority first), so an interrupted study has done its first runs
         futures = [self.client.submit(fn, *args, key=k, pure=False, priority=len(calls) - i)
-                   for i, (args, k) in enumerate(zip(calls, keys))]
+                   for i, (args, k) in enumerate(zip(calls, keys, strict=True))]
         index = {f.key: i for i, f in enumerate(futures)}
         t0 = time.perf_counter()
         done = 0

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from ..errors import CosimError, ValidationError
-from ..schema import (REQUIRED, Bad, Boolean, Choice, Document, FrozenDict, Integer, Key, Number, Section, String,
+from ..schema import (REQUIRED, Bad, Boolean, Choice, Document, FrozenDict, Integer, Key, Section, String,
                       StringList, Table, Type, check_file, label, locate, markdown, shown)
 
 DESIGNS = ("grid", "list", "lhs", "sobol")
@@ -275,7 +275,7 @@ def _grid(varied: tuple[Varied, ...], where: Callable[[tuple], str]) -> list[dic
         raise ValidationError([f"{where(('design', 'type'))}a grid design needs at least one [[vary]] table "
                                "(zero runs)"])
     axes, problems = [], []
-    for i, v in enumerate(varied):
+    for v in varied:
         if v.values is not None:
             axes.append(list(v.values))
         elif v.count is None:
@@ -285,7 +285,7 @@ def _grid(varied: tuple[Varied, ...], where: Callable[[tuple], str]) -> list[dic
             axes.append([_from_unit(v, k / (v.count - 1) if v.count > 1 else 0.5) for k in range(v.count)])
     if problems:
         raise ValidationError(problems)
-    return [dict(zip([v.name for v in varied], combo)) for combo in itertools.product(*axes)]
+    return [dict(zip([v.name for v in varied], combo, strict=True)) for combo in itertools.product(*axes)]
 
 
 def _list(varied: tuple[Varied, ...], design: Mapping[str, Any], where: Callable[[tuple], str]) -> list[dict]:

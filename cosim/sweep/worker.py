@@ -165,7 +165,7 @@ def _reused_adapter(name: str, component: Any) -> Any:
     from ..me import AdapterOptions, fmu_adapter
 
     adapter = fmu_adapter(name, load_fmu_info(component.resolve_path()), AdapterOptions.of(component))
-    adapter._open = types.MethodType(_cached_open, adapter)
+    adapter._open = types.MethodType(_cached_open, adapter)  # type: ignore[method-assign]
     return adapter
 
 
@@ -264,14 +264,33 @@ def split_values(values: Mapping[str, Any]) -> tuple[dict, dict, dict]:
 _IN_MEMORY = "format" in inspect.signature(__import__("cosim.api", fromlist=["System"]).System.run).parameters
 
 
-def _execute(system: Any, run_kwargs: dict, out: Path | None) -> tuple[Any, Any]:
+class SteppingPhase:
+    """A progress callback that notes the start (0 steps done) and the end of the stepping phase."""
+
+    def __init__(self) -> None:
+        self.t0: float | None = None
+        self.t1: float | None = None
+
+    def __call__(self, done: int, total: int, elapsed: float) -> None:
+        now = time.perf_counter()
+        if done == 0 and self.t0 is None:
+            self.t0 = now
+        if done >= total:
+            self.t1 = now
+
+    @property
+    def seconds(self) -> float:
+        return self.t1 - self.t0 if self.t0 is not None and self.t1 is not None else math.nan
+
+
+def _execute(system: Any, run_kwargs: dict, out: Path | None, phase: SteppingPhase) -> tuple[Any, Any]:
     """Run; (DataFrame, sidecar data). Nothing is written unless ``out`` is given."""
     if out is not None or _IN_MEMORY:
-        result = system.run(out=out, **run_kwargs)
+        result = system.run(out=out, progress=phase, **run_kwargs)
         return result.df, dict(result.meta)
     scratch = Path(tempfile.mkdtemp(prefix="cosim-sweep-run-"))
     try:
-        result = system.run(out=scratch, **run_kwargs)
+        result = system.run(out=scratch, progress=phase, **run_kwargs)
         return result.df, dict(result.meta)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
@@ -313,8 +332,9 @@ def run_point(bundle_key: str, index: int, key: str, values: Mapping[str, Any],
         for name, value in sets.items():
             system.set(name, value)
         out = Path(keep_dir) / f"run{index:05d}-{key[:12]}" if keep_dir else None
-        df, meta = _execute(system, run_kwargs, out)
-        row["stepping_time_s"] = float(meta.get("wall_time_s", math.nan))
+        phase = SteppingPhase()
+        df, meta = _execute(system, run_kwargs, out, phase)
+        row["stepping_time_s"] = phase.seconds
         info = RunInfo(values=dict(values), system_name=bundle.system_name, generator=bundle.generator,
                        generator_inputs=gen_inputs, options=dict(bundle.metric_options), meta=meta)
         for name in bundle.metrics:
@@ -329,6 +349,19 @@ def run_point(bundle_key: str, index: int, key: str, values: Mapping[str, Any],
             shutil.rmtree(scratch, ignore_errors=True)
     row.update(wall_time_s=time.perf_counter() - t0, key=key)
     return row
+
+
+def warm_up(metrics: list[str]) -> None:
+    """Import what every run needs (cosim, fmpy, the metric functions) once, before the first run."""
+    import fmpy.fmi2  # noqa: F401
+    import fmpy.fmi3  # noqa: F401
+
+    from .. import api  # noqa: F401
+    for name in metrics:
+        try:
+            load_metric(name)
+        except CosimError:
+            pass   # the run reports it
 
 
 def worker_stats() -> dict[str, Any]:
