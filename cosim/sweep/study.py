@@ -102,7 +102,7 @@ def _vary_rules(values: dict, given: frozenset, path: tuple, report: Callable[[t
 
 
 STUDY = Section("study", doc="what every run gets", keys=(
-    Key("name", String(), None, "a label for the study (printed, and in the table's file names)",
+    Key("name", String(), None, "a label for the study (printed; `cosim sweep` writes to out/NAME/ by default)",
         default_doc="the study file's name"),
     Key("metrics", StringList(), ("final",), "metric functions (entry-point group cosim.metrics) every run gets; "
         "`cosim sweep --list-metrics` shows the installed ones", default_doc='["final"]'),
