@@ -303,6 +303,14 @@ def _failure(exc: BaseException) -> str:
     return text if isinstance(exc, CosimError) else f"{type(exc).__name__}: {text}"
 
 
+def _case_line(i: int, n: int, case: tuple[Scenario, Configuration], outcome: object) -> str:
+    s, c = case
+    if isinstance(outcome, BaseException):
+        return f"[{i}/{n}] {s.name} / {c.name}: FAILED: {_failure(outcome)}"
+    m = outcome[1]  # type: ignore[index]
+    return f"[{i}/{n}] {s.name} / {c.name}: " + (f"RCI {m['rci']:.4f} m/s^2" if "rci" in m else "done")
+
+
 def _record(report: Report, key: tuple[str, str], outcome: object) -> None:
     if isinstance(outcome, BaseException):
         report.failed[key] = _failure(outcome)
@@ -323,15 +331,13 @@ def _run_parallel(selected: list[tuple[Scenario, Configuration]], out: Path, rep
 
     outcomes: dict[int, object] = {}
     calls = [(s, c, out, stop_time, None, systems_dir, outputs) for s, c in selected]
+    shown = 0
     with Engine(workers=min(jobs, len(selected)), quiet=quiet, log=_log) as engine:
         for i, outcome in engine.map(_run_and_evaluate, calls, progress=None if quiet else Progress(delay=0.0)):
             outcomes[i] = outcome
-            if not quiet:
-                s, c = selected[i]
-                m = outcome[1] if not isinstance(outcome, BaseException) else {}  # type: ignore[index]
-                _log(f"    {s.name} / {c.name}: " + (f"FAILED: {_failure(outcome)}"  # type: ignore[arg-type]
-                                                     if isinstance(outcome, BaseException)
-                                                     else f"RCI {m['rci']:.4f} m/s^2" if "rci" in m else "done"))
+            while not quiet and shown in outcomes:   # one line per case, in case order as they are known
+                _log(_case_line(shown + 1, len(selected), selected[shown], outcomes[shown]))
+                shown += 1
     for i, (s, c) in enumerate(selected):
         _record(report, (s.name, c.name), outcomes[i])
 
