@@ -11,6 +11,8 @@ call). Modules: ``study`` (the file format), ``engine`` (Dask), ``worker`` (one 
 
 from __future__ import annotations
 
+import sys
+import types
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -39,6 +41,16 @@ def sweep(system: Path | str | None, study: Any, *, workers: int | None = None, 
     from .driver import run_study
     return run_study(_study(study), system, workers=workers, scheduler=scheduler, out=out,
                      keep_results=keep_results, quiet=quiet, plot=plot, retry_failed=retry_failed, engine=engine)
+
+
+class _CallableModule(types.ModuleType):
+    """``cosim.sweep`` is this package and, called, the ``sweep`` function: ``cosim.sweep(system, study)``."""
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        return sweep(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
 
 
 def __getattr__(name: str) -> Any:   # the heavier parts load on first use

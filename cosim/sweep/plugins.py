@@ -64,12 +64,20 @@ def _load(group: str, name: str, what: str) -> Any:
         raise CosimError(f"{what} {name!r} ({found[name].value}) failed to load: {exc}") from None
 
 
+_LOADED: dict[tuple[str, str], Any] = {}
+
+
 def load_metric(name: str) -> MetricFunction:
-    return _load(METRICS_GROUP, name, "metric function")
+    """The metric function of that name (looked up once per process: entry points are slow to scan)."""
+    if (METRICS_GROUP, name) not in _LOADED:
+        _LOADED[(METRICS_GROUP, name)] = _load(METRICS_GROUP, name, "metric function")
+    return _LOADED[(METRICS_GROUP, name)]
 
 
 def load_generator(name: str) -> Generator:
-    return _load(SCENARIOS_GROUP, name, "scenario generator")
+    if (SCENARIOS_GROUP, name) not in _LOADED:
+        _LOADED[(SCENARIOS_GROUP, name)] = _load(SCENARIOS_GROUP, name, "scenario generator")
+    return _LOADED[(SCENARIOS_GROUP, name)]
 
 
 def installed(group: str = METRICS_GROUP) -> dict[str, str]:

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
-import inspect
 import math
 import os
 import shutil
@@ -260,10 +259,6 @@ def split_values(values: Mapping[str, Any]) -> tuple[dict, dict, dict]:
 # one run
 # ---------------------------------------------------------------------------------------------
 
-#: whether System.run(out=None) keeps the result in memory (the results work); else a scratch directory
-_IN_MEMORY = "format" in inspect.signature(__import__("cosim.api", fromlist=["System"]).System.run).parameters
-
-
 class SteppingPhase:
     """A progress callback that notes the start (0 steps done) and the end of the stepping phase."""
 
@@ -284,16 +279,9 @@ class SteppingPhase:
 
 
 def _execute(system: Any, run_kwargs: dict, out: Path | None, phase: SteppingPhase) -> tuple[Any, Any]:
-    """Run; (DataFrame, sidecar data). Nothing is written unless ``out`` is given."""
-    if out is not None or _IN_MEMORY:
-        result = system.run(out=out, progress=phase, **run_kwargs)
-        return result.df, dict(result.meta)
-    scratch = Path(tempfile.mkdtemp(prefix="cosim-sweep-run-"))
-    try:
-        result = system.run(out=scratch, progress=phase, **run_kwargs)
-        return result.df, dict(result.meta)
-    finally:
-        shutil.rmtree(scratch, ignore_errors=True)
+    """Run; (DataFrame, sidecar data). The result stays in memory unless ``out`` is given."""
+    result = system.run(out=out, progress=phase, **run_kwargs)
+    return result.df, dict(result.meta)
 
 
 def _error_text(exc: BaseException) -> str:
