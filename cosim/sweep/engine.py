@@ -92,6 +92,9 @@ class Engine:
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                             dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
                 self.client = Client(self.cluster)
+            # Ctrl-C in a terminal reaches the whole process group: the local workers leave it to this
+            # process, which cancels the calls and closes the cluster (no tracebacks from each worker)
+            self.install(_IgnoreSigint())
             where = f"local cluster, {n} worker process{'es' if n > 1 else ''} x 1 thread"
         if not self.quiet:
             self.log(f"dask: {where}; dashboard: {self.dashboard()}")
@@ -157,6 +160,17 @@ class Engine:
             if pending:
                 with contextlib.suppress(Exception):
                     self.client.cancel(pending)
+
+
+class _IgnoreSigint:
+    name = "cosim-ignore-sigint"
+
+    def setup(self, worker: Any) -> None:
+        with contextlib.suppress(ValueError):   # not the main thread: nothing to do
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def teardown(self, worker: Any) -> None:
+        return None
 
 
 def _plugin_class() -> type:
