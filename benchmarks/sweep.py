@@ -64,7 +64,8 @@ def sweep_rate(study, workers: int) -> dict:
     ok = df[df["status"] == "ok"]
     return {"workers": workers, "runs": len(df), "failed": int((df["status"] != "ok").sum()), "wall": wall,
             "rate": len(df) / wall, "startup": started, "run_wall": float(ok["wall_time_s"].mean()),
-            "stepping": float(ok["stepping_time_s"].mean()), "rci": ok["rci"].round(12).tolist()}
+            "stepping": float(ok["stepping_time_s"].mean()), "metrics": float(ok["metrics_time_s"].mean()),
+            "rci": ok["rci"].round(12).tolist() if "rci" in ok else []}
 
 
 def loop_rate(study, count: int) -> dict:
@@ -127,7 +128,13 @@ def main(argv: list[str] | None = None) -> int:
     per_run = base["wall"] / base["runs"] * base["workers"]
     overhead = per_run - base["stepping"]
     print(f"per-run overhead ({base['workers']} worker): {per_run:.3f} s per run - {base['stepping']:.3f} s stepping "
-          f"= {overhead * 1e3:.0f} ms ({100 * overhead / base['stepping']:.1f} % of the stepping phase)")
+          f"= {overhead * 1e3:.0f} ms ({100 * overhead / base['stepping']:.1f} % of the stepping phase), of which")
+    engine = per_run - base["run_wall"]
+    setup = base["run_wall"] - base["stepping"] - base["metrics"]
+    for what, t in (("the engine (scheduling, transfer, table)", engine),
+                    ("cosim's set-up of each run (validate, instantiate, initialize, input CSV)", setup),
+                    ("the cabin metrics (ISO 2631 weighting, strokes, power, ...)", base["metrics"])):
+        print(f"  {t * 1e3:6.0f} ms ({100 * t / base['stepping']:5.1f} %)  {what}")
     same = all(r["rci"] == base["rci"] for r in results)
     print(f"identical RCI in every configuration: {same}")
     if args.report:

@@ -87,7 +87,7 @@ def cluster(tmp_path):
 
 
 def _comparable(df: pd.DataFrame) -> pd.DataFrame:
-    return df.drop(columns=["wall_time_s", "stepping_time_s"])
+    return df.drop(columns=["wall_time_s", "stepping_time_s", "metrics_time_s"])
 
 
 def test_existing_cluster_gives_the_local_table_and_single_runs(cluster, tmp_path):

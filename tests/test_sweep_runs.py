@@ -42,7 +42,7 @@ values = [0.5]
 
 
 def _drop_times(df: pd.DataFrame) -> pd.DataFrame:
-    return df.drop(columns=["wall_time_s", "stepping_time_s"])
+    return df.drop(columns=["wall_time_s", "stepping_time_s", "metrics_time_s"])
 
 
 def _single_run(system: Path, out: Path, values: dict) -> pd.DataFrame:

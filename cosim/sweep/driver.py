@@ -32,7 +32,7 @@ from .worker import Bundle, BundlePlugin, _abs, content_hash, fmu_ref, run_point
 #: columns of the result table besides the varied values and the metrics
 FIRST = ["run"]
 STATUS = ["status", "error"]
-LAST = ["wall_time_s", "stepping_time_s", "key"]
+LAST = ["wall_time_s", "stepping_time_s", "metrics_time_s", "key"]
 
 
 class SweepInterrupted(CosimError):

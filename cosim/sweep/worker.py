@@ -325,11 +325,13 @@ def run_point(bundle_key: str, index: int, key: str, values: Mapping[str, Any],
         row["stepping_time_s"] = phase.seconds
         info = RunInfo(values=dict(values), system_name=bundle.system_name, generator=bundle.generator,
                        generator_inputs=gen_inputs, options=dict(bundle.metric_options), meta=meta)
+        t_metrics = time.perf_counter()
         for name in bundle.metrics:
             try:
                 row.update({k: float(v) for k, v in load_metric(name)(df, info).items()})
             except Exception as exc:  # noqa: BLE001 - a metric that fails is this run's error
                 raise CosimError(f"metric {name!r}: {_error_text(exc)}") from exc
+        row["metrics_time_s"] = time.perf_counter() - t_metrics
     except (CosimError, SimulationError, Exception) as exc:  # noqa: BLE001 - every failure is a row
         row.update(status="failed", error=_error_text(exc))
     finally:
