@@ -164,6 +164,8 @@ def _lazy_commands() -> dict[str, tuple[Callable, str]]:
                     "compare a result CSV with a reference CSV inside a tolerance tube"),
         "sweep": (lambda sub: importlib.import_module("cosim.sweep.cli").register(sub),
                   "a parameter study: many runs on Dask, one table of metrics"),
+        "linearize": (lambda sub: importlib.import_module("cosim.linearize").register(sub),
+                      "state-space model (A, B, C, D) of an FMU at an operating point"),
     }
     for ep in _plugin_commands():
         if ep.name not in commands:

@@ -96,7 +96,7 @@ def content_hash(data: bytes) -> str:
 _LOCK = threading.Lock()
 _FILES: dict[str, Path] = {}                 # content hash -> local file
 _HASH_OF: dict[str, str] = {}                # local file -> content hash
-_UNZIPPED: dict[str, tuple[Path, list]] = {}  # FMU hash -> (extracted dir, open library handles)
+_UNZIPPED: dict[str, tuple[Path, list, list]] = {}  # FMU hash -> (extracted dir, library handles, platforms)
 _SPECS: dict[str, Any] = {}                  # bundle key -> spec with local paths
 _BUNDLES: dict[str, Bundle] = {}             # bundle key -> bundle (installed by BundlePlugin)
 _REUSABLE: dict[tuple, bool] = {}            # system structure -> adapters may be reused
@@ -130,33 +130,48 @@ def local_file(bundle: Bundle, digest: str) -> Path:
         return _FILES[digest]
 
 
-def _unzipped(info: Any) -> Path:
-    """The FMU's archive extracted once per worker (by content hash), its libraries held loaded."""
-    from fmpy import extract
+def _unzipped(info: Any) -> tuple[Path, list[str]]:
+    """The FMU's archive extracted once per worker (by content hash), its libraries held loaded; its platforms."""
+    from ..fmu import extract_fmu, platforms_in
 
     digest = _HASH_OF.get(str(info.path)) or content_hash(Path(info.path).read_bytes())
     with _LOCK:
         if digest in _UNZIPPED:
             STATS["reused_opens"] += 1
-            return _UNZIPPED[digest][0]
+            return _UNZIPPED[digest][0], _UNZIPPED[digest][2]
         target = cache_root() / "unzipped" / f"{digest}-{os.getpid()}"
         shutil.rmtree(target, ignore_errors=True)
-        extract(str(info.path), unzipdir=str(target))
+        target.mkdir(parents=True)
+        extract_fmu(Path(info.path), target)
         handles = []
-        for lib in target.glob(f"binaries/*/{info.model_identifier}.*"):
+        for lib in target.glob("binaries/*/*"):
             try:
                 handles.append(ctypes.CDLL(str(lib)))
             except OSError:   # another platform's binary
                 pass
-        _UNZIPPED[digest] = (target, handles)
+        _UNZIPPED[digest] = (target, handles, platforms_in(Path(info.path)))
         STATS["extractions"] += 1
-        return target
+        return target, _UNZIPPED[digest][2]
 
 
-def _cached_open(self: Any, fmpy_class: Any, model_identifier: str) -> None:
-    """The adapters' ``_open`` without extraction: fmpy loads the library from the worker's copy."""
-    self.fmu = fmpy_class(guid=self.info.token, unzipDirectory=str(_unzipped(self.info)),
-                          modelIdentifier=model_identifier, instanceName=self.name)
+def _cached_load(self: Any) -> None:
+    """The adapters' ``_load`` without extraction: a per-run folder of links into the worker's copy.
+
+    The run's folder (which the adapter removes at the end) holds symbolic links to the extracted
+    ``binaries`` and ``resources``; loading the binary through them finds the library already
+    loaded (same file), so it is a reference count, and the FMU still gets its own resource path.
+    """
+    from ..fmi import FmiLibrary
+    from ..fmu import binary_entry, owned_temp_dir
+
+    cached, platforms = _unzipped(self.info)
+    self._unzip_dir = owned_temp_dir(f"fmu-{self.name}")
+    for item in cached.iterdir():
+        (self._unzip_dir / item.name).symlink_to(item, target_is_directory=item.is_dir())
+    entry = binary_entry(self.info, self.identifier)
+    self._lib = FmiLibrary(self._unzip_dir / entry, self.fmi_major, fmu_name=self.info.path.name, entry=entry,
+                           platforms=platforms, owner=self.name)
+    self.lib.require(self.interface)
 
 
 def _reused_adapter(name: str, component: Any) -> Any:
@@ -164,7 +179,7 @@ def _reused_adapter(name: str, component: Any) -> Any:
     from ..me import AdapterOptions, fmu_adapter
 
     adapter = fmu_adapter(name, load_fmu_info(component.resolve_path()), AdapterOptions.of(component))
-    adapter._open = types.MethodType(_cached_open, adapter)  # type: ignore[method-assign]
+    adapter._load = types.MethodType(_cached_load, adapter)  # type: ignore[method-assign]
     return adapter
 
 
