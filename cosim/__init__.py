@@ -20,6 +20,9 @@ _LAZY = {
 
 
 def __getattr__(name: str) -> Any:
+    if name == "sweep":   # the package, callable: cosim.sweep(system, study) runs a parameter study
+        import importlib
+        return importlib.import_module(f"{__name__}.sweep")
     if name in _LAZY:
         import importlib
         value = getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
@@ -29,8 +32,8 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
-    return sorted([*globals(), *_LAZY])
+    return sorted([*globals(), *_LAZY, "sweep"])
 
 
 __all__ = ["System", "load_system", "run", "Component", "PythonComponent", "CosimError", "SimulationError",
-           "ValidationError", "Result", "read_result_csv", "__version__"]
+           "ValidationError", "Result", "read_result_csv", "sweep", "__version__"]
