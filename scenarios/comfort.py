@@ -8,6 +8,7 @@ evaluator. All signals are uniformly sampled numpy arrays; time runs along the l
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Literal, NamedTuple
 
@@ -147,8 +148,14 @@ def weighting_sos(name: str, fs: float) -> np.ndarray:
 
     Each analog section goes through the bilinear transform pre-warped at its own characteristic
     frequency (f1, f2, f4, sqrt(f5 f6)); at fs = 1 kHz this stays within 0.1 dB of the analog curve
-    up to 63 Hz (docs/assumptions.md §2.3). The gain K sits in the first section.
+    up to 63 Hz (docs/assumptions.md §2.3). The gain K sits in the first section. Designed once per
+    (weighting, rate) and copied out: a parameter study evaluates thousands of runs at the same rate.
     """
+    return _weighting_sos(name, float(fs)).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _weighting_sos(name: str, fs: float) -> np.ndarray:
     if fs <= 0:
         raise ValueError(f"sample rate must be positive, got {fs}")
     sections, k = analog_sections(name)
