@@ -9,13 +9,15 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
+import signal
 import sys
 import time
 import tomllib
 from importlib.metadata import entry_points
 from pathlib import Path
 
-from . import __version__
+from . import __version__, signals
 from .errors import CosimError, ValidationError
 
 
@@ -82,8 +84,14 @@ def cmd_run(args: argparse.Namespace) -> int:
         system.set(name, value)
     out = Path(args.out) if args.out else Path("out") / Path(args.system).stem
     progress = None if args.quiet else Progress()
-    result = system.run(stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, out=out,
-                        progress=progress)
+    try:
+        with signals.recording(out / "result.json"):
+            result = system.run(stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, out=out,
+                                progress=progress)
+    except BaseException:
+        if progress is not None and progress.shown and progress.tty:
+            progress.stream.write("\n")   # the error line starts on its own line, not after the bar
+        raise
     meta = result.meta
     if not args.quiet:
         print(f"{meta['rows']} rows, {meta['n_steps']} steps of {meta['step']:g} s in {meta['wall_time_s']:.2f} s "
@@ -225,7 +233,34 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(message: object) -> str:
+    """A message on one line (an FMU's log text may carry newlines)."""
+    return " / ".join(part.strip() for part in str(message).splitlines() if part.strip())
+
+
+def _error(message: object) -> None:
+    print(f"error: {_one_line(message)}", file=sys.stderr)
+
+
+def _stdout_closed() -> int:
+    """The reader of our output went away (``cosim compare ... | head``): end quietly, as a Unix tool does."""
+    try:   # further writes (and the flush at exit) go nowhere instead of raising again
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+    return 128 + signal.SIGPIPE
+
+
+def _run_command(args: argparse.Namespace) -> int:
+    with signals.handling():
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()   # a closed pipe shows up here, not at interpreter exit
+    return code
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; user errors are one ``error:`` line each and exit code 2 (see module docstring)."""
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser()
     debug = "--debug" in argv
@@ -239,28 +274,35 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        return _run_command(args)
     except ValidationError as exc:
         if debug:
             raise
         for problem in exc.problems:
-            print(f"error: {problem}", file=sys.stderr)
+            _error(problem)
         print(f"{len(exc.problems)} problem(s) found", file=sys.stderr)
         return exc.exit_code
     except CosimError as exc:
         if debug:
             raise
-        print(f"error: {exc}", file=sys.stderr)
+        _error(exc)
         return exc.exit_code
+    except BrokenPipeError:
+        return _stdout_closed()
     except OSError as exc:   # an output directory that cannot be written, a path that is a directory, ...
         if debug:
             raise
         where = f": {exc.filename}" if getattr(exc, "filename", None) else ""
-        print(f"error: {exc.strerror or exc}{where} (check the path and its permissions)", file=sys.stderr)
+        _error(f"{exc.strerror or exc}{where} (check the path and its permissions)")
         return 2
-    except KeyboardInterrupt:
-        print("interrupted; results so far are kept and marked incomplete", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:   # signals.Interrupted: SIGINT, SIGTERM, SIGHUP
+        if debug:
+            raise
+        if isinstance(exc, signals.Interrupted):
+            _error(exc)
+            return exc.exit_code
+        _error("interrupted; results so far are kept and marked incomplete")
+        return 128 + signal.SIGINT
 
 
 if __name__ == "__main__":  # pragma: no cover

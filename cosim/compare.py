@@ -279,7 +279,7 @@ class ComparisonReport:
             ))
         widths = [max(len(str(row[i])) for row in [header] + rows) for i in range(len(header))]
         lines = ["  ".join(str(cell).ljust(width) if i == 0 else str(cell).rjust(width)
-                           for i, (cell, width) in enumerate(zip(row, widths))).rstrip()
+                           for i, (cell, width) in enumerate(zip(row, widths, strict=True))).rstrip()
                  for row in [header] + rows]
         lines.insert(1, "  ".join("-" * width for width in widths))
         notes = [s.describe() for s in self.signals if s.message]
@@ -538,13 +538,16 @@ def _load(source, what: str, name_map: Mapping[str, str] | None) -> tuple[pd.Dat
         frame = _frame_with_time(source, what)
         label = str(source.attrs.get("source", f"<{what} DataFrame>"))
     elif isinstance(source, (str, PathLike)):
-        frame = read_csv(source)
+        frame = read_csv(source, keep_text=True)
         label = str(source)
         warnings += _sidecar_warnings(Path(source), what)
     else:
         raise CosimError(f"{what}: expected a CSV path, a pandas DataFrame, a structured array or a run "
                          f"Result, got {type(source).__name__}")
+    text_columns = dict(frame.attrs.get("text_columns", {}))
     frame = apply_name_map(frame, name_map, source=label)
+    renamed = dict(name_map or {})
+    frame.attrs["text_columns"] = {renamed.get(name, name): message for name, message in text_columns.items()}
     return frame, label, warnings
 
 
@@ -567,13 +570,16 @@ def _frame_with_time(frame: pd.DataFrame, what: str) -> pd.DataFrame:
         raise CosimError(f"{what}: DataFrame has no time column or time index (columns: {shown}); "
                          f"add a 'time' column or set the index to time")
     out.columns = [str(column) for column in out.columns]
+    text_columns = {}
     for column in out.columns:
         if not pd.api.types.is_numeric_dtype(out[column]) and not pd.api.types.is_bool_dtype(out[column]):
             try:
                 out[column] = pd.to_numeric(out[column])
             except (TypeError, ValueError):
-                raise CosimError(f"{what}: column '{column}' is not numeric; compare numeric signals "
-                                 f"only (select them with signals=[...])") from None
+                if column == TIME:
+                    raise CosimError(f"{what}: the time column is not numeric; every sample needs a time") from None
+                text_columns[column] = f"{what}: column '{column}' is not numeric"
+    out.attrs["text_columns"] = text_columns
     return out
 
 
@@ -592,8 +598,7 @@ def _sidecar_warnings(csv_path: Path, what: str) -> list[str]:
     return []
 
 
-def _select(reference_names: list[str], result_names: list[str], patterns: Sequence[str] | None,
-            result_label: str, reference_label: str) -> list[str]:
+def _select(reference_names: list[str], patterns: Sequence[str] | None, reference_label: str) -> list[str]:
     if patterns is None:
         chosen = list(reference_names)
         if not chosen:
@@ -615,6 +620,10 @@ def _select(reference_names: list[str], result_names: list[str], patterns: Seque
                 problems.append(f"'{pattern}'{hint}")
             raise CosimError(f"signal pattern {', '.join(problems)} matches no column of "
                              f"{reference_label}; check the name or the glob")
+    return chosen
+
+
+def _check_present(chosen: list[str], result_names: list[str], result_label: str) -> None:
     missing = [name for name in chosen if name not in result_names]
     if missing:
         parts = []
@@ -624,7 +633,16 @@ def _select(reference_names: list[str], result_names: list[str], patterns: Seque
         more = f" and {len(missing) - 5} more" if len(missing) > 5 else ""
         raise CosimError(f"{result_label} lacks {len(missing)} reference signal(s): {', '.join(parts)}"
                          f"{more}; rename with --map OLD=NEW (name_map=) or limit with --signals")
-    return chosen
+
+
+def _refuse_text(chosen: list[str], *frames: pd.DataFrame) -> None:
+    """A compared signal must be numeric; text columns outside the comparison are fine."""
+    for frame in frames:
+        text = frame.attrs.get("text_columns", {})
+        for name in chosen:
+            if name in text:
+                raise CosimError(f"{text[name]}; signal '{name}' cannot be compared: leave it out with "
+                                 f"--signals (signals=[...]) or fix the column")
 
 
 def compare_results(result, reference, signals: Sequence[str] | str | None = None,
@@ -655,7 +673,10 @@ def compare_results(result, reference, signals: Sequence[str] | str | None = Non
     warnings += ref_warnings
     result_names = [c for c in res.columns if c != TIME]
     reference_names = [c for c in ref.columns if c != TIME]
-    chosen = _select(reference_names, result_names, signals, res_label, ref_label)
+    chosen = _select(reference_names, signals, ref_label)
+    _refuse_text(chosen, ref)
+    _check_present(chosen, result_names, res_label)
+    _refuse_text(chosen, res)
     for pattern, _ in per_signal:
         if not any(fnmatch.fnmatchcase(name, pattern) for name in chosen):
             warnings.append(f"signal_options pattern {pattern!r} matches no compared signal")
