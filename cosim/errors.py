@@ -3,6 +3,11 @@
 from __future__ import annotations
 
 
+def a(word: str) -> str:
+    """``word`` with its indefinite article, for messages: "an input", "an output", "a parameter"."""
+    return f"{'an' if word[:1].lower() in 'aeio' else 'a'} {word}"
+
+
 class CosimError(Exception):
     """A problem the user can fix (bad input, bad FMU, bad system file).
 

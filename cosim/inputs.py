@@ -16,11 +16,16 @@ from __future__ import annotations
 
 import csv
 import difflib
+import io
+import math
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
+from itertools import repeat
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from .errors import CosimError
 from .system import InputTable
@@ -38,16 +43,33 @@ MAX_ROWS_PER_TIME = 2
 
 @dataclass
 class CsvTable:
-    """A CSV file's header and data cells, checked for shape (not yet for values)."""
+    """A CSV file's header and data rows, checked for shape (not yet for values)."""
 
     path: Path
     names: list[str]
-    rows: list[list[str]]
-    lines: list[int]          # the file's line number of each data row (the header is line 1 or later)
+    rows: list[str]                # the text of each data row
+    lines: Sequence[int]           # the file's line number of each data row (the header is line 1 or later)
+    numbers: np.ndarray | None     # all cells as float64 when the whole table parsed as numbers (fast path)
+    _cells: np.ndarray | None = None
 
-    def column(self, name: str) -> list[str]:
-        i = self.names.index(name)
-        return [row[i] for row in self.rows]
+    @property
+    def cells(self) -> np.ndarray:
+        """(rows, columns) of str cells, stripped (split on demand: the slow path)."""
+        if self._cells is None:
+            where = str(self.path)
+            rows = [_split(line, number, where, self.path.name) for number, line in zip(self.lines, self.rows,
+                                                                                        strict=True)]
+            self._cells = np.array(rows, dtype=str).reshape(len(rows), len(self.names))
+        return self._cells
+
+    def column(self, name: str) -> np.ndarray:
+        return self.cells[:, self.names.index(name)]
+
+    def floats(self, name: str) -> np.ndarray:
+        """A checked column as float64 (correctly rounded: round-trip exact for repr-written values)."""
+        if self.numbers is not None:
+            return self.numbers[:, self.names.index(name)].copy()
+        return self.column(name).astype(np.float64)
 
 
 def _decode(path: Path, where: str) -> str:
@@ -107,29 +129,62 @@ def _header_problem(header: str, names: list[str], number: int, where: str, name
     return None
 
 
+def _check_widths(rows: list[str], lines: Sequence[int], width: int, quoted: bool, where: str, name: str) -> None:
+    """An error for the first row with more or fewer fields than the header."""
+    if not quoted and all(count == width - 1 for count in map(str.count, rows, repeat(","))):
+        return   # the common case at C speed: the fields are what ',' splits
+    for number, line in zip(lines, rows, strict=True):
+        cells = _split(line, number, where, name)
+        if len(cells) != width:
+            raise CosimError(_field_count_problem(cells, width, number, where, name))
+
+
+def _all_numbers(rows: list[str], width: int, quoted: bool) -> np.ndarray | None:
+    """Every cell as float64 through pandas' C parser when all are finite numbers, else None."""
+    if not rows or quoted:
+        return None
+    try:
+        frame = pd.read_csv(io.StringIO("\n".join(rows)), header=None, names=range(width), dtype=np.float64,
+                            engine="c", keep_default_na=False, na_values=[], skipinitialspace=True,
+                            skip_blank_lines=False)
+    except (ValueError, pd.errors.ParserError):
+        return None
+    values = frame.to_numpy(dtype=np.float64)
+    if values.shape != (len(rows), width) or not np.isfinite(values).all():
+        return None
+    return values
+
+
+def _text_rows(text: str) -> tuple[list[str], Sequence[int]]:
+    """The non-blank lines and their line numbers (1-based)."""
+    if "\r" in text:
+        text = text.replace("\r\n", "\n")
+    rows = text.split("\n")
+    while rows and (not rows[-1] or rows[-1].isspace()):
+        rows.pop()
+    if all(rows) and not any(map(str.isspace, rows)):
+        return rows, range(1, len(rows) + 1)
+    numbered = [(n, line) for n, line in enumerate(rows, start=1) if line and not line.isspace()]
+    return [line for _, line in numbered], [n for n, _ in numbered]
+
+
 def read_table(path: Path, where: str) -> CsvTable:
-    """The header and cells of a CSV table; a :class:`CosimError` on the first shape problem."""
+    """The header and rows of a CSV table; a :class:`CosimError` on the first shape problem."""
     path = Path(path)
     if not path.exists():
         raise CosimError(f"{where}: CSV file not found: {path} (paths are relative to the system file)")
     text = _decode(path, where)
-    numbered = [(n, line) for n, line in enumerate(text.replace("\r\n", "\n").split("\n"), start=1)
-                if line.strip()]
-    if not numbered:
+    rows, lines = _text_rows(text)
+    if not rows:
         raise CosimError(f"{where}: {path.name} is empty (it needs a header row with a time column)")
-    header_number, header = numbered[0]
-    names = [cell.strip().strip('"') for cell in _split(header, header_number, where, path.name)]
-    problem = _header_problem(header, names, header_number, where, path.name)
+    names = [cell.strip().strip('"') for cell in _split(rows[0], lines[0], where, path.name)]
+    problem = _header_problem(rows[0], names, lines[0], where, path.name)
     if problem:
         raise CosimError(problem)
-    rows, lines = [], []
-    for number, line in numbered[1:]:
-        cells = _split(line, number, where, path.name)
-        if len(cells) != len(names):
-            raise CosimError(_field_count_problem(cells, len(names), number, where, path.name))
-        rows.append(cells)
-        lines.append(number)
-    return CsvTable(path, names, rows, lines)
+    rows, lines = rows[1:], lines[1:]
+    quoted = '"' in text
+    _check_widths(rows, lines, len(names), quoted, where, path.name)
+    return CsvTable(path, names, rows, lines, _all_numbers(rows, len(names), quoted))
 
 
 def _time_column(names: list[str], wanted: str) -> str | None:
@@ -141,29 +196,42 @@ def _time_column(names: list[str], wanted: str) -> str | None:
     return None
 
 
+def _finite_number(cell: str) -> bool:
+    cell = cell.strip()
+    return bool(_NUMBER.fullmatch(cell)) and math.isfinite(float(cell))
+
+
+def _bad_cells(cells: np.ndarray) -> np.ndarray:
+    """Indices of the cells that are not finite numbers as cosim reads them (fast when there are none)."""
+    try:
+        values = cells.astype(np.float64)
+    except ValueError:
+        return np.array([i for i, cell in enumerate(cells) if not _finite_number(cell)], dtype=int)
+    # numpy reads like float(): also "nan", "inf", "1_000"; none of them is a table value
+    return np.flatnonzero(~np.isfinite(values) | (np.char.find(cells, "_") >= 0))
+
+
 def _value_problem(csv_table: CsvTable, col: str, where: str) -> str | None:
     """The first cell of ``col`` that is not a finite number, as a message (None when all are)."""
+    if csv_table.numbers is not None:
+        return None   # every cell is a finite number
     cells = csv_table.column(col)
-    bad = [i for i, cell in enumerate(cells) if not _NUMBER.fullmatch(cell)]
-    if not bad:
-        values = np.array(cells, dtype=str).astype(np.float64)
-        bad = list(np.flatnonzero(~np.isfinite(values)))
-        if not bad:
-            return None
-        why = "is not a finite number (too large for a double)"
-    else:
-        why = "is not a number"
+    bad = _bad_cells(cells)
+    if not bad.size:
+        return None
     i = int(bad[0])
-    cell = cells[i]
+    cell = str(cells[i]).strip()
     if not cell:
-        what, hint = "is empty", "fill it or remove the row"
+        what, hint = "the cell is empty", "fill it or remove the row"
     elif cell.lower().lstrip("+-") in ("nan", "inf", "infinity"):
         what, hint = f"{cell!r} is not a finite number", "give a finite value"
     elif _DECIMAL_COMMA.fullmatch(cell):
         what, hint = f"{cell!r} is not a number", "decimal comma? use '.' as decimal separator"
+    elif _NUMBER.fullmatch(cell):
+        what, hint = f"{cell!r} is too large for a double", "give a value below 1.8e308"
     else:
-        what, hint = f"{cell!r} {why}", "write plain numbers such as 0.25 or 1e-3"
-    more = f" (and {len(bad) - 1} more rows)" if len(bad) > 1 else ""
+        what, hint = f"{cell!r} is not a number", "write plain numbers such as 0.25 or 1e-3"
+    more = f" (and {bad.size - 1} more rows)" if bad.size > 1 else ""
     return (f"{where}: line {csv_table.lines[i]} of {csv_table.path.name}, column {col!r}: {what}{more}; "
             f"{hint}")
 
@@ -216,7 +284,7 @@ def check_csv_table(table: InputTable) -> list[str]:
         if problem:
             problems.append(problem)
     if tcol is not None and not problems:
-        t = np.array(csv_table.column(tcol), dtype=str).astype(np.float64)
+        t = csv_table.floats(tcol)
         problem = _time_problem(t, csv_table.lines, table.label, csv_table.path.name)
         if problem:
             problems.append(problem)
@@ -234,11 +302,9 @@ class CsvSource:
         csv_table = read_table(table.file, table.label)
         tcol = _time_column(csv_table.names, table.time_column)
         assert tcol is not None
-
-        def floats(col: str) -> np.ndarray:   # numpy's correctly rounded conversion: round-trip exact
-            return np.array(csv_table.column(col), dtype=str).astype(np.float64)
-        self.time = floats(tcol)
-        self.values = np.column_stack([floats(c) for c in columns]) if columns else np.zeros((len(self.time), 0))
+        self.time = csv_table.floats(tcol)
+        self.values = (np.column_stack([csv_table.floats(c) for c in columns]) if columns
+                       else np.zeros((len(self.time), 0)))
         self.hold = table.interpolation == "hold"
         self.columns = columns
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from pathlib import Path
 
-from .errors import CosimError
+from .errors import CosimError, a
 from .fmu import Variable
 from .units import UnitDef, UnitMismatch, conversion, lookup
 
@@ -201,8 +201,8 @@ def resolve_aliases(component: str, mapping: Mapping, variables: dict[str, Varia
                         continue
                     scale, offset = m.scale * su, m.scale * ou + m.offset
             if iface_var.causality in ("input", "output") and var.causality != iface_var.causality:
-                problems.append(f"{where}: the interface needs an {iface_var.causality}, {m.target!r} is a "
-                                f"{var.causality}")
+                problems.append(f"{where}: the interface needs {a(iface_var.causality)}, {m.target!r} is "
+                                f"{a(var.causality)}")
                 continue
         aliases[alias] = Alias(target=var, scale=scale, offset=offset,
                                unit=m.unit if iface_var is None else None)
@@ -249,7 +249,7 @@ def check_against_interface(variables: dict[str, Variable], units: dict[str, Uni
             continue
         used.add(target)
         if iv.causality in ("input", "output") and var.causality != iv.causality:
-            problems.append(f"wrong causality: {name!r} must be an {iv.causality}; {target!r} is a {var.causality}")
+            problems.append(f"wrong causality: {name!r} must be {a(iv.causality)}; {target!r} is {a(var.causality)}")
         fmu_unit = (m.unit if m and m.unit else None) or var.unit
         if iv.unit and fmu_unit and fmu_unit != iv.unit:
             src, dst = lookup(fmu_unit, units), lookup(iv.unit)

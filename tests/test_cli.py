@@ -219,7 +219,7 @@ file = "in.csv"
 @pytest.mark.parametrize("csv, mapping, needles", [
     ("t,u\n0,1\n1,2\n", 'u = "f.u"', ["no time column 'time'"]),
     ("time,u\n0,1\n0.5,2\n0.4,3\n", 'u = "f.u"', ["time decreases at line 4"]),
-    ("time,u\n0,1\n0.5,\n1,3\n", 'u = "f.u"', ["missing or non-numeric", "line 3"]),
+    ("time,u\n0,1\n0.5,\n1,3\n", 'u = "f.u"', ["line 3 of in.csv, column 'u': the cell is empty"]),
     ("time,u\n0,1\n1,2\n", 'u = "f.uu"', ["has no variable 'uu'", "did you mean 'u'"]),
     ("time,u\n0,1\n1,2\n", 'w = "f.u"', ["column 'w' not in in.csv"]),
 ])
@@ -278,3 +278,59 @@ def test_runtime_failure_keeps_results_and_exits_2(tmp_path, third_party_fmus):
     meta = json.loads((tmp_path / "o" / "result.json").read_text())
     assert meta["complete"] is False
     assert len((tmp_path / "o" / "result.csv").read_text().splitlines()) == 32
+
+
+# ---- issue 12: no wrong answer without an error ------------------------------------------------------
+
+def _csv_run(tmp_path: Path, third_party_fmus, csv: str, *args: str) -> object:
+    shutil.copy(third_party_fmus["faulty"], tmp_path / "faulty.fmu")
+    (tmp_path / "in.csv").write_text(csv)
+    write_system(tmp_path, CSV_SYSTEM.format(mapping='u = "f.u"') + '\n[outputs]\nvariables = ["f.u"]\n')
+    return cosim_cli("run", "system.toml", "--out", "o", *args, cwd=tmp_path)
+
+
+@pytest.mark.parametrize("csv, needles", [
+    # before: u = 5.0 and exit 0 (pandas took the extra field as the row index)
+    ("time,u\n0,0,5\n1,1,5\n", ["in.csv", "line 2", "3 fields but the header has 2", "decimal commas?",
+                                "use '.' as decimal separator"]),
+    # before: exit 0 with the extra field dropped, or "no time column 'time'" with no hint of the cause
+    ("time;u\n0;0,5\n1;1,5\n", ["in.csv", "line 1", "separated by ';'"]),
+    ("time,u,u\n0,1,2\n1,2,3\n", ["column 'u' appears twice"]),
+    ("time,u\n0,1\n1,2\n1,3\n1,4\n", ["time 1.0 appears on more than 2 rows", "lines 3-5"]),
+    # before: "... value (np.float64(nan)) at line 2"
+    ("time,u\n0,nan\n1,2\n", ["line 2 of in.csv, column 'u': 'nan' is not a finite number"]),
+])
+def test_csv_read_wrong_is_an_error_with_file_line_and_cause(tmp_path, third_party_fmus, csv, needles):
+    proc = _csv_run(tmp_path, third_party_fmus, csv)
+    assert_user_error(proc, *needles)
+    assert "np.float64" not in proc.stderr
+    assert not (tmp_path / "o" / "result.csv").exists()
+
+
+def test_large_csv_with_a_mixed_column_runs_without_pandas_noise(tmp_path, third_party_fmus):
+    """Before: "DtypeWarning: Columns (2: note) have mixed types" on stderr of a successful run."""
+    n = 300_000
+    rows = [f"{i * 1e-3!r},{i * 1e-3!r},{i if i < n - 10 else 'x'}" for i in range(n)]
+    proc = _csv_run(tmp_path, third_party_fmus, "time,u,note\n" + "\n".join(rows) + "\n", "--quiet")
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    values = [line.split(",") for line in (tmp_path / "o" / "result.csv").read_text().splitlines()[1:]]
+    assert [float(u) for _, u in values[::10]] == [float(t) for t, _ in values[::10]]   # u = t
+
+
+def test_causality_in_messages_reads_as_english(tmp_path):
+    """Before: "'road_front_left' must be an input; 'stroke_fl' is a output"."""
+    from cosim.system import resolve_builtin
+    plant = resolve_builtin("cabin_plant", "2.0")
+    (tmp_path / "map.toml").write_text('interface = "cabin_plant"\n[variables]\nroad_front_left = "stroke_fl"\n')
+    proc = cosim_cli("check", str(plant), "--mapping", "map.toml", cwd=tmp_path)
+    assert proc.returncode == 1, proc.stderr
+    assert "'road_front_left' must be an input; 'stroke_fl' is an output" in proc.stdout, proc.stdout
+    assert " a output" not in proc.stdout and " a input" not in proc.stdout
+
+
+@pytest.mark.xfail(strict=True, reason="message built in cosim/system.py (schema helper): use cosim.errors.a()")
+def test_causality_of_a_parameter_reads_as_english(tmp_path, third_party_fmus):
+    shutil.copy(third_party_fmus["faulty"], tmp_path / "faulty.fmu")
+    write_system(tmp_path, SINGLE.format(fmu="faulty.fmu") + "parameters = { u = 1.0 }\n")
+    proc = cosim_cli("validate", "system.toml", cwd=tmp_path)
+    assert_user_error(proc, "'u' is an input, not a parameter")

@@ -12,7 +12,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cosim.compare import main as compare_main
+from cosim.compare import compare_results, main as compare_main
+from cosim.errors import CosimError
 
 
 def _cosim_command() -> list[str]:
@@ -136,3 +137,81 @@ def test_standalone_harness_same_exit_codes(files, capsys):
     assert json.loads(capsys.readouterr().out)["n_failed"] == 2
     assert compare_main([str(files["good"]), str(files["ref"]), "--signals", "zzz"]) == 2
     assert "error: signal pattern 'zzz'" in capsys.readouterr().err
+
+
+# ---- issue 12 (messages) and issue 11 (text columns) ------------------------------------------------
+
+def test_a_directory_is_named_as_such(files, tmp_path):
+    """Before: "file not found" for a directory that exists; now it says what it is and what to give."""
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    proc = cosim("compare", run_dir, files["ref"])
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "is a directory, not a CSV file" in proc.stderr and "not found" not in proc.stderr, proc.stderr
+    shutil.copy(files["good"], run_dir / "result.csv")
+    proc = cosim("compare", run_dir, files["ref"])
+    assert proc.returncode == 2 and f"did you mean {run_dir / 'result.csv'}?" in proc.stderr, proc.stderr
+
+
+def _many_signals(tmp_path: Path) -> tuple[Path, Path]:
+    t = np.linspace(0.0, 1.0, 11)
+    frame = pd.DataFrame({"time": t, **{f"plant.s{i:04d}": np.sin(t + i) for i in range(3000)}})
+    frame.to_csv(tmp_path / "many.csv", index=False)
+    return tmp_path / "many.csv", tmp_path / "many.csv"
+
+
+def test_output_into_a_closed_pipe_ends_quietly(tmp_path):
+    """`cosim compare ... | head`: before, "error: Broken pipe" (exit 2); now silent, exit 141 like a Unix tool."""
+    result, reference = _many_signals(tmp_path)   # a table of 3000 rows: far more than a pipe buffer
+    shell = subprocess.run(f"{' '.join(_cosim_command())} compare {result} {reference} | head -n 1",
+                           shell=True, capture_output=True, text=True, timeout=120)
+    assert shell.stdout.startswith(f"{result} vs {reference}: all signals inside the tube"), shell.stdout
+    assert shell.stderr == "", shell.stderr
+    proc = subprocess.Popen([*_cosim_command(), "compare", str(result), str(reference)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()   # the reader is gone before the first line is written
+    stderr = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141 and stderr == "", stderr
+
+
+def test_text_columns_outside_the_signals_are_fine(files, tmp_path):
+    """Issue 11: a reference with a non-numeric column was refused even when that column is not compared."""
+    reference = pd.read_csv(files["ref"])
+    reference["note"] = np.where(reference["time"] < 5, "before", "after")
+    reference.to_csv(tmp_path / "annotated.csv", index=False)
+    proc = cosim("compare", files["good"], tmp_path / "annotated.csv", "--signals", "plant.*", "ctrl.u")
+    assert proc.returncode == 0, proc.stderr
+    proc = cosim("compare", files["good"], tmp_path / "annotated.csv")   # all reference columns: 'note' too
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    [line] = proc.stderr.splitlines()
+    assert "column 'note' has 'before', which is not a number" in line and "--signals" in line, line
+    # the same on the result side, and for DataFrames through the Python API
+    proc = cosim("compare", tmp_path / "annotated.csv", files["ref"], "--signals", "plant.z")
+    assert proc.returncode == 0, proc.stderr
+    report = compare_results(reference, pd.read_csv(files["ref"]), signals=["plant.z"])
+    assert report.passed
+    with pytest.raises(CosimError, match="column 'note' is not numeric"):
+        compare_results(pd.read_csv(files["ref"]).assign(note="x"), reference, signals=["note"])
+
+
+def test_a_compared_text_column_is_refused_even_when_the_result_has_it(tmp_path):
+    (tmp_path / "a.csv").write_text("time,mode\n0,idle\n1,run\n")
+    proc = cosim("compare", tmp_path / "a.csv", tmp_path / "a.csv", "--signals", "mode")
+    assert proc.returncode == 2 and "signal 'mode' cannot be compared" in proc.stderr, proc.stderr
+
+
+@pytest.mark.parametrize("text, message", [
+    ("time,u\n0,0,5\n1,1,5\n", ":2: row has 3 values but the header names 2 columns; decimal commas?"),
+    ("time;u\n0;0.5\n1;1,5\n", "decimal commas (line 3) and decimal points (line 2)"),
+    ("time,u\n0,1_0\n1,2\n", ":2: column 'u' has '1_0', which is not a number"),
+    (b"time,u\n0,\x00\x01\n", "is not a text file"),
+])
+def test_values_are_never_read_wrong(tmp_path, text, message):
+    """Lenient about headers, never about values: each of these was read with wrong numbers and exit 0."""
+    path = tmp_path / "odd.csv"
+    path.write_bytes(text if isinstance(text, bytes) else text.encode())
+    proc = cosim("compare", path, path)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    [line] = proc.stderr.splitlines()
+    assert line.startswith("error: ") and message in line, line
