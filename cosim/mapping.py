@@ -148,6 +148,8 @@ def load_mapping(ref: str | dict, base_dir: Path) -> Mapping:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise CosimError(f"{path}: malformed TOML: {exc} (fix the syntax at that line)") from None
+    except UnicodeDecodeError as exc:
+        raise CosimError(f"{path}: not a UTF-8 text file (byte {exc.start}); a mapping file is TOML text") from None
     return parse_mapping(data, path=path)
 
 

@@ -5,7 +5,7 @@ The master sees an ordinary exception: the handler raises :class:`Interrupted`, 
 ``KeyboardInterrupt`` naming the signal, and the master's interruption path flushes the rows so far
 and writes the sidecar with ``complete: false`` and ``error: "interrupted by SIGTERM"``. The command
 exits with 128 + the signal number (130 for SIGINT, 143 for SIGTERM), as a shell reports a process
-ended by that signal, after one line ``error: interrupted by SIGTERM at t=... s ...``.
+ended by that signal, after one line ``error: interrupted by SIGTERM; rows up to t=... s kept in ...``.
 
 Two cases need more than a raising handler:
 
@@ -16,8 +16,8 @@ Two cases need more than a raising handler:
 * A native FMU call that does not return: Python runs a handler only between bytecodes of the main
   thread, so a watchdog thread, woken through ``signal.set_wakeup_fd``, gives the command
   ``COSIM_SIGNAL_GRACE`` seconds (default 5) to finish after a signal. If it does not, the watchdog
-  records the interruption in the sidecar and ends the process; rows after the last block written
-  to the CSV are lost, and the message says so.
+  writes the rows the recorder holds (the Python loop's; the compiled loop's unfinished chunk is in
+  C and lost), records the interruption in the sidecar and ends the process.
 
 A signal that arrives while a row is being recorded or a block written is raised when that code
 returns, so no row is half filled or written twice; once the interruption is raised, further
@@ -204,7 +204,7 @@ def _watchdog(reader: socket.socket, state: _State) -> None:
     The wakeup fd receives the number of every signal with a Python handler (also others'
     handlers, e.g. SIGCHLD): only ours count.
     """
-    ours = {int(getattr(signal, name)) for name in HANDLED}
+    ours = {int(getattr(signal, name)) for name in HANDLED if hasattr(signal, name)}
     while True:
         try:
             data = reader.recv(64)
@@ -247,8 +247,8 @@ def handling() -> Iterator[None]:
         old_fd = signal.set_wakeup_fd(writer.fileno(), warn_on_full_buffer=False)
         _state = state
         for name in HANDLED:
-            number = getattr(signal, name)
-            if signal.getsignal(number) is signal.SIG_IGN:
+            number = getattr(signal, name, None)
+            if number is None or signal.getsignal(number) is signal.SIG_IGN:
                 continue   # ignored by the parent (nohup, a background job): keep it so
             previous[number] = signal.signal(number, _handler)
         thread = threading.Thread(target=_watchdog, args=(reader, state), name="cosim-signal-watchdog",

@@ -236,7 +236,7 @@ def test_csv_input_drives_fmu_linear_and_hold(tmp_path, third_party_fmus):
     write_system(tmp_path, CSV_SYSTEM.format(mapping='u = "f.u"') + '\n[outputs]\nvariables = ["f.u", "f.y"]\n')
     assert cosim_cli("run", "system.toml", "--out", "lin", cwd=tmp_path).returncode == 0
     rows = [list(map(float, r.split(","))) for r in (tmp_path / "lin/result.csv").read_text().splitlines()[1:]]
-    t, u, y = zip(*rows)
+    t, u, y = zip(*rows, strict=True)
     assert abs(u[50] - 5.0) < 1e-12             # linear: u(0.5) = 5
     assert abs(y[51] - (u[50] + 0.51)) < 1e-12  # the step from 0.5 used the value at 0.5
     text = (tmp_path / "system.toml").read_text().replace('file = "in.csv"', 'file = "in.csv"\ninterpolation = "hold"')
