@@ -11,12 +11,14 @@ reference"):
 * exit 0 with a correct result: an accepted CSV table holds exactly the numbers its text means
   (checked against an independent reading with ``csv`` and ``float``), a run is marked complete;
 * or exit 2 with one ``error:`` line per problem (as many as the "N problem(s) found" summary says,
-  none twice) and nothing else on stderr: no traceback, no warning noise;
+  none twice; exactly one for a mutant that makes one problem: a wrong type, a misspelt or deleted key,
+  a table replaced by a value, a key twice) and nothing else on stderr: no traceback, no warning noise;
 * never exit 1 or a traceback; a run that fails after it started keeps its results, marked incomplete.
 
 ``COSIM_MUTANTS=N`` sets how many mutants each seed file contributes (default 8; ``all`` for all of
-them, some 2000: a few minutes). Known failures in code other helpers own are ``xfail(strict=True)``
-in :data:`KNOWN`, with the reason, so they are fixed where they belong and then removed here.
+them, some 4000: about six minutes). Known failures in code other helpers own are ``xfail(strict=True)``
+with the reason, in :data:`KNOWN` (contract broken: a traceback) and :data:`KNOWN_NOISE` (several error
+lines for one problem), so they are fixed where they belong and then removed here.
 """
 
 from __future__ import annotations
@@ -53,8 +55,11 @@ PER_SEED = None if _budget == "all" else int(_budget)
 SUBPROCESS_EVERY = 97
 RUN_EVERY = 13
 
-#: mutators that make exactly one problem: one error line, not follow-on noise (issue 12: `experiment = 5`)
+#: mutators that make exactly one problem, so one error line, not follow-on noise (issue 12: `experiment = 5`).
+#: In the mapping file a changed name may be used in several places: there only the changes that make
+#: the file itself unreadable (a key twice, a table or an entry of the wrong type) count.
 ONE_PROBLEM = {"wrong_type", "misspell_key", "delete_key", "table_as_value", "duplicate_key"}
+ONE_PROBLEM_MAPPING = r"/(?:duplicate_key:|table_as_value:|wrong_type:\w+=[^\"])"
 
 #: mutant name -> why it fails today (code owned elsewhere; xfail strict: remove the entry once fixed)
 _CRC = "cosim/ssp.py import_ssp: zipfile.BadZipFile (bad CRC-32) escapes extractall"
@@ -69,8 +74,19 @@ KNOWN: dict[str, str] = {
     "bump:ssp/ssd/attribute_value:value='lots'@410": _SSP_NUMBER,
     "bump:ssp/ssd/attribute_value:value='2.5'@410": _SSP_NUMBER + " (int('2.5') for an Integer)",
 }
-#: (regex on the mutant name, why): families of known failures
-KNOWN_PATTERNS: list[tuple[str, str]] = []
+#: (regex on the mutant name, why): known follow-on noise (several lines for the one problem of
+#: :data:`ONE_PROBLEM` mutants), found with COSIM_MUTANTS=all; they honour the rest of the contract
+KNOWN_NOISE: list[tuple[str, str]] = [
+    (r"^bump_20kmh_pythonfmu\.toml/delete_key:mapping@",
+     "no mapping: one line per connection and input using the interface names (21 lines; cosim/system.py)"),
+    (r"/misspell_key:(fmu|step|stop|file)@",
+     "cosim/system.py: a misspelt required key gives 'unknown key ...' and then 'needs KEY': two lines, one problem"),
+    (r"/table_as_value:experiment=",
+     "cosim/system.py: `experiment = 5` gives 'must be a table' and then 'needs stop', 'needs step' (issue 12 point 6)"),
+    (r"^pythonfmu_plant_mapping\.toml" + ONE_PROBLEM_MAPPING,
+     "a mapping file that does not load gives its line and then one per connection or input using the interface "
+     "names (follow-on noise; cosim/system.py with cosim/mapping.py)"),
+]
 
 
 def _choose(mutants: list[gen.Mutant], seed: str) -> list[gen.Mutant]:
@@ -175,16 +191,15 @@ def homes(tmp_path_factory, third_party_fmus, tp_fmus) -> dict[str, Path]:
     osc = homes["oscillator"] = tmp_path_factory.mktemp("oscillator_home")
     for name in ("position", "velocity"):
         (osc / f"{name}.fmu").symlink_to(third_party_fmus[name])
-    tp = homes["thirdparty"] = homes["mapping"] = tmp_path_factory.mktemp("thirdparty_home")
-    (tp / "build").mkdir()
+    root = tmp_path_factory.mktemp("thirdparty_root")   # the system files read ../../scenarios/systems/*.csv
+    (root / "scenarios").symlink_to(ROOT / "scenarios")
+    tp = homes["thirdparty"] = homes["mapping"] = root / "examples" / "thirdparty"
+    (tp / "build").mkdir(parents=True)
     for fmu in tp_fmus.values():
         (tp / "build" / fmu.name).symlink_to(fmu)
     for path in THIRDPARTY.glob("*.toml"):
         if "mapping" in path.name:
             shutil.copy(path, tp / path.name)
-        (tp / f"seed_{path.name}").write_text(path.read_text())
-    for path in CSV_FILES:
-        (tp / path.name).symlink_to(path)
     return homes
 
 
@@ -262,15 +277,15 @@ def _check_accepted_table(seed: str, system_path: Path, csv_path: Path, data: by
 
 # ---- the tests ----------------------------------------------------------------------------------------
 
-def _known(name: str) -> str | None:
-    """Why a mutant is a known failure (an entry of KNOWN or a pattern of KNOWN_PATTERNS), or None."""
+def _known(name: str, noise: bool) -> str | None:
+    """Why a mutant is a known failure (KNOWN; with ``noise`` also KNOWN_NOISE), or None."""
     if name in KNOWN:
         return KNOWN[name]
-    return next((why for pattern, why in KNOWN_PATTERNS if re.search(pattern, name)), None)
+    return next((why for pattern, why in KNOWN_NOISE if re.search(pattern, name)), None) if noise else None
 
 
-def _param(kind: str, seed: str, mutant: gen.Mutant):
-    why = _known(mutant.name)
+def _param(kind: str, seed: str, mutant: gen.Mutant, noise: bool = False):
+    why = _known(mutant.name, noise)
     marks = [pytest.mark.xfail(strict=True, reason=why)] if why else []
     return pytest.param(kind, seed, mutant, id=mutant.name, marks=marks)
 
@@ -279,19 +294,36 @@ def _mutator(name: str) -> str:
     return re.split(r"[:@#]", name.split("/")[1])[0]
 
 
-@pytest.mark.parametrize("kind, seed, mutant", [_param(*m) for m in MUTANTS])
+def _one_problem(kind: str, name: str) -> bool:
+    """Whether the mutant makes exactly one problem (so exactly one error line is expected)."""
+    if kind == "mapping":
+        return re.search(ONE_PROBLEM_MAPPING, name) is not None
+    return kind != "csv" and _mutator(name) in ONE_PROBLEM
+
+
+@pytest.mark.parametrize("kind, seed, mutant", [_param(*m, noise=True) for m in MUTANTS])
 def test_mutant_honours_the_error_contract(homes, kind, seed, mutant):
     home = homes[kind]
     argv, path = _argv_for(kind, seed, mutant, home)
     outcome = cli(*argv)
     assert_contract(outcome, mutant.name)
-    if _mutator(mutant.name) in ONE_PROBLEM and kind != "csv":
+    if _one_problem(kind, mutant.name):
         assert len(error_lines(outcome)) <= 1, f"{mutant.name}: one change, several lines: {error_lines(outcome)}"
     if kind == "csv":
         if outcome.code == 0:
             _check_accepted_table(seed, Path(argv[1]), path, mutant.data)
         else:   # refused: the message names the table's file
             assert any(path.name in line for line in error_lines(outcome)), outcome.stderr
+
+
+@pytest.mark.parametrize("kind, path", _system_seeds() + [("mapping", THIRDPARTY / "pythonfmu_plant_mapping.toml")]
+                         + [("csv", p) for p in CSV_FILES], ids=lambda v: v.name if isinstance(v, Path) else v)
+def test_every_seed_is_valid_where_its_mutants_are_tried(homes, kind, path):
+    """The unmutated file passes in the same place and the same way: the mutants' errors are theirs."""
+    argv, _ = _argv_for(kind, path.name, gen.Mutant(f"{path.name}/seed", path.read_bytes()), homes[kind])
+    outcome = cli(*argv)
+    assert outcome.code == 0 and outcome.crash is None, (outcome.stderr, outcome.crash)
+    assert "OK" in outcome.stdout
 
 
 @pytest.mark.parametrize("kind, seed, mutant", [_param(*m) for m in MUTANTS[::SUBPROCESS_EVERY]])
