@@ -83,6 +83,89 @@ def test_table_fmu_plays_back_like_cosim_inputs(tmp_path, interpolation):
     assert np.isclose(expected[2000, 0], 0.5 if interpolation == "hold" else 0.75, rtol=0, atol=1e-12)
 
 
+def _tampered(src: Path, dest: Path, edit) -> Path:
+    """A copy of an FMU archive with ``edit(name, data) -> data`` applied to every entry."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w") as zout:
+        for item in zin.infolist():
+            zout.writestr(item, edit(item.filename, zin.read(item)))
+    return dest
+
+
+def test_table_fmu_checks_its_token_and_state_machine(tmp_path):
+    """One binary serves every table, so each archive carries its token in resources/instantiationToken.txt
+    and the binary compares the GUID it is given with it; calls out of order are refused (the one glue's
+    state machine), and a refused call leaves the table usable."""
+    import re
+
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    from cosim.errors import SimulationError
+    from cosim.fmubuild.runner import FmuRunner
+
+    fmu = write_table_fmu(tmp_path / "t.fmu", [0.0, 1.0], {"a": [0.0, 2.0]}, interpolation="linear")
+    md = read_model_description(str(fmu))
+    with zipfile.ZipFile(fmu) as z:
+        assert z.read("resources/instantiationToken.txt").decode().strip() == md.guid
+    # a wrong GUID: fmi2Instantiate returns NULL
+    unzipped = extract(str(fmu), str(tmp_path / "u"))
+    slave = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=unzipped,
+                      modelIdentifier="cosim_table", instanceName="t")
+    with pytest.raises(Exception, match="(?i)instantiat"):
+        slave.instantiate()
+    slave.freeLibrary()
+    # the model description's GUID edited (or the token file), through cosim's adapter: a clear message
+    wrong_md = _tampered(fmu, tmp_path / "wrong_md.fmu", lambda n, d: re.sub(
+        rb'guid="\{.', b'guid="{x', d) if n == "modelDescription.xml" else d)
+    with pytest.raises(SimulationError, match="does not match .*instantiationToken.txt"):
+        FmuRunner(wrong_md)
+    wrong_token = _tampered(fmu, tmp_path / "wrong_token.fmu",
+                            lambda n, d: b"{other}\n" if n == "resources/instantiationToken.txt" else d)
+    with pytest.raises(SimulationError, match="does not match"):
+        FmuRunner(wrong_token)
+    # the state machine
+    with FmuRunner(fmu) as r:
+        with pytest.raises(SimulationError, match="must not be called in state Instantiated"):
+            r.get1("a")
+        with pytest.raises(SimulationError, match="must not be called in state Instantiated"):
+            r.step(0.25)
+        r.enter_init()
+        assert r.get1("a") == 0.0
+        with pytest.raises(SimulationError, match="InitializationMode"):
+            r.step(0.25)
+        r.exit_init()
+        with pytest.raises(SimulationError, match="'interpolation'.*cannot be set in state StepMode"):
+            r.set(interpolation=1)
+        with FmuRunner(fmu) as fresh, pytest.raises(SimulationError, match="'interpolation'.*above its maximum"):
+            fresh.set(interpolation=2)
+        r.time = 0.5
+        with pytest.raises(SimulationError, match="Discard.*does not match the FMU time"):
+            r.step(0.25)
+        r.time = 0.0
+        assert r.simulate(4, 0.25, ["a"])[:, 1].tolist() == [0.0, 0.5, 1.0, 1.5, 2.0]   # still usable
+        r.fmu.terminate()
+        with pytest.raises(SimulationError, match="must not be called in state Terminated"):
+            r.step(0.25)
+
+
+def test_export_counts_what_it_writes(tmp_path):
+    """`cosim export` reports the components and connections of the archive it wrote, table FMUs and
+    their connections included (the bump scenario: plant, controller and the road table; 17 + 4)."""
+    import re
+
+    proc = cosim_cli("export", str(BUMP), "bump.ssp", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    with zipfile.ZipFile(tmp_path / "bump.ssp") as z:
+        ssd = z.read("SystemStructure.ssd").decode()
+        fmus = [n for n in z.namelist() if n.endswith(".fmu")]
+    components, connections = len(re.findall(r"<ssd:Component ", ssd)), len(re.findall(r"<ssd:Connection ", ssd))
+    resolved = cosim.load_system(BUMP).validate()
+    road_columns = sum(len(t.mapping) for t in resolved.spec.inputs)
+    assert (components, connections, len(fmus)) == (3, 21, 3)
+    assert connections == len(resolved.connections) + road_columns
+    assert f"({components} FMUs, 1 of them input tables, {connections} connections)" in proc.stdout, proc.stdout
+
+
 SYSTEM = """
 [experiment]
 stop = 1.0
@@ -137,7 +220,7 @@ def test_csv_system_exports_and_runs_identically_in_cosim_and_ecospy(tmp_path, t
     # (1) cosim on the .ssp (Gauss-Seidel, tables last) == cosim on the TOML, bit for bit
     ours = cosim.run(system, out=tmp_path / "toml").df
     imported = cosim.load_system(tmp_path / "s.ssp")
-    imported.spec.outputs.variables = ["f.y", "g.y", "f.u", "g.u"]   # SSP carries no output list
+    imported.spec = imported.spec.with_outputs(variables=["f.y", "g.y", "f.u", "g.u"])   # SSP carries no output list
     ssp = imported.run(out=tmp_path / "ssp").df
     assert np.array_equal(ours.index, ssp.index)
     for col in ("f.y", "g.y", "f.u", "g.u"):
@@ -211,13 +294,13 @@ def test_paper_scenario_exports_and_runs_in_ecospy(tmp_path):
 
     def toml_run(name: str, **kwargs) -> pd.DataFrame:
         system = cosim.load_system(BUMP)
-        system.spec.outputs.variables = [*BUMP_SIGNALS, *ROADS]
+        system.spec = system.spec.with_outputs(variables=[*BUMP_SIGNALS, *ROADS])
         return system.run(stop_time=BUMP_STOP, out=tmp_path / name, **kwargs).df
 
     # cosim on the .ssp vs cosim on the TOML (Gauss-Seidel)
     gs = toml_run("gs")
     imported = cosim.load_system(tmp_path / "bump.ssp")
-    imported.spec.outputs.variables = [*BUMP_SIGNALS, *ROADS]
+    imported.spec = imported.spec.with_outputs(variables=[*BUMP_SIGNALS, *ROADS])
     ssp = imported.run(stop_time=BUMP_STOP, out=tmp_path / "ssp").df
     for col in ROADS:
         assert np.array_equal(ssp[col].to_numpy(), gs[col].to_numpy()), col
@@ -226,10 +309,10 @@ def test_paper_scenario_exports_and_runs_in_ecospy(tmp_path):
     # ... and the only difference is the number of initialization passes: with an idle table FMU as a
     # third component the TOML run is bit-identical to the .ssp run
     system = cosim.load_system(BUMP)
-    system.spec.outputs.variables = [*BUMP_SIGNALS, *ROADS]
-    system.spec.components["idle"] = cosim.system.ComponentSpec(name="idle", fmu=str(tmp_path / "resources" /
-                                                                                     "inputs_1.fmu"))
-    system.spec.experiment.order = ["controller", "plant", "idle"]
+    idle_fmu = cosim.system.ComponentSpec(name="idle", fmu=str(tmp_path / "resources" / "inputs_1.fmu"))
+    system.spec = system.spec.with_outputs(variables=[*BUMP_SIGNALS, *ROADS]) \
+        .replace(components={**system.spec.components, "idle": idle_fmu}) \
+        .with_experiment(order=["controller", "plant", "idle"])
     idle = system.run(stop_time=BUMP_STOP, out=tmp_path / "idle").df
     for col in BUMP_SIGNALS:
         assert np.array_equal(ssp[col].to_numpy(), idle[col].to_numpy()), col
@@ -350,7 +433,7 @@ def test_swapped_third_party_plant_exports_with_unit_conversion(tmp_path):
     system = cosim.load_system(tmp_path / "bump_20kmh_pythonfmu.toml")
     signals = ["plant.z_road_1", "plant.z_road_3", "plant.defl_1", "plant.defl_3", "controller.force_cmd_fl",
                "controller.force_cmd_rl"]
-    system.spec.outputs.variables = signals
+    system.spec = system.spec.with_outputs(variables=signals)
     jacobi = system.run(stop_time=stop, algorithm="jacobi", out=tmp_path / "j").df
     assert jacobi["plant.z_road_1"].max() == 60.0   # mm
     rows = []
@@ -382,8 +465,7 @@ def test_every_paper_scenario_family_exports_and_runs_in_ecospy(tmp_path, scenar
     system = cosim.load_system(toml)
     inputs = [t for table in system.spec.inputs for t in table.mapping.values()]
     strokes = [f"plant.stroke_{c}" for c in ("fl", "fr", "rl", "rr")]
-    system.spec.outputs.variables = [*inputs, *strokes]
-    system.spec.outputs.interval = None
+    system.spec = system.spec.with_outputs(variables=[*inputs, *strokes], interval=None)
     jacobi = system.run(algorithm="jacobi", out=tmp_path / "j").df
     names = [v.replace(".", "::", 1) for v in [*inputs, *strokes]]
     rows = []

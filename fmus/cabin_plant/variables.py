@@ -4,7 +4,7 @@ Sign convention (docs/assumptions.md §0): x forward, y left, z up; roll > 0 lef
 down. Corners fl, fr, rl, rr. Every parameter records where its default comes from.
 """
 
-from fmus.toolchain.variables import Boolean, Integer, Real
+from cosim.fmubuild import Boolean, Integer, Real
 
 IDENTIFIER = "cabin_plant"
 DESCRIPTION = ("Tractor chassis (heave/pitch, three-section roll with frame torsion, first frame bending "
@@ -12,6 +12,9 @@ DESCRIPTION = ("Tractor chassis (heave/pitch, three-section roll with frame tors
                "on four corners with spring, damper, bump stop and 10 Hz actuator")
 DEFAULT_EXPERIMENT = dict(startTime=0.0, stopTime=10.0, stepSize=1e-3)
 HOOKS = ("begin_step",)
+# fixed RK4 substep; any communication step is taken (multiples of it as whole substeps, others
+# with a last shorter substep); FMI 3 declares it as fixedInternalStepSize
+INTERNAL_STEP = "h_internal"
 
 CORNERS = ("fl", "fr", "rl", "rr")
 CORNER_TEXT = {"fl": "front left", "fr": "front right", "rl": "rear left", "rr": "rear right"}
@@ -30,7 +33,7 @@ VARIABLES = [
                         "(springs unloaded at nominal height, actuators carry the weight, no stabiliser)",
             source="paper: three cabins compared in Sec. V"),
     Real("h_internal", P, start=1e-4, unit="s", min=1e-6, max=1e-3,
-         description="fixed internal RK4 substep; communication steps must be integer multiples",
+         description="fixed internal RK4 substep; a communication step that is not a multiple ends with a shorter substep",
          source="assumption: 0.1 ms resolves bump-stop contact (5 MN/m) with RK4 to <1e-6 relative"),
     Real("gravity", P, start=9.81, unit="m/s2", min=0.0, description="gravitational acceleration",
          source="src: standard gravity (rounded)"),
@@ -74,6 +77,22 @@ VARIABLES = [
     Real("cab_stabiliser_rate", P, start=150000.0, unit="N.m/rad", min=0.0,
          description="front cab roll stabiliser (configurations 1 and 2 only)",
          source="assumption: docs/assumptions.md §5, range 100-200 kN m/rad"),
+    # ---------------------------------------------------------------- cab structure: warp (torsion)
+    Boolean("cab_warp", P, start=False,
+            description="cab warp (torsion) degree of freedom: the corners of a twisting cab move by "
+                        "+-(b_l + b_r)/4 per radian in the pattern fl, rr vs fr, rl (false: rigid cab, "
+                        "the paper's Assumption 1)",
+            source="assumption: docs/assumptions.md §5 cab warp; paper eq. 9 keeps the actuators from warping the cab"),
+    Real("cab_warp_stiffness", P, start=1.0e6, unit="N.m/rad", min=0.0,
+         description="torsional stiffness of the cab structure between its front and rear mount cross-members",
+         source="assumption: docs/assumptions.md §5 cab warp, low end of passenger-car body stiffness"),
+    Real("cab_warp_inertia", P, start=194.0, unit="kg.m2", min=0.0,
+         description="modal inertia of the cab warp coordinate",
+         source="derived: (J_x + m h^2)/12, roll inertia spread evenly along the cab, twist linear in x "
+                "about the mount plane (docs/assumptions.md §5 cab warp)"),
+    Real("cab_warp_damping_ratio", P, start=0.03, min=0.0,
+         description="structural damping ratio of the cab warp mode (without the corner dampers)",
+         source="assumption: docs/assumptions.md §5 cab warp, welded steel structure as the frame"),
     # ---------------------------------------------------------------- bump stops
     Real("bumpstop_free_travel", P, start=0.040, unit="m", min=0.0,
          description="free stroke either way before the stop is reached", source="assumption: docs/assumptions.md §5"),
@@ -247,4 +266,8 @@ VARIABLES = [
          description="kinetic + elastic + gravitational energy about static equilibrium (passive elements)"),
     Real("static_load_front", "output", unit="N", description="static load per front corner (m g split)"),
     Real("static_load_rear", "output", unit="N", description="static load per rear corner (m g split)"),
+    # ---------------------------------------------------------------- locals (recorded by exact name only)
+    Real("cabin_warp", "local", unit="rad",
+         description="cab warp: twist of the cab structure, front minus rear cross-member roll (0 with a rigid cab)"),
+    Real("cabin_warp_rate", "local", unit="rad/s", description="cab warp rate"),
 ]
