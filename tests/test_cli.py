@@ -328,7 +328,6 @@ def test_causality_in_messages_reads_as_english(tmp_path):
     assert " a output" not in proc.stdout and " a input" not in proc.stdout
 
 
-@pytest.mark.xfail(strict=True, reason="message built in cosim/system.py (schema helper): use cosim.errors.a()")
 def test_causality_of_a_parameter_reads_as_english(tmp_path, third_party_fmus):
     shutil.copy(third_party_fmus["faulty"], tmp_path / "faulty.fmu")
     write_system(tmp_path, SINGLE.format(fmu="faulty.fmu") + "parameters = { u = 1.0 }\n")
