@@ -131,7 +131,7 @@ def _header_problem(header: str, names: list[str], number: int, where: str, name
 
 def _check_widths(rows: list[str], lines: Sequence[int], width: int, quoted: bool, where: str, name: str) -> None:
     """An error for the first row with more or fewer fields than the header."""
-    if not quoted and all(count == width - 1 for count in map(str.count, rows, repeat(","))):
+    if not quoted and (not rows or set(map(str.count, rows, repeat(","))) == {width - 1}):
         return   # the common case at C speed: the fields are what ',' splits
     for number, line in zip(lines, rows, strict=True):
         cells = _split(line, number, where, name)
@@ -139,12 +139,16 @@ def _check_widths(rows: list[str], lines: Sequence[int], width: int, quoted: boo
             raise CosimError(_field_count_problem(cells, width, number, where, name))
 
 
-def _all_numbers(rows: list[str], width: int, quoted: bool) -> np.ndarray | None:
-    """Every cell as float64 through pandas' C parser when all are finite numbers, else None."""
+def _all_numbers(rows: list[str], body: str | None, width: int, quoted: bool) -> np.ndarray | None:
+    """Every cell as float64 through pandas' C parser when all are finite numbers, else None.
+
+    ``body`` is the text of the data rows when it is exactly them (no blank lines), to save a join.
+    """
     if not rows or quoted:
         return None
     try:
-        frame = pd.read_csv(io.StringIO("\n".join(rows)), header=None, names=range(width), dtype=np.float64,
+        frame = pd.read_csv(io.StringIO(body if body is not None else "\n".join(rows)), header=None,
+                            names=range(width), dtype=np.float64,
                             engine="c", keep_default_na=False, na_values=[], skipinitialspace=True,
                             skip_blank_lines=False)
     except (ValueError, pd.errors.ParserError):
@@ -155,17 +159,20 @@ def _all_numbers(rows: list[str], width: int, quoted: bool) -> np.ndarray | None
     return values
 
 
-def _text_rows(text: str) -> tuple[list[str], Sequence[int]]:
-    """The non-blank lines and their line numbers (1-based)."""
+def _text_rows(text: str) -> tuple[list[str], Sequence[int], str | None]:
+    """The non-blank lines, their line numbers (1-based) and, without blank lines, the text after the header."""
     if "\r" in text:
         text = text.replace("\r\n", "\n")
     rows = text.split("\n")
     while rows and (not rows[-1] or rows[-1].isspace()):
         rows.pop()
     if all(rows) and not any(map(str.isspace, rows)):
-        return rows, range(1, len(rows) + 1)
+        return rows, range(1, len(rows) + 1), text.split("\n", 1)[1] if len(rows) > 1 else None
     numbered = [(n, line) for n, line in enumerate(rows, start=1) if line and not line.isspace()]
-    return [line for _, line in numbered], [n for n, _ in numbered]
+    return [line for _, line in numbered], [n for n, _ in numbered], None
+
+
+_cache: dict[tuple, CsvTable] = {}   # the last table read: validation, then the run, read it once
 
 
 def read_table(path: Path, where: str) -> CsvTable:
@@ -173,8 +180,23 @@ def read_table(path: Path, where: str) -> CsvTable:
     path = Path(path)
     if not path.exists():
         raise CosimError(f"{where}: CSV file not found: {path} (paths are relative to the system file)")
+    try:
+        st = path.stat()
+        key: tuple | None = (str(path.resolve()), st.st_ino, st.st_size, st.st_mtime_ns)
+    except OSError:
+        key = None
+    if key in _cache:
+        return _cache[key]
+    table = _read_table(path, where)
+    _cache.clear()
+    if key is not None:
+        _cache[key] = table
+    return table
+
+
+def _read_table(path: Path, where: str) -> CsvTable:
     text = _decode(path, where)
-    rows, lines = _text_rows(text)
+    rows, lines, body = _text_rows(text)
     if not rows:
         raise CosimError(f"{where}: {path.name} is empty (it needs a header row with a time column)")
     names = [cell.strip().strip('"') for cell in _split(rows[0], lines[0], where, path.name)]
@@ -184,7 +206,7 @@ def read_table(path: Path, where: str) -> CsvTable:
     rows, lines = rows[1:], lines[1:]
     quoted = '"' in text
     _check_widths(rows, lines, len(names), quoted, where, path.name)
-    return CsvTable(path, names, rows, lines, _all_numbers(rows, len(names), quoted))
+    return CsvTable(path, names, rows, lines, _all_numbers(rows, body, len(names), quoted))
 
 
 def _time_column(names: list[str], wanted: str) -> str | None:
@@ -236,7 +258,7 @@ def _value_problem(csv_table: CsvTable, col: str, where: str) -> str | None:
             f"{hint}")
 
 
-def _time_problem(t: np.ndarray, lines: list[int], where: str, name: str) -> str | None:
+def _time_problem(t: np.ndarray, lines: Sequence[int], where: str, name: str) -> str | None:
     if t.size == 0:
         return f"{where}: {name} has a header but no data rows"
     dec = np.flatnonzero(np.diff(t) < 0)
