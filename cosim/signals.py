@@ -16,8 +16,9 @@ Two cases need more than a raising handler:
 * A native FMU call that does not return: Python runs a handler only between bytecodes of the main
   thread, so a watchdog thread, woken through ``signal.set_wakeup_fd``, gives the command
   ``COSIM_SIGNAL_GRACE`` seconds (default 5) to finish after a signal. If it does not, the watchdog
-  writes the rows the recorder holds (the Python loop's; the compiled loop's unfinished chunk is in
-  C and lost), records the interruption in the sidecar and ends the process.
+  finishes the run's observers as the master would (the rows recorded so far written, the sidecar
+  ``complete: false``; the compiled loop's unfinished chunk is in C and lost), records the
+  interruption in the sidecar and ends the process.
 
 A signal that arrives while a row is being recorded or a block written is raised when that code
 returns, so no row is half filled or written twice; once the interruption is raised, further
@@ -42,9 +43,12 @@ from .errors import SimulationError
 HANDLED = ("SIGINT", "SIGTERM", "SIGHUP")
 GRACE_ENV = "COSIM_SIGNAL_GRACE"
 DEFAULT_GRACE_S = 5.0
-#: code not to interrupt half-way, as (module, function or None for all of the module): writing rows.
+#: code not to interrupt half-way, as (module, qualified function name or None for all of the module):
+#: filling a row, handing a block of rows to the observers, the writers' hand-over and sidecar.
 #: A signal arriving there is raised when the outermost such frame returns.
-ATOMIC_CODE = frozenset({("cosim.recorder", None), ("cosim.master", "_record")})
+ATOMIC_CODE = frozenset({("cosim.master", "_RowWriter.__call__"), ("cosim.observers", "ObserverGroup.row"),
+                         ("cosim.observers", "ObserverGroup.extend"), ("cosim.observers", "ObserverGroup.flush"),
+                         ("cosim.results.writers", None), ("cosim.recorder", None)})
 
 
 class Interrupted(KeyboardInterrupt):
@@ -84,7 +88,7 @@ def _atomic_frame(frame):
     found = None
     while frame is not None:
         module = frame.f_globals.get("__name__")
-        if (module, None) in ATOMIC_CODE or (module, frame.f_code.co_name) in ATOMIC_CODE:
+        if (module, None) in ATOMIC_CODE or (module, frame.f_code.co_qualname) in ATOMIC_CODE:
             found = frame
         frame = frame.f_back
     return found
@@ -174,28 +178,35 @@ def mark_sidecar(sidecar: Path, interrupted: Interrupted, error: str | None = No
     return meta
 
 
-def _flush_recorders() -> int | None:
-    """Write the rows recorded so far (the main thread is stuck in a component call): rows written, or None.
+def _finish_running(message: str) -> bool:
+    """End the run the main thread is stuck in (inside a component call): its rows so far delivered to the
+    observers and each finished with ``complete: false`` and ``message``, as the master would. True if done.
 
-    Not when the main thread is stuck inside the recorder itself (a write that blocks).
+    Not when the main thread is stuck in the row hand-over itself (a write that blocks).
     """
     import gc
+    import time as _time
 
-    from .recorder import CsvRecorder
+    from .master import Execution
+    from .observers import RunOutcome
 
     ident = threading.main_thread().ident
     main = sys._current_frames().get(ident) if ident is not None else None
     if _atomic_frame(main) is not None:
-        return None
-    rows = None
-    for obj in gc.get_objects():
-        if isinstance(obj, CsvRecorder) and not obj._file.closed:
-            try:
-                obj.flush()
-            except (OSError, ValueError):
-                return None
-            rows = obj.rows_written
-    return rows
+        return False
+    done = False
+    for ex in [obj for obj in gc.get_objects() if isinstance(obj, Execution) and obj.observers.started]:
+        exp = ex.spec.experiment
+        try:
+            ex.observers.flush()
+            ex.observers.finish(RunOutcome(complete=False, steps_done=ex.steps_done,
+                                           last_time=exp.start + ex.steps_done * exp.step,
+                                           wall_time_s=_time.perf_counter() - ex.wall0, error=message,
+                                           extra={"stepping": ex.stepping} if ex.stepping else {}))
+            done = True
+        except Exception:   # the emergency record below still says what happened
+            return False
+    return done
 
 
 def _watchdog(reader: socket.socket, state: _State) -> None:
@@ -219,13 +230,12 @@ def _watchdog(reader: socket.socket, state: _State) -> None:
         return
     signum = state.received or hits[0]
     interrupted = Interrupted(signum)
-    rows = _flush_recorders()
-    message = (f"{interrupted}: a component call did not return within {state.grace:g} s of the signal, so "
-               "the process was ended" + ("" if rows is not None else "; rows after the last block written are lost"))
+    message = f"{interrupted}: a component call did not return within {state.grace:g} s of the signal"
+    finished = _finish_running(f"{message}, so the process was ended")
+    message += ", so the process was ended" + ("" if finished else "; rows after the last block written are lost")
     where = ""
     if state.sidecar is not None:
-        meta = mark_sidecar(state.sidecar, interrupted, message, state.sidecar_before,
-                            {} if rows is None else {"rows": rows})
+        meta = mark_sidecar(state.sidecar, interrupted, message, state.sidecar_before)
         where = _kept(meta, state.sidecar.with_suffix(".csv"))
     os.write(2, f"error: {message}{where}\n".encode())
     os._exit(interrupted.exit_code)
