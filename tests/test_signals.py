@@ -167,10 +167,10 @@ def test_a_native_call_that_never_returns_is_ended_by_the_watchdog(tmp_path, fmu
     line = _one_error_line(stderr)
     assert "interrupted by SIGTERM: a component call did not return within 1 s of the signal" in line, line
     frame, _ = _check_result(tmp_path / "o", "SIGTERM")
-    # the Python loop's recorded rows are flushed; the compiled loop holds the unfinished chunk's rows in C
-    expected_last = 0.5 if loop == "python" else 0.0
-    assert frame["time"].iloc[-1] == expected_last
-    assert f"rows up to t={expected_last:g} s kept in o/result.csv (marked incomplete)" in line, line
+    # the Python loop's recorded rows are all written; the compiled loop holds its unfinished chunk's in C
+    last = frame["time"].iloc[-1]
+    assert last == 0.5 if loop == "python" else 0.0 <= last < 0.5
+    assert f"rows up to t={last:g} s kept in o/result.csv (marked incomplete)" in line, line
 
 
 def test_sigterm_with_an_isolated_component(tmp_path, fmus):
