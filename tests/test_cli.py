@@ -317,14 +317,14 @@ def test_large_csv_with_a_mixed_column_runs_without_pandas_noise(tmp_path, third
     assert [float(u) for _, u in values[::10]] == [float(t) for t, _ in values[::10]]   # u = t
 
 
-def test_causality_in_messages_reads_as_english(tmp_path):
-    """Before: "'road_front_left' must be an input; 'stroke_fl' is a output"."""
-    from cosim.system import resolve_builtin
-    plant = resolve_builtin("cabin_plant", "2.0")
-    (tmp_path / "map.toml").write_text('interface = "cabin_plant"\n[variables]\nroad_front_left = "stroke_fl"\n')
-    proc = cosim_cli("check", str(plant), "--mapping", "map.toml", cwd=tmp_path)
+def test_causality_in_messages_reads_as_english(tmp_path, third_party_fmus):
+    """Before: "the interface needs an output, 'u' is a input"."""
+    shutil.copy(third_party_fmus["faulty"], tmp_path / "faulty.fmu")
+    (tmp_path / "mini.toml").write_text('name = "mini"\n[[variables]]\nname = "pos"\ncausality = "output"\n')
+    (tmp_path / "map.toml").write_text('interface = "mini.toml"\n[variables]\npos = "u"\n')
+    proc = cosim_cli("check", "faulty.fmu", "--mapping", "map.toml", cwd=tmp_path)
     assert proc.returncode == 1, proc.stderr
-    assert "'road_front_left' must be an input; 'stroke_fl' is an output" in proc.stdout, proc.stdout
+    assert "'pos' -> 'u': the interface needs an output, 'u' is an input" in proc.stdout, proc.stdout
     assert " a output" not in proc.stdout and " a input" not in proc.stdout
 
 
