@@ -165,7 +165,7 @@ def _entry(alias: str, spec: Any, where: str, problems: list[str]) -> MappedVari
         return MappedVariable(alias, spec)
     if not (isinstance(spec, dict) and isinstance(spec.get("name"), str)):
         problems.append(f"{where}mapping of {alias!r} must be \"fmu_name\" or {{ name = \"fmu_name\", "
-                        "scale = ..., offset = ..., unit = ... }}")
+                        "scale = ..., offset = ..., unit = ... }")
         return None
     extra = set(spec) - set(_ENTRY_KEYS)
     if extra:

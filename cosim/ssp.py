@@ -51,6 +51,7 @@ import math
 import shutil
 import tempfile
 import zipfile
+import zlib
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -129,10 +130,13 @@ def _unpack(path: Path, extract_to: Path | None) -> Path:
         atexit.register(shutil.rmtree, root_dir, ignore_errors=True)   # the FMUs are used until exit
     else:
         root_dir = Path(extract_to)
-    with zipfile.ZipFile(path) as z:
-        if "SystemStructure.ssd" not in z.namelist():
-            raise CosimError(f"{path} has no SystemStructure.ssd at its top level (not an SSP archive)")
-        z.extractall(root_dir)
+    try:
+        with zipfile.ZipFile(path) as z:
+            if "SystemStructure.ssd" not in z.namelist():
+                raise CosimError(f"{path} has no SystemStructure.ssd at its top level (not an SSP archive)")
+            z.extractall(root_dir)
+    except (zipfile.BadZipFile, EOFError, zlib.error) as exc:   # a bad CRC, a truncated or corrupted member
+        raise CosimError(f"{path}: damaged SSP archive ({exc}); export or download it again") from None
     return root_dir
 
 

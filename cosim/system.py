@@ -449,12 +449,11 @@ class _Validation:
             try:
                 mapping = load_mapping(cast(Any, c.mapping), c.base_dir)   # a str or a (frozen) dict
                 interface = mapping_interface(mapping, c.base_dir)
-            except CosimError as exc:
-                self.problems.append(f"component {name!r}: {exc}")
-                continue
-            except (OSError, UnicodeError) as exc:   # a directory, an unreadable or binary file
-                self.problems.append(f"component {name!r}: cannot read its mapping {c.mapping!r} "
+            except (CosimError, OSError, UnicodeError) as exc:   # OSError: a directory, an unreadable file
+                self.problems.append(f"component {name!r}: {exc}" if isinstance(exc, CosimError) else
+                                     f"component {name!r}: cannot read its mapping {c.mapping!r} "
                                      f"({getattr(exc, 'strerror', None) or exc}); give a mapping .toml file")
+                del self.variables[name]   # its names are unknown now: one line, not one per use of them
                 continue
             res = resolve(mapping, self.variables[name], self.infos[name].units if name in self.infos else {},
                           interface)

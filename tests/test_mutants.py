@@ -62,21 +62,12 @@ ONE_PROBLEM = {"wrong_type", "misspell_key", "delete_key", "table_as_value", "du
 ONE_PROBLEM_MAPPING = r"/(?:duplicate_key:|table_as_value:|wrong_type:\w+=[^\"])"
 
 #: mutant name -> why it fails today (code owned elsewhere; xfail strict: remove the entry once fixed)
-_CRC = "cosim/ssp.py import_ssp: zipfile.BadZipFile (bad CRC-32) escapes extractall"
-KNOWN: dict[str, str] = {
-    "oscillator:ssp/corrupt": _CRC,
-    "bump:ssp/corrupt": _CRC,
-}
+KNOWN: dict[str, str] = {}
 #: (regex on the mutant name, why): known follow-on noise (several lines for the one problem of
 #: :data:`ONE_PROBLEM` mutants), found with COSIM_MUTANTS=all; they honour the rest of the contract
 KNOWN_NOISE: list[tuple[str, str]] = [
     (r"^bump_20kmh_pythonfmu\.toml/delete_key:mapping@",
      "no mapping: one line per connection and input using the interface names (21 lines; cosim/system.py)"),
-    (r"/misspell_key:(fmu|step|stop|file|from|to)@",
-     "cosim/system.py: a misspelt required key gives 'unknown key ...' and then 'needs KEY': two lines, one problem"),
-    (r"^pythonfmu_plant_mapping\.toml" + ONE_PROBLEM_MAPPING,
-     "a mapping file that does not load gives its line and then one per connection or input using the interface "
-     "names (follow-on noise; cosim/system.py with cosim/mapping.py)"),
 ]
 
 

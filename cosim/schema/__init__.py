@@ -356,20 +356,24 @@ class Section:
             report(path, f"{self.header(path)} must be a table, got {shown(data)}")
             return None
         values: dict[str, Any] = {}
+        meant: set[str] = set()   # keys a misspelt one stands for: reported once, as the unknown key
         for name, raw in data.items():
             key = next((k for k in self.keys if k.name == name), None)
             if key is None:
                 report(path + (name,), unknown(f"key {label(path + (str(name),))}", str(name), self.names))
+                meant.update(n for n in _near(str(name), self.names) if n not in data)
                 continue
             try:
                 values[name] = key.type.convert(raw)
             except Bad as exc:
                 report(path + (name,), f"{label(path + (name,))} {exc}")
         for key in self.keys:
-            if key.required and key.name not in data:
+            if key.required and key.name not in data and key.name not in meant:
                 report(path, f"{self.header(path)} needs {key.name} = ... ({key.doc})")
         if self.rules is not None:
-            self.rules(values, frozenset(data), path, report)
+            self.rules(values, frozenset(data) | meant, path,
+                       lambda where, message: None if where[len(path):len(path) + 1] in {(k,) for k in meant}
+                       else report(where, message))
         return {k.name: values.get(k.name, k.default) for k in self.keys}
 
     def header(self, path: tuple) -> str:
@@ -399,9 +403,14 @@ class Section:
         return {name: self.check(item, path + (name,), report) for name, item in data.items()}
 
 
+def _near(name: str, known: list[str]) -> list[str]:
+    """The one known name a misspelt ``name`` most likely means (the did-you-mean of every unknown key)."""
+    return difflib.get_close_matches(name, known, n=1, cutoff=0.6)
+
+
 def unknown(what: str, name: str, known: list[str], show: Callable[[str], str] = repr) -> str:
     """'unknown key x.y; did you mean 'z'? (known: ...)'."""
-    near = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
+    near = _near(name, known)
     return f"unknown {what}" + (f"; did you mean {show(near[0])}?" if near else "") + f" (known: {', '.join(known)})"
 
 
