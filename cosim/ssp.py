@@ -58,7 +58,7 @@ from pathlib import Path
 from typing import Any, Sequence, cast
 
 from .errors import CosimError, ValidationError
-from .fmu import FmuInfo, load_fmu_info
+from .fmu import FmuInfo, load_fmu_info, owned_temp_dir
 from .system import (ComponentSpec, Connection, Experiment, InputTable, Outputs, ResolvedSystem, SystemSpec,
                      split_name)
 
@@ -126,7 +126,7 @@ def _unpack(path: Path, extract_to: Path | None) -> Path:
     if not zipfile.is_zipfile(path):
         raise CosimError(f"{path} is not an SSP archive (not a zip file)")
     if extract_to is None:
-        root_dir = Path(tempfile.mkdtemp(prefix="cosim-ssp-"))
+        root_dir = owned_temp_dir("ssp")   # marked: a killed run's folder is removed by a later run
         atexit.register(shutil.rmtree, root_dir, ignore_errors=True)   # the FMUs are used until exit
     else:
         root_dir = Path(extract_to)

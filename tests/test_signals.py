@@ -201,3 +201,29 @@ def test_an_earlier_runs_sidecar_is_not_relabelled(tmp_path):
     meta = mark_sidecar(sidecar, Interrupted(signal.SIGTERM), before=before)
     assert meta == {"complete": False, "error": "interrupted by SIGTERM", "rows": 7, "interrupted": "SIGTERM"}
     assert json.loads(sidecar.read_text()) == meta
+
+
+def test_a_killed_runs_temporary_folders_are_removed_by_the_next_run(tmp_path, fmus):
+    """Issue 12 point 5: kill -9 leaves the SSP and FMU extraction folders; the next run removes them (only those)."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = {"TMPDIR": str(tmp)}
+    shutil.copy(fmus["faulty"], tmp_path / fmus["faulty"].name)
+    (tmp_path / "system.toml").write_text(LONG.format(stop=1e5, fmu=fmus["faulty"].name, extra=""))
+    export = subprocess.run([*_cosim(), "export", "system.toml", "long.ssp"], cwd=tmp_path, capture_output=True,
+                            text=True, timeout=120, env={**os.environ, **env})
+    assert export.returncode == 0, export.stderr
+    proc = subprocess.Popen([*_cosim(), "run", "long.ssp", "--out", "o", "--quiet"], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**os.environ, **env})
+    csv = tmp_path / "o" / "result.csv"
+    _wait_for(lambda: csv.exists() and csv.stat().st_size > 20_000, proc, "rows in the CSV")
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate(timeout=60)
+    left = sorted(p.name.rsplit("-", 1)[0] for p in tmp.iterdir())
+    assert "cosim-ssp" in left and any(name.startswith("cosim-fmu-") for name in left), left
+    someone_elses = tmp / "cosim-ssp-notours"   # no owner marker: not ours to remove
+    someone_elses.mkdir()
+    short = subprocess.run([*_cosim(), "run", "long.ssp", "--stop-time", "0.1", "--out", "o2", "--quiet"],
+                           cwd=tmp_path, capture_output=True, text=True, timeout=120, env={**os.environ, **env})
+    assert short.returncode == 0, short.stderr
+    assert sorted(tmp.iterdir()) == [someone_elses]
