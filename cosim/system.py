@@ -387,6 +387,10 @@ def check_experiment(spec: SystemSpec, problems: list[str]) -> bool:
     return True
 
 
+#: this many unknown names of one component are reported as one problem, not one line each
+MANY_MISSING = 4
+
+
 class _Validation:
     """One validation: the FMUs' variables, mappings and every check, problems collected in order."""
 
@@ -398,6 +402,7 @@ class _Validation:
         self.aliases: dict[str, dict] = {}
         self.driven: dict[str, str] = {}
         self.output_bounds: dict[str, tuple[float, float, str]] = {}
+        self.missing: dict[str, list[tuple[int, str]]] = {}   # component -> (index in problems, unknown name)
 
     def run(self) -> ResolvedSystem:
         spec = self.spec
@@ -416,6 +421,7 @@ class _Validation:
             self.check_input(t)
         self.check_order()
         self.check_outputs(grid_ok)
+        self.collapse_missing()
         if self.problems:
             prefix = f"{spec.path}: " if spec.path else ""
             raise ValidationError([prefix + p for p in self.problems])
@@ -477,10 +483,27 @@ class _Validation:
         if comp not in variables:
             return None  # its FMU failed to load: already reported
         if var not in variables[comp]:
+            self.missing.setdefault(comp, []).append((len(self.problems), var))
             self.problems.append(f"{role} {full!r}{spec.where(full)}: component {comp!r} has no variable {var!r}"
                                  + _suggest(var, list(variables[comp])))
             return None
         return variables[comp][var]
+
+    def collapse_missing(self) -> None:
+        """Many unknown names of one component are one problem (most likely an interface's names, no mapping)."""
+        drop: set[int] = set()
+        for comp, found in self.missing.items():
+            names = list(dict.fromkeys(var for _, var in found))
+            if len(names) < MANY_MISSING:
+                continue
+            shown = ", ".join(map(repr, names[:5])) + (f" and {len(names) - 5} more" if len(names) > 5 else "")
+            hint = (f"if they are an interface's names, give it a mapping (components.{comp}.mapping; `cosim check "
+                    "FMU --interface NAME --write-mapping map.toml` writes a starter)"
+                    if self.spec.components[comp].mapping is None else "check them against its mapping")
+            self.problems[found[0][0]] = (f"component {comp!r} has no variables {shown} ({len(names)} names the "
+                                          f"system uses); {hint}")
+            drop.update(i for i, _ in found[1:])
+        self.problems = [p for i, p in enumerate(self.problems) if i not in drop]
 
     def check_values(self, name: str, c: ComponentSpec) -> None:
         """Parameters and start values: the variable exists, may take a value, and the value fits."""

@@ -333,3 +333,20 @@ def test_causality_of_a_parameter_reads_as_english(tmp_path, third_party_fmus):
     write_system(tmp_path, SINGLE.format(fmu="faulty.fmu") + "parameters = { u = 1.0 }\n")
     proc = cosim_cli("validate", "system.toml", cwd=tmp_path)
     assert_user_error(proc, "'u' is an input, not a parameter")
+
+
+def test_interface_names_without_a_mapping_are_one_line(tmp_path, third_party_fmus):
+    """Before: one "has no variable" line per connection, input and output using the names (21 for our plant)."""
+    shutil.copy(third_party_fmus["faulty"], tmp_path / "faulty.fmu")
+    names = ["road_front_left", "road_front_right", "road_rear_left", "road_rear_right", "stroke_fl", "stroke_fr"]
+    write_system(tmp_path, SINGLE.format(fmu="faulty.fmu") + "".join(f'[[inputs]]\nconstant = 0.0\nto = "c.{n}"\n'
+                                                                   for n in names))
+    proc = cosim_cli("validate", "system.toml", cwd=tmp_path)
+    assert_user_error(proc, "component 'c' has no variables 'road_front_left', 'road_front_right'", "and 1 more",
+                      "(6 names the system uses)", "give it a mapping (components.c.mapping")
+    assert len([line for line in proc.stderr.splitlines() if line.startswith("error: ")]) == 1, proc.stderr
+    # a few wrong names are still one line each, with their own did-you-mean
+    write_system(tmp_path, SINGLE.format(fmu="faulty.fmu") + '[[inputs]]\nconstant = 0.0\nto = "c.uu"\n'
+                 '[[connections]]\nfrom = "c.yy"\nto = "c.u"\n')
+    proc = cosim_cli("validate", "system.toml", cwd=tmp_path)
+    assert_user_error(proc, "has no variable 'yy'; did you mean 'y'?", "has no variable 'uu'; did you mean 'u'?")

@@ -65,10 +65,7 @@ ONE_PROBLEM_MAPPING = r"/(?:duplicate_key:|table_as_value:|wrong_type:\w+=[^\"])
 KNOWN: dict[str, str] = {}
 #: (regex on the mutant name, why): known follow-on noise (several lines for the one problem of
 #: :data:`ONE_PROBLEM` mutants), found with COSIM_MUTANTS=all; they honour the rest of the contract
-KNOWN_NOISE: list[tuple[str, str]] = [
-    (r"^bump_20kmh_pythonfmu\.toml/delete_key:mapping@",
-     "no mapping: one line per connection and input using the interface names (21 lines; cosim/system.py)"),
-]
+KNOWN_NOISE: list[tuple[str, str]] = []
 
 
 def _choose(mutants: list[gen.Mutant], seed: str) -> list[gen.Mutant]:
