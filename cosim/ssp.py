@@ -636,14 +636,18 @@ def _read_cosim_annotation(root: ET.Element, system: ET.Element, spec: SystemSpe
             "connections cosim recorded in its annotation", spec.path)
         return spec
     spec = _component_options(system, spec, root_dir)
-    connections = [Connection(c.get("from", ""), c.get("to", ""), float(c.get("scale", 1.0)),
-                              float(c.get("offset", 0.0))) for c in el.findall(_c("Connection"))]
+    where, problems = f"{spec.path}: annotation {ANNOTATION_TYPE}", cast(list[str], [])
+    connections = [Connection(c.get("from", ""), c.get("to", ""), _number(c, "scale", 1.0, where, problems),
+                              _number(c, "offset", 0.0, where, problems)) for c in el.findall(_c("Connection"))]
     outputs = el.find(_c("Outputs"))
+    interval = None if outputs is None or outputs.get("interval") is None else \
+        _number(outputs, "interval", 0.0, where, problems)
+    if problems:
+        raise ValidationError(problems)
     if outputs is None:
         return spec.replace(connections=connections)
     return spec.replace(connections=connections, outputs=Outputs(
-        variables=[v.text or "" for v in outputs.findall(_c("Variable"))] or ["*"],
-        interval=float(interval) if (interval := outputs.get("interval")) else None))
+        variables=[v.text or "" for v in outputs.findall(_c("Variable"))] or ["*"], interval=interval))
 
 
 def export_notes(resolved: ResolvedSystem) -> list[str]:

@@ -7,6 +7,7 @@ traceback unless ``--debug``.
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import zipfile
 from pathlib import Path
@@ -350,3 +351,35 @@ def test_interface_names_without_a_mapping_are_one_line(tmp_path, third_party_fm
                  '[[connections]]\nfrom = "c.yy"\nto = "c.u"\n')
     proc = cosim_cli("validate", "system.toml", cwd=tmp_path)
     assert_user_error(proc, "has no variable 'yy'; did you mean 'y'?", "has no variable 'uu'; did you mean 'u'?")
+
+
+def test_ssp_annotation_with_a_non_numeric_attribute_is_one_line(oscillator_dir):
+    """Issue 12 point 2 on cosim's own annotation: `scale="soon"` there was a ValueError traceback."""
+    assert cosim_cli("export", "system.toml", "sys.ssp", cwd=oscillator_dir).returncode == 0
+    with zipfile.ZipFile(oscillator_dir / "sys.ssp") as z:
+        members = {n: z.read(n) for n in z.namelist()}
+    ssd = members["SystemStructure.ssd"].decode()
+    annotation = ssd.index("org.cabin-cosim")
+    at = ssd.index("<cosim:Connection ", annotation)
+    end = ssd.index("/>", at)
+    element = re.sub(r'\sscale="[^"]*"', "", ssd[at:end]).rstrip() + ' scale="soon"'
+    members["SystemStructure.ssd"] = (ssd[:at] + element + ssd[end:]).encode()
+    with zipfile.ZipFile(oscillator_dir / "bad.ssp", "w") as z:
+        for name, data in members.items():
+            z.writestr(name, data)
+    proc = cosim_cli("validate", "bad.ssp", cwd=oscillator_dir)
+    assert_user_error(proc, "annotation org.cabin-cosim", "scale='soon' is not a finite number")
+    assert len(proc.stderr.strip().splitlines()) <= 2, proc.stderr   # the line (and the count)
+
+
+@pytest.mark.parametrize("replace, needle", [
+    (("step = 0.001", "setp = 0.001"), "unknown key experiment.setp; did you mean 'step'?"),   # not the stop given
+    (('from = "position.x"', 'frm = "position.x"'), "did you mean 'from'?"),
+    (('to = "velocity.x"', 'ot = "velocity.x"'), "did you mean 'to'?"),
+])
+def test_a_misspelt_required_key_is_one_line(oscillator_dir, replace, needle):
+    """Before: the unknown key and then "needs step = ..." (or "needs to = ..."): two lines, one problem."""
+    _osc(oscillator_dir, replace)
+    proc = cosim_cli("validate", "broken.toml", cwd=oscillator_dir)
+    assert_user_error(proc, needle)
+    assert len([line for line in proc.stderr.splitlines() if line.startswith("error: ")]) == 1, proc.stderr

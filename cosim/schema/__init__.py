@@ -360,8 +360,10 @@ class Section:
         for name, raw in data.items():
             key = next((k for k in self.keys if k.name == name), None)
             if key is None:
-                report(path + (name,), unknown(f"key {label(path + (str(name),))}", str(name), self.names))
-                meant.update(n for n in _near(str(name), self.names) if n not in data)
+                absent = [k for k in self.names if k not in data]
+                near = _near(str(name), self.names, absent)
+                report(path + (name,), unknown(f"key {label(path + (str(name),))}", str(name), self.names, near=near))
+                meant.update(n for n in near if n in absent)
                 continue
             try:
                 values[name] = key.type.convert(raw)
@@ -403,14 +405,17 @@ class Section:
         return {name: self.check(item, path + (name,), report) for name, item in data.items()}
 
 
-def _near(name: str, known: list[str]) -> list[str]:
-    """The one known name a misspelt ``name`` most likely means (the did-you-mean of every unknown key)."""
-    return difflib.get_close_matches(name, known, n=1, cutoff=0.6)
+def _near(name: str, known: list[str], absent: list[str] | None = None) -> list[str]:
+    """The one name a misspelt ``name`` most likely means: first one of the ``absent`` keys ('setp' is the
+    missing step, not the stop given; 'ot' the missing to), else any known one."""
+    return (difflib.get_close_matches(name, absent or [], n=1, cutoff=0.5)
+            or difflib.get_close_matches(name, known, n=1, cutoff=0.6))
 
 
-def unknown(what: str, name: str, known: list[str], show: Callable[[str], str] = repr) -> str:
+def unknown(what: str, name: str, known: list[str], show: Callable[[str], str] = repr,
+            near: list[str] | None = None) -> str:
     """'unknown key x.y; did you mean 'z'? (known: ...)'."""
-    near = _near(name, known)
+    near = _near(name, known) if near is None else near
     return f"unknown {what}" + (f"; did you mean {show(near[0])}?" if near else "") + f" (known: {', '.join(known)})"
 
 
