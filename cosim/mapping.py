@@ -33,9 +33,9 @@ import tomllib
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
-from .errors import CosimError
+from .errors import CosimError, ValidationError
 from .errors import a as _a
 from .fmu import Variable
 from .units import KNOWN_UNITS, UnitDef, UnitMismatch, conversion, lookup
@@ -101,6 +101,60 @@ def _interface_path(ref: str, base_dir: Path | None) -> Path:
     return p
 
 
+def _is_text(v: Any) -> bool:
+    return isinstance(v, str)
+
+
+def _is_texts(v: Any) -> bool:
+    return isinstance(v, list) and all(isinstance(x, str) for x in v)
+
+
+#: what each key of an interface file may hold: the one place its format is checked (value test, wording)
+_INTERFACE_KEYS: dict[str, dict[str, tuple[Callable[[Any], bool], str]]] = {
+    "": {"name": (_is_text, "a string"), "version": (_is_text, "a string"), "description": (_is_text, "a string"),
+         "variables": (lambda v: isinstance(v, list), "an array of tables ([[variables]])"),
+         "properties": (lambda v: isinstance(v, list), "an array of tables ([[properties]])"),
+         "probe": (lambda v: isinstance(v, dict), "a table ([probe])")},
+    "variables": {"name": (_is_text, "a string"),
+                  "causality": (lambda v: v in ("input", "output", "parameter"), '"input", "output" or "parameter"'),
+                  "unit": (_is_text, "a unit name (a string)"),
+                  "type": (lambda v: v in _KINDS, " or ".join(f'"{k}"' for k in _KINDS)),
+                  "description": (_is_text, "a string"), "sign": (_is_text, "a string"),
+                  "required": (lambda v: isinstance(v, bool), "true or false"),
+                  "keywords": (_is_texts, "a list of strings"),
+                  "range": (lambda v: True, "[low, high]"),   # checked by _range
+                  "range_reason": (_is_text, "a string")},
+    "properties": {"name": (_is_text, "a string"), "type": (lambda v: v in ("Real", "Boolean"), '"Real" or "Boolean"'),
+                   "unit": (_is_text, "a unit name (a string)"), "description": (_is_text, "a string")},
+}
+
+
+def _interface_problems(data: dict, path: Path) -> list[str]:
+    """Every key of an interface file that is unknown or holds the wrong kind of value, one line each."""
+    out = _table_problems(data, "", f"{path}")
+    for section in ("variables", "properties"):
+        entries = data.get(section)
+        for i, entry in enumerate(entries if isinstance(entries, list) else []):
+            where = f"{path}: [[{section}]] #{i + 1}"
+            if not isinstance(entry, dict) or not isinstance(entry.get("name"), str):
+                out.append(f"{where} needs name = \"...\"")
+            else:
+                out.extend(_table_problems(entry, section, f"{where} ({entry['name']!r})"))
+    return out
+
+
+def _table_problems(table: dict, section: str, where: str) -> list[str]:
+    rules, out = _INTERFACE_KEYS[section], []
+    for key, value in table.items():
+        if key not in rules:
+            near = difflib.get_close_matches(key, list(rules), n=1)
+            out.append(f"{where}: unknown key {key!r}" + (f"; did you mean {near[0]!r}?" if near else "")
+                       + f" (known: {', '.join(rules)})")
+        elif not rules[key][0](value):
+            out.append(f"{where}: {key} must be {rules[key][1]}")
+    return out
+
+
 def _range(entry: dict, path: Path) -> tuple[float, float] | None:
     r = entry.get("range")
     if r is None:
@@ -119,10 +173,12 @@ def load_interface(ref: str | Path, base_dir: Path | None = None) -> Interface:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise CosimError(f"{path}: malformed TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise CosimError(f"{path}: not a UTF-8 text file (byte {exc.start}); an interface file is TOML text") from None
+    if problems := _interface_problems(data, path):
+        raise ValidationError(problems)
     variables = {}
     for entry in data.get("variables", []):
-        if not isinstance(entry, dict) or not isinstance(entry.get("name"), str):
-            raise CosimError(f"{path}: every [[variables]] entry needs name = \"...\"")
         v = InterfaceVariable(name=entry["name"], causality=entry.get("causality", "output"),
                               unit=entry.get("unit"), type=entry.get("type", "Real"),
                               description=entry.get("description", ""), sign=entry.get("sign", ""),
@@ -132,8 +188,6 @@ def load_interface(ref: str | Path, base_dir: Path | None = None) -> Interface:
         variables[v.name] = v
     properties = {}
     for entry in data.get("properties", []):
-        if not isinstance(entry, dict) or not isinstance(entry.get("name"), str):
-            raise CosimError(f"{path}: every [[properties]] entry needs name = \"...\"")
         properties[entry["name"]] = InterfaceProperty(entry["name"], entry.get("type", "Real"), entry.get("unit"),
                                                       entry.get("description", ""))
     return Interface(name=data.get("name", path.stem), variables=variables, description=data.get("description", ""),

@@ -456,9 +456,10 @@ class _Validation:
                 mapping = load_mapping(cast(Any, c.mapping), c.base_dir)   # a str or a (frozen) dict
                 interface = mapping_interface(mapping, c.base_dir)
             except (CosimError, OSError, UnicodeError) as exc:   # OSError: a directory, an unreadable file
-                self.problems.append(f"component {name!r}: {exc}" if isinstance(exc, CosimError) else
-                                     f"component {name!r}: cannot read its mapping {c.mapping!r} "
-                                     f"({getattr(exc, 'strerror', None) or exc}); give a mapping .toml file")
+                self.problems.extend(f"component {name!r}: {p}" for p in (
+                    exc.problems if isinstance(exc, ValidationError) else [str(exc)] if isinstance(exc, CosimError)
+                    else [f"cannot read its mapping {c.mapping!r} ({getattr(exc, 'strerror', None) or exc}); "
+                          "give a mapping .toml file"]))
                 del self.variables[name]   # its names are unknown now: one line, not one per use of them
                 continue
             res = resolve(mapping, self.variables[name], self.infos[name].units if name in self.infos else {},

@@ -383,3 +383,22 @@ def test_a_misspelt_required_key_is_one_line(oscillator_dir, replace, needle):
     proc = cosim_cli("validate", "broken.toml", cwd=oscillator_dir)
     assert_user_error(proc, needle)
     assert len([line for line in proc.stderr.splitlines() if line.startswith("error: ")]) == 1, proc.stderr
+
+
+def test_a_broken_interface_file_is_one_line_per_problem(tmp_path, third_party_fmus):
+    """Before: `unit = nan` was a TypeError traceback, `causality = "inptu"` and unknown keys were taken as given."""
+    shutil.copy(third_party_fmus["faulty"], tmp_path / "faulty.fmu")
+    text = (Path(__file__).parent / "data" / "interfaces" / "mini_plant.toml").read_text()
+    for old, new in (('unit = "N"', "unit = nan"), ('causality = "output"\nunit = "m"', 'causality = "outptu"\nunit = "m"'),
+                     ('unit = "rad"', 'unit = "rad"\nrnage = [-1, 1]')):
+        assert old in text
+        text = text.replace(old, new, 1)
+    (tmp_path / "mine.toml").write_text(text)
+    proc = cosim_cli("check", "faulty.fmu", "--interface", "mine.toml", cwd=tmp_path)
+    assert_user_error(proc, "[[variables]] #1 ('force'): unit must be a unit name (a string)",
+                      "[[variables]] #2 ('stroke'): causality must be \"input\", \"output\" or \"parameter\"",
+                      "[[variables]] #3 ('pitch'): unknown key 'rnage'; did you mean 'range'?")
+    assert len([line for line in proc.stderr.splitlines() if line.startswith("error: ")]) == 3, proc.stderr
+    (tmp_path / "latin1.toml").write_bytes('name = "caf\xe9"\n'.encode("latin-1"))
+    proc = cosim_cli("check", "faulty.fmu", "--interface", "latin1.toml", cwd=tmp_path)
+    assert_user_error(proc, "latin1.toml: not a UTF-8 text file (byte 11)")

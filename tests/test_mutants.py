@@ -1,7 +1,7 @@
 """The error contract on broken inputs: mutants of every valid example and scenario file (tests/mutants.py).
 
 Every system file in scenarios/systems and examples/, every scenario CSV table, the example mapping
-file and two SSP archives written by ``cosim export`` are mutated (deleted keys and tables, wrong
+file, the published interface file (through that mapping) and two SSP archives written by ``cosim export`` are mutated (deleted keys and tables, wrong
 types, misspelt keys and names, swapped names, duplicates, rows of the wrong width, other separators
 and decimal marks, bad cells, truncated, corrupted, empty and binary files) and each mutant is given
 to ``cosim validate`` (in-process through ``cosim.cli.main``; a sample also through real ``cosim``
@@ -16,7 +16,7 @@ reference"):
 * never exit 1 or a traceback; a run that fails after it started keeps its results, marked incomplete.
 
 ``COSIM_MUTANTS=N`` sets how many mutants each seed file contributes (default 8; ``all`` for all of
-them, some 4000: about six minutes). Known failures in code other helpers own are ``xfail(strict=True)``
+them, some 4400: about seven minutes). Known failures in code other helpers own are ``xfail(strict=True)``
 with the reason, in :data:`KNOWN` (contract broken: a traceback) and :data:`KNOWN_NOISE` (several error
 lines for one problem), so they are fixed where they belong and then removed here.
 """
@@ -48,6 +48,8 @@ SCENARIOS = ROOT / "scenarios" / "systems"
 THIRDPARTY = ROOT / "examples" / "thirdparty"
 SCENARIO_FILES = sorted(SCENARIOS.glob("*.toml"))
 CSV_FILES = sorted(SCENARIOS.glob("*.csv"))
+#: the published interface (a user writes one of their own like it): mutants reach it through the mapping
+INTERFACE = ROOT / "fmus" / "cabin_plant" / "interface.toml"
 
 _budget = os.environ.get("COSIM_MUTANTS", "8")
 PER_SEED = None if _budget == "all" else int(_budget)
@@ -94,6 +96,8 @@ def _collect() -> list[tuple[str, str, gen.Mutant]]:
     for path in CSV_FILES:
         for m in _choose(list(gen.csv_mutants(path.name, path.read_text())), path.name):
             out.append(("csv", path.name, m))
+    for m in _choose(list(gen.toml_mutants(INTERFACE.name, INTERFACE.read_text())), INTERFACE.name):
+        out.append(("interface", INTERFACE.name, m))
     return out
 
 
@@ -172,7 +176,7 @@ def homes(tmp_path_factory, third_party_fmus, tp_fmus) -> dict[str, Path]:
         (osc / f"{name}.fmu").symlink_to(third_party_fmus[name])
     root = tmp_path_factory.mktemp("thirdparty_root")   # the system files read ../../scenarios/systems/*.csv
     (root / "scenarios").symlink_to(ROOT / "scenarios")
-    tp = homes["thirdparty"] = homes["mapping"] = root / "examples" / "thirdparty"
+    tp = homes["thirdparty"] = homes["mapping"] = homes["interface"] = root / "examples" / "thirdparty"
     (tp / "build").mkdir(parents=True)
     for fmu in tp_fmus.values():
         (tp / "build" / fmu.name).symlink_to(fmu)
@@ -198,6 +202,15 @@ def _csv_system(home: Path, seed: str, csv_path: Path) -> Path:
     return path
 
 
+def _interface_system(home: Path, interface_path: Path) -> Path:
+    """The mapped third-party system, its mapping naming ``interface_path`` as its interface."""
+    mapping = (THIRDPARTY / "pythonfmu_plant_mapping.toml").read_text()
+    assert 'interface = "cabin_plant"' in mapping
+    path = interface_path.with_suffix(".mapping.toml")
+    path.write_text(mapping.replace('interface = "cabin_plant"', f'interface = "{interface_path.name}"'))
+    return _mapping_system(home, path)
+
+
 def _mapping_system(home: Path, mapping_path: Path) -> Path:
     system = (THIRDPARTY / "bump_20kmh_pythonfmu.toml").read_text()
     path = mapping_path.with_suffix(".system.toml")
@@ -212,6 +225,8 @@ def _argv_for(kind: str, seed: str, mutant: gen.Mutant, home: Path) -> tuple[lis
         return ["validate", str(_csv_system(home, seed, path))], path
     if kind == "mapping":
         return ["validate", str(_mapping_system(home, path))], path
+    if kind == "interface":
+        return ["validate", str(_interface_system(home, path))], path
     return ["validate", str(path)], path
 
 
@@ -277,7 +292,7 @@ def _one_problem(kind: str, name: str) -> bool:
     """Whether the mutant makes exactly one problem (so exactly one error line is expected)."""
     if kind == "mapping":
         return re.search(ONE_PROBLEM_MAPPING, name) is not None
-    return kind != "csv" and _mutator(name) in ONE_PROBLEM
+    return kind not in ("csv", "interface") and _mutator(name) in ONE_PROBLEM   # a changed interface: many uses
 
 
 @pytest.mark.parametrize("kind, seed, mutant", [_param(*m, noise=True) for m in MUTANTS])
@@ -296,7 +311,7 @@ def test_mutant_honours_the_error_contract(homes, kind, seed, mutant):
 
 
 @pytest.mark.parametrize("kind, path", _system_seeds() + [("mapping", THIRDPARTY / "pythonfmu_plant_mapping.toml")]
-                         + [("csv", p) for p in CSV_FILES], ids=lambda v: v.name if isinstance(v, Path) else v)
+                         + [("csv", p) for p in CSV_FILES] + [("interface", INTERFACE)], ids=lambda v: v.name if isinstance(v, Path) else v)
 def test_every_seed_is_valid_where_its_mutants_are_tried(homes, kind, path):
     """The unmutated file passes in the same place and the same way: the mutants' errors are theirs."""
     argv, _ = _argv_for(kind, path.name, gen.Mutant(f"{path.name}/seed", path.read_bytes()), homes[kind])
