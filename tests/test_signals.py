@@ -140,6 +140,28 @@ def test_sigterm_mid_run_keeps_whole_rows(tmp_path, fmus, loop):
     assert np.isfinite(frame["plant.cabin_heave"]).all()
 
 
+@pytest.mark.parametrize("loop", ["compiled", "python"])
+def test_sigterm_mid_run_of_a_model_exchange_fmu(tmp_path, loop):
+    """The master's RK4 integrates a C ME FMU (in the compiled loop since the ME kernel): same record."""
+    from cosim.fmubuild import ensure_fmu
+    chain = ensure_fmu(Path(__file__).resolve().parents[1] / "benchmarks" / "models" / "me_chain", "2.0")
+    system = (f"[experiment]\nstop = 10000.0\nstep = 0.001\n[components.m]\nfmu = \"{chain.name}\"\n"
+              "[outputs]\nvariables = [\"m.x1\", \"m.x10\"]\n")
+    proc = _start(tmp_path, chain, stop=0, system=system, env={"COSIM_KERNEL": "1" if loop == "compiled" else "0"})
+    csv = tmp_path / "o" / "result.csv"
+    _wait_for(lambda: csv.exists() and csv.stat().st_size > 50_000, proc, "rows in the CSV")
+    proc.send_signal(signal.SIGTERM)
+    code, stderr = _finish(proc)
+    assert code == 128 + signal.SIGTERM, (code, stderr)
+    line = _one_error_line(stderr)
+    frame, meta = _check_result(tmp_path / "o", "SIGTERM")
+    last = frame["time"].iloc[-1]
+    assert line.startswith(f"error: interrupted by SIGTERM; rows up to t={last:.6g} s kept"), line
+    assert meta["stepping"] == loop and 0 < last < 10000
+    assert np.allclose(np.diff(frame["time"].to_numpy()), 0.001)
+    assert np.isfinite(frame[["m.x1", "m.x10"]].to_numpy()).all()
+
+
 def test_sigint_on_a_hanging_python_fmu_is_an_interruption_not_a_fatal_error(tmp_path, fmus):
     """Before: "error: ... fmi2DoStep ... returned Fatal ... unknown error" on two lines, exit 2."""
     proc = _start(tmp_path, fmus["crashy"], stop=1.0, extra="parameters = { fail_time = 0.5, mode = 2 }")
