@@ -38,12 +38,16 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, fields
 from os import PathLike
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import pandas as pd
 
 from cosim.csvread import TIME, apply_name_map, read_csv
 from cosim.errors import CosimError
+
+#: the arrays of a signal that was not compared (None, typed as the array it stands for)
+_NOT_KEPT = cast(np.ndarray, None)
 
 __all__ = [
     "TubeOptions",
@@ -145,11 +149,12 @@ class SignalResult:
     value_margin: float
     n_ignored: int = 0
     message: str = ""
-    # the checked samples and the reference (views, not copies), kept for plotting and tube()
-    time: np.ndarray = field(default=None, repr=False, compare=False)
-    value: np.ndarray = field(default=None, repr=False, compare=False)
-    reference_time: np.ndarray = field(default=None, repr=False, compare=False)
-    reference_value: np.ndarray = field(default=None, repr=False, compare=False)
+    # the checked samples and the reference (views, not copies), kept for plotting and tube(); None when
+    # the signal was not compared (missing, text): the default below
+    time: np.ndarray = field(default=_NOT_KEPT, repr=False, compare=False)
+    value: np.ndarray = field(default=_NOT_KEPT, repr=False, compare=False)
+    reference_time: np.ndarray = field(default=_NOT_KEPT, repr=False, compare=False)
+    reference_value: np.ndarray = field(default=_NOT_KEPT, repr=False, compare=False)
 
     _ARRAYS = ("time", "value", "reference_time", "reference_value")
 
@@ -786,7 +791,8 @@ def plot_signal(signal: SignalResult, path: str | PathLike) -> Path:
         t = signal.time
         span = float(t[-1] - t[0])
         half = max(10 * signal.time_margin, 0.02 * span, 5 * float(np.median(np.diff(t))) if t.size > 1 else 0)
-        lo, hi = signal.worst_time - half, signal.worst_time + half
+        worst = cast(float, signal.worst_time)   # (zoom only with a worst point)
+        lo, hi = worst - half, worst + half
         axes = panels[1]
         axes.set_xlim(lo, hi)
         window = (t >= lo) & (t <= hi)
