@@ -16,13 +16,14 @@ import importlib
 import importlib.util
 import logging
 import os
+import signal
 import sys
 import tomllib
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Callable
 
-from . import __version__
+from . import __version__, signals
 from .errors import CosimError, ValidationError
 from .results import FORMATS
 
@@ -65,8 +66,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         if not args.realtime > 0:
             raise CosimError(f"--realtime {args.realtime:g}: the factor must be > 0 (1 = wall-clock speed)")
         observers.append(RealTimePacer(args.realtime))
-    result = system.run(stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, out=out,
-                        observers=observers, format=args.format)
+    with signals.recording(out / "result.json"):   # a signal: recorded in the sidecar, named with its time
+        result = system.run(stop_time=args.stop_time, step=args.step, algorithm=args.algorithm, out=out,
+                            observers=observers, format=args.format)
     meta = result.meta
     if meta.get("terminated"):
         term = meta["terminated"]
@@ -281,7 +283,34 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(message: object) -> str:
+    """A message on one line (an FMU's log text may carry newlines)."""
+    return " / ".join(part.strip() for part in str(message).splitlines() if part.strip())
+
+
+def _error(message: object) -> None:
+    print(f"error: {_one_line(message)}", file=sys.stderr)
+
+
+def _stdout_closed() -> int:
+    """The reader of our output went away (``cosim compare ... | head``): end quietly, as a Unix tool does."""
+    try:   # further writes (and the flush at exit) go nowhere instead of raising again
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+    return 128 + signal.SIGPIPE
+
+
+def _run_command(args: argparse.Namespace) -> int:
+    with signals.handling():
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()   # a closed pipe shows up here, not at interpreter exit
+    return code
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; user errors are one ``error:`` line each and exit code 2 (see module docstring)."""
     argv = sys.argv[1:] if argv is None else argv
     if "--version" in argv and _chosen_command(argv) is None:   # without building every command's parser
         print(f"cosim {__version__}")
@@ -298,28 +327,35 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(args.func(args) or 0)
+        return _run_command(args)
     except ValidationError as exc:
         if debug:
             raise
         for problem in exc.problems:
-            print(f"error: {problem}", file=sys.stderr)
+            _error(problem)
         print(f"{len(exc.problems)} problem(s) found", file=sys.stderr)
         return exc.exit_code
     except CosimError as exc:
         if debug:
             raise
-        print(f"error: {exc}", file=sys.stderr)
+        _error(exc)
         return exc.exit_code
+    except BrokenPipeError:
+        return _stdout_closed()
     except OSError as exc:   # an output directory that cannot be written, a path that is a directory, ...
         if debug:
             raise
         where = f": {exc.filename}" if getattr(exc, "filename", None) else ""
-        print(f"error: {exc.strerror or exc}{where} (check the path and its permissions)", file=sys.stderr)
+        _error(f"{exc.strerror or exc}{where} (check the path and its permissions)")
         return 2
-    except KeyboardInterrupt:
-        print("interrupted; results so far are kept and marked incomplete", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:   # signals.Interrupted: SIGINT, SIGTERM, SIGHUP
+        if debug:
+            raise
+        if isinstance(exc, signals.Interrupted):
+            _error(exc)
+            return exc.exit_code
+        _error("interrupted; results so far are kept and marked incomplete")
+        return 128 + signal.SIGINT
 
 
 if __name__ == "__main__":  # pragma: no cover

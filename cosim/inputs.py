@@ -2,14 +2,29 @@
 
 Semantics: the value applied for the step from t_n to t_n+1 is the table's value at t_n
 (linear interpolation or hold = last row with time <= t_n); before the first row and after the
-last row the end values are held. Columns driving inputs of a discrete type (integers,
+last row the end values are held. A time stamp given on two consecutive rows is an event: the
+later row is the value from that time on. Columns driving inputs of a discrete type (integers,
 Enumeration, Boolean, String, Binary) are always held, whatever the table's interpolation, and read
 exactly: integers as written (no detour through floats), Booleans as 0/1/true/false, Strings as
 text, Binary as hex (``0x00ff`` or ``00ff``).
+
+The reader is strict on purpose: a table read wrong is a wrong answer without an error. So the
+file is comma-separated with '.' decimals, every row has exactly as many fields as the header,
+header names are unique, the time and mapped columns hold finite numbers, time never decreases
+and no time stamp appears on more than two rows; anything else is a one-line error naming the
+file, the line and the likely cause (decimal commas, a ';' separator, a trailing ',').
 """
 
 from __future__ import annotations
 
+import csv
+import difflib
+import io
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from itertools import repeat
 from pathlib import Path
 from typing import Iterable, Mapping
 
@@ -22,29 +37,264 @@ from .system import InputTable
 
 CHUNK = 4096  # steps sampled at once: bounded memory, no per-step interpolation call
 
+#: a decimal number as cosim reads it: optional sign, digits with an optional '.', optional exponent
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+_DECIMAL_COMMA = re.compile(r"[+-]?\d*,\d+(?:[eE][+-]?\d+)?")
+#: other separators a header may use instead of ','
+_OTHER_SEPARATORS = {";": "';'", "\t": "a tab"}
+#: rows one time stamp may have: two make an event (the later row wins), more are ambiguous
+MAX_ROWS_PER_TIME = 2
 
-def _read_csv(table: InputTable) -> pd.DataFrame:
-    path = table.file
-    assert path is not None
-    if not Path(path).exists():
-        raise CosimError(f"{table.label}: CSV file not found: {path} (paths are relative to the system file)")
+
+@dataclass
+class CsvTable:
+    """A CSV file's header and data rows, checked for shape (not yet for values)."""
+
+    path: Path
+    names: list[str]
+    rows: list[str]                # the text of each data row
+    lines: Sequence[int]           # the file's line number of each data row (the header is line 1 or later)
+    numbers: np.ndarray | None     # all cells as float64 when the whole table parsed as numbers (fast path)
+    _cells: np.ndarray | None = None
+
+    @property
+    def cells(self) -> np.ndarray:
+        """(rows, columns) of str cells, stripped (split on demand: the slow path)."""
+        if self._cells is None:
+            where = str(self.path)
+            rows = [_split(line, number, where, self.path.name) for number, line in zip(self.lines, self.rows,
+                                                                                        strict=True)]
+            self._cells = np.array(rows, dtype=str).reshape(len(rows), len(self.names))
+        return self._cells
+
+    def column(self, name: str) -> np.ndarray:
+        return self.cells[:, self.names.index(name)]
+
+    def floats(self, name: str) -> np.ndarray:
+        """A checked column as float64 (correctly rounded: round-trip exact for repr-written values)."""
+        if self.numbers is not None:
+            return self.numbers[:, self.names.index(name)].copy()
+        return self.column(name).astype(np.float64)
+
+
+def _decode(path: Path, where: str) -> str:
     try:
-        df = pd.read_csv(path, skipinitialspace=True)
-    except pd.errors.EmptyDataError:
-        raise CosimError(f"{table.label}: {path} is empty (it needs a header row with a time column)") from None
-    except Exception as exc:
-        raise CosimError(f"{table.label}: cannot read {path} as CSV ({exc})") from None
-    df.columns = [str(c).strip().strip('"') for c in df.columns]
-    return df
+        data = path.read_bytes()
+    except IsADirectoryError:
+        raise CosimError(f"{where}: {path} is a directory, not a CSV file; name the table file") from None
+    except OSError as exc:
+        raise CosimError(f"{where}: cannot read {path} ({exc.strerror or exc}); check the path and its "
+                         "permissions") from None
+    nul = data.find(b"\0")
+    if nul >= 0:
+        raise CosimError(f"{where}: {path.name} is not a text file (binary data at byte {nul}); "
+                         "give a comma-separated CSV table")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        return data.decode("latin-1")
 
 
-def _time_column(df: pd.DataFrame, wanted: str) -> str | None:
-    if wanted in df.columns:
+def _split(line: str, number: int, where: str, name: str) -> list[str]:
+    try:
+        cells = next(csv.reader([line], skipinitialspace=True, strict=True))
+    except csv.Error as exc:
+        raise CosimError(f"{where}: line {number} of {name} has malformed quoting ({exc}); "
+                         "quote whole fields with '\"'") from None
+    return [cell.strip() for cell in cells]
+
+
+def _field_count_problem(cells: list[str], width: int, number: int, where: str, name: str) -> str:
+    n = len(cells)
+    fields = f"line {number} of {name} has {n} field{'s' if n != 1 else ''} but the header has {width}"
+    if n < width:
+        return f"{where}: {fields}; fill in the missing values (every row needs one value per column)"
+    if not cells[-1] and all(not c for c in cells[width:]):
+        return f"{where}: {fields}; a trailing ','? remove it (or name the extra column in the header)"
+    return (f"{where}: {fields}; decimal commas? use '.' as decimal separator and ',' only between fields "
+            "(or name the extra column in the header)")
+
+
+def _header_problem(header: str, names: list[str], number: int, where: str, name: str) -> str | None:
+    if len(names) == 1:
+        for sep, shown in _OTHER_SEPARATORS.items():
+            if sep in header:
+                return (f"{where}: the header of {name} (line {number}) is separated by {shown}; cosim reads "
+                        "comma-separated tables with '.' as decimal separator: write ',' between fields")
+    for i, col in enumerate(names):
+        if not col:
+            return (f"{where}: column {i + 1} of {name} has no name in the header (line {number})"
+                    + ("; a trailing ','? remove it" if i == len(names) - 1 else "; name every column"))
+    seen: dict[str, int] = {}
+    for i, col in enumerate(names):
+        if col in seen:
+            return (f"{where}: column {col!r} appears twice in the header of {name} (columns {seen[col] + 1} "
+                    f"and {i + 1}); rename one")
+        seen[col] = i
+    return None
+
+
+def _check_widths(rows: list[str], lines: Sequence[int], width: int, quoted: bool, where: str, name: str) -> None:
+    """An error for the first row with more or fewer fields than the header."""
+    if not quoted and (not rows or set(map(str.count, rows, repeat(","))) == {width - 1}):
+        return   # the common case at C speed: the fields are what ',' splits
+    for number, line in zip(lines, rows, strict=True):
+        cells = _split(line, number, where, name)
+        if len(cells) != width:
+            raise CosimError(_field_count_problem(cells, width, number, where, name))
+
+
+def _all_numbers(rows: list[str], body: str | None, width: int, quoted: bool) -> np.ndarray | None:
+    """Every cell as float64 through pandas' C parser when all are finite numbers, else None.
+
+    ``body`` is the text of the data rows when it is exactly them (no blank lines), to save a join.
+    """
+    if not rows or quoted:
+        return None
+    try:
+        frame = pd.read_csv(io.StringIO(body if body is not None else "\n".join(rows)), header=None,
+                            names=range(width), dtype=np.float64,
+                            engine="c", keep_default_na=False, na_values=[], skipinitialspace=True,
+                            skip_blank_lines=False)
+    except (ValueError, pd.errors.ParserError):
+        return None
+    values = frame.to_numpy(dtype=np.float64)
+    if values.shape != (len(rows), width) or not np.isfinite(values).all():
+        return None
+    return values
+
+
+def _text_rows(text: str) -> tuple[list[str], Sequence[int], str | None]:
+    """The non-blank lines, their line numbers (1-based) and, without blank lines, the text after the header."""
+    if "\r" in text:
+        text = text.replace("\r\n", "\n")
+    rows = text.split("\n")
+    while rows and (not rows[-1] or rows[-1].isspace()):
+        rows.pop()
+    if all(rows) and not any(map(str.isspace, rows)):
+        return rows, range(1, len(rows) + 1), text.split("\n", 1)[1] if len(rows) > 1 else None
+    numbered = [(n, line) for n, line in enumerate(rows, start=1) if line and not line.isspace()]
+    return [line for _, line in numbered], [n for n, _ in numbered], None
+
+
+_cache: dict[tuple, CsvTable] = {}   # the last table read: validation, then the run, read it once
+
+
+def read_table(path: Path, where: str) -> CsvTable:
+    """The header and rows of a CSV table; a :class:`CosimError` on the first shape problem."""
+    path = Path(path)
+    if not path.exists():
+        raise CosimError(f"{where}: CSV file not found: {path} (paths are relative to the system file)")
+    try:
+        st = path.stat()
+        key: tuple | None = (str(path.resolve()), st.st_ino, st.st_size, st.st_mtime_ns)
+    except OSError:
+        key = None
+    if key in _cache:
+        return _cache[key]
+    table = _read_table(path, where)
+    _cache.clear()
+    if key is not None:
+        _cache[key] = table
+    return table
+
+
+def _read_table(path: Path, where: str) -> CsvTable:
+    text = _decode(path, where)
+    rows, lines, body = _text_rows(text)
+    if not rows:
+        raise CosimError(f"{where}: {path.name} is empty (it needs a header row with a time column)")
+    names = [cell.strip().strip('"') for cell in _split(rows[0], lines[0], where, path.name)]
+    problem = _header_problem(rows[0], names, lines[0], where, path.name)
+    if problem:
+        raise CosimError(problem)
+    rows, lines = rows[1:], lines[1:]
+    quoted = '"' in text
+    _check_widths(rows, lines, len(names), quoted, where, path.name)
+    return CsvTable(path, names, rows, lines, _all_numbers(rows, body, len(names), quoted))
+
+
+def _time_column(names: list[str], wanted: str) -> str | None:
+    if wanted in names:
         return wanted
-    for c in df.columns:
+    for c in names:
         if c.lower() == wanted.lower():
             return c
     return None
+
+
+def _finite_number(cell: str) -> bool:
+    cell = cell.strip()
+    return bool(_NUMBER.fullmatch(cell)) and math.isfinite(float(cell))
+
+
+def _bad_cells(cells: np.ndarray) -> np.ndarray:
+    """Indices of the cells that are not finite numbers as cosim reads them (fast when there are none)."""
+    try:
+        values = cells.astype(np.float64)
+    except ValueError:
+        return np.array([i for i, cell in enumerate(cells) if not _finite_number(cell)], dtype=int)
+    # numpy reads like float(): also "nan", "inf", "1_000"; none of them is a table value
+    return np.flatnonzero(~np.isfinite(values) | (np.char.find(cells, "_") >= 0))
+
+
+def _value_problem(csv_table: CsvTable, col: str, where: str) -> str | None:
+    """The first cell of ``col`` that is not a finite number, as a message (None when all are)."""
+    if csv_table.numbers is not None:
+        return None   # every cell is a finite number
+    cells = csv_table.column(col)
+    bad = _bad_cells(cells)
+    if not bad.size:
+        return None
+    i = int(bad[0])
+    cell = str(cells[i]).strip()
+    if not cell:
+        what, hint = "the cell is empty", "fill it or remove the row"
+    elif cell.lower().lstrip("+-") in ("nan", "inf", "infinity"):
+        what, hint = f"{cell!r} is not a finite number", "give a finite value"
+    elif _DECIMAL_COMMA.fullmatch(cell):
+        what, hint = f"{cell!r} is not a number", "decimal comma? use '.' as decimal separator"
+    elif _NUMBER.fullmatch(cell):
+        what, hint = f"{cell!r} is too large for a double", "give a value below 1.8e308"
+    else:
+        what, hint = f"{cell!r} is not a number", "write plain numbers such as 0.25 or 1e-3"
+    more = f" (and {bad.size - 1} more rows)" if bad.size > 1 else ""
+    return (f"{where}: line {csv_table.lines[i]} of {csv_table.path.name}, column {col!r}: {what}{more}; "
+            f"{hint}")
+
+
+def _time_problem(t: np.ndarray, lines: Sequence[int], where: str, name: str) -> str | None:
+    if t.size == 0:
+        return f"{where}: {name} has a header but no data rows"
+    dec = np.flatnonzero(np.diff(t) < 0)
+    if dec.size:
+        i = int(dec[0]) + 1
+        return (f"{where}: time decreases at line {lines[i]} of {name} ({float(t[i - 1])!r} -> {float(t[i])!r}); "
+                "sort the table by time")
+    same = np.flatnonzero((t[MAX_ROWS_PER_TIME:] == t[:-MAX_ROWS_PER_TIME]))
+    if same.size:
+        i = int(same[0])
+        return (f"{where}: time {float(t[i])!r} appears on more than {MAX_ROWS_PER_TIME} rows of {name} (lines "
+                f"{lines[i]}-{lines[i + MAX_ROWS_PER_TIME]}); a time given twice is an event (the later row "
+                "wins), more rows with one time are ambiguous: remove the middle ones")
+    return None
+
+
+def _columns_problems(csv_table: CsvTable, table: InputTable) -> tuple[str | None, list[str]]:
+    """The time column's name (None if missing) and the problems of missing columns."""
+    names, name = csv_table.names, csv_table.path.name
+    shown = ", ".join(names[:8]) + (", ..." if len(names) > 8 else "")
+    problems = []
+    tcol = _time_column(names, table.time_column)
+    if tcol is None:
+        problems.append(f"{table.label}: no time column {table.time_column!r} in {name} "
+                        f"(columns: {shown}); add one or set time_column")
+    for col in table.mapping:
+        if col not in names:
+            near = difflib.get_close_matches(col, names, n=1)
+            problems.append(f"{table.label}: column {col!r} not in {name}"
+                            + (f"; did you mean {near[0]!r}?" if near else f" (columns: {shown})"))
+    return tcol, problems
 
 
 def check_csv_table(table: InputTable, types: Mapping[str, str] | None = None,
@@ -53,43 +303,26 @@ def check_csv_table(table: InputTable, types: Mapping[str, str] | None = None,
 
     ``types``: column -> FMI type of the input it drives; columns of discrete types are checked by
     ``check_held_columns`` instead of as numbers (``numeric``: only these mapped columns are numbers)."""
+    assert table.file is not None
     try:
-        df = _read_csv(table)
+        csv_table = read_table(table.file, table.label)
     except CosimError as exc:
         return [str(exc)]
-    problems = []
-    tcol = _time_column(df, table.time_column)
-    if tcol is None:
-        problems.append(f"{table.label}: no time column {table.time_column!r} in {table.file.name} "
-                        f"(columns: {', '.join(df.columns[:8])}); add one or set time_column")
-    for col in table.mapping:
-        if col not in df.columns:
-            import difflib
-            near = difflib.get_close_matches(col, list(df.columns), n=1)
-            problems.append(f"{table.label}: column {col!r} not in {table.file.name}"
-                            + (f"; did you mean {near[0]!r}?" if near else f" (columns: {', '.join(df.columns[:8])})"))
+    tcol, problems = _columns_problems(csv_table, table)
     held = {c for c, t in (types or {}).items() if kind_of(t) != "real"}
     if numeric is not None:
         held |= set(table.mapping) - set(numeric)
-    cols = ([tcol] if tcol else []) + [c for c in table.mapping if c in df.columns and c not in held]
+    cols = ([tcol] if tcol else []) + [c for c in table.mapping if c in csv_table.names and c != tcol
+                                       and c not in held]
     for col in cols:
-        values = pd.to_numeric(df[col], errors="coerce").to_numpy(float)
-        bad = np.flatnonzero(~np.isfinite(values))
-        if bad.size:
-            row = int(bad[0]) + 2  # header is line 1
-            raw = df[col].iloc[bad[0]]
-            problems.append(f"{table.label}: column {col!r} has a missing or non-numeric value ({raw!r}) at line {row} "
-                            f"of {table.file.name} ({bad.size} such rows); fill or remove them")
+        problem = _value_problem(csv_table, col, table.label)
+        if problem:
+            problems.append(problem)
     if tcol is not None and not problems:
-        t = df[tcol].to_numpy(float)
-        if t.size == 0:
-            problems.append(f"{table.label}: {table.file.name} has a header but no data rows")
-        else:
-            dec = np.flatnonzero(np.diff(t) < 0)
-            if dec.size:
-                i = int(dec[0]) + 1
-                problems.append(f"{table.label}: time decreases at line {i + 2} of {table.file.name} "
-                                f"({t[i - 1]:g} -> {t[i]:g}); sort the table by time")
+        t = csv_table.floats(tcol)
+        problem = _time_problem(t, csv_table.lines, table.label, csv_table.path.name)
+        if problem:
+            problems.append(problem)
     return problems
 
 
@@ -122,41 +355,29 @@ def _parse_cell(text: str, type_name: str) -> object:
 
 def check_held_columns(table: InputTable, types: Mapping[str, str], items: Mapping[str, tuple | None]) -> list[str]:
     """Columns driving discrete inputs: each cell must be a value of its input's type (ranges included)."""
+    assert table.file is not None
     try:
-        df = _read_text(table, list(types))
+        csv_table = read_table(table.file, table.label)
     except CosimError as exc:
         return [str(exc)]
     problems = []
-    file_name = table.file.name if table.file is not None else table.label
     for col, type_name in types.items():
-        if col not in df.columns:
+        if col not in csv_table.names:
             continue   # reported by check_csv_table
-        for line, text in enumerate(df[col].tolist(), start=2):
+        for line, text in zip(csv_table.lines, csv_table.column(col).tolist(), strict=True):
             try:
                 value = _parse_cell(text, type_name)
             except ValueError:
                 what = {"bool": "true/false or 1/0", "binary": "hex digits"}.get(kind_of(type_name), "an integer")
-                problems.append(f"{table.label}: column {col!r} has {text!r} at line {line} of {file_name}, "
-                                f"but its input is {type_name} and needs {what}")
+                problems.append(f"{table.label}: column {col!r} has {text!r} at line {line} of "
+                                f"{csv_table.path.name}, but its input is {type_name} and needs {what}")
                 break
             problem = value_problem(type_name, value, items.get(col)) if kind_of(type_name) != "string" else None
             if problem:
-                problems.append(f"{table.label}: column {col!r} = {text} at line {line} of {file_name} "
+                problems.append(f"{table.label}: column {col!r} = {text} at line {line} of {csv_table.path.name} "
                                 f"{problem} (the type of the input it drives)")
                 break
     return problems
-
-
-def _read_text(table: InputTable, columns: list[str]) -> pd.DataFrame:
-    """The table with ``columns`` as text (exact values, empty strings kept)."""
-    path = table.file
-    assert path is not None
-    try:
-        df = pd.read_csv(path, skipinitialspace=True, dtype={c: str for c in columns}, keep_default_na=False)
-    except Exception as exc:
-        raise CosimError(f"{table.label}: cannot read {path} as CSV ({exc})") from None
-    df.columns = [str(c).strip().strip('"') for c in df.columns]
-    return df
 
 
 class HeldSource:
@@ -168,15 +389,17 @@ class HeldSource:
         problems = check_csv_table(table, dict(zip(columns, types, strict=True)), numeric=())
         if problems:
             raise CosimError(problems[0])
-        df = _read_text(table, columns)
-        tcol = _time_column(df, table.time_column)
-        self.time = pd.to_numeric(df[tcol]).to_numpy(float)
+        assert table.file is not None
+        csv_table = read_table(table.file, table.label)
+        tcol = _time_column(csv_table.names, table.time_column)
+        assert tcol is not None
+        self.time = csv_table.floats(tcol)
         kind = kind_of(types[0]) if types else "int"
         cols = []
         for col, type_name in zip(columns, types, strict=True):
-            values = [start_ids(kind, _parse_cell(t, type_name), texts) for t in df[col].tolist()]
+            values = [start_ids(kind, _parse_cell(t, type_name), texts) for t in csv_table.column(col).tolist()]
             cols.append(np.asarray(values, dtype=BUS_DTYPE[kind]))
-        self.values = np.column_stack(cols) if cols else np.zeros((len(df), 0), BUS_DTYPE[kind])
+        self.values = np.column_stack(cols) if cols else np.zeros((len(self.time), 0), BUS_DTYPE[kind])
         self.columns = columns
 
     def sample(self, times: np.ndarray) -> np.ndarray:
@@ -191,10 +414,13 @@ class CsvSource:
         problems = check_csv_table(table, numeric=columns)
         if problems:
             raise CosimError(problems[0])
-        df = _read_csv(table)
-        tcol = _time_column(df, table.time_column)
-        self.time = df[tcol].to_numpy(float)
-        self.values = np.column_stack([df[c].to_numpy(float) for c in columns]) if columns else np.zeros((len(df), 0))
+        assert table.file is not None
+        csv_table = read_table(table.file, table.label)
+        tcol = _time_column(csv_table.names, table.time_column)
+        assert tcol is not None
+        self.time = csv_table.floats(tcol)
+        self.values = (np.column_stack([csv_table.floats(c) for c in columns]) if columns
+                       else np.zeros((len(self.time), 0)))
         self.hold = table.interpolation == "hold"
         self.columns = columns
 

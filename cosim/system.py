@@ -388,6 +388,10 @@ def check_experiment(spec: SystemSpec, problems: list[str]) -> bool:
     return True
 
 
+#: this many unknown names of one component are reported as one problem, not one line each
+MANY_MISSING = 4
+
+
 class _Validation:
     """One validation: the FMUs' variables, mappings and every check, problems collected in order."""
 
@@ -399,6 +403,7 @@ class _Validation:
         self.aliases: dict[str, dict] = {}
         self.driven: dict[str, str] = {}
         self.output_bounds: dict[str, tuple[float, float, str]] = {}
+        self.missing: dict[str, list[tuple[int, str]]] = {}   # component -> (index in problems, unknown name)
 
     def run(self) -> ResolvedSystem:
         spec = self.spec
@@ -417,6 +422,7 @@ class _Validation:
             self.check_input(t)
         self.check_order()
         self.check_outputs(grid_ok)
+        self.collapse_missing()
         if self.problems:
             prefix = f"{spec.path}: " if spec.path else ""
             raise ValidationError([prefix + p for p in self.problems])
@@ -452,12 +458,12 @@ class _Validation:
             try:
                 mapping = load_mapping(cast(Any, c.mapping), c.base_dir)   # a str or a (frozen) dict
                 interface = mapping_interface(mapping, c.base_dir)
-            except CosimError as exc:
-                self.problems.append(f"component {name!r}: {exc}")
-                continue
-            except (OSError, UnicodeError) as exc:   # a directory, an unreadable or binary file
-                self.problems.append(f"component {name!r}: cannot read its mapping {c.mapping!r} "
-                                     f"({getattr(exc, 'strerror', None) or exc}); give a mapping .toml file")
+            except (CosimError, OSError, UnicodeError) as exc:   # OSError: a directory, an unreadable file
+                self.problems.extend(f"component {name!r}: {p}" for p in (
+                    exc.problems if isinstance(exc, ValidationError) else [str(exc)] if isinstance(exc, CosimError)
+                    else [f"cannot read its mapping {c.mapping!r} ({getattr(exc, 'strerror', None) or exc}); "
+                          "give a mapping .toml file"]))
+                del self.variables[name]   # its names are unknown now: one line, not one per use of them
                 continue
             res = resolve(mapping, self.variables[name], self.infos[name].units if name in self.infos else {},
                           interface)
@@ -485,6 +491,7 @@ class _Validation:
             array = variables[comp].get(base) if index is not None else None
             if array is not None and array.is_array:
                 return self._element(full, role, array, index)   # type: ignore[arg-type]
+            self.missing.setdefault(comp, []).append((len(self.problems), var))
             self.problems.append(f"{role} {full!r}{spec.where(full)}: component {comp!r} has no variable {var!r}"
                                  + _suggest(var, list(variables[comp])))
             return None
@@ -499,6 +506,22 @@ class _Validation:
                                  f"{list(array.shape)}; its elements are {span} (1-based, one index per dimension)")
             return None
         return replace(array, name=full.split(".", 1)[1], shape=(), dimensions=(), start=None)
+
+    def collapse_missing(self) -> None:
+        """Many unknown names of one component are one problem (most likely an interface's names, no mapping)."""
+        drop: set[int] = set()
+        for comp, found in self.missing.items():
+            names = list(dict.fromkeys(var for _, var in found))
+            if len(names) < MANY_MISSING:
+                continue
+            shown = ", ".join(map(repr, names[:5])) + (f" and {len(names) - 5} more" if len(names) > 5 else "")
+            hint = (f"if they are an interface's names, give it a mapping (components.{comp}.mapping; `cosim check "
+                    "FMU --interface NAME --write-mapping map.toml` writes a starter)"
+                    if self.spec.components[comp].mapping is None else "check them against its mapping")
+            self.problems[found[0][0]] = (f"component {comp!r} has no variables {shown} ({len(names)} names the "
+                                          f"system uses); {hint}")
+            drop.update(i for i, _ in found[1:])
+        self.problems = [p for i, p in enumerate(self.problems) if i not in drop]
 
     def check_values(self, name: str, c: ComponentSpec) -> None:
         """Parameters and start values: the variable exists, may take a value, and the value fits."""

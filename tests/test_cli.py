@@ -7,6 +7,7 @@ traceback unless ``--debug``.
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import zipfile
 from pathlib import Path
@@ -219,7 +220,7 @@ file = "in.csv"
 @pytest.mark.parametrize("csv, mapping, needles", [
     ("t,u\n0,1\n1,2\n", 'u = "f.u"', ["no time column 'time'"]),
     ("time,u\n0,1\n0.5,2\n0.4,3\n", 'u = "f.u"', ["time decreases at line 4"]),
-    ("time,u\n0,1\n0.5,\n1,3\n", 'u = "f.u"', ["missing or non-numeric", "line 3"]),
+    ("time,u\n0,1\n0.5,\n1,3\n", 'u = "f.u"', ["line 3 of in.csv, column 'u': the cell is empty"]),
     ("time,u\n0,1\n1,2\n", 'u = "f.uu"', ["has no variable 'uu'", "did you mean 'u'"]),
     ("time,u\n0,1\n1,2\n", 'w = "f.u"', ["column 'w' not in in.csv"]),
 ])
@@ -236,7 +237,7 @@ def test_csv_input_drives_fmu_linear_and_hold(tmp_path, third_party_fmus):
     write_system(tmp_path, CSV_SYSTEM.format(mapping='u = "f.u"') + '\n[outputs]\nvariables = ["f.u", "f.y"]\n')
     assert cosim_cli("run", "system.toml", "--out", "lin", cwd=tmp_path).returncode == 0
     rows = [list(map(float, r.split(","))) for r in (tmp_path / "lin/result.csv").read_text().splitlines()[1:]]
-    t, u, y = zip(*rows)
+    t, u, y = zip(*rows, strict=True)
     assert abs(u[50] - 5.0) < 1e-12             # linear: u(0.5) = 5
     assert abs(y[51] - (u[50] + 0.51)) < 1e-12  # the step from 0.5 used the value at 0.5
     text = (tmp_path / "system.toml").read_text().replace('file = "in.csv"', 'file = "in.csv"\ninterpolation = "hold"')
@@ -278,3 +279,126 @@ def test_runtime_failure_keeps_results_and_exits_2(tmp_path, third_party_fmus):
     meta = json.loads((tmp_path / "o" / "result.json").read_text())
     assert meta["complete"] is False
     assert len((tmp_path / "o" / "result.csv").read_text().splitlines()) == 32
+
+
+# ---- issue 12: no wrong answer without an error ------------------------------------------------------
+
+def _csv_run(tmp_path: Path, third_party_fmus, csv: str, *args: str) -> object:
+    shutil.copy(third_party_fmus["faulty"], tmp_path / "faulty.fmu")
+    (tmp_path / "in.csv").write_text(csv)
+    write_system(tmp_path, CSV_SYSTEM.format(mapping='u = "f.u"') + '\n[outputs]\nvariables = ["f.u"]\n')
+    return cosim_cli("run", "system.toml", "--out", "o", *args, cwd=tmp_path)
+
+
+@pytest.mark.parametrize("csv, needles", [
+    # before: u = 5.0 and exit 0 (pandas took the extra field as the row index)
+    ("time,u\n0,0,5\n1,1,5\n", ["in.csv", "line 2", "3 fields but the header has 2", "decimal commas?",
+                                "use '.' as decimal separator"]),
+    # before: exit 0 with the extra field dropped, or "no time column 'time'" with no hint of the cause
+    ("time;u\n0;0,5\n1;1,5\n", ["in.csv", "line 1", "separated by ';'"]),
+    ("time,u,u\n0,1,2\n1,2,3\n", ["column 'u' appears twice"]),
+    ("time,u\n0,1\n1,2\n1,3\n1,4\n", ["time 1.0 appears on more than 2 rows", "lines 3-5"]),
+    # before: "... value (np.float64(nan)) at line 2"
+    ("time,u\n0,nan\n1,2\n", ["line 2 of in.csv, column 'u': 'nan' is not a finite number"]),
+])
+def test_csv_read_wrong_is_an_error_with_file_line_and_cause(tmp_path, third_party_fmus, csv, needles):
+    proc = _csv_run(tmp_path, third_party_fmus, csv)
+    assert_user_error(proc, *needles)
+    assert "np.float64" not in proc.stderr
+    assert not (tmp_path / "o" / "result.csv").exists()
+
+
+def test_large_csv_with_a_mixed_column_runs_without_pandas_noise(tmp_path, third_party_fmus):
+    """Before: "DtypeWarning: Columns (2: note) have mixed types" on stderr of a successful run."""
+    n = 300_000
+    rows = [f"{i * 1e-3!r},{i * 1e-3!r},{i if i < n - 10 else 'x'}" for i in range(n)]
+    proc = _csv_run(tmp_path, third_party_fmus, "time,u,note\n" + "\n".join(rows) + "\n", "--quiet")
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    values = [line.split(",") for line in (tmp_path / "o" / "result.csv").read_text().splitlines()[1:]]
+    assert [float(u) for _, u in values[::10]] == [float(t) for t, _ in values[::10]]   # u = t
+
+
+def test_causality_in_messages_reads_as_english(tmp_path, third_party_fmus):
+    """Before: "the interface needs an output, 'u' is a input"."""
+    shutil.copy(third_party_fmus["faulty"], tmp_path / "faulty.fmu")
+    (tmp_path / "mini.toml").write_text('name = "mini"\n[[variables]]\nname = "pos"\ncausality = "output"\n')
+    (tmp_path / "map.toml").write_text('interface = "mini.toml"\n[variables]\npos = "u"\n')
+    proc = cosim_cli("check", "faulty.fmu", "--mapping", "map.toml", cwd=tmp_path)
+    assert proc.returncode == 1, proc.stderr
+    assert "'pos' -> 'u': the interface needs an output, 'u' is an input" in proc.stdout, proc.stdout
+    assert " a output" not in proc.stdout and " a input" not in proc.stdout
+
+
+def test_causality_of_a_parameter_reads_as_english(tmp_path, third_party_fmus):
+    shutil.copy(third_party_fmus["faulty"], tmp_path / "faulty.fmu")
+    write_system(tmp_path, SINGLE.format(fmu="faulty.fmu") + "parameters = { u = 1.0 }\n")
+    proc = cosim_cli("validate", "system.toml", cwd=tmp_path)
+    assert_user_error(proc, "'u' is an input, not a parameter")
+
+
+def test_interface_names_without_a_mapping_are_one_line(tmp_path, third_party_fmus):
+    """Before: one "has no variable" line per connection, input and output using the names (21 for our plant)."""
+    shutil.copy(third_party_fmus["faulty"], tmp_path / "faulty.fmu")
+    names = ["road_front_left", "road_front_right", "road_rear_left", "road_rear_right", "stroke_fl", "stroke_fr"]
+    write_system(tmp_path, SINGLE.format(fmu="faulty.fmu") + "".join(f'[[inputs]]\nconstant = 0.0\nto = "c.{n}"\n'
+                                                                   for n in names))
+    proc = cosim_cli("validate", "system.toml", cwd=tmp_path)
+    assert_user_error(proc, "component 'c' has no variables 'road_front_left', 'road_front_right'", "and 1 more",
+                      "(6 names the system uses)", "give it a mapping (components.c.mapping")
+    assert len([line for line in proc.stderr.splitlines() if line.startswith("error: ")]) == 1, proc.stderr
+    # a few wrong names are still one line each, with their own did-you-mean
+    write_system(tmp_path, SINGLE.format(fmu="faulty.fmu") + '[[inputs]]\nconstant = 0.0\nto = "c.uu"\n'
+                 '[[connections]]\nfrom = "c.yy"\nto = "c.u"\n')
+    proc = cosim_cli("validate", "system.toml", cwd=tmp_path)
+    assert_user_error(proc, "has no variable 'yy'; did you mean 'y'?", "has no variable 'uu'; did you mean 'u'?")
+
+
+def test_ssp_annotation_with_a_non_numeric_attribute_is_one_line(oscillator_dir):
+    """Issue 12 point 2 on cosim's own annotation: `scale="soon"` there was a ValueError traceback."""
+    assert cosim_cli("export", "system.toml", "sys.ssp", cwd=oscillator_dir).returncode == 0
+    with zipfile.ZipFile(oscillator_dir / "sys.ssp") as z:
+        members = {n: z.read(n) for n in z.namelist()}
+    ssd = members["SystemStructure.ssd"].decode()
+    annotation = ssd.index("org.cabin-cosim")
+    at = ssd.index("<cosim:Connection ", annotation)
+    end = ssd.index("/>", at)
+    element = re.sub(r'\sscale="[^"]*"', "", ssd[at:end]).rstrip() + ' scale="soon"'
+    members["SystemStructure.ssd"] = (ssd[:at] + element + ssd[end:]).encode()
+    with zipfile.ZipFile(oscillator_dir / "bad.ssp", "w") as z:
+        for name, data in members.items():
+            z.writestr(name, data)
+    proc = cosim_cli("validate", "bad.ssp", cwd=oscillator_dir)
+    assert_user_error(proc, "annotation org.cabin-cosim", "scale='soon' is not a finite number")
+    assert len(proc.stderr.strip().splitlines()) <= 2, proc.stderr   # the line (and the count)
+
+
+@pytest.mark.parametrize("replace, needle", [
+    (("step = 0.001", "setp = 0.001"), "unknown key experiment.setp; did you mean 'step'?"),   # not the stop given
+    (('from = "position.x"', 'frm = "position.x"'), "did you mean 'from'?"),
+    (('to = "velocity.x"', 'ot = "velocity.x"'), "did you mean 'to'?"),
+])
+def test_a_misspelt_required_key_is_one_line(oscillator_dir, replace, needle):
+    """Before: the unknown key and then "needs step = ..." (or "needs to = ..."): two lines, one problem."""
+    _osc(oscillator_dir, replace)
+    proc = cosim_cli("validate", "broken.toml", cwd=oscillator_dir)
+    assert_user_error(proc, needle)
+    assert len([line for line in proc.stderr.splitlines() if line.startswith("error: ")]) == 1, proc.stderr
+
+
+def test_a_broken_interface_file_is_one_line_per_problem(tmp_path, third_party_fmus):
+    """Before: `unit = nan` was a TypeError traceback, `causality = "inptu"` and unknown keys were taken as given."""
+    shutil.copy(third_party_fmus["faulty"], tmp_path / "faulty.fmu")
+    text = (Path(__file__).parent / "data" / "interfaces" / "mini_plant.toml").read_text()
+    for old, new in (('unit = "N"', "unit = nan"), ('causality = "output"\nunit = "m"', 'causality = "outptu"\nunit = "m"'),
+                     ('unit = "rad"', 'unit = "rad"\nrnage = [-1, 1]')):
+        assert old in text
+        text = text.replace(old, new, 1)
+    (tmp_path / "mine.toml").write_text(text)
+    proc = cosim_cli("check", "faulty.fmu", "--interface", "mine.toml", cwd=tmp_path)
+    assert_user_error(proc, "[[variables]] #1 ('force'): unit must be a unit name (a string)",
+                      "[[variables]] #2 ('stroke'): causality must be \"input\", \"output\" or \"parameter\"",
+                      "[[variables]] #3 ('pitch'): unknown key 'rnage'; did you mean 'range'?")
+    assert len([line for line in proc.stderr.splitlines() if line.startswith("error: ")]) == 3, proc.stderr
+    (tmp_path / "latin1.toml").write_bytes('name = "caf\xe9"\n'.encode("latin-1"))
+    proc = cosim_cli("check", "faulty.fmu", "--interface", "latin1.toml", cwd=tmp_path)
+    assert_user_error(proc, "latin1.toml: not a UTF-8 text file (byte 11)")

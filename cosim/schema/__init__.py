@@ -356,20 +356,26 @@ class Section:
             report(path, f"{self.header(path)} must be a table, got {shown(data)}")
             return None
         values: dict[str, Any] = {}
+        meant: set[str] = set()   # keys a misspelt one stands for: reported once, as the unknown key
         for name, raw in data.items():
             key = next((k for k in self.keys if k.name == name), None)
             if key is None:
-                report(path + (name,), unknown(f"key {label(path + (str(name),))}", str(name), self.names))
+                absent = [k for k in self.names if k not in data]
+                near = _near(str(name), self.names, absent)
+                report(path + (name,), unknown(f"key {label(path + (str(name),))}", str(name), self.names, near=near))
+                meant.update(n for n in near if n in absent)
                 continue
             try:
                 values[name] = key.type.convert(raw)
             except Bad as exc:
                 report(path + (name,), f"{label(path + (name,))} {exc}")
         for key in self.keys:
-            if key.required and key.name not in data:
+            if key.required and key.name not in data and key.name not in meant:
                 report(path, f"{self.header(path)} needs {key.name} = ... ({key.doc})")
         if self.rules is not None:
-            self.rules(values, frozenset(data), path, report)
+            self.rules(values, frozenset(data) | meant, path,
+                       lambda where, message: None if where[len(path):len(path) + 1] in {(k,) for k in meant}
+                       else report(where, message))
         return {k.name: values.get(k.name, k.default) for k in self.keys}
 
     def header(self, path: tuple) -> str:
@@ -399,9 +405,17 @@ class Section:
         return {name: self.check(item, path + (name,), report) for name, item in data.items()}
 
 
-def unknown(what: str, name: str, known: list[str], show: Callable[[str], str] = repr) -> str:
+def _near(name: str, known: list[str], absent: list[str] | None = None) -> list[str]:
+    """The one name a misspelt ``name`` most likely means: first one of the ``absent`` keys ('setp' is the
+    missing step, not the stop given; 'ot' the missing to), else any known one."""
+    return (difflib.get_close_matches(name, absent or [], n=1, cutoff=0.5)
+            or difflib.get_close_matches(name, known, n=1, cutoff=0.6))
+
+
+def unknown(what: str, name: str, known: list[str], show: Callable[[str], str] = repr,
+            near: list[str] | None = None) -> str:
     """'unknown key x.y; did you mean 'z'? (known: ...)'."""
-    near = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
+    near = _near(name, known) if near is None else near
     return f"unknown {what}" + (f"; did you mean {show(near[0])}?" if near else "") + f" (known: {', '.join(known)})"
 
 
