@@ -35,7 +35,7 @@ import tempfile
 import time as _time
 import traceback
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Mapping, cast
 
 import numpy as np
 
@@ -135,7 +135,7 @@ class IsolatedComponent(Component):
         shm_dir = "/dev/shm" if os.path.isdir("/dev/shm") else None
         self._shm_file = tempfile.TemporaryFile(dir=shm_dir, prefix="cosim-")
         self._shm_file.truncate(size)
-        self._shm = mmap.mmap(self._shm_file.fileno(), size)
+        self._shm: mmap.mmap | None = mmap.mmap(self._shm_file.fileno(), size)
         parent_sock, child_sock = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
         self._log_file = tempfile.TemporaryFile(prefix=f"cosim-{self.name}-", suffix=".log")
         fds = (child_sock.fileno(), self._shm_file.fileno())
@@ -207,6 +207,7 @@ class IsolatedComponent(Component):
         if self._dead is not None:
             raise SimulationError(f"component {self.name!r}: its isolated process is gone ({self._dead})",
                                   component=self.name, time=t)
+        assert self.sock is not None
         try:
             self.sock.sendall(data)
         except (BrokenPipeError, ConnectionResetError):
@@ -216,6 +217,7 @@ class IsolatedComponent(Component):
         got = 0
         n = len(view)
         sock = self.sock
+        assert sock is not None
         deadline = _time.monotonic() + self._wait_s
         while got < n:
             remaining = deadline - _time.monotonic()
@@ -318,8 +320,10 @@ class IsolatedComponent(Component):
 
     def do_step(self, t: float, h: float) -> None:
         _STEP.pack_into(self._frame, 0, _STEP.size - 4, STEP, self._dirty, t, h)
+        sock = self.sock
+        assert sock is not None   # instantiate() opened it
         try:
-            self.sock.sendall(self._frame)
+            sock.sendall(self._frame)
         except (BrokenPipeError, ConnectionResetError, OSError):
             raise self._died(f"doStep from t={t:.6g} s (h={h:.6g} s)", t, say_time=False) from None
         self._answer_step(t, h)
@@ -330,6 +334,7 @@ class IsolatedComponent(Component):
     def _wait_step_reply(self, head: memoryview, t: float, h: float) -> int:
         """Spin briefly for the answer, then sleep in poll() until it comes or the watchdog fires."""
         sock = self.sock
+        assert sock is not None
         clock = _time.perf_counter
         end = clock() + SPIN_S
         try:
@@ -348,6 +353,7 @@ class IsolatedComponent(Component):
         # the common case (one byte frame "OK") without building the 'what' string
         head = self._reply_view[: _HEADER.size]
         sock = self.sock
+        assert sock is not None
         try:
             k = sock.recv_into(head, _HEADER.size, socket.MSG_DONTWAIT)
         except BlockingIOError:
@@ -369,10 +375,10 @@ class IsolatedComponent(Component):
         raise self._error_of(kind, pickle.loads(body), t)
 
     def get_values(self, names: Iterable[str]) -> list[object]:
-        return self._call("get_values", list(names), t=self.sim_time)
+        return cast(list, self._call("get_values", list(names), t=self.sim_time))
 
     def provenance(self) -> dict:
-        entry = dict(self._call("provenance"))
+        entry = dict(cast(dict, self._call("provenance")))
         entry.update({"isolated": True, "timeout": self.timeout})
         return entry
 
@@ -460,6 +466,7 @@ class _Child:
 
     def bind(self, inputs: dict, outputs: dict, off_in: dict, off_out: dict) -> None:
         a = self.adapter
+        assert a is not None, "create() comes first"
         var = a.variables
         in_vars = {k: [var[n] for n in names] for k, names in inputs.items()}
         out_vars = {k: [var[n] for n in names] for k, names in outputs.items()}
@@ -471,6 +478,7 @@ class _Child:
     def write(self) -> None:
         for dst, src in self.copy_in:
             np.copyto(dst, src)
+        assert self.adapter is not None
         self.adapter.write_inputs()
 
     def _receive(self) -> memoryview | None:

@@ -23,7 +23,8 @@ class CsvResultObserver(CsvWriter):
     def __init__(self, csv_path: Path | str) -> None:
         super().__init__(csv_path)
         self.csv_path = self.path
-        self.result: Result | None = None
+        # an attribute over the base's method, as in earlier versions (this module is that compatibility)
+        self.result: Result | None = None  # type: ignore[assignment]
         for old in (self.path.with_suffix(".json"), self.path):
             old.unlink(missing_ok=True)
 

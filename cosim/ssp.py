@@ -258,7 +258,7 @@ def _experiment(root: ET.Element, label: str, step: float | None, problems: list
 # export
 # ---------------------------------------------------------------------------------------------
 
-def _value_element(parent: ET.Element, kind: str, value: object) -> None:
+def _value_element(parent: ET.Element, kind: str, value: bool | int | float | str) -> None:
     tag = _TYPE_TAGS.get(kind, "Real")
     if kind == "bool":
         text = "true" if value else "false"
@@ -277,6 +277,13 @@ class _TableComponent:
     info: FmuInfo
     connections: list[Connection]
     targets: list[tuple[str, str]] = field(default_factory=list)   # (output, target as the system file names it)
+
+
+def _split(full: str) -> tuple[str, str]:
+    """A resolved name's component and variable (validation made sure it has both)."""
+    parts = split_name(full)
+    assert parts is not None, full
+    return parts
 
 
 def _table_name(i: int, taken: set[str]) -> str:
@@ -327,7 +334,7 @@ def _input_tables(resolved: ResolvedSystem, build_dir: Path,
         if table.file is not None:
             data = _csv_table(table)
         elif table.target is not None and table.constant is not None:
-            comp, var = split_name(target_of(table.target)[0])
+            comp, var = _split(target_of(table.target)[0])
             kind = resolved.infos[comp].variables[var].kind if comp in resolved.infos else "real"
             if kind != "real":
                 start_values.setdefault(comp, {})[var] = int(table.constant) if kind == "int" else bool(table.constant)
@@ -410,29 +417,13 @@ def _export(resolved: ResolvedSystem, out: Path, build_dir: Path) -> Path:
     for name, info in infos.items():
         source = f"resources/{name}.fmu"
         files[source] = info.path
-        comp = ET.SubElement(elements, _q("ssd", "Component"), name=name, source=source,
-                             type="application/x-fmu-sharedlibrary")
-        connectors = ET.SubElement(comp, _q("ssd", "Connectors"))
-        for var in info.variables.values():
-            if var.causality in ("input", "output", "parameter") and var.kind in _TYPE_TAGS:
-                con = ET.SubElement(connectors, _q("ssd", "Connector"), name=var.name, kind=var.causality)
-                ET.SubElement(con, _q("ssc", _TYPE_TAGS[var.kind]), attrib=_connector_unit(var, info, units_used))
-        values = start_values.get(name, {})
-        if values:
-            bindings = ET.SubElement(comp, _q("ssd", "ParameterBindings"))
-            binding = ET.SubElement(bindings, _q("ssd", "ParameterBinding"))
-            pv = ET.SubElement(binding, _q("ssd", "ParameterValues"))
-            pset = ET.SubElement(pv, _q("ssv", "ParameterSet"), version="1.0", name=PARAMETER_SET)
-            params = ET.SubElement(pset, _q("ssv", "Parameters"))
-            for var_name, value in values.items():
-                p = ET.SubElement(params, _q("ssv", "Parameter"), name=var_name)
-                _value_element(p, info.variables[var_name].kind, value)
+        comp = _component_element(elements, name, source, info, start_values.get(name, {}), units_used)
         if name in spec.components:
             _component_annotation(comp, spec.components[name], extra_files)
     conns = ET.SubElement(system, _q("ssd", "Connections"))
     for c in [*resolved.connections, *(c for t in tables for c in t.connections)]:
-        sc, sv = split_name(c.source)
-        tc, tv = split_name(c.target)
+        sc, sv = _split(c.source)
+        tc, tv = _split(c.target)
         el = ET.SubElement(conns, _q("ssd", "Connection"), attrib={
             "startElement": sc, "startConnector": sv, "endElement": tc, "endConnector": tv,
             **_suppress_conversion(infos, sc, sv, tc, tv)})
@@ -451,6 +442,34 @@ def _export(resolved: ResolvedSystem, out: Path, build_dir: Path) -> Path:
     ET.SubElement(ann, "order").text = " ".join([*resolved.order, *(t.name for t in tables)])
     _system_annotation(ann, resolved, tables, conns)
     ET.indent(root)
+    _write_archive(out, root, files, extra_files)
+    return out
+
+
+def _component_element(elements: ET.Element, name: str, source: str, info: FmuInfo, values: dict,
+                       units_used: dict[str, object]) -> ET.Element:
+    """One FMU as an ssd:Component: its connectors (with units) and its start values as parameter bindings."""
+    comp = ET.SubElement(elements, _q("ssd", "Component"), name=name, source=source,
+                         type="application/x-fmu-sharedlibrary")
+    connectors = ET.SubElement(comp, _q("ssd", "Connectors"))
+    for var in info.variables.values():
+        if var.causality in ("input", "output", "parameter") and var.kind in _TYPE_TAGS:
+            con = ET.SubElement(connectors, _q("ssd", "Connector"), name=var.name, kind=var.causality)
+            ET.SubElement(con, _q("ssc", _TYPE_TAGS[var.kind]), attrib=_connector_unit(var, info, units_used))
+    if values:
+        bindings = ET.SubElement(comp, _q("ssd", "ParameterBindings"))
+        binding = ET.SubElement(bindings, _q("ssd", "ParameterBinding"))
+        pv = ET.SubElement(binding, _q("ssd", "ParameterValues"))
+        pset = ET.SubElement(pv, _q("ssv", "ParameterSet"), version="1.0", name=PARAMETER_SET)
+        params = ET.SubElement(pset, _q("ssv", "Parameters"))
+        for var_name, value in values.items():
+            p = ET.SubElement(params, _q("ssv", "Parameter"), name=var_name)
+            _value_element(p, info.variables[var_name].kind, value)
+    return comp
+
+
+def _write_archive(out: Path, root: ET.Element, files: dict[str, Path], extra_files: dict[str, bytes]) -> None:
+    """The .ssp zip, written beside ``out`` and moved into place (no half-written archive under its name)."""
     tmp = out.with_suffix(out.suffix + ".tmp")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("SystemStructure.ssd", ET.tostring(root, xml_declaration=True, encoding="UTF-8"))
@@ -459,7 +478,6 @@ def _export(resolved: ResolvedSystem, out: Path, build_dir: Path) -> Path:
         for arc, data in extra_files.items():
             z.writestr(arc, data)
     shutil.move(tmp, out)
-    return out
 
 
 # ---------------------------------------------------------------------------------------------
