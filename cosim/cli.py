@@ -209,13 +209,8 @@ def _chosen_command(argv: list[str]) -> str | None:
     return next((a for a in argv if not a.startswith("-")), None)
 
 
-def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
-    """The full parser; with ``argv``, commands from other modules are loaded only if ``argv`` runs them."""
-    parser = argparse.ArgumentParser(prog="cosim", description="Fixed-step co-simulation of FMI 2.0 / 3.0 FMUs.")
-    parser.add_argument("--version", action="version", version=f"cosim {__version__}")
-    parser.add_argument("--debug", action="store_true", help="show tracebacks and FMU debug log messages")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-
+def _add_run(sub) -> None:
+    """``cosim run``: a system file run."""
     p = sub.add_parser("run", help="run a system file")
     p.add_argument("system", help="system description (TOML, or an SSP .ssp archive)")
     p.add_argument("--stop-time", type=float, help="override experiment.stop [s]")
@@ -231,6 +226,9 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
                         "lateness statistics go to the sidecar")
     p.set_defaults(func=cmd_run)
 
+
+def _add_validate(sub) -> None:
+    """``cosim validate``: a system file checked."""
     p = sub.add_parser("validate", help="check a system file and its FMUs; report every problem")
     p.add_argument("system")
     p.add_argument("--stop-time", type=float)
@@ -238,11 +236,17 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="COMP.VAR=VALUE", default=[])
     p.set_defaults(func=cmd_validate)
 
+
+def _add_info(sub) -> None:
+    """``cosim info``: one FMU described."""
     p = sub.add_parser("info", help="describe an FMU: variables, capabilities, platforms")
     p.add_argument("fmu", help="path to an .fmu, or builtin:NAME")
     p.add_argument("--fmi-version", default="2.0", help="variant of a builtin FMU (2.0 or 3.0)")
     p.set_defaults(func=cmd_info)
 
+
+def _add_export(sub) -> None:
+    """``cosim export``: a system file as SSP."""
     p = sub.add_parser("export", help="export a system as an SSP 1.0 archive (.ssp) for other tools")
     p.add_argument("system", help="system file (TOML or SSP)")
     p.add_argument("out", help="the .ssp file to write")
@@ -251,6 +255,9 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="COMP.VAR=VALUE", default=[])
     p.set_defaults(func=cmd_export)
 
+
+def _add_check(sub) -> None:
+    """``cosim check``: one FMU against an interface."""
     p = sub.add_parser("check", help="check an FMU against a published interface (e.g. the cabin plant's)")
     p.add_argument("fmu", help="path to the .fmu, or builtin:NAME")
     p.add_argument("--fmi-version", default="2.0", help="variant of a builtin FMU (2.0 or 3.0)")
@@ -266,6 +273,19 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
                    help="with --probe: a parameter of the FMU for the experiments (repeatable)")
     p.add_argument("--probe-out", metavar="DIR", help="with --probe: keep each experiment's result here")
     p.set_defaults(func=cmd_check)
+
+
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The full parser; with ``argv``, commands from other modules are loaded only if ``argv`` runs them."""
+    parser = argparse.ArgumentParser(prog="cosim", description="Fixed-step co-simulation of FMI 2.0 / 3.0 FMUs.")
+    parser.add_argument("--version", action="version", version=f"cosim {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks and FMU debug log messages")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    _add_run(sub)
+    _add_validate(sub)
+    _add_info(sub)
+    _add_export(sub)
+    _add_check(sub)
 
     chosen = _chosen_command(argv) if argv is not None else None
     for name, (register, help_text) in _lazy_commands().items():
