@@ -54,12 +54,15 @@ import zipfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence, cast
+from typing import TYPE_CHECKING, Any, Mapping, Sequence, cast
 
 from .errors import CosimError, ValidationError
 from .fmu import FmuInfo, load_fmu_info
 from .system import (ComponentSpec, Connection, Experiment, InputTable, Outputs, ResolvedSystem, SystemSpec,
                      split_name)
+
+if TYPE_CHECKING:
+    import numpy as np
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -295,7 +298,9 @@ def _table_name(i: int, taken: set[str]) -> str:
 
 
 #: what one [[inputs]] entry becomes: output names, time, columns, interpolation, targets, description
-_TableData = tuple[list[str], "Sequence[float]", dict, str, list[str], str]
+#: (the types cosim.table_fmu.write_table_fmu takes)
+_TableData = tuple[list[str], "Sequence[float] | np.ndarray", "Mapping[str, Sequence[float] | np.ndarray]", str,
+                   list[str], str]
 
 
 def _csv_table(table: InputTable) -> _TableData:
