@@ -7,8 +7,6 @@ offset), so the properties hold for an FMU's own UnitDefinitions too.
 
 from __future__ import annotations
 
-import math
-
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
