@@ -115,4 +115,5 @@ def test_a_result_within_the_value_margin_of_the_reference_passes(ref, margins, 
     result = compare_signals(t_ref, y_ref + u * w, t_ref, y_ref, **margins)
     assert result.value_margin == w
     assert result.passed, result.describe()
-    assert result.tube_use <= 1.0 + 1e-12   # y_ref + w rounds to at most one ulp beyond the envelope + w
+    # the margin used is w, up to the rounding of y_ref + u * w (an ulp of the larger of the two)
+    assert (result.tube_use - 1.0) * w <= 2 * np.spacing(max(float(np.abs(y_ref).max()), w))
