@@ -35,8 +35,9 @@ def same_dimension(draw, n: int) -> list[UnitDef]:
 
 
 def close(a: float, b: float, *magnitudes: float) -> bool:
-    """Equal up to a few rounding errors of the largest magnitude that entered the computation."""
-    return abs(a - b) <= 1e-12 * max(1e-300, abs(a), abs(b), *map(abs, magnitudes))
+    """Equal up to a few rounding errors of the largest magnitude that entered the computation (and
+    of an underflow: a subnormal intermediate keeps ~1e-323 absolute, times a factor ratio up to 1e18)."""
+    return abs(a - b) <= 1e-12 * max(abs(a), abs(b), *map(abs, magnitudes)) + 1e-290
 
 
 @PROPERTY
