@@ -51,13 +51,14 @@ import math
 import shutil
 import tempfile
 import zipfile
+import zlib
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping, Sequence, cast
 
 from .errors import CosimError, ValidationError
-from .fmu import FmuInfo, load_fmu_info
+from .fmu import FmuInfo, load_fmu_info, owned_temp_dir
 from .system import (ComponentSpec, Connection, Experiment, InputTable, Outputs, ResolvedSystem, SystemSpec,
                      split_name)
 
@@ -128,14 +129,17 @@ def _unpack(path: Path, extract_to: Path | None) -> Path:
     if not zipfile.is_zipfile(path):
         raise CosimError(f"{path} is not an SSP archive (not a zip file)")
     if extract_to is None:
-        root_dir = Path(tempfile.mkdtemp(prefix="cosim-ssp-"))
+        root_dir = owned_temp_dir("ssp")   # marked: a killed run's folder is removed by a later run
         atexit.register(shutil.rmtree, root_dir, ignore_errors=True)   # the FMUs are used until exit
     else:
         root_dir = Path(extract_to)
-    with zipfile.ZipFile(path) as z:
-        if "SystemStructure.ssd" not in z.namelist():
-            raise CosimError(f"{path} has no SystemStructure.ssd at its top level (not an SSP archive)")
-        z.extractall(root_dir)
+    try:
+        with zipfile.ZipFile(path) as z:
+            if "SystemStructure.ssd" not in z.namelist():
+                raise CosimError(f"{path} has no SystemStructure.ssd at its top level (not an SSP archive)")
+            z.extractall(root_dir)
+    except (zipfile.BadZipFile, EOFError, zlib.error) as exc:   # a bad CRC, a truncated or corrupted member
+        raise CosimError(f"{path}: damaged SSP archive ({exc}); export or download it again") from None
     return root_dir
 
 
@@ -655,14 +659,18 @@ def _read_cosim_annotation(root: ET.Element, system: ET.Element, spec: SystemSpe
             "connections cosim recorded in its annotation", spec.path)
         return spec
     spec = _component_options(system, spec, root_dir)
-    connections = [Connection(c.get("from", ""), c.get("to", ""), float(c.get("scale", 1.0)),
-                              float(c.get("offset", 0.0))) for c in el.findall(_c("Connection"))]
+    where, problems = f"{spec.path}: annotation {ANNOTATION_TYPE}", cast(list[str], [])
+    connections = [Connection(c.get("from", ""), c.get("to", ""), _number(c, "scale", 1.0, where, problems),
+                              _number(c, "offset", 0.0, where, problems)) for c in el.findall(_c("Connection"))]
     outputs = el.find(_c("Outputs"))
+    interval = None if outputs is None or outputs.get("interval") is None else \
+        _number(outputs, "interval", 0.0, where, problems)
+    if problems:
+        raise ValidationError(problems)
     if outputs is None:
         return spec.replace(connections=connections)
     return spec.replace(connections=connections, outputs=Outputs(
-        variables=[v.text or "" for v in outputs.findall(_c("Variable"))] or ["*"],
-        interval=float(interval) if (interval := outputs.get("interval")) else None))
+        variables=[v.text or "" for v in outputs.findall(_c("Variable"))] or ["*"], interval=interval))
 
 
 def export_notes(resolved: ResolvedSystem) -> list[str]:
