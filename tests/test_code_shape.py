@@ -17,7 +17,6 @@ MAX_LINES = 60
 #: "path::qualified name" -> its length in lines today (def line to last line, docstring included)
 ALLOWED = {
     "cosim/compare.py::compare_signals": 103,
-    "cosim/csvread.py::read_csv": 90,
 }
 
 
