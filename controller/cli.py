@@ -88,6 +88,13 @@ def load_parameter_set(path: str | Path) -> dict[str, object]:
     return dict(table)
 
 
+def load_plant_parameters(path: str | Path) -> dict[str, object]:
+    """The ``[plant]`` table of a parameter set (``cosim tune`` writes the tuned corner damper there); {} if none."""
+    data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    table = data.get("plant", {})
+    return dict(table) if isinstance(table, dict) else {}
+
+
 def _values(items: list[str]) -> dict[str, object]:
     from cosim.linearize import _parse_values
 
@@ -144,4 +151,101 @@ def register(subparsers):
     p.add_argument("--method", default="auto", help="linearisation method (see cosim linearize --help)")
     p.add_argument("-o", "--out", required=True, metavar="TOML", help="parameter set to write")
     p.set_defaults(func=cmd_design)
+    return p
+
+
+def _stop_times(items: list[str]) -> dict[str, float]:
+    from cosim.errors import CosimError
+
+    from .tune import TUNING_SCENARIOS, TUNING_STOP
+
+    out = dict(TUNING_STOP)
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or name not in TUNING_SCENARIOS:
+            raise CosimError(f"--stop-time {item!r}: give SCENARIO=SECONDS with SCENARIO one of "
+                             f"{', '.join(TUNING_SCENARIOS)}")
+        try:
+            out[name] = float(value)
+        except ValueError:
+            raise CosimError(f"--stop-time {item!r}: {value!r} is not a number of seconds") from None
+        if not out[name] > 0:
+            raise CosimError(f"--stop-time {item!r}: give a positive time")
+    return out
+
+
+def cmd_tune(args) -> int:
+    import shlex
+    import sys
+
+    from cosim.errors import CosimError
+
+    from .tune import Settings, run_tune
+
+    if args.trials < 1:
+        raise CosimError(f"--trials {args.trials}: give at least 1 (the first is Table I)")
+    if not args.factor > 1.0:
+        raise CosimError(f"--factor {args.factor}: give a factor above 1 (gains within Table I / F .. x F)")
+    lo, _, hi = args.ds_range.partition(",")
+    try:
+        d_s = (float(lo), float(hi))
+    except ValueError:
+        raise CosimError(f"--ds-range {args.ds_range!r}: give LOW,HIGH in N s/m, e.g. 0,8000") from None
+    if not 0.0 <= d_s[0] < d_s[1]:
+        raise CosimError(f"--ds-range {args.ds_range!r}: need 0 <= LOW < HIGH")
+    if args.report_stop_time is not None and not args.report_stop_time > 0:
+        raise CosimError("--report-stop-time: give a positive time")
+    settings = Settings(trials=args.trials, factor=args.factor, d_s=d_s, seed=args.seed,
+                        stop_times=_stop_times(args.stop_time), report_stop=args.report_stop_time,
+                        objectives=tuple(args.objectives.split("+")))
+    command = "cosim " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["tune"] \
+        else "cosim tune"
+    out = Path(args.out)
+    df, tuned = run_tune(out, settings, workers=args.workers, scheduler=args.scheduler, batch=args.batch,
+                         params_out=Path(args.params) if args.params else None, report=not args.no_report,
+                         command=command, quiet=args.quiet)
+    ref = df[df["trial"] == 0].iloc[0]
+    if tuned is None:
+        print(f"no candidate of {len(df)} meets the constraints; see {out / 'report.md'}")
+        return 1
+    print(f"tuned (trial {int(tuned['trial'])} of {len(df)}): bump RCI {tuned['bump_rci']:.4f} "
+          f"({(tuned['bump_ratio'] - 1) * 100:+.1f} % against Table I {ref['bump_rci']:.4f}), asphalt RCI "
+          f"{tuned['asphalt_rci']:.4f} ({(tuned['asphalt_ratio'] - 1) * 100:+.1f} % against {ref['asphalt_rci']:.4f}), "
+          f"peak power {tuned['power_peak'] / 1e3:.2f} kW (Table I {ref['power_peak'] / 1e3:.2f} kW)")
+    print(f"parameter set: {args.params or out / 'tuned.toml'}; report: {out / 'report.md'}; "
+          f"Pareto plot: {out / 'pareto.png'}; every candidate: {out / 'trials.csv'}")
+    return 0
+
+
+def register_tune(subparsers):
+    """``cosim tune`` (entry point in pyproject.toml, group ``cosim.commands``)."""
+    p = subparsers.add_parser(
+        "tune", help="search the controller gains and d_s for lower RCI under the paper's constraints",
+        description="Search the per-mode gains (skyhook, stiffness, integral for heave, roll, pitch) and the corner "
+                    "damper d_s for lower RCI on the 20 km/h bump and the class-A asphalt under the paper's "
+                    "constraints (no bump-stop contact on the bump, levelling within 5 s in heave and roll, commands "
+                    "within the force limit), with optuna (TPE with constraints; RCI against Table I and peak actuator "
+                    "power, or RCI alone) on the Dask sweep engine. Resumable: the same command with the same --out continues.")
+    p.add_argument("--trials", type=int, default=60, help="candidates in all, Table I the first (default 60)")
+    p.add_argument("--out", default="results/tune", metavar="DIR",
+                   help="journal, trials.csv, report.md, pareto.png, tuned.toml (default results/tune)")
+    p.add_argument("-o", "--params", metavar="TOML", help="write the tuned parameter set here (default OUT/tuned.toml)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: one per core)")
+    g.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="join an existing Dask cluster")
+    p.add_argument("--batch", type=int, metavar="B", help="candidates run in parallel per round (default: workers)")
+    p.add_argument("--seed", type=int, default=0, help="the sampler's seed (default 0)")
+    p.add_argument("--objectives", choices=["rci", "rci+power"], default="rci",
+                   help="what optuna minimises: the worse of the bump and asphalt RCI against Table I (default), or "
+                        "that and the peak actuator power (a multi-objective search along the Pareto front)")
+    p.add_argument("--factor", type=float, default=4.0,
+                   help="gains searched within Table I / F .. x F, log scale (default 4)")
+    p.add_argument("--ds-range", default="0,8000", metavar="LOW,HIGH", help="d_s range [N s/m] (default 0,8000)")
+    p.add_argument("--stop-time", action="append", default=[], metavar="SCENARIO=S",
+                   help="cut a tuning scenario (bump_20kmh, asphalt_85kmh, io_small; io_small is cut at 20 s anyway)")
+    p.add_argument("--report-stop-time", type=float, metavar="S",
+                   help="cut the report's runs of every paper scenario at S (quick look)")
+    p.add_argument("--no-report", action="store_true", help="skip the runs of every paper scenario")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=cmd_tune)
     return p

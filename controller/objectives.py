@@ -11,8 +11,10 @@ FMU set to ``params`` and returns the figures a tuner needs:
   never has to, margin reported), and the I/O decoupling (largest off-diagonal leakage);
 * reported: peak and mean actuator power on the bump and the asphalt.
 
-Each objective is a plain function of a parameter set, so ``cosim tune`` can later hand candidates to
-the sweep engine (Dask) and an optimiser (scipy.optimize, optuna); nothing here runs in parallel.
+``evaluate_design`` runs one candidate at a time in this process; ``cosim tune`` (controller/tune.py)
+runs the same three scenarios on the sweep engine (Dask) and builds the same figures from the sweep's
+rows (:func:`figures`, with the ``commands`` metric function for the force peak), then judges them with
+the same :func:`constraint_values` and objectives (:func:`rci_ratio`, :func:`power_peak`).
 """
 
 from __future__ import annotations
@@ -33,7 +35,8 @@ CORNERS = ("fl", "fr", "rl", "rr")
 
 @dataclass(frozen=True)
 class Plant:
-    """A plant that follows the cabin plant interface: ``fmu`` None means ours (builtin:cabin_plant)."""
+    """A plant that follows the cabin plant interface: ``fmu`` None means ours (builtin:cabin_plant), with
+    ``parameters`` set on it (e.g. the corner damper ``active_damper_rate``)."""
 
     fmu: Path | None = None
     mapping: str | None = None
@@ -72,6 +75,9 @@ def run_case(scenario: str, plant: Plant, controller: Mapping[str, object] | Non
     if changes:
         system.spec = system.spec.with_component("plant", **changes).with_outputs(
             variables=["plant.*", "controller.*"])
+    else:   # our plant: its parameters as --set values (cosim tune's corner damper)
+        for name, value in plant.parameters.items():
+            system.set(f"plant.{name}", value)
     result = system.run(stop_time=stop_time, out=out / "run")
     if not result.complete:
         raise RuntimeError(f"{scenario}: the run did not complete ({result.meta.get('error')})")
@@ -110,17 +116,69 @@ def evaluate_design(plant: Plant, controller: Mapping[str, object] | None, out: 
     return res
 
 
+#: the one margin on the force limit: the controller clips its commands at ``force_limit``, so a command
+#: that reaches the limit (within this many newtons) means it had to clip
+FORCE_MARGIN = 1.0   # N
+
+
+def constraint_values(res: Mapping[str, float]) -> dict[str, float]:
+    """The paper's constraints as numbers, met when <= 0 (optuna's convention); NaN: not measurable.
+
+    Bump-stop contacts on the bump (a count; NaN for a plant without bump-stop outputs), the slower of the
+    heave and roll levelling times minus 5 s (inf when a mode does not level in its window), and the
+    largest commanded force minus the limit less :data:`FORCE_MARGIN`.
+    """
+    level = [res.get(f"io_level_time_{m}", math.nan) for m in ("heave", "roll")]
+    peak = max(res.get(f"{k}_force_peak", 0.0) for k in ("bump", "asphalt", "io"))
+    return {"no bump-stop contact on the bump": float(res.get("bump_stop_contacts", math.nan)),
+            "levelled within 5 s (heave, roll)": max(math.inf if math.isnan(v) else v for v in level) - LEVEL_LIMIT,
+            "actuator force within its limit": peak - (res.get("force_limit", 10_000.0) - FORCE_MARGIN)}
+
+
 def constraints(res: Mapping[str, float]) -> dict[str, bool | None]:
     """The paper's constraints on one evaluation: True = met, False = violated, None = not measurable
     (a plant without bump-stop outputs)."""
-    level = [res.get(f"io_level_time_{m}", math.nan) for m in ("heave", "roll")]
-    contacts = res.get("bump_stop_contacts", math.nan)
-    peak = max(res.get(f"{k}_force_peak", 0.0) for k in ("bump", "asphalt", "io"))
-    return {"no bump-stop contact on the bump": None if math.isnan(contacts) else contacts == 0,
-            "levelled within 5 s (heave, roll)": all(v <= LEVEL_LIMIT for v in level),
-            "actuator force within its limit": peak < res.get("force_limit", 10_000.0)}
+    return {name: None if math.isnan(v) else bool(v <= 0.0) for name, v in constraint_values(res).items()}
 
 
 def objective(res: Mapping[str, float]) -> float:
     """The tuning objective: the sum of the bump and asphalt RCI relative to Table I's on our plant."""
     return float(res["bump_rci"] + res["asphalt_rci"])
+
+
+def rci_ratio(res: Mapping[str, float], reference: Mapping[str, float]) -> float:
+    """``cosim tune``'s first objective: the worse of the bump and asphalt RCI relative to ``reference``'s
+    (Table I), so that a candidate is only better when it is better on both (the goal of issue 16)."""
+    return float(max(res["bump_rci"] / reference["bump_rci"], res["asphalt_rci"] / reference["asphalt_rci"]))
+
+
+def power_peak(res: Mapping[str, float]) -> float:
+    """``cosim tune``'s second objective: the peak actuator power on the bump and the asphalt [W]."""
+    return float(max(res["bump_power_peak"], res["asphalt_power_peak"]))
+
+
+def figures(rows: Mapping[str, Mapping[str, float]], force_limit: float = 10_000.0) -> dict[str, float]:
+    """The figures of :func:`evaluate_design` from sweep rows (the ``cabin`` and ``commands`` metrics)
+    of the three scenarios, keyed by scenario name: what ``cosim tune`` gets back from the engine."""
+    res: dict[str, float] = {}
+    for name, short in ((BUMP, "bump"), (ASPHALT, "asphalt"), (IO, "io")):
+        m = rows[name]
+        res[f"{short}_force_peak"] = float(m.get("force_cmd_peak", math.nan))
+        if name == IO:
+            leaks = [v for k, v in m.items() if k.startswith("io_leak_") and k.split("_")[2] != k.split("_")[3]]
+            res["io_leak_max"] = max(leaks) if leaks else math.nan
+            res.update({k: float(v) for k, v in m.items() if k.startswith(("io_leak_", "io_level_time_"))})
+            continue
+        res[f"{short}_rci"] = float(m.get("rci", math.nan))
+        res[f"{short}_power_peak"] = float(m.get("power_peak", math.nan))
+        res[f"{short}_power_mean"] = float(m.get("power_mean_positive", math.nan))
+        if name == BUMP:
+            res["bump_stop_contacts"] = float(m.get("bumpstop_contacts", math.nan))
+    res["force_limit"] = float(force_limit)
+    return res
+
+
+def command_metrics(result, run) -> dict[str, float]:
+    """Metric function ``commands`` (entry-point group ``cosim.metrics``): the largest commanded corner
+    force of the whole run (``force_cmd_peak``; NaN without controller outputs), for the force constraint."""
+    return {"force_cmd_peak": _commands_peak(result)}

@@ -172,8 +172,9 @@ def run_scenario(args: argparse.Namespace) -> int:
 
 
 class _controller_parameters:
-    """``--controller-params FILE`` (a parameter set of ``cosim design``): its ``[controller]`` table
-    overrides the controller parameters of every controlled configuration while the command runs."""
+    """``--controller-params FILE`` (a parameter set of ``cosim design`` or ``cosim tune``): its ``[controller]``
+    table overrides the controller parameters of every controlled configuration while the command runs, its
+    ``[plant]`` table (``cosim tune``: the corner damper) their plant parameters."""
 
     def __init__(self, path: str | None) -> None:
         self.path, self.saved = path, dict(CONFIGURATIONS)
@@ -182,13 +183,15 @@ class _controller_parameters:
         if self.path:
             import dataclasses
 
-            from controller.cli import load_parameter_set
+            from controller.cli import load_parameter_set, load_plant_parameters
 
             values = load_parameter_set(self.path)
+            plant = load_plant_parameters(self.path)   # cosim tune: the tuned corner damper
             for name, c in self.saved.items():
                 if c.controlled:
                     CONFIGURATIONS[name] = dataclasses.replace(
-                        c, controller_parameters={**c.controller_parameters, **values})
+                        c, controller_parameters={**c.controller_parameters, **values},
+                        plant_parameters={**c.plant_parameters, **plant})
         return self
 
     def __exit__(self, *exc) -> None:
@@ -252,7 +255,7 @@ def register_scenario(subparsers) -> argparse.ArgumentParser:
     p.add_argument("name", help=f"scenario: {', '.join(SCENARIOS)} (aliases: {', '.join(ALIASES)})")
     p.add_argument("--out", metavar="DIR", help="output directory (default: results/NAME)")
     p.add_argument("--controller-params", metavar="TOML",
-                   help="controller parameter set for the active configurations (written by `cosim design`)")
+                   help="controller parameter set for the active configurations (written by `cosim design` or `cosim tune`)")
     _common(p)
     p.set_defaults(func=run_scenario)
     return p

@@ -80,7 +80,7 @@ def scenario_of(inputs: Mapping[str, Any]) -> tuple[Scenario, Configuration]:
     if kind == "bump" and {"road_class", "seed"} & set(inputs):
         raise ValueError("road_class and seed apply to the asphalt scenario; the bump is deterministic")
     speed = float(values.get("speed", _nominal_speed(base.name) or 0.0))
-    if speed <= 0:
+    if kind in ("bump", "asphalt") and speed <= 0:
         raise ValueError(f"speed must be positive, got {speed}")
     if kind == "bump" and speed != _nominal_speed(base.name):
         base = replace(base, make_inputs=_bump_inputs(speed), window=_bump_window(speed), events=_bump_events(speed))
