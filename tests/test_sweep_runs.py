@@ -323,3 +323,16 @@ def test_keep_results_writes_each_run(oscillator_dir, tmp_path):
     last = cosim.read_result_csv(dirs[3] / "result.csv")
     assert last["position.x"].iloc[-1] == df["final.position.x"][3]
     assert EXAMPLE.exists()
+
+
+def test_a_generated_study_resumes_from_its_journal(tmp_path):
+    """Run keys of a generator study name the generator and its inputs, not the temporary file it writes:
+    the second call finds both runs in the journal and runs nothing."""
+    study = {"study": {"metrics": ["final"]}, "set": {"experiment.stop": 0.2},
+             "scenario": {"generator": "cabin", "inputs": {"scenario": "bump_20kmh", "configuration": "active_ds4000"}},
+             "vary": [{"name": "scenario.speed", "values": [20.0, 30.0]}]}
+    first = cosim.sweep(None, study, workers=1, out=tmp_path)
+    again = cosim.sweep(None, study, workers=1, out=tmp_path)
+    assert (first["status"] == "ok").all(), first["error"]
+    assert len((tmp_path / "journal.jsonl").read_text().splitlines()) == 2
+    pd.testing.assert_frame_equal(first, again)

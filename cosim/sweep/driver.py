@@ -104,7 +104,9 @@ def _bundle_key(spec: Any, blobs: Mapping[str, bytes], paths: Mapping, refs: Map
                 generator: str | None) -> str:
     """The system part of every run key: the system file, every file by content, fixed settings, cosim."""
     text = spec.source_text if spec is not None and not generator else ""
-    description = {"cosim": __version__, "system": content_hash((text or repr(spec)).encode()) if spec else "",
+    # a generated system is named by the generator and its inputs (its file lies in a fresh temporary folder)
+    system = content_hash((text or repr(spec)).encode()) if spec is not None and not generator else ""
+    description = {"cosim": __version__, "system": system,
                    "files": sorted(blobs) if not generator else sorted(refs.values()),
                    "generator": [generator, _generator_version(generator), dict(study.generator_inputs)]
                    if generator else None,
