@@ -136,3 +136,16 @@ def test_continuing_with_other_settings_is_refused(tuned, tmp_path):
     proc = _tune("--out", str(out), *other)
     assert proc.returncode == 2 and "holds a tuning with other settings" in proc.stderr, proc.stderr
     assert math.isfinite(pd.read_csv(out / "trials.csv")["rci_ratio"].iloc[0])
+
+
+def test_cosim_scenario_runs_the_tuned_set_with_its_damper(tuned, tmp_path):
+    """--controller-params applies [controller] and the [plant] damper: the bump RCI of the tuning run."""
+    out, proc = tuned
+    assert proc.returncode == 0, proc.stderr
+    data = tomllib.loads((out / "tuned.toml").read_text())
+    run = subprocess.run([sys.executable, "-m", "cosim", "scenario", "bump_20kmh", "--controller-params",
+                          str(out / "tuned.toml"), "--config", "active_ds4000", "--stop-time", "8", "--jobs", "1",
+                          "--quiet", "--out", str(tmp_path)], capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr
+    row = pd.read_csv(out / "trials.csv").set_index("trial").loc[int(data["tune"]["trial"])]
+    assert f"RCI {row['bump_rci']:.4f} m/s^2" in run.stdout, run.stdout
