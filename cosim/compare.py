@@ -420,18 +420,8 @@ def _check_time(time: np.ndarray, what: str) -> None:
                          f"samples must be in time order (repeated times at events are fine)")
 
 
-def compare_signals(t_res, y_res, t_ref, y_ref, *, name: str = "signal",
-                    time_margin: float = TubeOptions.time_margin,
-                    rel_time_margin: float = TubeOptions.rel_time_margin,
-                    value_margin: float = TubeOptions.value_margin,
-                    abs_margin: float = TubeOptions.abs_margin) -> SignalResult:
-    """Check one result signal against the tube around one reference signal.
-
-    Times must be non-decreasing (a repeated time stamp marks an event); the two signals may use
-    different grids and lengths. NaN or infinite result values fail the signal with a message
-    saying where; so does a result that stops before (or starts after) the reference span.
-    """
-    options = TubeOptions(time_margin, rel_time_margin, value_margin, abs_margin)
+def _checked_inputs(name: str, t_res, y_res, t_ref, y_ref) -> tuple[np.ndarray, ...]:
+    """The four vectors, checked for matching lengths, a non-empty reference and ordered times."""
     t_res, y_res = _as_vector(t_res, f"{name}: result time"), _as_vector(y_res, f"{name}: result values")
     t_ref, y_ref = _as_vector(t_ref, f"{name}: reference time"), _as_vector(y_ref, f"{name}: reference values")
     if t_res.size != y_res.size:
@@ -442,19 +432,68 @@ def compare_signals(t_res, y_res, t_ref, y_ref, *, name: str = "signal",
         raise CosimError(f"{name}: the reference has no samples; nothing to compare against")
     _check_time(t_res, f"{name}: result")
     _check_time(t_ref, f"{name}: reference")
+    return t_res, y_res, t_ref, y_ref
 
+
+def _coverage_messages(t_res, t, y, t0: float, t1: float, reach: float) -> list[str]:
+    """Non-finite result values, and a result that starts too late or ends too early (by more than ``reach``)."""
+    messages = []
+    finite = np.isfinite(y)
+    if not finite.all():
+        bad = np.flatnonzero(~finite)
+        kinds = "NaN" if np.isnan(y[bad]).all() else "NaN or infinite"
+        messages.append(f"the result is {kinds} at {bad.size} of {t.size} samples, first at "
+                        f"t={_num(t[bad[0]])} s")
+    if t_res[0] > t0 + reach:
+        messages.append(f"the result starts at t={_num(t_res[0])} s, after the reference start "
+                        f"t={_num(t0)} s")
+    if t_res[-1] < t1 - reach:
+        messages.append(f"the result ends at t={_num(t_res[-1])} s, before the reference end "
+                        f"t={_num(t1)} s (did the run stop early?)")
+    return messages
+
+
+def _worst_sample(excess, outside, use, tube_use: float) -> tuple[int | None, float]:
+    """Index of the worst sample (largest finite excess, else the fullest use of the tube) and its excess."""
+    if outside.any():
+        finite_excess = np.where(np.isfinite(excess), excess, -1.0)
+        worst = int(np.argmax(finite_excess)) if (finite_excess > 0).any() else int(np.argmax(outside))
+        return worst, float(excess[worst]) if np.isfinite(excess[worst]) else math.inf
+    if tube_use > 0:
+        return int(np.argmax(use)), 0.0
+    return None, 0.0
+
+
+def _failed(message: str, size: int, common: dict, **numbers) -> SignalResult:
+    """A failed signal that could not be judged sample by sample (no overlap, a broken reference)."""
+    base = dict(passed=False, n_samples=size, n_outside=size, fraction_outside=1.0,
+                max_excess=math.inf, worst_time=None, worst_value=None, worst_lower=None, worst_upper=None,
+                tube_use=math.inf, max_abs_error=math.inf, message=message, **common)
+    base.update(numbers)
+    return SignalResult(**base)
+
+
+def compare_signals(t_res, y_res, t_ref, y_ref, *, name: str = "signal",
+                    time_margin: float = TubeOptions.time_margin,
+                    rel_time_margin: float = TubeOptions.rel_time_margin,
+                    value_margin: float = TubeOptions.value_margin,
+                    abs_margin: float = TubeOptions.abs_margin) -> SignalResult:
+    """Check one result signal against the tube around one reference signal.
+
+    Times must be non-decreasing (a repeated time stamp marks an event); the two signals may use
+    different grids and lengths. NaN or infinite result values fail the signal with a message
+    saying where; so does a result that stops before (or starts after) the reference span. Result
+    samples outside the reference span are not judged (the reference says nothing there), whatever
+    the time margin: so widening a margin can never turn a pass into a fail.
+    """
+    options = TubeOptions(time_margin, rel_time_margin, value_margin, abs_margin)
+    t_res, y_res, t_ref, y_ref = _checked_inputs(name, t_res, y_res, t_ref, y_ref)
     t0, t1 = float(t_ref[0]), float(t_ref[-1])
-    dt = options.effective_time_margin(t1 - t0)
-    w = options.effective_value_margin(y_ref)
+    dt, w = options.effective_time_margin(t1 - t0), options.effective_value_margin(y_ref)
+    common = dict(name=name, time_margin=dt, value_margin=w, reference_time=t_ref, reference_value=y_ref)
 
     def verdict(message: str, **numbers) -> SignalResult:
-        base = dict(name=name, passed=False, n_samples=int(t_res.size), n_outside=int(t_res.size),
-                    fraction_outside=1.0, max_excess=math.inf, worst_time=None, worst_value=None,
-                    worst_lower=None, worst_upper=None, tube_use=math.inf, max_abs_error=math.inf,
-                    time_margin=dt, value_margin=w, message=message,
-                    reference_time=t_ref, reference_value=y_ref)
-        base.update(numbers)
-        return SignalResult(**base)
+        return _failed(message, int(t_res.size), common, **numbers)
 
     bad_ref = ~np.isfinite(y_ref)
     if bad_ref.any():
@@ -464,7 +503,7 @@ def compare_signals(t_res, y_res, t_ref, y_ref, *, name: str = "signal",
                        n_samples=0, n_outside=0, fraction_outside=0.0)
 
     slack = _time_slack(t0, t1)
-    inside_span = (t_res >= t0 - dt - slack) & (t_res <= t1 + dt + slack)
+    inside_span = (t_res >= t0 - slack) & (t_res <= t1 + slack)
     n_ignored = int(t_res.size - inside_span.sum())
     t, y = (t_res, y_res) if n_ignored == 0 else (t_res[inside_span], y_res[inside_span])
     if t.size == 0:
@@ -474,55 +513,25 @@ def compare_signals(t_res, y_res, t_ref, y_ref, *, name: str = "signal",
                        n_samples=0, n_outside=0, fraction_outside=1.0, n_ignored=n_ignored)
 
     lower, upper, excess, beyond_envelope = _tube_at(t, y, t_ref, y_ref, dt, w)
-    finite = np.isfinite(y)
-    outside = excess > 0
+    finite, outside = np.isfinite(y), excess > 0
     n_outside = int(outside.sum())
     with np.errstate(invalid="ignore", divide="ignore"):
         use = beyond_envelope / w if w > 0 else np.where(beyond_envelope > 0, np.inf, 0.0)
     tube_use = float(use.max())
-    pointwise = np.abs(y - np.interp(t, t_ref, y_ref))
-    max_abs_error = float(pointwise.max()) if finite.all() else math.inf
-
-    messages = []
-    if not finite.all():
-        bad = np.flatnonzero(~finite)
-        kinds = "NaN" if np.isnan(y[bad]).all() else "NaN or infinite"
-        messages.append(f"the result is {kinds} at {bad.size} of {t.size} samples, first at "
-                        f"t={_num(t[bad[0]])} s")
-    if t_res[0] > t0 + dt + slack:
-        messages.append(f"the result starts at t={_num(t_res[0])} s, after the reference start "
-                        f"t={_num(t0)} s")
-    if t_res[-1] < t1 - dt - slack:
-        messages.append(f"the result ends at t={_num(t_res[-1])} s, before the reference end "
-                        f"t={_num(t1)} s (did the run stop early?)")
-
-    if n_outside:
-        finite_excess = np.where(np.isfinite(excess), excess, -1.0)
-        worst = int(np.argmax(finite_excess)) if (finite_excess > 0).any() else int(np.argmax(outside))
-        max_excess = float(excess[worst]) if np.isfinite(excess[worst]) else math.inf
-    elif tube_use > 0:
-        worst = int(np.argmax(use))
-        max_excess = 0.0
-    else:
-        worst, max_excess = None, 0.0
-
-    passed = n_outside == 0 and not messages
+    max_abs_error = float(np.abs(y - np.interp(t, t_ref, y_ref)).max()) if finite.all() else math.inf
+    messages = _coverage_messages(t_res, t, y, t0, t1, dt + slack)
+    worst, max_excess = _worst_sample(excess, outside, use, tube_use)
     n_finite_outside = int((outside & finite).sum())
-    if messages and n_finite_outside:
-        # NaN or coverage problems plus real violations: say both
+    if messages and n_finite_outside:   # NaN or coverage problems plus real violations: say both
         messages.append(f"{n_finite_outside} of {t.size} samples outside the tube, worst "
                         f"{_num(max_excess)} at t={_num(t[worst])} s")
+    pick = (lambda a: None) if worst is None else (lambda a: float(a[worst]))
     return SignalResult(
-        name=name, passed=passed, n_samples=int(t.size), n_outside=n_outside,
+        passed=n_outside == 0 and not messages, n_samples=int(t.size), n_outside=n_outside,
         fraction_outside=n_outside / t.size, max_excess=max_excess,
-        worst_time=None if worst is None else float(t[worst]),
-        worst_value=None if worst is None else float(y[worst]),
-        worst_lower=None if worst is None else float(lower[worst]),
-        worst_upper=None if worst is None else float(upper[worst]),
-        tube_use=tube_use, max_abs_error=max_abs_error, time_margin=dt, value_margin=w,
-        n_ignored=n_ignored, message="; ".join(messages),
-        time=t, value=y,
-        reference_time=t_ref, reference_value=y_ref)
+        worst_time=pick(t), worst_value=pick(y), worst_lower=pick(lower), worst_upper=pick(upper),
+        tube_use=tube_use, max_abs_error=max_abs_error, n_ignored=n_ignored,
+        message="; ".join(messages), time=t, value=y, **common)
 
 
 # --------------------------------------------------------------------------------------------------

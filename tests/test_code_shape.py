@@ -15,9 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 COSIM = ROOT / "cosim"
 MAX_LINES = 60
 #: "path::qualified name" -> its length in lines today (def line to last line, docstring included)
-ALLOWED = {
-    "cosim/compare.py::compare_signals": 103,
-}
+ALLOWED: dict[str, int] = {}
 
 
 def function_lengths() -> dict[str, int]:

@@ -89,8 +89,6 @@ def test_wider_time_margins_never_turn_a_pass_into_a_fail_for_a_result_within_th
         assert after.n_outside <= before.n_outside and after.max_excess <= before.max_excess
 
 
-@pytest.mark.xfail(strict=True, reason="known: a wider time margin also widens the checked span, so result "
-                                       "samples beyond the reference's end start to count (reported, issue 10)")
 def test_wider_time_margin_beyond_the_reference_span():
     t_ref, y_ref = [0.0, 1.0], [0.0, 0.0]
     t_res, y_res = [0.0, 0.5, 1.0, 1.5], [0.0, 0.0, 0.0, 100.0]

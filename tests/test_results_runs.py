@@ -45,7 +45,7 @@ def test_run_without_out_writes_nothing_and_keeps_the_arrays(tmp_path, monkeypat
     monkeypatch.chdir(tmp_path)
     before = _temp_entries()
     result = _counter_system().run()
-    assert _temp_entries() == before and not list(tmp_path.iterdir())   # no folder left behind, nothing here
+    assert _temp_entries() <= before and not list(tmp_path.iterdir())   # nothing new left behind (others may clean /tmp)
     assert result.in_memory and result.complete and result.path is None
     df = result.df
     assert len(df) == 101 and df["c.y"].iloc[-1] == 1.0 and df["c.n"].dtype == np.int64
