@@ -12,27 +12,22 @@ import stat
 import tempfile
 import zipfile
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
+from typing import Any, Mapping
 from xml.etree import ElementTree
 
 import fmpy
 from fmpy.model_description import ModelDescription, ScalarVariable, read_model_description
 
 from .errors import CosimError
+from .fmitypes import TYPES, kind_of, parse_binary
 
 SUPPORTED = "FMI 2.0 and FMI 3.0 co-simulation and Model Exchange"
 
-#: The FMI type names of each version mapped onto the master's three transfer types.
-TYPE_KIND = {
-    "Real": "real", "Float64": "real", "Float32": "real",
-    "Integer": "int", "Int32": "int", "Int16": "int", "Int8": "int",
-    "UInt32": "int", "UInt16": "int", "UInt8": "int", "Int64": "int", "UInt64": "int",
-    "Enumeration": "int",
-    "Boolean": "bool",
-    "String": "string",
-}
+#: The FMI type names of each version mapped onto the master's bus kinds (cosim.fmitypes is the table).
+TYPE_KIND = {name: t.kind for name, t in TYPES.items()}
 
 
 @dataclass(frozen=True)
@@ -42,7 +37,7 @@ class Variable:
     name: str
     value_reference: int
     type: str          # FMI type name as in the model description (Real, Float64, Integer, ...)
-    kind: str          # real | int | bool | string
+    kind: str          # bus kind (cosim.fmitypes): real | int | uint | bool | string | binary | other
     causality: str     # parameter | calculatedParameter | input | output | local | independent
     variability: str   # constant | fixed | tunable | discrete | continuous
     initial: str | None
@@ -51,15 +46,60 @@ class Variable:
     description: str | None
     min: float | None = None   # the declared range (outputs: the default run-time guard of cosim.plan)
     max: float | None = None
+    shape: tuple[int, ...] = ()   # FMI 3 arrays: the size of each dimension (() for a scalar)
+    dimensions: tuple[tuple[int | None, int | None], ...] = ()   # (fixed size, or value reference of its size)
+    items: tuple[int, ...] | None = None   # Enumeration: the values of its items
+
+    @property
+    def size(self) -> int:
+        """Number of values (FMI 3 nValues): the product of the shape, 1 for a scalar."""
+        n = 1
+        for d in self.shape:
+            n *= d
+        return n
+
+    @property
+    def is_array(self) -> bool:
+        return bool(self.dimensions)
+
+    def element_offset(self, index: tuple[int, ...]) -> int | None:
+        """The row-major position of element ``index`` (1-based, one per dimension), or None if outside."""
+        if len(index) != len(self.shape) or not all(1 <= i <= d for i, d in zip(index, self.shape, strict=True)):
+            return None
+        pos = 0
+        for i, d in zip(index, self.shape, strict=True):
+            pos = pos * d + (i - 1)
+        return pos
+
+    def element_names(self) -> list[str]:
+        """``name[1]``, ``name[2]``, ... (2-D: ``name[1,1]``, ``name[1,2]``, ...): row-major, 1-based."""
+        if not self.dimensions:
+            return [self.name]
+        import itertools
+        return [f"{self.name}[{','.join(str(i + 1) for i in index)}]"
+                for index in itertools.product(*(range(d) for d in self.shape))]
 
     @property
     def is_settable_before_init(self) -> bool:
         """FMI 2 §3.2.3 / FMI 3 §2.4.7: which variables may get a start value in Instantiated."""
-        if self.causality == "input":
+        if self.causality in ("input", "structuralParameter"):
             return True
         if self.variability == "constant":
             return False
         return self.initial in ("exact", "approx")
+
+
+_ELEMENT = re.compile(r"^(.+)\[([0-9]+(?:\s*,\s*[0-9]+)*)\]$")
+
+
+def parse_element(name: str) -> tuple[str, tuple[int, ...] | None]:
+    """``"y[2]"`` -> ``("y", (2,))``, ``"m[1,3]"`` -> ``("m", (1, 3))``; other names -> ``(name, None)``.
+
+    (A variable whose own name ends in brackets, FMI 2 style ``x[1]``, is looked up by its name first.)"""
+    m = _ELEMENT.match(name)
+    if m is None:
+        return name, None
+    return m.group(1), tuple(int(x) for x in m.group(2).split(","))
 
 
 @dataclass
@@ -107,17 +147,13 @@ def _unit_of(v: ScalarVariable) -> str | None:
     return None
 
 
-#: FMI 3 types the adapters exchange (others would need their own get/set calls).
-FMI3_TRANSFER = {"Float64", "Int32", "Boolean", "String"}
-
-
 def _to_variable(v: ScalarVariable, fmi3: bool = False) -> Variable:
-    kind = TYPE_KIND.get(v.type, "other")
-    if fmi3 and v.type not in FMI3_TRANSFER:
-        kind = "other"   # Float32, Int8..Int64, UInt*, Enumeration: not exchanged (cannot be connected)
+    kind = kind_of(v.type)
+    dimensions = tuple((d.start, d.valueReference) for d in getattr(v, "dimensions", None) or ())
+    shape = tuple(int(n) for n in (v.shape or ())) if dimensions else ()
     start = v.start
-    if isinstance(start, str) and kind in ("real", "int", "bool"):
-        start = _parse_start(start, kind)
+    if isinstance(start, str):
+        start = _parse_start(start, kind, bool(dimensions))
     initial = v.initial
     if initial is None:  # defaults of FMI 2 table "initial" / FMI 3 same rules
         if v.causality in ("parameter",) and v.variability in ("fixed", "tunable"):
@@ -133,7 +169,16 @@ def _to_variable(v: ScalarVariable, fmi3: bool = False) -> Variable:
         causality=v.causality, variability=v.variability, initial=initial, start=start,
         unit=_unit_of(v), description=v.description,
         min=_limit(v, "min") if kind == "real" else None, max=_limit(v, "max") if kind == "real" else None,
+        shape=shape, dimensions=dimensions, items=_items(v) if v.type == "Enumeration" else None,
     )
+
+
+def _items(v: ScalarVariable) -> tuple[int, ...] | None:
+    items = getattr(v.declaredType, "items", None) if v.declaredType is not None else None
+    try:
+        return tuple(int(i.value) for i in items) if items else None
+    except (TypeError, ValueError):
+        return None
 
 
 def _limit(v: ScalarVariable, which: str) -> float | None:
@@ -147,16 +192,29 @@ def _limit(v: ScalarVariable, which: str) -> float | None:
         return None
 
 
-def _parse_start(text: str, kind: str) -> object:
-    first = text.split()[0] if text.split() else text
+def _parse_start(text: str, kind: str, array: bool = False) -> object:
+    """A start value from the model description's text (arrays: a tuple of the values, row-major)."""
+    if kind == "string":
+        return text
+    if kind == "binary":
+        data = parse_binary(text)
+        return text if data is None else data
+    if kind not in ("real", "int", "uint", "bool"):
+        return text
+    parts = text.split() or [text]
     try:
-        if kind == "real":
-            return float(first)
-        if kind == "int":
-            return int(first)
-        return first.lower() in ("true", "1")
+        values = [_parse_one(p, kind) for p in (parts if array else parts[:1])]
     except ValueError:
         return text
+    return tuple(values) if array else values[0]
+
+
+def _parse_one(text: str, kind: str) -> object:
+    if kind == "real":
+        return float(text)
+    if kind in ("int", "uint"):
+        return int(text)
+    return text.lower() in ("true", "1")
 
 
 def _entry_names(archive: zipfile.ZipFile) -> list[str]:
@@ -232,7 +290,78 @@ def _load_cached(path_str: str, mtime_ns: int, size: int) -> FmuInfo:
     variables: dict[str, Variable] = {}
     for v in md.modelVariables:
         variables[v.name] = _to_variable(v, fmi3=version.startswith("3"))
+    if version.startswith("3"):
+        for name, starts in _text_array_starts(path).items():
+            if name in variables:   # (fmpy keeps only the first <Start> of a String / Binary array)
+                var = variables[name]
+                variables[name] = replace(var, start=tuple(_parse_start(x, var.kind) for x in starts))
     return FmuInfo(path=path, model_description=md, variables=variables)
+
+
+def _text_array_starts(path: Path) -> dict[str, list[str]]:
+    """The start values of FMI 3 String and Binary arrays: one ``<Start value=...>`` per element."""
+    with _open_archive(path) as archive:
+        data = archive.read(next(n for n in archive.namelist() if n.replace("\\", "/") == "modelDescription.xml"))
+    out: dict[str, list[str]] = {}
+    for element in ElementTree.fromstring(data).iterfind("ModelVariables/*"):
+        if element.tag in ("String", "Binary") and element.find("Dimension") is not None:
+            starts = [s.get("value", "") for s in element.iterfind("Start")]
+            if starts:
+                out[element.get("name", "")] = starts
+    return out
+
+
+def sized(info: FmuInfo, values: Mapping[str, Any]) -> tuple[FmuInfo, list[str]]:
+    """The FMU with its arrays sized from its structural parameters, and what is wrong with them.
+
+    A ``<Dimension valueReference=...>`` takes the value given for that variable in ``values``
+    (the component's parameters and start values), else its start value. A size must be a
+    non-negative integer held by a structural parameter or a constant.
+    """
+    by_vr = {v.value_reference: v for v in info.variables.values()}
+    problems: list[str] = []
+    changed: dict[str, Variable] = {}
+    for var in info.variables.values():
+        if not any(vr is not None for _, vr in var.dimensions):
+            continue
+        shape = []
+        for fixed, vr in var.dimensions:
+            if vr is None:
+                shape.append(int(fixed or 0))
+                continue
+            holder = by_vr.get(vr)
+            size = values.get(holder.name, holder.start) if holder is not None else None
+            if holder is None or holder.kind not in ("int", "uint") or \
+                    holder.causality not in ("structuralParameter",) and holder.variability != "constant":
+                problems.append(f"array {var.name!r}: its dimension refers to value reference {vr}, which is not a "
+                                "structural parameter or constant of an integer type (the model description is "
+                                "malformed; re-export the FMU)")
+                break
+            if isinstance(size, bool) or not isinstance(size, int) or size < 0:
+                if holder.name not in values:   # (a value given in the system file is reported where it is given)
+                    problems.append(f"array {var.name!r}: its size {holder.name} = {size!r} is not a non-negative "
+                                    "integer (the model description is malformed; re-export the FMU)")
+                break
+            shape.append(size)
+        else:
+            if tuple(shape) != var.shape:
+                changed[var.name] = replace(var, shape=tuple(shape))
+    if not changed:
+        return info, problems
+    return FmuInfo(path=info.path, model_description=info.model_description,
+                   variables={**info.variables, **changed}), problems
+
+
+def size_holders(info: FmuInfo) -> dict[str, list[str]]:
+    """Structural parameters that size arrays -> the arrays they size."""
+    by_vr = {v.value_reference: v for v in info.variables.values()}
+    out: dict[str, list[str]] = {}
+    for var in info.variables.values():
+        for _, vr in var.dimensions:
+            holder = by_vr.get(vr) if vr is not None else None
+            if holder is not None:
+                out.setdefault(holder.name, []).append(var.name)
+    return out
 
 
 def load_fmu_info(path: Path | str) -> FmuInfo:
@@ -446,11 +575,23 @@ def describe(info: FmuInfo) -> str:
             caps.append(f"fixedInternalStepSize={cs.fixedInternalStepSize}")
         lines.append("capabilities " + (", ".join(caps) or "-"))
     lines.append("")
-    header = f"{'name':32} {'causality':20} {'variability':11} {'type':8} {'unit':8} {'start':>12}  description"
+    header = f"{'name':32} {'causality':20} {'variability':11} {'type':12} {'unit':8} {'start':>12}  description"
     lines.append(header)
     lines.append("-" * len(header))
-    order = {"parameter": 0, "calculatedParameter": 1, "input": 2, "output": 3, "local": 4, "independent": 5}
+    order = {"structuralParameter": 0, "parameter": 0, "calculatedParameter": 1, "input": 2, "output": 3, "local": 4,
+             "independent": 5}
     for v in sorted(info.variables.values(), key=lambda v: (order.get(v.causality, 9), v.name)):
-        start = "" if v.start is None else str(v.start)
-        lines.append(f"{v.name:32} {v.causality:20} {v.variability:11} {v.type:8} {(v.unit or ''):8} {start:>12}  {v.description or ''}")
+        start = "" if v.start is None else " ".join(map(str, v.start)) if isinstance(v.start, tuple) else \
+            ("0x" + v.start.hex() if isinstance(v.start, bytes) else str(v.start))
+        lines.append(f"{v.name:32} {v.causality:20} {v.variability:11} {_type_text(info, v):12} {(v.unit or ''):8} "
+                     f"{start:>12}  {v.description or ''}")
     return "\n".join(lines)
+
+
+def _type_text(info: FmuInfo, v: Variable) -> str:
+    """``Float64``, ``Float64[3]``, ``Float64[2,3]``, ``Float64[n]`` (sized by the structural parameter n)."""
+    if not v.dimensions:
+        return v.type
+    by_vr = {x.value_reference: x.name for x in info.variables.values()}
+    dims = [str(fixed) if vr is None else by_vr.get(vr, f"vr{vr}") for fixed, vr in v.dimensions]
+    return f"{v.type}[{','.join(dims)}]"

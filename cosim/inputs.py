@@ -3,7 +3,10 @@
 Semantics: the value applied for the step from t_n to t_n+1 is the table's value at t_n
 (linear interpolation or hold = last row with time <= t_n); before the first row and after the
 last row the end values are held. A time stamp given on two consecutive rows is an event: the
-later row is the value from that time on.
+later row is the value from that time on. Columns driving inputs of a discrete type (integers,
+Enumeration, Boolean, String, Binary) are always held, whatever the table's interpolation, and read
+exactly: integers as written (no detour through floats), Booleans as 0/1/true/false, Strings as
+text, Binary as hex (``0x00ff`` or ``00ff``).
 
 The reader is strict on purpose: a table read wrong is a wrong answer without an error. So the
 file is comma-separated with '.' decimals, every row has exactly as many fields as the header,
@@ -23,11 +26,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from itertools import repeat
 from pathlib import Path
+from typing import Iterable, Mapping
 
 import numpy as np
 import pandas as pd
 
 from .errors import CosimError
+from .fmitypes import BUS_DTYPE, TextTable, kind_of, parse_binary, start_ids, value_problem
 from .system import InputTable
 
 CHUNK = 4096  # steps sampled at once: bounded memory, no per-step interpolation call
@@ -292,15 +297,23 @@ def _columns_problems(csv_table: CsvTable, table: InputTable) -> tuple[str | Non
     return tcol, problems
 
 
-def check_csv_table(table: InputTable) -> list[str]:
-    """Every problem of a CSV input table, as messages (empty list when fine)."""
+def check_csv_table(table: InputTable, types: Mapping[str, str] | None = None,
+                    numeric: Iterable[str] | None = None) -> list[str]:
+    """Every problem of a CSV input table, as messages (empty list when fine).
+
+    ``types``: column -> FMI type of the input it drives; columns of discrete types are checked by
+    ``check_held_columns`` instead of as numbers (``numeric``: only these mapped columns are numbers)."""
     assert table.file is not None
     try:
         csv_table = read_table(table.file, table.label)
     except CosimError as exc:
         return [str(exc)]
     tcol, problems = _columns_problems(csv_table, table)
-    cols = ([tcol] if tcol else []) + [c for c in table.mapping if c in csv_table.names and c != tcol]
+    held = {c for c, t in (types or {}).items() if kind_of(t) != "real"}
+    if numeric is not None:
+        held |= set(table.mapping) - set(numeric)
+    cols = ([tcol] if tcol else []) + [c for c in table.mapping if c in csv_table.names and c != tcol
+                                       and c not in held]
     for col in cols:
         problem = _value_problem(csv_table, col, table.label)
         if problem:
@@ -313,11 +326,92 @@ def check_csv_table(table: InputTable) -> list[str]:
     return problems
 
 
+def _parse_cell(text: str, type_name: str) -> object:
+    """One CSV cell as a value of an input of ``type_name`` (raises ValueError)."""
+    kind = kind_of(type_name)
+    text = text.strip()
+    if kind in ("int", "uint"):
+        try:
+            return int(text)
+        except ValueError:
+            x = float(text)
+            if not x.is_integer():
+                raise
+            return int(x)
+    if kind == "bool":
+        low = text.lower()
+        if low in ("1", "true", "1.0"):
+            return True
+        if low in ("0", "false", "0.0"):
+            return False
+        raise ValueError(text)
+    if kind == "binary":
+        data = parse_binary(text)
+        if data is None:
+            raise ValueError(text)
+        return data
+    return text   # String
+
+
+def check_held_columns(table: InputTable, types: Mapping[str, str], items: Mapping[str, tuple | None]) -> list[str]:
+    """Columns driving discrete inputs: each cell must be a value of its input's type (ranges included)."""
+    assert table.file is not None
+    try:
+        csv_table = read_table(table.file, table.label)
+    except CosimError as exc:
+        return [str(exc)]
+    problems = []
+    for col, type_name in types.items():
+        if col not in csv_table.names:
+            continue   # reported by check_csv_table
+        for line, text in zip(csv_table.lines, csv_table.column(col).tolist(), strict=True):
+            try:
+                value = _parse_cell(text, type_name)
+            except ValueError:
+                what = {"bool": "true/false or 1/0", "binary": "hex digits"}.get(kind_of(type_name), "an integer")
+                problems.append(f"{table.label}: column {col!r} has {text!r} at line {line} of "
+                                f"{csv_table.path.name}, but its input is {type_name} and needs {what}")
+                break
+            problem = value_problem(type_name, value, items.get(col)) if kind_of(type_name) != "string" else None
+            if problem:
+                problems.append(f"{table.label}: column {col!r} = {text} at line {line} of {csv_table.path.name} "
+                                f"{problem} (the type of the input it drives)")
+                break
+    return problems
+
+
+class HeldSource:
+    """CSV columns driving inputs of discrete types: exact values, held (last row with time <= t).
+
+    The values are those the bus carries (integers, 0/1, ids of Strings and Binaries in ``texts``)."""
+
+    def __init__(self, table: InputTable, columns: list[str], types: list[str], texts: TextTable) -> None:
+        problems = check_csv_table(table, dict(zip(columns, types, strict=True)), numeric=())
+        if problems:
+            raise CosimError(problems[0])
+        assert table.file is not None
+        csv_table = read_table(table.file, table.label)
+        tcol = _time_column(csv_table.names, table.time_column)
+        assert tcol is not None
+        self.time = csv_table.floats(tcol)
+        kind = kind_of(types[0]) if types else "int"
+        cols = []
+        for col, type_name in zip(columns, types, strict=True):
+            values = [start_ids(kind, _parse_cell(t, type_name), texts) for t in csv_table.column(col).tolist()]
+            cols.append(np.asarray(values, dtype=BUS_DTYPE[kind]))
+        self.values = np.column_stack(cols) if cols else np.zeros((len(self.time), 0), BUS_DTYPE[kind])
+        self.columns = columns
+
+    def sample(self, times: np.ndarray) -> np.ndarray:
+        idx = np.searchsorted(self.time, times + 1e-12 * np.maximum(1.0, np.abs(times)), side="right") - 1
+        return self.values[np.clip(idx, 0, len(self.time) - 1)]
+
+
 class CsvSource:
     """One CSV table feeding some bus entries; sampled per chunk of steps."""
 
     def __init__(self, table: InputTable, columns: list[str]) -> None:
-        problems = check_csv_table(table)
+        problems = check_csv_table(table, numeric=columns)
         if problems:
             raise CosimError(problems[0])
         assert table.file is not None
@@ -343,28 +437,39 @@ class CsvSource:
 
 
 class ExternalInputs:
-    """All CSV tables and constants, writing into their slice of the real bus at each step."""
+    """All CSV tables and constants, writing into their slice of the real bus at each step; ``held``
+    (tables driving inputs of discrete types) into their own kind's bus."""
 
     def __init__(self, sources: list[tuple[CsvSource, np.ndarray]], constants: list[tuple[float, int]],
-                 t0: float, h: float) -> None:
+                 t0: float, h: float, held: list[tuple[HeldSource, np.ndarray, np.ndarray]] | None = None) -> None:
         self.sources = sources          # (source, bus indices)
         self.constants = constants      # (value, bus index)
+        self.held = held or []          # (source, bus of its kind, bus indices)
         self.t0, self.h = t0, h
         self._chunk_start = -1
         self._chunks: list[np.ndarray] = []
+        self._held_chunks: list[np.ndarray] = []
+
+    @property
+    def active(self) -> bool:
+        """Whether any table drives an input (constants are set once)."""
+        return bool(self.sources or self.held)
 
     def apply(self, n: int, bus: np.ndarray) -> None:
-        """Write the input values at t_n into ``bus``."""
-        if not self.sources:
+        """Write the input values at t_n into ``bus`` (the real bus) and the held ones into theirs."""
+        if not (self.sources or self.held):
             return
         start = n - n % CHUNK
         if start != self._chunk_start:
             times = self.t0 + self.h * np.arange(start, start + CHUNK, dtype=float)
             self._chunks = [src.sample(times) for src, _ in self.sources]
+            self._held_chunks = [src.sample(times) for src, _, _ in self.held]
             self._chunk_start = start
         row = n - start
         for (_, idx), chunk in zip(self.sources, self._chunks, strict=True):
             bus[idx] = chunk[row]
+        for (_, target, idx), chunk in zip(self.held, self._held_chunks, strict=True):
+            target[idx] = chunk[row]
 
     def apply_constants(self, bus: np.ndarray) -> None:
         for value, i in self.constants:

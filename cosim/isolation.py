@@ -41,6 +41,7 @@ import numpy as np
 
 from .components import BUS_DTYPE, KINDS, Component
 from .errors import CosimError, SimulationError, TerminationRequested
+from .fmitypes import TEXT_KINDS
 from .fmu import FmuInfo, owned_temp_dir
 from .me import AdapterOptions, fmu_adapter
 
@@ -81,8 +82,10 @@ def create_component(name: str, info: FmuInfo, spec: Any) -> Component:
 
 
 def _layout(info: FmuInfo) -> tuple[dict[str, int], dict[str, int], dict[str, int], int]:
-    """Byte offsets of the input and output regions per kind, sized for every variable of that kind."""
-    cap = {k: sum(1 for v in info.variables.values() if v.kind == k) for k in KINDS}
+    """Byte offsets of the input and output regions per kind, sized for every value of that kind (array
+    elements included; an integer input may travel on the int or the uint bus: cosim.fmitypes)."""
+    cap = {k: sum(v.size for v in info.variables.values() if v.kind == k) for k in KINDS}
+    cap["int"] = cap["uint"] = cap["int"] + cap["uint"]
     off_in, off_out, pos = {}, {}, 0
     for k in KINDS:
         size = np.dtype(BUS_DTYPE[k]).itemsize * cap[k]
@@ -279,17 +282,22 @@ class IsolatedComponent(Component):
             fmu_log = logging.getLogger(f"cosim.fmu.{self.name}")
             self._saved_level = fmu_log.level
             fmu_log.setLevel(logging.DEBUG)
-        self._call("create", self.name, str(self.info.path), opts, timeout=max(self.timeout, MIN_START_TIMEOUT))
+        shapes = {v.name: v.shape for v in self.info.variables.values() if v.is_array}   # (structural parameters)
+        self._call("create", self.name, str(self.info.path), opts, shapes, timeout=max(self.timeout, MIN_START_TIMEOUT))
         self._call("instantiate", start_time, stop_time, timeout=max(self.timeout, MIN_START_TIMEOUT))
 
     def _prepare_io(self) -> None:
-        counts_in = {k: len(self.in_vars[k]) for k in KINDS}
-        counts_out = {k: len(self.out_vars[k]) for k in KINDS}
+        counts_in = {k: sum(v.size for v in self.in_vars[k]) for k in KINDS}
+        counts_out = {k: sum(v.size for v in self.out_vars[k]) for k in KINDS}
         self._in_shm = _views(self._shm, self._off_in, counts_in)
         self._out_shm = _views(self._shm, self._off_out, counts_out)
         for k in KINDS:
             self.in_buf[k] = self._in_shm[k]     # the master gathers inputs straight into shared memory
         self._copy_out = [(self._out_shm[k], self.out_buf[k]) for k in KINDS if counts_out[k]]
+        # Strings and Binaries: the bus holds ids into the run's table, the child's ids are its own, so
+        # their values cross as values (one more round trip per write / read, only for such components)
+        self._text_in = [k for k in TEXT_KINDS if counts_in[k]]
+        self._text_out = [k for k in TEXT_KINDS if counts_out[k]]
         self._call("bind", {k: [v.name for v in self.in_vars[k]] for k in KINDS},
                    {k: [v.name for v in self.out_vars[k]] for k in KINDS}, self._off_in, self._off_out)
 
@@ -305,6 +313,10 @@ class IsolatedComponent(Component):
 
     def write_inputs(self) -> None:
         # the inputs are already in shared memory; the child writes them into the FMU with the next request
+        if self._text_in:
+            texts = self.texts
+            self._call("set_texts", {k: [texts[int(i)] for i in self._in_shm[k]] for k in self._text_in},
+                       t=self.sim_time)
         self._dirty = True
         self._fresh = False
 
@@ -317,6 +329,10 @@ class IsolatedComponent(Component):
             self._fresh = True
         for src, dst in self._copy_out:
             np.copyto(dst, src)
+        if self._text_out:
+            values: Any = self._call("texts_out", self._text_out, t=self.sim_time)
+            for k in self._text_out:
+                self.out_buf[k][:] = [self.texts.id(x) for x in values[k]]
 
     def do_step(self, t: float, h: float) -> None:
         _STEP.pack_into(self._frame, 0, _STEP.size - 4, STEP, self._dirty, t, h)
@@ -460,9 +476,15 @@ class _Child:
         self.sock.sendall(_HEADER.pack(len(body) + 1, kind) + body)
 
     # -- calls ----------------------------------------------------------------------------------
-    def create(self, name: str, path: str, opts: dict) -> None:
-        from .fmu import load_fmu_info
-        self.adapter = fmu_adapter(name, load_fmu_info(path), AdapterOptions(**opts))
+    def create(self, name: str, path: str, opts: dict, shapes: dict | None = None) -> None:
+        from dataclasses import replace
+
+        from .fmu import FmuInfo, load_fmu_info
+        info = load_fmu_info(path)
+        if shapes:   # the arrays as the parent sized them (from the structural parameters it was given)
+            info = FmuInfo(info.path, info.model_description,
+                           {n: replace(v, shape=tuple(shapes[n])) if n in shapes else v for n, v in info.variables.items()})
+        self.adapter = fmu_adapter(name, info, AdapterOptions(**opts))
 
     def bind(self, inputs: dict, outputs: dict, off_in: dict, off_out: dict) -> None:
         a = self.adapter
@@ -470,10 +492,20 @@ class _Child:
         var = a.variables
         in_vars = {k: [var[n] for n in names] for k, names in inputs.items()}
         out_vars = {k: [var[n] for n in names] for k, names in outputs.items()}
-        self.in_shm = _views(self.shm, off_in, {k: len(v) for k, v in in_vars.items()})
-        out_views = _views(self.shm, off_out, {k: len(v) for k, v in out_vars.items()})
+        self.in_shm = _views(self.shm, off_in, {k: sum(x.size for x in v) for k, v in in_vars.items()})
+        out_views = _views(self.shm, off_out, {k: sum(x.size for x in v) for k, v in out_vars.items()})
         a.bind(in_vars, out_vars, out_views)   # the adapter reads outputs straight into shared memory
-        self.copy_in = [(a.in_buf[k], self.in_shm[k]) for k in KINDS if len(in_vars[k])]
+        self.copy_in = [(a.in_buf[k], self.in_shm[k]) for k in KINDS if len(in_vars[k]) and k not in TEXT_KINDS]
+
+    def set_texts(self, values: dict) -> None:
+        """The String / Binary inputs as values (ids into this process's table go to the adapter)."""
+        a: Any = self.adapter
+        for k, texts in values.items():
+            a.in_buf[k][:] = [a.texts.id(x) for x in texts]
+
+    def texts_out(self, kinds: list[str]) -> dict:
+        a: Any = self.adapter
+        return {k: [a.texts[int(i)] for i in a.out_buf[k]] for k in kinds}
 
     def write(self) -> None:
         for dst, src in self.copy_in:
@@ -534,7 +566,7 @@ class _Child:
             self.sock.sendall(self._ok)
         elif kind == CALL:
             method, args = pickle.loads(bytes(body))
-            target = self if method in ("create", "bind") else a
+            target = self if method in ("create", "bind", "set_texts", "texts_out") else a
             self.send(RESULT, getattr(target, method)(*args))
         return kind != EXIT
 

@@ -69,3 +69,52 @@ def loop(request, monkeypatch) -> str:
     """Run the test under each stepping loop (COSIM_KERNEL=1 / 0); the sidecar must say which ran."""
     monkeypatch.setenv("COSIM_KERNEL", "1" if request.param == "compiled" else "0")
     return request.param
+
+
+def load_test_module(name: str):
+    """A helper module of tests/fmus (not a package) by file name."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(name, TEST_FMUS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module   # (its dataclasses look their module up)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="session")
+def typed_fmus(tmp_path_factory) -> dict[str, Path]:
+    """tests/fmus/typed.c (FMI 2 and 3: one input and output of every type) and arrays3.c (FMI 3 arrays:
+    all of them, and a real-only variant the compiled loop runs)."""
+    typed = load_test_module("typed_fmu")
+    dest = tmp_path_factory.mktemp("typed")
+    return {"typed2": typed.build_typed(dest, 2), "typed3": typed.build_typed(dest, 3),
+            "arrays3": typed.build_arrays(dest), "arrays3r": typed.build_arrays(dest, real_only=True,
+                                                                                identifier="arrays3r")}
+
+
+def fmpy_columns(result) -> dict[str, list]:
+    """fmpy.simulate_fmu's structured result under cosim's column names (arrays: ``name[i]`` /
+    ``name[i,j]``, row-major, 1-based) as Python values (Booleans as 0/1), for exact comparison."""
+    import numpy as np
+    cols: dict[str, list] = {}
+    for name in result.dtype.names[1:]:
+        data = result[name]
+        for idx in np.ndindex(*data.shape[1:]):
+            label = name + (f"[{','.join(str(i + 1) for i in idx)}]" if idx else "")
+            column = data[(slice(None),) + idx]
+            cols[label] = [int(x) if column.dtype == bool else x.item() for x in column]
+    return cols
+
+
+def assert_same_as_fmpy(df, component: str, result) -> None:
+    """Every value fmpy recorded is the value cosim recorded, bit for bit (floats compared as float64
+    bytes: a Float32 both read is the same float32 widened)."""
+    import numpy as np
+    cols = fmpy_columns(result)
+    assert df.index.tolist() == result["time"].tolist()
+    assert cols, "fmpy recorded nothing"
+    for name, values in cols.items():
+        ours = df[f"{component}.{name}"].tolist()
+        assert [int(x) if isinstance(x, bool) else x for x in ours] == values, name
+        if isinstance(values[0], float):
+            assert np.asarray(ours, np.float64).tobytes() == np.asarray(values, np.float64).tobytes(), name

@@ -5,9 +5,11 @@ offers ``Component.native_stepping()`` (in-process FMI 2 / FMI 3 co-simulation F
 ``Component.native_me(step)`` (in-process Model Exchange FMUs under ``solver = "rk4"``), every
 input is real, outputs are real (Model Exchange components may also have integer and boolean ones)
 and every recorded column comes from the bus or is read once; otherwise (CVODE, isolation, Python
-components, integer/boolean inputs) the Python loop runs. Everything the C loop does comes from the
-:class:`cosim.plan.StepPlan` and from those two descriptions; it reports FMI failures through the
-component's public ``raise_status``.
+components, integer/boolean inputs, Float32, other integer widths, texts, 64-bit integer columns) the
+Python loop runs. Everything the C loop does comes from the :class:`cosim.plan.StepPlan` and from
+those two descriptions; it reports FMI failures through the component's public ``raise_status``.
+FMI 3 values go through guarded buffers (cosim.transfer): an FMU that writes past the values its
+model description declares stops the chunk (FAIL_OVERRUN) before the bus is touched.
 
 A Model Exchange component's step runs in C (``me_step.h``, the same operations as cosim/me.py's
 ``do_step``) until it needs Python: an event to locate or handle, a status to act on. The chunk
@@ -28,7 +30,9 @@ from typing import Mapping
 import numpy as np
 
 from ..errors import CosimError
+from ..fmitypes import BUS_DTYPE
 from ..me import NativeMe
+from ..transfer import CHECK_BYTES, GuardedBuffer, overrun_message
 
 SOURCE = Path(__file__).with_name("kernel.c")
 HEADERS = (Path(__file__).with_name("me_step.h"),)   # included by kernel.c (part of the build's hash)
@@ -36,7 +40,7 @@ CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", 
 CHUNK = 4096   # the most steps per call (bounds the row buffer)
 
 FAIL_SET, FAIL_STEP, FAIL_GET, FAIL_TERMINATE, FAIL_NONFINITE, FAIL_BOUNDS = 1, 2, 3, 4, 5, 6
-FAIL_ME, FAIL_GET_INT, FAIL_GET_BOOL = 7, 8, 9
+FAIL_ME, FAIL_GET_INT, FAIL_GET_BOOL, FAIL_OVERRUN = 7, 8, 9, 10
 #: the FMI function each failure code stands for, by FMI major version
 FUNCTIONS = {FAIL_SET: {2: "fmi2SetReal", 3: "fmi3SetFloat64"}, FAIL_STEP: {2: "fmi2DoStep", 3: "fmi3DoStep"},
              FAIL_GET: {2: "fmi2GetReal", 3: "fmi3GetFloat64"},
@@ -66,7 +70,9 @@ class KComp(Structure):
                 ("n_out", c_long), ("out_vr", c_void_p), ("out_buf", c_void_p),
                 ("get_int", c_void_p), ("get_bool", c_void_p), ("n_out_int", c_long), ("n_out_bool", c_long),
                 ("out_vr_int", c_void_p), ("out_vr_bool", c_void_p), ("out_buf_int", c_void_p),
-                ("out_buf_bool", c_void_p), ("bool_tmp", c_void_p), ("me", POINTER(KMe))]
+                ("out_buf_bool", c_void_p), ("bool_tmp", c_void_p), ("me", POINTER(KMe)),
+                ("n_in_vr", c_long), ("n_out_vr", c_long), ("out_stage", c_void_p), ("out_check", c_void_p),
+                ("check_len", c_long), ("int_tmp", c_void_p)]
 
 
 class KPlan(Structure):
@@ -131,11 +137,25 @@ def eligible(plan, components: Mapping) -> bool:
         return False
     for cp in plan.components:
         native = native_of(plan, cp, components[cp.name])
-        if native is None or set(cp.inputs) - {"real"}:
+        if native is None or set(cp.inputs) - {"real"} or not _kernel_types(cp, native.fmi_major):
             return False
         if any(cp.outputs[k] for k in ("int", "bool")) and not isinstance(native, NativeMe):
             return False   # integer/boolean outputs: only the Model Exchange description has their getters
-    return all(r.source == "once" or r.source == "bus" for r in plan.record)
+    return all((r.source == "once" or (r.source == "bus" and r.kind in REC_KINDS)) and r.format in ("real", "int")
+               for r in plan.record)
+
+
+def _kernel_types(cp, fmi_major: int) -> bool:
+    """Only the types the C loop's calls move: Float64/Real (scalars and arrays), and for Model Exchange
+    integer and boolean outputs scalar Int32 / Integer / FMI 2 Enumeration and Boolean (Float32 and
+    other widths are converted in Python)."""
+    if any(cp.outputs[k] for k in ("uint", "string", "binary")):
+        return False
+    real = list(cp.outputs["real"]) + (list(cp.inputs["real"].variables) if "real" in cp.inputs else [])
+    if any(v.type not in ("Real", "Float64") for v in real):
+        return False
+    getters = ("Integer", "Enumeration", "Boolean") if fmi_major == 2 else ("Int32", "Boolean")
+    return all(v.type in getters and not v.is_array for k in ("int", "bool") for v in cp.outputs[k])
 
 
 class KernelLoop:
@@ -178,17 +198,21 @@ class KernelLoop:
         kc.fmi, kc.k, kc.instance = native.fmi_major, cp.step_multiple, native.instance
         kc.set_real, kc.get_real = native.set_real, native.get_real
         route = cp.inputs.get("real")
+        guarded = native.fmi_major == 3   # FMI 3: the FMU reads and writes guarded buffers (cosim.transfer)
         if route is not None:
-            kc.n_in = len(route.variables)
+            kc.n_in, kc.n_in_vr = len(route.sources), len(route.variables)
             kc.in_vr = self._ptr([v.value_reference for v in route.variables], np.uint32)
-            kc.in_buf = self._ptr(np.zeros(kc.n_in), np.float64)   # the kernel's own input buffer
+            kc.in_buf = self._guarded(kc.n_in) if guarded else self._ptr(np.zeros(kc.n_in), np.float64)
             kc.in_src = self._ptr(route.sources, np.int64)
             kc.in_scale, kc.in_offset = self._ptr(route.scales, np.float64), self._ptr(route.offsets, np.float64)
             kc.in_affine = int(route.affine)
         outs = cp.outputs["real"]
-        kc.n_out = len(outs)
+        kc.n_out, kc.n_out_vr = sum(v.size for v in outs), len(outs)
         kc.out_vr = self._ptr([v.value_reference for v in outs], np.uint32)
         kc.out_buf = self.bus["real"][cp.output_slice("real")].ctypes.data if outs else self._ptr([0.0], np.float64)
+        if guarded and kc.n_out:
+            kc.out_stage = self._guarded(kc.n_out)
+            kc.out_check, kc.check_len = kc.out_stage + 8 * kc.n_out, CHECK_BYTES
         if not isinstance(native, NativeMe):
             kc.do_step = native.do_step
             return None
@@ -199,8 +223,9 @@ class KernelLoop:
             setattr(kc, n_field, len(outs))
             setattr(kc, vr_field, self._ptr([v.value_reference for v in outs], np.uint32))
             setattr(kc, buf_field, self.bus[kind][cp.output_slice(kind)].ctypes.data if outs
-                    else self._ptr([0], np.int32))
+                    else self._ptr([0], BUS_DTYPE[kind]))
         kc.bool_tmp = self._ptr(np.zeros(len(cp.outputs["bool"])), np.bool_)
+        kc.int_tmp = self._ptr(np.zeros(len(cp.outputs["int"])), np.int32)
         me = KMe(fmi=native.fmi_major, instance=native.instance, set_time=native.set_time, set_x=native.set_states,
                  get_dx=native.get_derivatives, get_z=native.get_event_indicators,
                  completed=native.completed_integrator_step, nx=native.n_states, nz=native.n_indicators,
@@ -210,6 +235,11 @@ class KernelLoop:
                  zpos=native.domains, enter_flag=native.enter_flag, term_flag=native.terminate_flag)
         kc.me = ctypes.pointer(me)
         return me
+
+    def _guarded(self, n: int) -> int:
+        guard = GuardedBuffer(np.float64, n)
+        self.keep.append(guard)
+        return guard.address
 
     def _kplan(self, once_values: Mapping[int, float]) -> KPlan:
         plan = self.plan
@@ -233,7 +263,7 @@ class KernelLoop:
         kp.rec_src, kp.rec_scale = self._ptr(src, np.int64), self._ptr(scale, np.float64)
         kp.rec_offset, kp.rec_affine = self._ptr(offset, np.float64), self._ptr(affine, np.int32)
         kp.rec_kind = self._ptr(kinds, np.int32)
-        kp.bus_int, kp.bus_bool = self._ptr(self.bus["int"], np.int32), self._ptr(self.bus["bool"], np.int32)
+        kp.bus_int, kp.bus_bool = self._ptr(self.bus["int"], np.int64), self._ptr(self.bus["bool"], np.int32)
         kp.n_bounded, kp.bound_idx = len(active), self._ptr(active, np.int64)
         kp.bound_lo = self._ptr(plan.bounds.lower[active], np.float64)
         kp.bound_hi = self._ptr(plan.bounds.upper[active], np.float64)
@@ -308,6 +338,10 @@ class KernelLoop:
                  FAIL_GET_INT: cp.outputs["int"], FAIL_GET_BOOL: cp.outputs["bool"]}.get(res.what, ())
         detail = f"(t={t:.6g}, h={h:.6g})" if res.what == FAIL_STEP else \
             f" ({', '.join(v.name for v in names)})" if names else ""
+        if res.what == FAIL_OVERRUN:
+            outs = cp.outputs["real"]
+            raise comp.fail(overrun_message(comp.name, FUNCTIONS[FAIL_GET][fmi],
+                                            f" ({', '.join(v.name for v in outs)})", sum(v.size for v in outs)))
         if res.what in FUNCTIONS:
             comp.raise_status(res.status, FUNCTIONS[res.what][fmi], detail,
                               step=(t, h) if res.what == FAIL_STEP else None)

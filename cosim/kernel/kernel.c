@@ -13,10 +13,18 @@
  * complete and its row recorded. A Model Exchange component stops a chunk with FAIL_ME, right where
  * it stopped (its KMe says where: an event or a status for Python to act on): Python resumes that
  * component's step, finishes the step and calls this again for the next one.
+ *
+ * FMI 3 arrays: nValues is the number of values (n_in / n_out), the value references are fewer
+ * (n_in_vr / n_out_vr). An FMI 3 FMU reads its inputs from, and writes its real outputs into, buffers
+ * that Python allocated with canary slack and a guard page after them (cosim.transfer.GuardedBuffer);
+ * outputs are copied into the bus only after the slack was found intact (else FAIL_OVERRUN): a binary
+ * that writes more values than its model description declares never touches the bus. Integer outputs
+ * (Model Exchange, scalar Int32 / FMI 2 Integer) are widened onto the int64 integer bus.
  */
 #include <math.h>
 #include <stdbool.h>
 #include <stddef.h>
+#include <string.h>
 
 #include "me_step.h"
 
@@ -47,9 +55,15 @@ typedef struct {
     void *get_int, *get_bool;
     long n_out_int, n_out_bool;
     const unsigned *out_vr_int, *out_vr_bool;
-    int *out_buf_int, *out_buf_bool;   /* views into the integer and boolean buses */
+    long long *out_buf_int;  /* a view into the (int64) integer bus */
+    int *out_buf_bool;       /* a view into the (int32) boolean bus */
     bool *bool_tmp;          /* FMI 3: fmi3Boolean values before they go onto the (int) boolean bus */
     KMe *me;                 /* Model Exchange (no do_step), else NULL */
+    long n_in_vr, n_out_vr;  /* value references (FMI 3 arrays: fewer than values) */
+    double *out_stage;       /* FMI 3: the guarded buffer the FMU writes into (NULL: straight into the bus) */
+    const unsigned char *out_check;   /* FMI 3: the slack after out_stage's n_out values */
+    long check_len;
+    int *int_tmp;            /* Int32 / Integer values before they are widened onto the integer bus */
 } KComp;
 
 typedef struct {
@@ -68,14 +82,16 @@ typedef struct {
     const double *rec_scale, *rec_offset;
     const int *rec_affine;   /* 0 copy, 1 x * scale + offset, 2 constant (offset) */
     const int *rec_kind;     /* the bus a column is read from: 0 real, 1 integer, 2 boolean */
-    const int *bus_int, *bus_bool;
+    const long long *bus_int;   /* int64 */
+    const int *bus_bool;
     long n_bounded;          /* outputs with a finite bound */
     const long *bound_idx;
     const double *bound_lo, *bound_hi;
 } KPlan;
 
 enum { OK = 0, FAIL_SET = 1, FAIL_STEP = 2, FAIL_GET = 3, FAIL_TERMINATE = 4, FAIL_NONFINITE = 5, FAIL_BOUNDS = 6,
-       FAIL_ME = 7, FAIL_GET_INT = 8, FAIL_GET_BOOL = 9 };
+       FAIL_ME = 7, FAIL_GET_INT = 8, FAIL_GET_BOOL = 9, FAIL_OVERRUN = 10 };
+#define CANARY 0xa5
 
 typedef struct {
     int what;       /* one of the FAIL_* codes, or OK */
@@ -103,19 +119,35 @@ static void gather(const KComp *c, const double *bus) {
 static int set_inputs(const KComp *c) {
     if (c->n_in == 0) return 0;
     if (c->fmi == 2) return ((set_real2_t)c->set_real)(c->instance, c->in_vr, (size_t)c->n_in, c->in_buf);
-    return ((set_real3_t)c->set_real)(c->instance, c->in_vr, (size_t)c->n_in, c->in_buf, (size_t)c->n_in);
+    return ((set_real3_t)c->set_real)(c->instance, c->in_vr, (size_t)c->n_in_vr, c->in_buf, (size_t)c->n_in);
 }
 
-static int get_outputs(const KComp *c) {
+/* The FMI status; *overrun = 1 if an FMI 3 FMU wrote past its n_out values (then the bus is unchanged). */
+static int get_outputs(const KComp *c, int *overrun) {
+    long j;
+    int status;
+    *overrun = 0;
     if (c->n_out == 0) return 0;
     if (c->fmi == 2) return ((get_real2_t)c->get_real)(c->instance, c->out_vr, (size_t)c->n_out, c->out_buf);
-    return ((get_real3_t)c->get_real)(c->instance, c->out_vr, (size_t)c->n_out, c->out_buf, (size_t)c->n_out);
+    status = ((get_real3_t)c->get_real)(c->instance, c->out_vr, (size_t)c->n_out_vr, c->out_stage, (size_t)c->n_out);
+    for (j = 0; j < c->check_len; j++) {
+        if (c->out_check[j] != CANARY) {
+            *overrun = 1;
+            return status;
+        }
+    }
+    memcpy(c->out_buf, c->out_stage, (size_t)c->n_out * sizeof(double));
+    return status;
 }
 
 static int get_integers(const KComp *c) {
-    size_t n = (size_t)c->n_out_int;
-    if (c->fmi == 2) return ((get_int2_t)c->get_int)(c->instance, c->out_vr_int, n, c->out_buf_int);
-    return ((get_int3_t)c->get_int)(c->instance, c->out_vr_int, n, c->out_buf_int, n);
+    size_t n = (size_t)c->n_out_int, j;
+    int status = c->fmi == 2 ? ((get_int2_t)c->get_int)(c->instance, c->out_vr_int, n, c->int_tmp)
+                             : ((get_int3_t)c->get_int)(c->instance, c->out_vr_int, n, c->int_tmp, n);
+    if (status <= 1) {
+        for (j = 0; j < n; j++) c->out_buf_int[j] = c->int_tmp[j];
+    }
+    return status;
 }
 
 static int get_booleans(const KComp *c) {
@@ -179,7 +211,7 @@ static int write_inputs(const KPlan *p, int i, long n, KResult *res) {
 /* do_step and read_outputs of component i from t */
 static int step_and_read(const KPlan *p, int i, double t, long n, KResult *res) {
     const KComp *c = &p->comps[i];
-    int status, term;
+    int status, term, overrun;
     if (c->me) {
         if (me_step(c->me, t, (double)c->k * p->h)) return fail(res, FAIL_ME, i, c->me->status[0], n);
     } else {
@@ -187,7 +219,8 @@ static int step_and_read(const KPlan *p, int i, double t, long n, KResult *res) 
         if (status > 1) return fail(res, FAIL_STEP, i, status, n);
         if (term) return fail(res, FAIL_TERMINATE, i, status, n);
     }
-    status = get_outputs(c);
+    status = get_outputs(c, &overrun);
+    if (overrun) return fail(res, FAIL_OVERRUN, i, status, n);
     if (status > 1) return fail(res, FAIL_GET, i, status, n);
     if (c->n_out_int && (status = get_integers(c)) > 1) return fail(res, FAIL_GET_INT, i, status, n);
     if (c->n_out_bool && (status = get_booleans(c)) > 1) return fail(res, FAIL_GET_BOOL, i, status, n);
