@@ -155,23 +155,28 @@ def _unzipped(info: Any) -> tuple[Path, list[str]]:
 
 
 def _cached_load(self: Any) -> None:
-    """The adapters' ``_load`` without extraction: a per-run folder of links into the worker's copy.
+    """The adapters' ``_load`` without extraction: the worker's extracted copy, used in place.
 
-    The run's folder (which the adapter removes at the end) holds symbolic links to the extracted
-    ``binaries`` and ``resources``; loading the binary through them finds the library already
-    loaded (same file), so it is a reference count, and the FMU still gets its own resource path.
+    Loading the binary from that copy finds the library already loaded (same file), so it is a
+    reference count. No per-run folder: a folder of links into the copy gave each run its own
+    resource path but the same resources (links), and creating and removing it per run cost more
+    than a tenth of a 12 s run's stepping on a loaded machine; :func:`_kept_terminate` keeps the copy.
     """
     from ..fmi import FmiLibrary
-    from ..fmu import binary_entry, owned_temp_dir
+    from ..fmu import binary_entry
 
     cached, platforms = _unzipped(self.info)
-    self._unzip_dir = owned_temp_dir(f"fmu-{self.name}")
-    for item in cached.iterdir():
-        (self._unzip_dir / item.name).symlink_to(item, target_is_directory=item.is_dir())
+    self._unzip_dir = cached
     entry = binary_entry(self.info, self.identifier)
-    self._lib = FmiLibrary(self._unzip_dir / entry, self.fmi_major, fmu_name=self.info.path.name, entry=entry,
+    self._lib = FmiLibrary(cached / entry, self.fmi_major, fmu_name=self.info.path.name, entry=entry,
                            platforms=platforms, owner=self.name)
     self.lib.require(self.interface)
+
+
+def _kept_terminate(self: Any) -> None:
+    """The adapter's ``terminate`` without removing its folder (the worker's shared copy)."""
+    self._unzip_dir = None
+    type(self).terminate(self)
 
 
 def _reused_adapter(name: str, component: Any) -> Any:
@@ -180,6 +185,7 @@ def _reused_adapter(name: str, component: Any) -> Any:
 
     adapter = fmu_adapter(name, load_fmu_info(component.resolve_path()), AdapterOptions.of(component))
     adapter._load = types.MethodType(_cached_load, adapter)  # type: ignore[method-assign]
+    adapter.terminate = types.MethodType(_kept_terminate, adapter)  # type: ignore[method-assign]
     return adapter
 
 
