@@ -163,16 +163,16 @@ def frame(columns: list[str], data: np.ndarray, integer_columns: Iterable[int] =
     """The DataFrame a CSV of these rows reads back as: integer columns int64 where they print as integers."""
     import pandas as pd
 
-    ints = set(integer_columns)
-    values: dict[str, np.ndarray] = {}
-    for i, name in enumerate(columns[1:], start=1):
+    names = columns[1:]
+    index = pd.Index(np.array(data[:, 0], dtype=np.float64), name=columns[0] if columns else "time")
+    # one float block (a copy, column-major so each column is contiguous), then the integer columns
+    # in place: a dict of column copies that pandas stacks again cost ~3x more per run of a sweep
+    block = np.ascontiguousarray(np.asarray(data[:, 1:], dtype=np.float64).T)
+    df = pd.DataFrame(block.T, columns=names, index=index, copy=False)
+    for i in sorted(integer_columns):
         col = data[:, i]
-        if i in ints and np.all(np.abs(col) < INT_LIMIT):
-            values[name] = np.trunc(col).astype(np.int64)
-        else:
-            values[name] = np.array(col, dtype=np.float64)
-    df = pd.DataFrame(values, index=pd.Index(np.array(data[:, 0], dtype=np.float64), name=columns[0] if columns
-                                              else "time"))
+        if 0 < i < data.shape[1] and np.all(np.abs(col) < INT_LIMIT):
+            df.isetitem(i - 1, np.trunc(col).astype(np.int64))
     return df
 
 
