@@ -287,22 +287,41 @@ def integer_column(values: np.ndarray, name: str) -> np.ndarray:
     return np.trunc(values).astype(np.int64)
 
 
+PREALLOCATE_VALUES = 2 ** 26   # 512 MB of float64: above it, MemoryWriter does not reserve the run's rows
+
+
 class MemoryWriter(ObserverBase):
-    """Keeps the rows in memory (``System.run(out=None)``): nothing is written."""
+    """Keeps the rows in memory (``System.run(out=None)``): nothing is written.
+
+    The rows go into one array sized for the run's expected rows (a copy per block, none at the
+    end); a run with more rows than expected keeps the extra blocks and joins them at the end.
+    """
 
     def __init__(self) -> None:
         self.blocks: list[np.ndarray] = []
         self.info: RunInfo | None = None
         self.meta: dict[str, Any] = {}
         self.rows_kept = 0
+        self._buffer: np.ndarray | None = None
 
     def start(self, info: RunInfo) -> None:
         self.info = info
         self.meta = start_meta(info, None, "memory")
+        expected = info.n_steps // max(info.record_every, 1) + 2
+        if expected * len(info.columns) <= PREALLOCATE_VALUES:   # a huge run grows block by block
+            self._buffer = np.empty((expected, len(info.columns)), dtype=np.float64)
 
     def rows(self, block: np.ndarray) -> None:
-        self.blocks.append(np.array(block, dtype=np.float64, copy=True))
-        self.rows_kept += len(block)
+        block = np.asarray(block, dtype=np.float64)
+        n, buf = len(block), self._buffer
+        if not self.blocks and buf is not None and block.ndim == 2 and block.shape[1] == buf.shape[1] \
+                and self.rows_kept + n <= len(buf):
+            buf[self.rows_kept:self.rows_kept + n] = block
+        else:
+            if not self.blocks and buf is not None:
+                self.blocks.append(buf[:self.rows_kept])
+            self.blocks.append(np.array(block, dtype=np.float64, copy=True))
+        self.rows_kept += n
 
     def finish(self, outcome: RunOutcome) -> None:
         if self.info is None:
@@ -312,7 +331,7 @@ class MemoryWriter(ObserverBase):
     def data(self) -> np.ndarray:
         n = len(self.info.columns) if self.info is not None else 0
         if not self.blocks:
-            return np.empty((0, n))
+            return self._buffer[:self.rows_kept] if self._buffer is not None else np.empty((0, n))
         if len(self.blocks) > 1:
             self.blocks = [np.concatenate(self.blocks)]
         return self.blocks[0]
