@@ -187,3 +187,21 @@ def test_an_empty_run_writes_a_header_only(tmp_path):
 
 def test_csv_paths_are_path_like(tmp_path):
     assert isinstance(CsvWriter(str(tmp_path / "x.csv")).path, Path)
+
+
+def test_memory_rows_past_the_expected_count_and_reused_blocks_keep_every_row(tmp_path):
+    """MemoryWriter reserves the run's expected rows (n_steps 999: 1001); more rows go on in blocks."""
+    data = _rows(1600)
+    w, ref = MemoryWriter(), CsvWriter(tmp_path / "ref.csv")
+    for writer in (w, ref):
+        writer.start(_info())
+    scratch = np.empty((400, len(COLUMNS)))   # a stepping loop refills one buffer per block
+    for first in range(0, len(data), 400):
+        scratch[:] = data[first:first + 400]
+        w.rows(scratch)
+        ref.rows(data[first:first + 400])
+    scratch[:] = np.nan
+    for writer in (w, ref):
+        writer.finish(_done(len(data)))
+    pd.testing.assert_frame_equal(w.result().df, ref.result().df)
+    assert w.result().meta["rows"] == len(data)
