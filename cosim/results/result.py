@@ -179,11 +179,30 @@ def frame(columns: list[str], data: np.ndarray, integer_columns: Iterable[int] =
     Int64 / UInt64 columns int64 / uint64, String columns str, Binary columns bytes."""
     import pandas as pd
 
-    ints = set(integer_columns)
+    names = columns[1:]
+    index = pd.Index(np.array(data[:, 0], dtype=np.float64), name=columns[0] if columns else "time")
+    if formats and any(f not in ("real", "int") for f in formats[1:]):
+        return _typed_frame(columns, data, set(integer_columns), formats, texts, index)
+    # one float block (a copy, column-major so each column is contiguous), then the integer columns
+    # in place: a dict of column copies that pandas stacks again cost ~3x more per run of a sweep
+    block = np.ascontiguousarray(np.asarray(data[:, 1:], dtype=np.float64).T)
+    df = pd.DataFrame(block.T, columns=names, index=index, copy=False)
+    for i in sorted(integer_columns):
+        col = data[:, i]
+        if 0 < i < data.shape[1] and np.all(np.abs(col) < INT_LIMIT):
+            df.isetitem(i - 1, np.trunc(col).astype(np.int64))
+    return df
+
+
+def _typed_frame(columns: list[str], data: np.ndarray, ints: set[int], formats: Sequence[str], texts: Any,
+                 index: "pd.Index") -> "pd.DataFrame":
+    """``frame`` for rows with Int64/UInt64 bits or String/Binary ids: column by column."""
+    import pandas as pd
+
     values: dict[str, Any] = {}
     for i, name in enumerate(columns[1:], start=1):
         col = data[:, i]
-        fmt = formats[i] if formats else "real"
+        fmt = formats[i]
         if fmt in ("int64", "uint64"):
             values[name] = np.ascontiguousarray(col).view(np.int64 if fmt == "int64" else np.uint64).copy()
         elif fmt == "string":
@@ -194,8 +213,7 @@ def frame(columns: list[str], data: np.ndarray, integer_columns: Iterable[int] =
             values[name] = np.trunc(col).astype(np.int64)
         else:
             values[name] = np.array(col, dtype=np.float64)
-    df = pd.DataFrame(values, index=pd.Index(np.array(data[:, 0], dtype=np.float64), name=columns[0] if columns
-                                              else "time"))
+    df = pd.DataFrame(values, index=index)
     return df
 
 
