@@ -22,8 +22,10 @@
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import logging
+import os
 import sys
 import time
 import weakref
@@ -293,6 +295,8 @@ class FmiLibrary:
             raise CosimError(f"{fmu_name}: its binary {entry} does not load: {text}"
                              f"{f' ({hint})' if hint else ''}; platforms in the archive: "
                              f"{', '.join(platforms) or 'none'}") from None
+        if any(hasattr(self._dll, name) for name in EXPORTER_RELEASE):
+            _RELEASE_AT_EXIT.add(str(binary))
 
     def require(self, interface: str) -> None:
         """Raise if the binary lacks a function this interface needs (before anything is called)."""
@@ -335,11 +339,46 @@ class FmiLibrary:
         dll, self._dll = self._dll, None
         self._cache.clear()
         if dll is not None:
+            _release_exporter_state(dll)
             try:
                 _LIBC = _LIBC or _libc()
                 _LIBC.dlclose(dll._handle)   # ctypes documents _handle as the system handle
             except (OSError, AttributeError):
                 pass
+
+
+#: Non-FMI functions of some exporters' binaries that release process-wide state; cosim calls them
+#: when it closes such a binary and, for binaries still loaded, at interpreter exit. pythonfmu
+#: (0.6.4 .. 0.7.x): its binary keeps a global ``std::shared_ptr<PyState>`` that a C++ static
+#: destructor frees at process exit, and its ``__attribute__((destructor))`` then assigns to that
+#: destroyed pointer: a write into freed heap memory (valgrind: invalid read in
+#: finalizePythonInterpreter from _dl_fini), seen as glibc's "corrupted double-linked list" at exit.
+#: dlclose does not avoid it: the binary's STB_GNU_UNIQUE symbols (libstdc++ templates) make glibc
+#: keep it loaded until exit. Its exported ``finalizePythonInterpreter`` releases the pointer while it
+#: is still alive (with the interpreter already running it only joins a finished thread); calling it
+#: again is a no-op, and a later fmi2Instantiate creates the state anew.
+EXPORTER_RELEASE = ("finalizePythonInterpreter",)
+#: binaries loaded in this process that export one of those functions
+_RELEASE_AT_EXIT: set[str] = set()
+
+
+def _release_exporter_state(dll: ctypes.CDLL) -> None:
+    for name in EXPORTER_RELEASE:
+        fn = getattr(dll, name, None)
+        if fn is not None:
+            fn.restype, fn.argtypes = None, []
+            fn()
+
+
+@atexit.register
+def _release_at_exit() -> None:
+    """Before the C exit handlers run: every such binary that is still loaded (RTLD_NOLOAD: none is loaded anew)."""
+    for binary in sorted(_RELEASE_AT_EXIT):
+        try:
+            dll = ctypes.CDLL(binary, mode=os.RTLD_NOW | os.RTLD_NOLOAD)
+        except OSError:   # unloaded by its dlclose: its state went with it
+            continue
+        _release_exporter_state(dll)
 
 
 # ---------------------------------------------------------------------------------------------
