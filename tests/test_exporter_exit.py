@@ -70,8 +70,7 @@ def _py_state(base: int, offset: int) -> tuple[int, int]:
     return words[0], words[1]
 
 
-def test_a_run_leaves_the_exporters_state_released(pythonfmu_plant, tmp_path):
-    fmu, offset = pythonfmu_plant
+def _check_run(fmu: Path, offset: int, tmp_path: Path) -> None:
     before = {path for path, _ in _loaded_copies()}
     system = cosim.load_system(TP / "bump_20kmh_pythonfmu.toml")
     system.spec = system.spec.with_component("plant", fmu=str(fmu))
@@ -82,9 +81,8 @@ def test_a_run_leaves_the_exporters_state_released(pythonfmu_plant, tmp_path):
     assert _py_state(new[0][1], offset) == (0, 0)   # nothing left for the exit path to free twice
 
 
-def test_a_binary_never_closed_is_released_at_exit(pythonfmu_plant, tmp_path):
+def _check_unclosed(fmu: Path, offset: int, tmp_path: Path) -> None:
     """An instance that is not freed (the library is never closed): the atexit hook releases the state."""
-    fmu, offset = pythonfmu_plant
     with zipfile.ZipFile(fmu) as zf:
         zf.extractall(tmp_path / "fmu")
     binary = tmp_path / "fmu" / SO
@@ -103,3 +101,20 @@ def test_a_binary_never_closed_is_released_at_exit(pythonfmu_plant, tmp_path):
     lib.function("fmi2FreeInstance")(inst)
     lib.close()
     channel.close()
+
+
+def _in_fresh_process(check: str, fmu: Path, offset: int, tmp_path: Path) -> None:
+    """Run ``check`` in a new interpreter: a long test session may have loaded copies of the binary
+    already (glibc hands one back when a new file gets a deleted one's inode)."""
+    code = (f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); import test_exporter_exit as t; "
+            f"from pathlib import Path; t.{check}(Path({str(fmu)!r}), {offset}, Path({str(tmp_path)!r})); print('ok')")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0 and res.stdout.strip().endswith("ok"), res.stderr[-3000:]
+
+
+def test_a_run_leaves_the_exporters_state_released(pythonfmu_plant, tmp_path):
+    _in_fresh_process("_check_run", *pythonfmu_plant, tmp_path)
+
+
+def test_a_binary_never_closed_is_released_at_exit(pythonfmu_plant, tmp_path):
+    _in_fresh_process("_check_unclosed", *pythonfmu_plant, tmp_path)
