@@ -33,6 +33,7 @@ sys.path.insert(0, str(ROOT))
 from cosim.fmubuild import ensure_fmu  # noqa: E402
 
 import cosim  # noqa: E402
+from cosim.observers import ObserverBase  # noqa: E402
 
 
 def build(version: str) -> tuple[Path, Path]:
@@ -64,7 +65,7 @@ interval = {stop!r}
 """
 
 
-class StepTimer:
+class StepTimer(ObserverBase):
     """Observer timing the stepping phase alone: from the progress call right before the first step
     to the one after the last (instantiation, initialization and teardown excluded)."""
 
@@ -72,20 +73,16 @@ class StepTimer:
         self.first: float | None = None
         self.last = 0.0
 
-    def start(self, info) -> None:
-        pass
-
-    def rows(self, block) -> None:
-        pass
-
     def progress(self, steps_done: int, n_steps: int, elapsed_s: float) -> None:
         now = time.perf_counter()
         if self.first is None:
             self.first = now
         self.last = now
 
-    def finish(self, outcome) -> None:
-        pass
+    @property
+    def seconds(self) -> float:
+        assert self.first is not None
+        return self.last - self.first
 
 
 def bench_cosim(integ: Path, gain: Path, steps: int, h: float, algorithm: str = "gauss-seidel",
@@ -104,8 +101,7 @@ def _bench_cosim(integ: Path, gain: Path, steps: int, h: float, algorithm: str, 
         timer = StepTimer()
         res = cosim.load_system(p).run(out=d, observers=[timer])
         assert res.complete and res.meta["stepping"] == ("compiled" if kernel else "python")
-        assert timer.first is not None
-        return (timer.last - timer.first) / steps
+        return timer.seconds / steps
 
 
 def _slaves(integ: Path, gain: Path):

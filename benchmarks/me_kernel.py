@@ -36,40 +36,15 @@ from cosim.fmubuild import ensure_fmu  # noqa: E402
 from cosim.fmubuild.build import fmi_header_dir, platform_dir  # noqa: E402
 from cosim.native import compiler  # noqa: E402
 
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from master_overhead import StepTimer  # noqa: E402  (one stepping-phase timer for both benchmarks)
+
 CHAIN = ROOT / "benchmarks" / "models" / "me_chain"
 DRIVER = ROOT / "benchmarks" / "me_rk4_loop.c"
 BUMP_CASADI = ROOT / "examples" / "thirdparty" / "bump_20kmh_casadi.toml"
 BUMP_OURS = ROOT / "scenarios" / "systems" / "bump_20kmh_active_ds4000.toml"
 H = 1e-3
 SUBSTEPS = 10
-
-
-class StepTimer:
-    """Observer timing the stepping phase alone (from the progress call before the first step to the last)."""
-
-    def __init__(self) -> None:
-        self.first: float | None = None
-        self.last = 0.0
-
-    def start(self, info) -> None:
-        pass
-
-    def rows(self, block) -> None:
-        pass
-
-    def progress(self, steps_done: int, n_steps: int, elapsed_s: float) -> None:
-        now = time.perf_counter()
-        if self.first is None:
-            self.first = now
-        self.last = now
-
-    def finish(self, outcome) -> None:
-        pass
-
-    @property
-    def seconds(self) -> float:
-        assert self.first is not None
-        return self.last - self.first
 
 
 def run_timed(system: cosim.System, loop: str, out: Path, **kw) -> tuple[float, float]:
