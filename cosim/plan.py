@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import fnmatch
 import math
+import re
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Mapping
@@ -431,8 +432,8 @@ def _record_columns(resolved: ResolvedSystem, slots: dict[str, tuple[str, int]])
         if pattern == "*":
             matched = [c for c, _ in candidates if c in slots]
         elif any(ch in pattern for ch in "*?[") and not _is_element(resolved, pattern):
-            matched = [c for c, whole in candidates
-                       if fnmatch.fnmatchcase(c, pattern) or fnmatch.fnmatchcase(whole, pattern)]
+            match = re.compile(fnmatch.translate(pattern)).match   # one compiled glob for every candidate
+            matched = [c for c, whole in candidates if match(c) or match(whole)]
         else:
             var, position = _variable(resolved, pattern)
             matched = _values_of(_split(pattern)[0], var) if position < 0 and var.is_array else [pattern]

@@ -282,8 +282,8 @@ def mtvv(
 
 def vdv(weighted: np.ndarray, fs: float, axis: int = -1) -> np.ndarray:
     """Vibration dose value (integral of a_w^4 dt)^(1/4), m/s^1.75; sensitive to shocks, unlike r.m.s."""
-    x = np.asarray(weighted, dtype=float)
-    return np.sum(x**4, axis=axis) ** 0.25 / fs**0.25
+    x2 = np.square(np.asarray(weighted, dtype=float))
+    return np.sum(x2 * x2, axis=axis) ** 0.25 / fs**0.25   # x**4 would call pow() per sample: 10x slower
 
 
 def crest_factor(weighted: np.ndarray, axis: int = -1) -> np.ndarray:

@@ -68,6 +68,8 @@ class Result:
         if self._df is None:
             if self._data is not None:
                 self._df = frame(self._columns or [], self._data, self._integer_columns, self._formats, self._texts)
+                if column_major(self._data) and not typed(self._formats):   # frame() used the rows in place
+                    self._data = None   # the frame holds the rows now: a change to it must not desync a copy
             elif self.path is not None and self.path.suffix == ".parquet":
                 self._df = read_result_parquet(self.path, self.meta.get("column_formats"))
             elif self.path is not None:
@@ -173,6 +175,16 @@ class Result:
         return f"<Result {where} {state}, {self.meta.get('rows', '?')} rows>"
 
 
+def column_major(data: np.ndarray) -> bool:
+    """Rows stored column by column (the MemoryWriter's): ``frame`` makes its DataFrame of them without a copy."""
+    return data.ndim == 2 and data.strides[0] == data.itemsize
+
+
+def typed(formats: Sequence[str]) -> bool:
+    """Columns other than real and int (Int64/UInt64 bits, String/Binary ids): ``frame`` goes column by column."""
+    return bool(formats) and any(f not in ("real", "int") for f in formats[1:])
+
+
 def frame(columns: list[str], data: np.ndarray, integer_columns: Iterable[int] = (), formats: Sequence[str] = (),
           texts: Any = None) -> "pd.DataFrame":
     """The DataFrame a CSV of these rows reads back as: integer columns int64 where they print as integers,
@@ -181,12 +193,15 @@ def frame(columns: list[str], data: np.ndarray, integer_columns: Iterable[int] =
 
     names = columns[1:]
     index = pd.Index(np.array(data[:, 0], dtype=np.float64), name=columns[0] if columns else "time")
-    if formats and any(f not in ("real", "int") for f in formats[1:]):
+    if typed(formats):
         return _typed_frame(columns, data, set(integer_columns), formats, texts, index)
-    # one float block (a copy, column-major so each column is contiguous), then the integer columns
-    # in place: a dict of column copies that pandas stacks again cost ~3x more per run of a sweep
-    block = np.ascontiguousarray(np.asarray(data[:, 1:], dtype=np.float64).T)
-    df = pd.DataFrame(block.T, columns=names, index=index, copy=False)
+    # one float block with contiguous columns, then the integer columns in place: a dict of column
+    # copies that pandas stacks again cost ~3x more per run of a sweep. Rows kept column-major (the
+    # MemoryWriter's) are used as they are, without a copy; row-major rows are copied once.
+    values = np.asarray(data[:, 1:], dtype=np.float64)
+    if not column_major(values):
+        values = np.asfortranarray(values)
+    df = pd.DataFrame(values, columns=names, index=index, copy=False)
     for i in sorted(integer_columns):
         col = data[:, i]
         if 0 < i < data.shape[1] and np.all(np.abs(col) < INT_LIMIT):

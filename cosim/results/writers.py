@@ -325,7 +325,8 @@ class MemoryWriter(ObserverBase):
         self.meta = start_meta(info, None, "memory")
         expected = info.n_steps // max(info.record_every, 1) + 2
         if expected * len(info.columns) <= PREALLOCATE_VALUES:   # a huge run grows block by block
-            self._buffer = np.empty((expected, len(info.columns)), dtype=np.float64)
+            # column-major: the DataFrame of the result (results.result.frame) uses it without a copy
+            self._buffer = np.empty((expected, len(info.columns)), dtype=np.float64, order="F")
 
     def rows(self, block: np.ndarray) -> None:
         block = np.asarray(block, dtype=np.float64)

@@ -15,6 +15,7 @@ import math
 import shutil
 import sys
 import tempfile
+import time
 from dataclasses import replace
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -27,7 +28,7 @@ from ..errors import CosimError, ValidationError
 from .engine import Engine, sigterm_interrupts
 from .plugins import load_generator, load_metric
 from .study import EXPERIMENT_KEYS, EXPERIMENT_PREFIX, SCENARIO_PREFIX, Study
-from .worker import Bundle, BundlePlugin, _abs, content_hash, fmu_ref, run_point, split_values, warm_up
+from .worker import Bundle, BundlePlugin, _abs, content_hash, fmu_ref, run_points, split_values, warm_up
 
 #: columns of the result table besides the varied values and the metrics
 FIRST = ["run"]
@@ -272,23 +273,43 @@ class Session:
         return self.engine
 
     def run(self, jobs: list[tuple[int, Mapping[str, Any]]], *, progress: Any = None) -> Iterable[dict]:
-        """Rows of ``(index, point)`` jobs as they finish (a worker that died gives a failed row)."""
+        """Rows of ``(index, point)`` jobs as they finish (a worker that died gives failed rows).
+
+        Runs travel in batches (``batch_size``): one Dask task costs a few milliseconds of
+        scheduling, a few percent of a typical run, so a batch of runs pays it once.
+        """
         engine = self._started()
         keys = self.keys(p for _, p in jobs)
-        calls = [(self.bundle.key, i, k, dict(p), self.keep_results) for (i, p), k in zip(jobs, keys, strict=True)]
-        names = [f"cosim-run-{k[:16]}-{i}" for (i, _), k in zip(jobs, keys, strict=True)]
-        for j, value in engine.map(run_point, calls, names=names, progress=progress):
+        items = [(i, k, dict(p)) for (i, p), k in zip(jobs, keys, strict=True)]
+        size = batch_size(len(items), engine.n_workers())
+        batches = [items[j:j + size] for j in range(0, len(items), size)]
+        calls = [(self.bundle.key, batch, self.keep_results) for batch in batches]
+        names = [f"cosim-runs-{b[0][1][:16]}-{b[0][0]}-{len(b)}" for b in batches]
+        t0, done = time.perf_counter(), 0
+        for j, value in engine.map(run_points, calls, names=names):
             if isinstance(value, BaseException):
-                i, point = jobs[j]
-                value = {"run": i, **point, "status": "failed", "error": _lost(value), "wall_time_s": math.nan,
-                         "key": keys[j]}
-            yield value
+                value = [{"run": i, **point, "status": "failed", "error": _lost(value), "wall_time_s": math.nan,
+                          "key": key} for i, key, point in batches[j]]
+            for row in value:
+                done += 1
+                if progress is not None:
+                    progress(done, len(items), time.perf_counter() - t0)
+                yield row
 
     def evaluate(self, points: Iterable[Mapping[str, Any]], *, progress: Any = None) -> pd.DataFrame:
         """One row per point, in order: the tuning loop's call (issue 16)."""
         jobs = list(enumerate(points))
         rows = sorted(self.run(jobs, progress=progress), key=lambda r: r["run"])
         return table(rows, self.study.names)
+
+
+#: runs per Dask task at most, and tasks per worker at least (for an even load and a fine progress bar)
+MAX_BATCH, TASKS_PER_WORKER = 8, 4
+
+
+def batch_size(runs: int, workers: int) -> int:
+    """Runs per task: as many as keep TASKS_PER_WORKER tasks per worker, 1 to MAX_BATCH."""
+    return max(1, min(MAX_BATCH, runs // max(1, workers * TASKS_PER_WORKER)))
 
 
 def _lost(exc: BaseException) -> str:

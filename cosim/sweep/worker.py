@@ -362,6 +362,12 @@ def run_point(bundle_key: str, index: int, key: str, values: Mapping[str, Any],
     return row
 
 
+def run_points(bundle_key: str, jobs: list[tuple[int, str, Mapping[str, Any]]],
+               keep_dir: str | None = None) -> list[dict[str, Any]]:
+    """The rows of a batch of runs ``(index, key, values)``, one after the other (one Dask task)."""
+    return [run_point(bundle_key, index, key, values, keep_dir) for index, key, values in jobs]
+
+
 def warm_up(metrics: list[str]) -> None:
     """Import what every run needs (cosim, fmpy, the metric functions) once, before the first run."""
     import fmpy.fmi2  # noqa: F401
