@@ -373,6 +373,18 @@ def load_fmu_info(path: Path | str) -> FmuInfo:
     return _load_cached(str(path), stat.st_mtime_ns, stat.st_size)
 
 
+def archive_names(path: Path) -> frozenset[str]:
+    """The archive's entry names (normalised), read once per file state: every adapter checks its binary."""
+    st = Path(path).stat()
+    return _archive_names(str(path), st.st_mtime_ns, st.st_size)
+
+
+@lru_cache(maxsize=64)
+def _archive_names(path: str, mtime_ns: int, size: int) -> frozenset[str]:
+    with _open_archive(Path(path)) as archive:
+        return frozenset(_entry_names(archive))
+
+
 def platforms_in(path: Path) -> list[str]:
     """The ``binaries/<platform>`` folders present in the archive (FMI 2 and FMI 3 names)."""
     with _open_archive(path) as archive:
@@ -395,9 +407,7 @@ def check_binary(info: FmuInfo, identifier: str | None = None) -> None:
     """Raise if the FMU has no binary for this machine's platform."""
     platform = _platform_dir(info.fmi_version)
     expected = binary_entry(info, identifier)
-    with _open_archive(info.path) as archive:
-        names = set(_entry_names(archive))
-    if expected not in names:
+    if expected not in archive_names(info.path):
         present = platforms_in(info.path) or ["none"]
         hint = " (it ships sources/: rebuild it with `fmpy compile`)" if has_sources(info.path) else ""
         raise CosimError(
