@@ -13,6 +13,7 @@ from __future__ import annotations
 import difflib
 import fnmatch
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from importlib.metadata import entry_points
@@ -558,6 +559,9 @@ class _Validation:
         var = self.lookup(full, what)
         if var is None:
             return None
+        if var.causality == "input" and full not in self.driven and self._overlap(full, var) is None:
+            self.driven[full] = what   # the usual case first: no message to build (where() reads the file text)
+            return var
         at = f"{what} -> {full!r}{self.spec.where(full)}"
         if var.causality == "output":
             self.problems.append(f"{at}: {full!r} is an output; an output cannot be driven (connect outputs "
@@ -567,13 +571,10 @@ class _Validation:
                                  "[components.NAME.parameters], not connected")
         elif var.causality != "input":
             self.problems.append(f"{at}: {full!r} has causality {var.causality}; only inputs can be driven")
-        elif full in self.driven or self._overlap(full, var) is not None:
+        else:   # an input already driven, whole or in part
             other = self.driven.get(full) or self._overlap(full, var)
             self.problems.append(f"input {full!r}{self.spec.where(full)} is driven twice: by {other} "
                                  f"and by {what} (an input takes exactly one source)")
-        else:
-            self.driven[full] = what
-            return var
         return None
 
     def _overlap(self, full: str, var: Variable) -> str | None:
@@ -679,8 +680,8 @@ class _Validation:
             if var is not None and var.kind not in KINDS:
                 self.problems.append(f"outputs.variables: {pattern!r} is of type {var.type}, which cannot be "
                                      f"recorded (cosim records {', '.join(TYPES)})")
-            elif var is None and not any(fnmatch.fnmatchcase(n, pattern) for n in all_names) and \
-                    len(variables) == len(spec.components):
+            elif var is None and len(variables) == len(spec.components) and \
+                    not any(map(re.compile(fnmatch.translate(pattern)).match, all_names)):
                 self.problems.append(f"outputs.variables: {pattern!r} matches no variable"
                                      + _suggest(pattern, all_names))
 
