@@ -453,6 +453,30 @@ def _coverage_messages(t_res, t, y, t0: float, t1: float, reach: float) -> list[
     return messages
 
 
+def _with_gap_points(t: np.ndarray, y: np.ndarray, t_ref: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The result samples plus its linear interpolation at the reference samples inside its gaps wider
+    than the tube's window (2 dt), in time order.
+
+    Around a sample the tube spans the reference over [t - dt, t + dt]; where the result's samples are
+    further apart, the reference between them would be judged by nothing (a result recorded every second
+    "passes" a bump it never shows). There the result is read as it is drawn: linearly between samples.
+    A result on the reference's grid, or a finer one, is judged at its own samples only.
+    """
+    if t.size < 2:
+        return t, y
+    wide = np.flatnonzero(np.diff(t) > 2 * dt)
+    if not wide.size:
+        return t, y
+    lo = np.searchsorted(t_ref, t[wide], side="right")
+    hi = np.searchsorted(t_ref, t[wide + 1], side="left")
+    extra = np.concatenate([t_ref[a:b] for a, b in zip(lo, hi, strict=True)]) if (hi > lo).any() else t_ref[:0]
+    if not extra.size:
+        return t, y
+    times = np.concatenate([t, extra])
+    order = np.argsort(times, kind="stable")
+    return times[order], np.concatenate([y, np.interp(extra, t, y)])[order]
+
+
 def _worst_sample(excess, outside, use, tube_use: float) -> tuple[int | None, float]:
     """Index of the worst sample (largest finite excess, else the fullest use of the tube) and its excess."""
     if outside.any():
@@ -512,6 +536,8 @@ def compare_signals(t_res, y_res, t_ref, y_ref, *, name: str = "signal",
         return verdict(f"the result has {where} within the reference span t=[{_num(t0)}, {_num(t1)}] s",
                        n_samples=0, n_outside=0, fraction_outside=1.0, n_ignored=n_ignored)
 
+    n_own = int(t.size)
+    t, y = _with_gap_points(t, y, t_ref, dt)
     lower, upper, excess, beyond_envelope = _tube_at(t, y, t_ref, y_ref, dt, w)
     finite, outside = np.isfinite(y), excess > 0
     n_outside = int(outside.sum())
@@ -525,6 +551,10 @@ def compare_signals(t_res, y_res, t_ref, y_ref, *, name: str = "signal",
     if messages and n_finite_outside:   # NaN or coverage problems plus real violations: say both
         messages.append(f"{n_finite_outside} of {t.size} samples outside the tube, worst "
                         f"{_num(max_excess)} at t={_num(t[worst])} s")
+    if t.size > n_own and n_outside:
+        messages.append(f"judged also between the result's samples (linearly, at {t.size - n_own} reference "
+                        f"times): its samples are up to {_num(float(np.diff(t_res).max()))} s apart, more than "
+                        f"the tube's window of {_num(2 * dt)} s; record the result more often (outputs.interval)")
     pick = (lambda a: None) if worst is None else (lambda a: float(a[worst]))
     return SignalResult(
         passed=n_outside == 0 and not messages, n_samples=int(t.size), n_outside=n_outside,

@@ -1,0 +1,101 @@
+"""Wrong answers without an error, found by trying to fool cosim as a user with their own files would.
+
+Each test is a way a run, a study or a comparison used to give a plausible but wrong answer with exit 0;
+each runs real FMUs (the toolchain's oscillator example, small C FMUs) through the real CLI.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cosim.fmubuild import ensure_fmu
+from tests.conftest import ROOT, cosim_cli
+
+OSCILLATOR = ROOT / "fmus" / "examples" / "oscillator"
+
+
+@pytest.fixture(scope="module")
+def oscillator_fmu(tmp_path_factory) -> Path:
+    """The toolchain's oscillator (FMI 2: force [N] in, x [m] / v [m/s] out), copied to a scratch folder."""
+    dest = tmp_path_factory.mktemp("osc") / "osc.fmu"
+    shutil.copy(ensure_fmu(OSCILLATOR, "2.0"), dest)
+    return dest
+
+
+def _system(tmp_path: Path, fmu: Path, body: str, stop: float = 1.0, step: float = 1e-3) -> Path:
+    shutil.copy(fmu, tmp_path / fmu.name)
+    path = tmp_path / "system.toml"
+    path.write_text(f"[experiment]\nstop = {stop}\nstep = {step}\n\n{body}")
+    return path
+
+
+# --- a start value that the connection overwrites -------------------------------------------------------
+
+DRIVEN = """
+[components.b]
+fmu = "osc.fmu"
+start = { force = 50.0 }
+
+[[inputs]]
+file = "force.csv"
+map = { f = "b.force" }
+"""
+
+
+def test_start_value_of_an_input_driven_by_a_table_is_refused(tmp_path, oscillator_fmu):
+    """b.force is driven by a CSV column; its start value (or --set b.force=...) was silently overwritten
+    before time zero, so a run 'with force 50' or a study varying it showed the same result for every value."""
+    system = _system(tmp_path, oscillator_fmu, DRIVEN)
+    (tmp_path / "force.csv").write_text("time,f\n0,0\n1,0\n")
+    r = cosim_cli("run", str(system), "--out", str(tmp_path / "out"), "--quiet")
+    assert r.returncode == 2, r.stdout + r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 2 and "Traceback" not in r.stderr, r.stderr   # the problem and the count
+    assert "b.force = 50.0" in lines[0] and "driven by inputs #1 (force.csv) column 'f'" in lines[0] and "no effect" in lines[0]
+    assert not (tmp_path / "out" / "result.csv").exists()
+
+
+def test_set_on_an_externally_driven_input_is_refused_and_an_undriven_one_works(tmp_path, oscillator_fmu):
+    system = _system(tmp_path, oscillator_fmu, '[components.a]\nfmu = "osc.fmu"\n\n'
+                     '[[inputs]]\nconstant = 0.0\nto = "a.force"\n')
+    r = cosim_cli("run", str(system), "--set", "a.force=5", "--out", str(tmp_path / "o1"), "--quiet")
+    assert r.returncode == 2 and "driven by inputs #1 constant" in r.stderr, r.stdout + r.stderr
+    # the same start value on an input nothing drives is used (it changes the answer)
+    free = _system(tmp_path, oscillator_fmu, '[components.a]\nfmu = "osc.fmu"\n')
+    runs = []
+    for k, value in enumerate(("0", "5")):
+        r = cosim_cli("run", str(free), "--set", f"a.force={value}", "--out", str(tmp_path / f"f{k}"), "--quiet")
+        assert r.returncode == 0, r.stderr
+        runs.append(pd.read_csv(tmp_path / f"f{k}" / "result.csv"))
+    assert runs[1]["a.x"].iloc[-1] != runs[0]["a.x"].iloc[-1]
+
+
+# --- cosim compare: a result recorded too sparsely to show the reference -----------------------------------
+
+def test_compare_judges_a_sparse_result_between_its_samples(tmp_path, oscillator_fmu):
+    """The oscillator (20 rad/s) run once recorded at every step (the reference) and once every 0.25 s: the
+    sparse result's samples lie exactly on the reference, so it 'passed', though it shows none of the
+    oscillation (its straight lines between samples miss the reference by most of its range)."""
+    body = '[components.a]\nfmu = "osc.fmu"\n\n[outputs]\nvariables = ["a.x"]\n'
+    runs = {}
+    for name, interval in (("ref", ""), ("sparse", "interval = 0.25\n"), ("fine", "interval = 0.002\n")):
+        system = _system(tmp_path, oscillator_fmu, body + interval)
+        r = cosim_cli("run", str(system), "--out", str(tmp_path / name), "--quiet")
+        assert r.returncode == 0, r.stderr
+        runs[name] = tmp_path / name / "result.csv"
+    coarse, ref = pd.read_csv(runs["sparse"]), pd.read_csv(runs["ref"]).set_index("time")
+    assert len(coarse) == 5 and np.array_equal(coarse["a.x"].to_numpy(), ref.loc[coarse["time"], "a.x"].to_numpy())
+
+    r = cosim_cli("compare", str(runs["sparse"]), str(runs["ref"]))
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "a.x       FAIL" in r.stdout and "samples are up to 0.25 s apart" in r.stdout, r.stdout
+    assert "outputs.interval" in r.stdout
+    # the reference against itself, and a result sampled within the tube's window (2 x 0.002 s), still pass
+    assert cosim_cli("compare", str(runs["ref"]), str(runs["ref"])).returncode == 0
+    r = cosim_cli("compare", str(runs["fine"]), str(runs["ref"]))
+    assert r.returncode == 0, r.stdout
