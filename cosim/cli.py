@@ -19,12 +19,13 @@ import os
 import signal
 import sys
 import tomllib
+import warnings
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Callable
 
 from . import __version__, signals
-from .errors import CosimError, ValidationError
+from .errors import CosimError, CosimWarning, ValidationError
 from .results import FORMATS
 
 
@@ -329,6 +330,17 @@ def _run_command(args: argparse.Namespace) -> int:
     return code
 
 
+_SHOW_WARNING = warnings.showwarning
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """cosim's own warnings as one ``warning:`` line (no source line); others as Python shows them."""
+    if issubclass(category, CosimWarning):
+        print(f"warning: {message}", file=sys.stderr)
+    else:
+        _SHOW_WARNING(message, category, filename, lineno, file, line)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command; user errors are one ``error:`` line each and exit code 2 (see module docstring)."""
     argv = sys.argv[1:] if argv is None else argv
@@ -346,6 +358,7 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    warnings.showwarning = _show_warning
     try:
         return _run_command(args)
     except ValidationError as exc:

@@ -477,6 +477,21 @@ def _with_gap_points(t: np.ndarray, y: np.ndarray, t_ref: np.ndarray, dt: float)
     return times[order], np.concatenate([y, np.interp(extra, t, y)])[order]
 
 
+def _outside_messages(other_problems: bool, t, t_res, n_own: int, n_finite_outside: int, n_outside: int,
+                      max_excess: float, worst: int | None, dt: float) -> list[str]:
+    """What else a failed signal's message says: the violations beside NaN or coverage problems, and that
+    (and why) it was judged between its own samples."""
+    messages = []
+    if other_problems and n_finite_outside:   # NaN or coverage problems plus real violations: say both
+        messages.append(f"{n_finite_outside} of {t.size} samples outside the tube, worst "
+                        f"{_num(max_excess)} at t={_num(t[worst])} s")
+    if t.size > n_own and n_outside:
+        messages.append(f"judged also between the result's samples (linearly, at {t.size - n_own} reference "
+                        f"times): its samples are up to {_num(float(np.diff(t_res).max()))} s apart, more than "
+                        f"the tube's window of {_num(2 * dt)} s; record the result more often (outputs.interval)")
+    return messages
+
+
 def _worst_sample(excess, outside, use, tube_use: float) -> tuple[int | None, float]:
     """Index of the worst sample (largest finite excess, else the fullest use of the tube) and its excess."""
     if outside.any():
@@ -547,14 +562,8 @@ def compare_signals(t_res, y_res, t_ref, y_ref, *, name: str = "signal",
     max_abs_error = float(np.abs(y - np.interp(t, t_ref, y_ref)).max()) if finite.all() else math.inf
     messages = _coverage_messages(t_res, t, y, t0, t1, dt + slack)
     worst, max_excess = _worst_sample(excess, outside, use, tube_use)
-    n_finite_outside = int((outside & finite).sum())
-    if messages and n_finite_outside:   # NaN or coverage problems plus real violations: say both
-        messages.append(f"{n_finite_outside} of {t.size} samples outside the tube, worst "
-                        f"{_num(max_excess)} at t={_num(t[worst])} s")
-    if t.size > n_own and n_outside:
-        messages.append(f"judged also between the result's samples (linearly, at {t.size - n_own} reference "
-                        f"times): its samples are up to {_num(float(np.diff(t_res).max()))} s apart, more than "
-                        f"the tube's window of {_num(2 * dt)} s; record the result more often (outputs.interval)")
+    messages += _outside_messages(bool(messages), t, t_res, n_own, int((outside & finite).sum()), n_outside,
+                                  max_excess, worst, dt)
     pick = (lambda a: None) if worst is None else (lambda a: float(a[worst]))
     return SignalResult(
         passed=n_outside == 0 and not messages, n_samples=int(t.size), n_outside=n_outside,

@@ -17,6 +17,13 @@ class CosimError(Exception):
     exit_code = 2
 
 
+class CosimWarning(UserWarning):
+    """A system the standard allows but that often gives a wrong answer (a unit on one side of a
+    connection only, a scale that repeats the unit conversion). Validation issues it with
+    :func:`warnings.warn` and keeps it in ``ResolvedSystem.warnings`` and the result's sidecar; the CLI
+    prints it as one ``warning:`` line on stderr."""
+
+
 class ValidationError(CosimError):
     """Several problems found at once (validation reports everything, not just the first)."""
 

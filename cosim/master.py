@@ -582,6 +582,7 @@ class Execution:
                                       for c in self.resolved.connections],
             "inputs": [{"file": str(t.file) if t.file else None, "map": t.mapping, "interpolation": t.interpolation,
                         "constant": t.constant, "to": t.target} for t in spec.inputs],
+            **({"warnings": list(self.resolved.warnings)} if self.resolved.warnings else {}),
         }
 
 

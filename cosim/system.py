@@ -15,13 +15,14 @@ import fnmatch
 import math
 import re
 import tomllib
+import warnings
 from dataclasses import dataclass, field, fields, replace
 from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any, Mapping, Sequence, cast
 
 from .components import Component
-from .errors import CosimError, ValidationError
+from .errors import CosimError, CosimWarning, ValidationError
 from .fmitypes import KINDS, TYPES, convert_problem, kind_of, value_problem
 from .fmu import FmuInfo, Variable, check_binary, load_fmu_info, parse_element, sized
 from .schema import (ALGORITHMS, COMPONENT, CONNECTION, EXPERIMENT, INPUT, INTERPOLATIONS, MAX_STEPS, OUTPUT,
@@ -280,10 +281,11 @@ class ResolvedSystem:
     #: the interfaces' plausible ranges), and the components with guards = false (no bounds at all)
     output_bounds: Mapping[str, tuple[float, float, str]] = field(default_factory=FrozenDict)
     unguarded: frozenset[str] = frozenset()
+    warnings: Sequence[str] = ()    # allowed, but often a wrong answer (cosim.errors.CosimWarning), a tuple
 
     def __post_init__(self) -> None:
         _freeze(self, "variables", "infos", "order", "connections", "aliases", "start_values", "input_targets",
-                "output_bounds")
+                "output_bounds", "warnings")
 
     def real_name(self, full: str) -> tuple[str, float, float]:
         """(component.real_variable, scale, offset) with interface value = scale * real + offset."""
@@ -405,6 +407,7 @@ class _Validation:
         self.driven: dict[str, str] = {}
         self.output_bounds: dict[str, tuple[float, float, str]] = {}
         self.missing: dict[str, list[tuple[int, str]]] = {}   # component -> (index in problems, unknown name)
+        self.warnings: list[str] = []                          # allowed, but often a wrong answer (CosimWarning)
 
     def run(self) -> ResolvedSystem:
         spec = self.spec
@@ -428,7 +431,11 @@ class _Validation:
         if self.problems:
             prefix = f"{spec.path}: " if spec.path else ""
             raise ValidationError([prefix + p for p in self.problems])
-        return ResolvedSystem(spec=spec, variables=self.variables, infos=self.infos, order=derive_order(spec),
+        prefix = f"{spec.path}: " if spec.path else ""
+        for text in self.warnings:
+            warnings.warn(prefix + text, CosimWarning, stacklevel=3)
+        return ResolvedSystem(warnings=tuple(prefix + w for w in self.warnings),
+                              spec=spec, variables=self.variables, infos=self.infos, order=derive_order(spec),
                               connections=connections, aliases=self.aliases, start_values=self.start_values(),
                               input_targets=self.input_targets(), output_bounds=self.output_bounds,
                               unguarded=frozenset(n for n, c in spec.components.items() if not c.guards))
@@ -624,7 +631,8 @@ class _Validation:
             self.problems.append(f"{pair}: scale/offset only apply to real variables ({src.type} -> {dst.type} is "
                                  "passed on unchanged; remove scale and offset)")
         else:
-            return _effective_connection(c, src, dst, self.spec, self.infos, self.aliases, self.problems)
+            return _effective_connection(c, src, dst, self.spec, self.infos, self.aliases, self.problems,
+                                         self.warnings)
         return None
 
     def check_input(self, t: InputTable) -> None:
@@ -731,7 +739,7 @@ class _Validation:
 
 def _effective_connection(c: Connection, src: Variable, dst: Variable, spec: SystemSpec,
                           infos: dict[str, FmuInfo], aliases: dict[str, dict],
-                          problems: list[str]) -> Connection | None:
+                          problems: list[str], warns: list[str]) -> Connection | None:
     """The connection between the FMUs' own variables with all transforms composed.
 
     value_to = scale * value_from + offset, where value_from passes through the source's mapping
@@ -763,6 +771,9 @@ def _effective_connection(c: Connection, src: Variable, dst: Variable, spec: Sys
                                 f"mismatch: {exc}")
                 return None
             scale, offset = su * scale, su * offset + ou
+            warns.extend(_double_conversion(c, src.unit, dst.unit, su))
+    elif src.kind == "real" and bool(src.unit) != bool(dst.unit) and not c.is_affine:
+        warns.extend(_one_sided_unit(c, src, dst, infos))
     scale, offset = c.scale * scale, c.scale * offset + c.offset
     a_dst = aliases.get(tc, {}).get(tv)
     if a_dst is not None:
@@ -770,6 +781,30 @@ def _effective_connection(c: Connection, src: Variable, dst: Variable, spec: Sys
     src_real = f"{sc}.{a_src.target.name}" if a_src is not None else c.source
     dst_real = f"{tc}.{a_dst.target.name}" if a_dst is not None else c.target
     return Connection(src_real, dst_real, scale, offset)
+
+
+def _one_sided_unit(c: Connection, src: Variable, dst: Variable, infos: dict[str, FmuInfo]) -> list[str]:
+    """A unit on one side only: the value passes unchanged, right only if the other side means that unit."""
+    from .units import lookup
+
+    named, bare = (c.source, c.target) if src.unit else (c.target, c.source)
+    unit = src.unit or dst.unit
+    u = lookup(unit, infos[named.split(".", 1)[0]].units if named.split(".", 1)[0] in infos else None)
+    if u is not None and not any(u.exponents) and u.factor == 1.0 and u.offset == 0.0:
+        return []   # dimensionless: nothing to get wrong
+    return [f"connection {c.source!r} -> {c.target!r}: {named!r} is in {unit!r} but {bare!r} declares no unit, "
+            f"so the value is passed unchanged; if {bare!r} expects another unit, give the connection "
+            "scale/offset (a mapping can also name its unit)"]
+
+
+def _double_conversion(c: Connection, src_unit: str, dst_unit: str, factor: float) -> list[str]:
+    """An explicit scale that equals the unit conversion cosim already applies (or its inverse)."""
+    if c.scale == 1.0 or factor == 1.0 or not any(math.isclose(c.scale, f, rel_tol=1e-6)
+                                                  for f in (factor, 1.0 / factor)):
+        return []
+    return [f"connection {c.source!r} -> {c.target!r}: scale = {c.scale:g} repeats the conversion {src_unit} -> "
+            f"{dst_unit} (x{factor:.6g}) that cosim already applies, so the value is converted twice; remove "
+            "scale (it applies after the unit conversion)"]
 
 
 def _short(value: Any) -> str:

@@ -99,3 +99,85 @@ def test_compare_judges_a_sparse_result_between_its_samples(tmp_path, oscillator
     assert cosim_cli("compare", str(runs["ref"]), str(runs["ref"])).returncode == 0
     r = cosim_cli("compare", str(runs["fine"]), str(runs["ref"]))
     assert r.returncode == 0, r.stdout
+
+
+# --- units: one side without a unit, a scale that repeats the automatic conversion -----------------------
+
+GAIN_C = """#include "model_api.h"
+
+static double steps_since_load = 0.0;   /* a global of the library, as some exporters keep model data */
+
+size_t model_state_size(void) { return sizeof(double); }
+double *model_continuous_states(ModelContext *ctx, size_t *nx) { *nx = 0; return (double *)ctx->state; }
+int model_validate_parameters(ModelContext *ctx) { (void)ctx; return 0; }
+int model_validate_inputs(ModelContext *ctx) { (void)ctx; return 0; }
+int model_initialize(ModelContext *ctx) { (void)ctx; return 0; }
+int model_step(ModelContext *ctx, double h) { (void)ctx; (void)h; steps_since_load += 1.0; return 0; }
+void model_outputs(ModelContext *ctx) { ctx->v.y = ctx->v.k * ctx->v.u; ctx->v.steps = steps_since_load; }
+"""
+
+
+def gain_fmu(dest: Path, identifier: str, u_unit: str | None, y_unit: str | None) -> Path:
+    """A toolchain FMU (FMI 2): y = k u in the units given; 'steps' counts steps in a library global."""
+    model = dest / f"model-{identifier}"
+    model.mkdir(parents=True, exist_ok=True)
+    (model / "gain.c").write_text(GAIN_C)
+    (model / "variables.py").write_text(
+        "from cosim.fmubuild import Real\n\n"
+        f"IDENTIFIER = {identifier!r}\nDESCRIPTION = 'y = k u'\n"
+        "VARIABLES = [\n"
+        "    Real('k', 'parameter', start=1.0, description='gain', source='assumption: test'),\n"
+        f"    Real('u', 'input', start=0.0, unit={u_unit!r}, description='input'),\n"
+        f"    Real('y', 'output', unit={y_unit!r}, description='k u'),\n"
+        "    Real('steps', 'output', description='steps since the library was loaded (a global)'),\n]\n")
+    fmu = dest / f"{identifier}.fmu"
+    shutil.copy(ensure_fmu(model, "2.0"), fmu)
+    return fmu
+
+
+@pytest.fixture(scope="module")
+def gains(tmp_path_factory) -> dict[str, Path]:
+    dest = tmp_path_factory.mktemp("gains")
+    return {"kmh": gain_fmu(dest, "gain_kmh", None, "km/h"), "ms": gain_fmu(dest, "gain_ms", "m/s", "m/s")}
+
+
+def _unit_system(tmp_path: Path, gains: dict[str, Path], connection: str, driven: str = "car.u") -> Path:
+    for fmu in gains.values():
+        shutil.copy(fmu, tmp_path / fmu.name)
+    path = tmp_path / "system.toml"
+    path.write_text("[experiment]\nstop = 0.01\nstep = 0.001\n\n"
+                    '[components.car]\nfmu = "gain_kmh.fmu"\n\n[components.model]\nfmu = "gain_ms.fmu"\n\n'
+                    f"[[connections]]\n{connection}\n\n"
+                    f'[[inputs]]\nconstant = 36.0\nto = "{driven}"\n')
+    return path
+
+
+def test_a_scale_that_repeats_the_unit_conversion_is_a_warning(tmp_path, gains):
+    """car.y [km/h] -> model.u [m/s] with scale = 1/3.6 written by hand: cosim converts km/h to m/s itself
+    and then applies the scale, so 36 km/h arrived as 2.78 m/s instead of 10, with no word about it."""
+    system = _unit_system(tmp_path, gains, 'from = "car.y"\nto = "model.u"\nscale = 0.2777777777777778')
+    r = cosim_cli("run", str(system), "--out", str(tmp_path / "out"), "--quiet")
+    assert r.returncode == 0, r.stderr
+    df = pd.read_csv(tmp_path / "out" / "result.csv")
+    assert df["model.y"].iloc[-1] == pytest.approx(10.0 / 3.6)   # what the file says: the warning is the point
+    warnings = [line for line in r.stderr.splitlines() if line.startswith("warning:")]
+    assert len(warnings) == 1 and "converted twice" in warnings[0] and "km/h -> m/s" in warnings[0], r.stderr
+    import json
+    assert "converted twice" in json.loads((tmp_path / "out" / "result.json").read_text())["warnings"][0]
+    # without the scale: converted once, right, and nothing to warn about
+    system = _unit_system(tmp_path, gains, 'from = "car.y"\nto = "model.u"')
+    r = cosim_cli("run", str(system), "--out", str(tmp_path / "once"), "--quiet")
+    assert r.returncode == 0 and "warning" not in r.stderr, r.stderr
+    assert pd.read_csv(tmp_path / "once" / "result.csv")["model.y"].iloc[-1] == pytest.approx(10.0)
+
+
+def test_a_unit_on_one_side_only_is_a_warning(tmp_path, gains):
+    """model.y [m/s] -> car.u (no unit): passed unchanged, which is right only if car.u means m/s."""
+    system = _unit_system(tmp_path, gains, 'from = "model.y"\nto = "car.u"', driven="model.u")
+    r = cosim_cli("validate", str(system))
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.count("warning:") == 1 and "'model.y' is in 'm/s' but 'car.u' declares no unit" in r.stderr
+    # an explicit scale says the user has thought about it: no warning
+    system = _unit_system(tmp_path, gains, 'from = "model.y"\nto = "car.u"\nscale = 3.6', driven="model.u")
+    r = cosim_cli("validate", str(system))
+    assert r.returncode == 0 and "warning" not in r.stderr, r.stderr
