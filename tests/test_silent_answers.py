@@ -181,3 +181,37 @@ def test_a_unit_on_one_side_only_is_a_warning(tmp_path, gains):
     system = _unit_system(tmp_path, gains, 'from = "model.y"\nto = "car.u"\nscale = 3.6', driven="model.u")
     r = cosim_cli("validate", str(system))
     assert r.returncode == 0 and "warning" not in r.stderr, r.stderr
+
+
+# --- sweep: an FMU that keeps its model data in globals, in a worker that keeps its library loaded ------
+
+def _declare_once_per_process(fmu: Path, dest: Path) -> Path:
+    """The same archive, declaring canBeInstantiatedOnlyOncePerProcess="true" (as exporters whose generated
+    code keeps model data in globals do)."""
+    import zipfile
+    with zipfile.ZipFile(fmu) as zi, zipfile.ZipFile(dest, "w") as zo:
+        for item in zi.infolist():
+            data = zi.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                assert b"<CoSimulation " in data
+                data = data.replace(b"<CoSimulation ", b'<CoSimulation canBeInstantiatedOnlyOncePerProcess="true" ')
+            zo.writestr(item, data)
+    return dest
+
+
+def test_sweep_does_not_reuse_an_fmu_that_may_be_instantiated_once_per_process(tmp_path, gains):
+    """Four runs of one system (three of them the same point) on one worker: the FMU counts its steps in a
+    library global. Kept loaded between runs (reuse_fmus, the default), run n started where run n-1 ended
+    (steps 100, 200, 300, 400): the same point gave different answers, each with status ok."""
+    fmu = _declare_once_per_process(gains["kmh"], tmp_path / "once.fmu")
+    (tmp_path / "system.toml").write_text('[experiment]\nstop = 0.1\nstep = 0.001\n\n[components.g]\nfmu = "once.fmu"\n'
+                                          '\n[[inputs]]\nconstant = 1.0\nto = "g.u"\n')
+    (tmp_path / "study.toml").write_text('[study]\nmetrics = ["final"]\n\n[[vary]]\nname = "g.k"\n'
+                                         'values = [1.0, 1.0, 2.0, 1.0]\n')
+    r = cosim_cli("sweep", str(tmp_path / "system.toml"), str(tmp_path / "study.toml"), "--workers", "1",
+                  "--out", str(tmp_path / "sweep"), "--quiet", timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    table = pd.read_csv(tmp_path / "sweep" / "results.csv")
+    assert (table["status"] == "ok").all(), table["error"]
+    assert table["final.g.steps"].tolist() == [100.0] * 4
+    assert table["final.g.y"].tolist() == [1.0, 1.0, 2.0, 1.0]

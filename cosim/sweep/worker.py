@@ -11,6 +11,7 @@ A worker process keeps, for the whole sweep and across sweeps:
 Per run it creates a fresh adapter and instance (``fmi2Instantiate`` / ``fmi3InstantiateCoSimulation``),
 so nothing of one run's FMU state reaches the next one, except what an FMU keeps in global variables
 of its library (FMI forbids relying on it; ``reuse_fmus = false`` in the study extracts afresh per run).
+An FMU that declares ``canBeInstantiatedOnlyOncePerProcess`` (model data in globals) is never reused.
 Isolated components (``isolate = true``) run in their own child process and are never reused.
 """
 
@@ -189,6 +190,16 @@ def _reused_adapter(name: str, component: Any) -> Any:
     return adapter
 
 
+def _once_per_process(component: Any) -> bool:
+    """The FMU declares canBeInstantiatedOnlyOncePerProcess (it keeps model data in its library's globals):
+    a library kept loaded would carry one run's state into the next, so each run loads a fresh copy."""
+    from ..fmu import load_fmu_info
+
+    md = load_fmu_info(component.resolve_path()).model_description
+    return any(getattr(kind, "canBeInstantiatedOnlyOncePerProcess", False)
+               for kind in (md.coSimulation, md.modelExchange) if kind is not None)
+
+
 def _with_reused_fmus(spec: Any) -> Any:
     """The spec with a reusing adapter for each in-process FMU, if that resolves exactly as the plain spec.
 
@@ -198,7 +209,8 @@ def _with_reused_fmus(spec: Any) -> Any:
     """
     from ..system import validate
 
-    eligible = [n for n, c in spec.components.items() if c.instance is None and not c.isolate and c.mapping is None]
+    eligible = [n for n, c in spec.components.items() if c.instance is None and not c.isolate and c.mapping is None
+                and not _once_per_process(c)]
     if not eligible:
         return spec
     structure = (tuple((n, str(c.fmu)) for n, c in spec.components.items()), tuple(spec.connections))
