@@ -215,3 +215,27 @@ def test_sweep_does_not_reuse_an_fmu_that_may_be_instantiated_once_per_process(t
     assert (table["status"] == "ok").all(), table["error"]
     assert table["final.g.steps"].tolist() == [100.0] * 4
     assert table["final.g.y"].tolist() == [1.0, 1.0, 2.0, 1.0]
+
+
+def test_sweep_marks_a_run_a_component_ended_early(tmp_path):
+    """stepper.c asks to end the simulation at its stop_time (FMI 2 Discard + fmi2Terminated). `cosim run`
+    says so; the sweep's row said status ok with the metrics of 0.05 s of a 0.1 s experiment, like any other."""
+    from tests.fmus.c_fmu import build_stepper
+
+    build_stepper(tmp_path, 2)
+    (tmp_path / "system.toml").write_text('[experiment]\nstop = 0.1\nstep = 0.001\n\n[components.s]\n'
+                                          'fmu = "stepper2.fmu"\n\n[[inputs]]\nconstant = 1.0\nto = "s.u"\n')
+    (tmp_path / "study.toml").write_text('[study]\nmetrics = ["final"]\n\n[[vary]]\nname = "s.stop_time"\n'
+                                         'values = [0.05, 10.0]\n')
+    args = ("sweep", str(tmp_path / "system.toml"), str(tmp_path / "study.toml"), "--workers", "1",
+            "--out", str(tmp_path / "sweep"))
+    r = cosim_cli(*args, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "1 ended early by a component's terminate request" in r.stderr, r.stderr
+    table = pd.read_csv(tmp_path / "sweep" / "results.csv")
+    assert table["status"].tolist() == ["terminated", "ok"]
+    assert "'s' ended the simulation at t=0.05 s of 0.1 s" in table["error"][0]
+    assert table["final.s.y"].tolist() == pytest.approx([1.05, 1.1])   # y = u + t at its last row
+    # a terminated run is finished: resuming the study runs nothing again
+    r = cosim_cli(*args, timeout=300)
+    assert r.returncode == 0 and "2 already done" in r.stderr, r.stderr

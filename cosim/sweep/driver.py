@@ -380,8 +380,8 @@ def run_study(study: Study, system: Path | str | None = None, *, workers: int | 
         keys = session.keys(study.points)
         journal = out_dir / "journal.jsonl" if out_dir else None
         done = read_journal(journal) if journal else {}
-        done = {k: r for k, r in done.items() if r.get("status") == "ok" or (not retry_failed and
-                                                                             r.get("status") == "failed")}
+        done = {k: r for k, r in done.items() if r.get("status") in ("ok", "terminated") or (
+            not retry_failed and r.get("status") == "failed")}
         rows = {i: {**done[k], "run": i} for i, k in enumerate(keys) if k in done}
         todo = [(i, p) for i, p in enumerate(study.points) if i not in rows]
         say = (lambda msg: None) if quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
@@ -408,7 +408,10 @@ def run_study(study: Study, system: Path | str | None = None, *, workers: int | 
             files.append(plot_table(df, study.names, out_dir / "plot.png"))
         say(f"table: {', '.join(map(str, files))}")
     failed = int((df["status"] == "failed").sum()) if not df.empty else 0
-    say(f"{len(df)} of {len(study.points)} runs done, {failed} failed")
+    ended = int((df["status"] == "terminated").sum()) if not df.empty else 0
+    say(f"{len(df)} of {len(study.points)} runs done, {failed} failed"
+        + (f", {ended} ended early by a component's terminate request (status 'terminated': their metrics "
+           "cover less than the experiment)" if ended else ""))
     if interrupted:
         raise SweepInterrupted(f"interrupted: {len(df)} of {len(study.points)} runs done"
                                + (f" and kept in {out_dir}; run the same command again to do the rest"

@@ -325,6 +325,13 @@ def _error_text(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {first}" if first else type(exc).__name__
 
 
+def _terminated_text(term: Mapping[str, Any], stop: float | None) -> str:
+    """Why a run ended before the experiment's stop time (a terminate request), for the table's error column."""
+    return (f"component {term['component']!r} ended the simulation at t={term['time']:.6g} s"
+            + (f" of {stop:g} s" if stop is not None else "") + (f" ({term['reason']})" if term.get("reason") else "")
+            + "; the metrics cover only the time until then")
+
+
 def run_point(bundle_key: str, index: int, key: str, values: Mapping[str, Any],
               keep_dir: str | None = None) -> dict[str, Any]:
     """One run of the study: a row of the result table (never raises for a failing run)."""
@@ -356,6 +363,8 @@ def run_point(bundle_key: str, index: int, key: str, values: Mapping[str, Any],
         phase = SteppingPhase()
         df, meta = _execute(system, run_kwargs, out, phase)
         row["stepping_time_s"] = phase.seconds
+        if meta.get("terminated"):   # complete, but shorter than the study asked: its metrics cover less
+            row.update(status="terminated", error=_terminated_text(meta["terminated"], meta.get("stop_time")))
         info = RunInfo(values=dict(values), system_name=bundle.system_name, generator=bundle.generator,
                        generator_inputs=gen_inputs, options=dict(bundle.metric_options), meta=meta)
         t_metrics = time.perf_counter()
