@@ -18,8 +18,8 @@ class CosimError(Exception):
 
 
 class CosimWarning(UserWarning):
-    """A system the standard allows but that often gives a wrong answer (a unit on one side of a
-    connection only, a scale that repeats the unit conversion). Validation issues it with
+    """A system the standard allows but that often gives a wrong answer (a source's unit its target does not
+    declare, a scale that repeats the unit conversion). Validation issues it with
     :func:`warnings.warn` and keeps it in ``ResolvedSystem.warnings`` and the result's sidecar; the CLI
     prints it as one ``warning:`` line on stderr."""
 

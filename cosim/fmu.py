@@ -49,6 +49,7 @@ class Variable:
     shape: tuple[int, ...] = ()   # FMI 3 arrays: the size of each dimension (() for a scalar)
     dimensions: tuple[tuple[int | None, int | None], ...] = ()   # (fixed size, or value reference of its size)
     items: tuple[int, ...] | None = None   # Enumeration: the values of its items
+    relative: bool = False     # relativeQuantity: a difference (10 degC of difference are 10 K: no unit offset)
 
     @property
     def size(self) -> int:
@@ -170,6 +171,7 @@ def _to_variable(v: ScalarVariable, fmi3: bool = False) -> Variable:
         unit=_unit_of(v), description=v.description,
         min=_limit(v, "min") if kind == "real" else None, max=_limit(v, "max") if kind == "real" else None,
         shape=shape, dimensions=dimensions, items=_items(v) if v.type == "Enumeration" else None,
+        relative=bool(getattr(v.declaredType, "relativeQuantity", False)) if v.declaredType is not None else False,
     )
 
 
@@ -290,6 +292,9 @@ def _load_cached(path_str: str, mtime_ns: int, size: int) -> FmuInfo:
     variables: dict[str, Variable] = {}
     for v in md.modelVariables:
         variables[v.name] = _to_variable(v, fmi3=version.startswith("3"))
+    for name, relative in _relative_quantities(path).items():   # (fmpy does not read the variable's own)
+        if name in variables and variables[name].kind == "real":
+            variables[name] = replace(variables[name], relative=relative)
     if version.startswith("3"):
         for name, starts in _text_array_starts(path).items():
             if name in variables:   # (fmpy keeps only the first <Start> of a String / Binary array)
@@ -298,12 +303,28 @@ def _load_cached(path_str: str, mtime_ns: int, size: int) -> FmuInfo:
     return FmuInfo(path=path, model_description=md, variables=variables)
 
 
-def _text_array_starts(path: Path) -> dict[str, list[str]]:
-    """The start values of FMI 3 String and Binary arrays: one ``<Start value=...>`` per element."""
+def _model_description_root(path: Path) -> ElementTree.Element:
     with _open_archive(path) as archive:
         data = archive.read(next(n for n in archive.namelist() if n.replace("\\", "/") == "modelDescription.xml"))
+    return ElementTree.fromstring(data)
+
+
+def _relative_quantities(path: Path) -> dict[str, bool]:
+    """Variables that set ``relativeQuantity`` themselves (FMI 2 on ``<Real>``, FMI 3 on ``<Float64>`` /
+    ``<Float32>``): a difference, so unit offsets (degC -> K) do not apply. It overrides the declared type's."""
+    out: dict[str, bool] = {}
+    for element in _model_description_root(path).iterfind("ModelVariables/*"):
+        typed = element.find("Real") if element.tag == "ScalarVariable" else element
+        flag = typed.get("relativeQuantity") if typed is not None else None
+        if flag is not None:
+            out[element.get("name", "")] = flag.strip() in ("true", "1")
+    return out
+
+
+def _text_array_starts(path: Path) -> dict[str, list[str]]:
+    """The start values of FMI 3 String and Binary arrays: one ``<Start value=...>`` per element."""
     out: dict[str, list[str]] = {}
-    for element in ElementTree.fromstring(data).iterfind("ModelVariables/*"):
+    for element in _model_description_root(path).iterfind("ModelVariables/*"):
         if element.tag in ("String", "Binary") and element.find("Dimension") is not None:
             starts = [s.get("value", "") for s in element.iterfind("Start")]
             if starts:

@@ -356,7 +356,7 @@ def _unit_transform(iv: InterfaceVariable, var: Variable, fmu_unit: str | None, 
         problems.append(f"{where}: {_unknown_unit(fmu_unit if src is None else iv.unit, units)}")
         return None
     try:
-        s, o = conversion(src, dst)
+        s, o = conversion(src, dst, relative=var.relative)
     except UnitMismatch as exc:
         problems.append(f"{where}: unit dimension mismatch: {exc}")
         return None

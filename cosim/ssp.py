@@ -547,7 +547,7 @@ def _conversion(infos: dict[str, FmuInfo], sc: str, sv: str, tc: str, tv: str) -
     if ua is None or ub is None:
         return None
     try:
-        su, ou = conversion(ua, ub)
+        su, ou = conversion(ua, ub, relative=a.relative or b.relative)
     except UnitMismatch:
         return None
     return None if (su, ou) == (1.0, 0.0) else (su, ou)

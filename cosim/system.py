@@ -765,15 +765,15 @@ def _effective_connection(c: Connection, src: Variable, dst: Variable, spec: Sys
                 return None
         else:
             try:
-                su, ou = conversion(u_src, u_dst)
+                su, ou = conversion(u_src, u_dst, relative=src.relative or dst.relative)
             except UnitMismatch as exc:
                 problems.append(f"connection {c.source!r} -> {c.target!r}{spec.where(c.target)}: unit dimension "
                                 f"mismatch: {exc}")
                 return None
             scale, offset = su * scale, su * offset + ou
             warns.extend(_double_conversion(c, src.unit, dst.unit, su))
-    elif src.kind == "real" and bool(src.unit) != bool(dst.unit) and not c.is_affine:
-        warns.extend(_one_sided_unit(c, src, dst, infos))
+    elif src.kind == "real" and src.unit and not dst.unit and not c.is_affine:
+        warns.extend(_one_sided_unit(c, src, infos))
     scale, offset = c.scale * scale, c.scale * offset + c.offset
     a_dst = aliases.get(tc, {}).get(tv)
     if a_dst is not None:
@@ -783,18 +783,19 @@ def _effective_connection(c: Connection, src: Variable, dst: Variable, spec: Sys
     return Connection(src_real, dst_real, scale, offset)
 
 
-def _one_sided_unit(c: Connection, src: Variable, dst: Variable, infos: dict[str, FmuInfo]) -> list[str]:
-    """A unit on one side only: the value passes unchanged, right only if the other side means that unit."""
+def _one_sided_unit(c: Connection, src: Variable, infos: dict[str, FmuInfo]) -> list[str]:
+    """A source with a unit into a target without one: the value passes unchanged, right only if the target
+    means that unit. (A source without a unit into a target with one is read in the target's unit, as a CSV
+    column is: the target says what it wants.)"""
     from .units import lookup
 
-    named, bare = (c.source, c.target) if src.unit else (c.target, c.source)
-    unit = src.unit or dst.unit
-    u = lookup(unit, infos[named.split(".", 1)[0]].units if named.split(".", 1)[0] in infos else None)
+    comp = c.source.split(".", 1)[0]
+    u = lookup(src.unit, infos[comp].units if comp in infos else None)
     if u is not None and not any(u.exponents) and u.factor == 1.0 and u.offset == 0.0:
         return []   # dimensionless: nothing to get wrong
-    return [f"connection {c.source!r} -> {c.target!r}: {named!r} is in {unit!r} but {bare!r} declares no unit, "
-            f"so the value is passed unchanged; if {bare!r} expects another unit, give the connection "
-            "scale/offset (a mapping can also name its unit)"]
+    return [f"connection {c.source!r} -> {c.target!r}: {c.source!r} is in {src.unit!r} but {c.target!r} declares "
+            f"no unit, so the value is passed unchanged; if {c.target!r} expects another unit, give the connection "
+            "scale/offset"]
 
 
 def _double_conversion(c: Connection, src_unit: str, dst_unit: str, factor: float) -> list[str]:

@@ -87,11 +87,15 @@ class UnitMismatch(ValueError):
     """Units of different dimensions (e.g. N to m): the connection cannot be made."""
 
 
-def conversion(src: UnitDef, dst: UnitDef) -> tuple[float, float]:
-    """(scale, offset) with value_in_dst = scale * value_in_src + offset."""
+def conversion(src: UnitDef, dst: UnitDef, relative: bool = False) -> tuple[float, float]:
+    """(scale, offset) with value_in_dst = scale * value_in_src + offset.
+
+    ``relative``: the value is a difference (FMI ``relativeQuantity``), so the units' offsets cancel:
+    a difference of 10 degC is 10 K, not 283.15 K.
+    """
     if src.exponents != dst.exponents:
         raise UnitMismatch(f"{src.name or '1'} [{src.dimension_text()}] cannot be converted to "
                            f"{dst.name or '1'} [{dst.dimension_text()}]")
     scale = src.factor / dst.factor
-    offset = (src.offset - dst.offset) / dst.factor
+    offset = 0.0 if relative else (src.offset - dst.offset) / dst.factor
     return scale, offset

@@ -117,8 +117,8 @@ void model_outputs(ModelContext *ctx) { ctx->v.y = ctx->v.k * ctx->v.u; ctx->v.s
 """
 
 
-def gain_fmu(dest: Path, identifier: str, u_unit: str | None, y_unit: str | None) -> Path:
-    """A toolchain FMU (FMI 2): y = k u in the units given; 'steps' counts steps in a library global."""
+def gain_fmu(dest: Path, identifier: str, u_unit: str | None, y_unit: str | None, version: str = "2.0") -> Path:
+    """A toolchain FMU (FMI 2 or 3): y = k u in the units given; 'steps' counts steps in a library global."""
     model = dest / f"model-{identifier}"
     model.mkdir(parents=True, exist_ok=True)
     (model / "gain.c").write_text(GAIN_C)
@@ -131,7 +131,7 @@ def gain_fmu(dest: Path, identifier: str, u_unit: str | None, y_unit: str | None
         f"    Real('y', 'output', unit={y_unit!r}, description='k u'),\n"
         "    Real('steps', 'output', description='steps since the library was loaded (a global)'),\n]\n")
     fmu = dest / f"{identifier}.fmu"
-    shutil.copy(ensure_fmu(model, "2.0"), fmu)
+    shutil.copy(ensure_fmu(model, version), fmu)
     return fmu
 
 
@@ -185,18 +185,23 @@ def test_a_unit_on_one_side_only_is_a_warning(tmp_path, gains):
 
 # --- sweep: an FMU that keeps its model data in globals, in a worker that keeps its library loaded ------
 
-def _declare_once_per_process(fmu: Path, dest: Path) -> Path:
-    """The same archive, declaring canBeInstantiatedOnlyOncePerProcess="true" (as exporters whose generated
-    code keeps model data in globals do)."""
+def _patched(fmu: Path, dest: Path, old: bytes, new: bytes) -> Path:
+    """The same archive with one text of its modelDescription.xml replaced (as another exporter writes it)."""
     import zipfile
     with zipfile.ZipFile(fmu) as zi, zipfile.ZipFile(dest, "w") as zo:
         for item in zi.infolist():
             data = zi.read(item.filename)
             if item.filename == "modelDescription.xml":
-                assert b"<CoSimulation " in data
-                data = data.replace(b"<CoSimulation ", b'<CoSimulation canBeInstantiatedOnlyOncePerProcess="true" ')
+                assert data.count(old) == 1, data
+                data = data.replace(old, new)
             zo.writestr(item, data)
     return dest
+
+
+def _declare_once_per_process(fmu: Path, dest: Path) -> Path:
+    """Declaring canBeInstantiatedOnlyOncePerProcess="true" (as exporters whose generated code keeps model
+    data in globals do)."""
+    return _patched(fmu, dest, b"<CoSimulation ", b'<CoSimulation canBeInstantiatedOnlyOncePerProcess="true" ')
 
 
 def test_sweep_does_not_reuse_an_fmu_that_may_be_instantiated_once_per_process(tmp_path, gains):
@@ -239,3 +244,25 @@ def test_sweep_marks_a_run_a_component_ended_early(tmp_path):
     # a terminated run is finished: resuming the study runs nothing again
     r = cosim_cli(*args, timeout=300)
     assert r.returncode == 0 and "2 already done" in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("version", ["2.0", "3.0"])
+def test_a_temperature_difference_is_converted_without_the_unit_offset(tmp_path, version):
+    """hot.y is a temperature *difference* in degC (relativeQuantity = true), cold.u one in K: 10 degC of
+    difference are 10 K, but cosim added 273.15 (fmpy does not read a variable's own relativeQuantity)."""
+    hot = gain_fmu(tmp_path, f"dtc{version[0]}", None, "degC", version)
+    cold = gain_fmu(tmp_path, f"dtk{version[0]}", "K", "K", version)
+    tag = b'<Real unit="degC"/>' if version == "2.0" else b'unit="degC"'
+    new = b'<Real unit="degC" relativeQuantity="true"/>' if version == "2.0" else b'unit="degC" relativeQuantity="true"'
+    _patched(hot, tmp_path / "hot.fmu", tag, new)
+    shutil.copy(cold, tmp_path / "cold.fmu")
+    system = tmp_path / "system.toml"
+    body = ("[experiment]\nstop = 0.01\nstep = 0.001\n\n[components.hot]\nfmu = \"{}\"\n\n[components.cold]\n"
+            'fmu = "cold.fmu"\n\n[[connections]]\nfrom = "hot.y"\nto = "cold.u"\n\n'
+            '[[inputs]]\nconstant = 10.0\nto = "hot.u"\n')
+    for fmu, expected in (("hot.fmu", 10.0), (hot.name, 283.15)):   # a difference; an absolute temperature
+        system.write_text(body.format(fmu))
+        out = tmp_path / f"out-{fmu}"
+        r = cosim_cli("run", str(system), "--out", str(out), "--quiet")
+        assert r.returncode == 0, r.stderr
+        assert pd.read_csv(out / "result.csv")["cold.y"].iloc[-1] == pytest.approx(expected)
