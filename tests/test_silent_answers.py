@@ -266,3 +266,26 @@ def test_a_temperature_difference_is_converted_without_the_unit_offset(tmp_path,
         r = cosim_cli("run", str(system), "--out", str(out), "--quiet")
         assert r.returncode == 0, r.stderr
         assert pd.read_csv(out / "result.csv")["cold.y"].iloc[-1] == pytest.approx(expected)
+
+
+def test_sweep_gives_two_instances_of_one_fmu_their_own_library_as_cosim_run_does(tmp_path, gains):
+    """Two corners from one FMU file that counts its steps in a library global (and declares nothing):
+    `cosim run` extracts a copy per component, so each counts its own 100 steps. The sweep worker kept one
+    loaded library for the file, so the two instances shared the global (199 and 200), status ok."""
+    shutil.copy(gains["kmh"], tmp_path / "corner.fmu")
+    (tmp_path / "system.toml").write_text(
+        '[experiment]\nstop = 0.1\nstep = 0.001\n\n[components.fl]\nfmu = "corner.fmu"\n\n[components.fr]\n'
+        'fmu = "corner.fmu"\n\n[[inputs]]\nconstant = 1.0\nto = "fl.u"\n\n[[inputs]]\nconstant = 1.0\nto = "fr.u"\n')
+    (tmp_path / "study.toml").write_text('[study]\nmetrics = ["final"]\n\n[[vary]]\nname = "fl.k"\n'
+                                         'values = [1.0, 2.0]\n')
+    r = cosim_cli("run", str(tmp_path / "system.toml"), "--out", str(tmp_path / "run"), "--quiet")
+    assert r.returncode == 0, r.stderr
+    single = pd.read_csv(tmp_path / "run" / "result.csv").iloc[-1]
+    assert single["fl.steps"] == single["fr.steps"] == 100.0
+    r = cosim_cli("sweep", str(tmp_path / "system.toml"), str(tmp_path / "study.toml"), "--workers", "1",
+                  "--out", str(tmp_path / "sweep"), "--quiet", timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    table = pd.read_csv(tmp_path / "sweep" / "results.csv")
+    assert (table["status"] == "ok").all(), table["error"]
+    assert table["final.fl.steps"].tolist() == table["final.fr.steps"].tolist() == [100.0, 100.0]
+    assert table["final.fl.y"].tolist() == [1.0, 2.0]

@@ -11,7 +11,9 @@ A worker process keeps, for the whole sweep and across sweeps:
 Per run it creates a fresh adapter and instance (``fmi2Instantiate`` / ``fmi3InstantiateCoSimulation``),
 so nothing of one run's FMU state reaches the next one, except what an FMU keeps in global variables
 of its library (FMI forbids relying on it; ``reuse_fmus = false`` in the study extracts afresh per run).
-An FMU that declares ``canBeInstantiatedOnlyOncePerProcess`` (model data in globals) is never reused.
+An FMU that declares ``canBeInstantiatedOnlyOncePerProcess`` (model data in globals), and an FMU file used by
+more than one component of the system (its instances would share the library's globals; ``cosim run`` loads
+a copy per component), are never reused.
 Isolated components (``isolate = true``) run in their own child process and are never reused.
 """
 
@@ -211,6 +213,10 @@ def _with_reused_fmus(spec: Any) -> Any:
 
     eligible = [n for n, c in spec.components.items() if c.instance is None and not c.isolate and c.mapping is None
                 and not _once_per_process(c)]
+    # one kept library per component: instances of one FMU file would share its globals, which separate
+    # extractions (as `cosim run` does) keep apart
+    paths = [str(spec.components[n].resolve_path()) for n in eligible]
+    eligible = [n for n, path in zip(eligible, paths, strict=True) if paths.count(path) == 1]
     if not eligible:
         return spec
     structure = (tuple((n, str(c.fmu)) for n, c in spec.components.items()), tuple(spec.connections))
