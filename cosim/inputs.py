@@ -34,6 +34,7 @@ import pandas as pd
 from .errors import CosimError
 from .fmitypes import BUS_DTYPE, TextTable, kind_of, parse_binary, start_ids, value_problem
 from .system import InputTable
+from .units import UnitDef, UnitMismatch, conversion, lookup
 
 CHUNK = 4096  # steps sampled at once: bounded memory, no per-step interpolation call
 
@@ -295,6 +296,44 @@ def _columns_problems(csv_table: CsvTable, table: InputTable) -> tuple[str | Non
             problems.append(f"{table.label}: column {col!r} not in {name}"
                             + (f"; did you mean {near[0]!r}?" if near else f" (columns: {shown})"))
     return tcol, problems
+
+
+#: a column header that names its unit, "Time [s]", "F [kN]" (a space before the bracket: "y[1]" is an element)
+_HEADER_UNIT = re.compile(r"^.*\S\s+\[([^\]]+)\]$")
+
+
+def header_unit(name: str) -> UnitDef | None:
+    """The unit a column header names ("F [kN]" -> kN), if cosim knows that unit (else None)."""
+
+    match = _HEADER_UNIT.match(name)
+    return lookup(match.group(1).strip()) if match else None
+
+
+def header_unit_problems(table: InputTable,
+                         targets: Mapping[str, tuple[str, str | None, dict[str, UnitDef] | None]]) -> list[str]:
+    """Headers that name a unit other than the one cosim reads the column in: cosim does not convert table
+    values, so "Time [ms]" would be read as seconds and "F [kN]" as newtons.
+
+    ``targets``: column -> (input it drives, that input's unit, its FMU's unit definitions)."""
+    assert table.file is not None
+    problems = []
+    wanted = {c: (target, lookup(unit, defined)) for c, (target, unit, defined) in targets.items() if unit}
+    time_col = _time_column(read_table(table.file, table.label).names, table.time_column)
+    for col, (target, dst) in [(time_col, ("time", lookup("s"))), *wanted.items()]:
+        src = header_unit(col) if col else None
+        if src is None or dst is None:
+            continue
+        try:
+            factor, offset = conversion(src, dst)
+        except UnitMismatch as exc:
+            problems.append(f"{table.label}: column {col!r} is in {src.name} but {target} is in {dst.name} ({exc})")
+            continue
+        if (factor, offset) != (1.0, 0.0):
+            what = "cosim reads times in s" if target == "time" else f"{target} is in {dst.name}"
+            problems.append(f"{table.label}: column {col!r} is in {src.name} and {what}; cosim does not convert "
+                            f"table values: convert the column to {dst.name} (x {factor:g}"
+                            + (f" + {offset:g}" if offset else "") + ")")
+    return problems
 
 
 def check_csv_table(table: InputTable, types: Mapping[str, str] | None = None,

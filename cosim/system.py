@@ -641,6 +641,7 @@ class _Validation:
         if t.file is not None:
             types: dict[str, str] = {}
             items: dict[str, tuple | None] = {}
+            units: dict[str, tuple[str, str | None, dict | None]] = {}
             for col, target in t.mapping.items():
                 var = self.check_target(target, f"{t.label} column {col!r}")
                 if var is not None and var.is_array:
@@ -650,8 +651,11 @@ class _Validation:
                     self.problems.append(f"{t.label} column {col!r} -> {target!r}: type {var.type} is not exchanged")
                 elif var is not None:
                     types[col], items[col] = var.type, var.items
-            from .inputs import check_csv_table, check_held_columns
+                    comp = target.split(".", 1)[0]
+                    units[col] = (target, var.unit, self.infos[comp].units if comp in self.infos else None)
+            from .inputs import check_csv_table, check_held_columns, header_unit_problems
             problems = check_csv_table(t, types)
+            problems = problems or header_unit_problems(t, units)
             self.problems.extend(problems)
             held = {c: ty for c, ty in types.items() if kind_of(ty) != "real"}
             if held and not problems:

@@ -289,3 +289,28 @@ def test_sweep_gives_two_instances_of_one_fmu_their_own_library_as_cosim_run_doe
     assert (table["status"] == "ok").all(), table["error"]
     assert table["final.fl.steps"].tolist() == table["final.fr.steps"].tolist() == [100.0, 100.0]
     assert table["final.fl.y"].tolist() == [1.0, 2.0]
+
+
+# --- CSV inputs whose headers name their units ---------------------------------------------------------
+
+def test_csv_headers_that_name_another_unit_are_refused(tmp_path, oscillator_fmu):
+    """A measurement export with 'Time [ms]' and 'F [kN]' headers, mapped as written: the times were read as
+    seconds and the force as newtons (1000x off each), exit 0. Headers in the reading units, and array
+    element columns like 'y[1]', are fine."""
+    def system(header: str, time_column: str, column: str, rows: str = "0,1\n1,1\n") -> Path:
+        (tmp_path / "table.csv").write_text(f"{header}\n{rows}")
+        return _system(tmp_path, oscillator_fmu, '[components.osc]\nfmu = "osc.fmu"\n\n[[inputs]]\n'
+                       f'file = "table.csv"\ntime_column = "{time_column}"\nmap = {{ "{column}" = "osc.force" }}\n')
+
+    r = cosim_cli("run", str(system("Time [ms],F [kN]", "Time [ms]", "F [kN]", "0,1\n1000,1\n")),
+                  "--out", str(tmp_path / "bad"), "--quiet")
+    assert r.returncode == 2, r.stdout + r.stderr
+    errors = [line for line in r.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 2 and "Traceback" not in r.stderr, r.stderr
+    assert "column 'Time [ms]' is in ms and cosim reads times in s" in errors[0] and "(x 0.001)" in errors[0]
+    assert "column 'F [kN]' is in kN and osc.force is in N" in errors[1] and "(x 1000)" in errors[1]
+    r = cosim_cli("validate", str(system("time,F [m]", "time", "F [m]")))
+    assert r.returncode == 2 and "'F [m]' is in m but osc.force is in N" in r.stderr, r.stderr
+    for header, column in (("Time [s],F [N]", "F [N]"), ("Time [s],y[1]", "y[1]"), ("Time [s],F [left]", "F [left]")):
+        r = cosim_cli("run", str(system(header, "Time [s]", column)), "--out", str(tmp_path / "ok"), "--quiet")
+        assert r.returncode == 0, (header, r.stderr)
