@@ -16,7 +16,10 @@ A signal passes when every result sample inside the reference's time span (widen
 inside the tube, and the result covers that span. The minimum and maximum over each window are
 exact for the piecewise-linear reference (the window's end points are interpolated, the reference
 samples inside it are reduced), so the result does not depend on resampling. Result and reference
-may use different time grids and lengths; only result samples are checked.
+may use different time grids and lengths; the result is checked at its samples, and where two of them
+are further apart than the tube's window (2 dt) also at the reference samples between them, reading
+the result linearly between its samples as a plot draws it (a result recorded too sparsely to show
+the reference cannot pass on the few samples that happen to lie on it).
 
 Public API: :class:`TubeOptions` (the defaults), :func:`compare_signals`, :func:`compare_results`
 (-> :class:`ComparisonReport` of :class:`SignalResult`), :func:`assert_results_match` (for tests;
@@ -520,7 +523,9 @@ def compare_signals(t_res, y_res, t_ref, y_ref, *, name: str = "signal",
     """Check one result signal against the tube around one reference signal.
 
     Times must be non-decreasing (a repeated time stamp marks an event); the two signals may use
-    different grids and lengths. NaN or infinite result values fail the signal with a message
+    different grids and lengths (gaps in the result wider than the tube's window are judged at the
+    reference samples inside them, by linear interpolation). NaN or infinite result values fail the
+    signal with a message
     saying where; so does a result that stops before (or starts after) the reference span. Result
     samples outside the reference span are not judged (the reference says nothing there), whatever
     the time margin: so widening a margin can never turn a pass into a fail.

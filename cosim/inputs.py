@@ -13,6 +13,8 @@ file is comma-separated with '.' decimals, every row has exactly as many fields 
 header names are unique, the time and mapped columns hold finite numbers, time never decreases
 and no time stamp appears on more than two rows; anything else is a one-line error naming the
 file, the line and the likely cause (decimal commas, a ';' separator, a trailing ',').
+Values are read in the units of the inputs they drive (times in s); a header that names another unit
+cosim knows ("Time [ms]", "F [kN]") is an error with the factor, since nothing is converted.
 """
 
 from __future__ import annotations
