@@ -525,8 +525,8 @@ def compare_signals(t_res, y_res, t_ref, y_ref, *, name: str = "signal",
     Times must be non-decreasing (a repeated time stamp marks an event); the two signals may use
     different grids and lengths (gaps in the result wider than the tube's window are judged at the
     reference samples inside them, by linear interpolation). NaN or infinite result values fail the
-    signal with a message
-    saying where; so does a result that stops before (or starts after) the reference span. Result
+    signal with a message saying where; so does a result that stops before (or starts after) the
+    reference span. Result
     samples outside the reference span are not judged (the reference says nothing there), whatever
     the time margin: so widening a margin can never turn a pass into a fail.
     """
