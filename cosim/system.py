@@ -556,17 +556,19 @@ class _Validation:
     def check_driven_starts(self) -> None:
         """A start value (``start``, ``--set``, a sweep's varied name) of an input that a connection or an
         external input drives has no effect: the source overwrites it in initialization mode, so a study
-        varying it would show no effect at all. Refused, naming the source."""
+        varying it would show no effect at all. Refused, naming the source; in an SSP file (whose tools often
+        bind every input's initial value) a warning."""
+        ssp = str(self.spec.path or "").lower().endswith((".ssp", ".ssd"))
         for name, c in self.spec.components.items():
             for var_name in c.start:
                 full = f"{name}.{var_name}"
                 # an element of a driven array too; a partly driven array keeps the start of its other elements
                 source = self.driven.get(full) or self.driven.get(f"{name}.{parse_element(var_name)[0]}")
                 if source is not None:
-                    self.problems.append(f"start value {full} = {_short(c.start[var_name])} (components.{name}.start "
-                                         f"or --set): input {full!r} is driven by {source}, which overwrites it "
-                                         "before time zero, so it has no effect; change the source instead, or "
-                                         "remove the start value")
+                    (self.warnings if ssp else self.problems).append(
+                        f"start value {full} = {_short(c.start[var_name])} (components.{name}.start "
+                        f"or --set): input {full!r} is driven by {source}, which overwrites it before time zero, so "
+                        "it has no effect; change the source instead, or remove the start value")
 
     def value_problem(self, name: str, var: Variable, value: Any) -> str | None:
         """Why ``value`` cannot be the start value of ``var`` (type, range, array shape), or None."""

@@ -314,3 +314,18 @@ def test_csv_headers_that_name_another_unit_are_refused(tmp_path, oscillator_fmu
     for header, column in (("Time [s],F [N]", "F [N]"), ("Time [s],y[1]", "y[1]"), ("Time [s],F [left]", "F [left]")):
         r = cosim_cli("run", str(system(header, "Time [s]", column)), "--out", str(tmp_path / "ok"), "--quiet")
         assert r.returncode == 0, (header, r.stderr)
+
+
+def test_an_ssp_binding_of_a_connected_input_is_a_warning(tmp_path, third_party_fmus):
+    """SSP tools often bind every input's initial value: the archive still runs, with one warning line."""
+    from tests.test_ssp_import import archive
+
+    def bind_v(ssd: str) -> str:
+        return ssd.replace('<ssv:Parameter name="x0">', '<ssv:Parameter name="v"><ssv:Real value="3.0"/></ssv:Parameter>'
+                           '<ssv:Parameter name="x0">', 1)
+
+    name = archive(tmp_path, third_party_fmus, edit=bind_v)
+    r = cosim_cli("run", str(tmp_path / name), "--step", "0.001", "--out", str(tmp_path / "o"), "--quiet")
+    assert r.returncode == 0, r.stderr
+    warnings = [line for line in r.stderr.splitlines() if line.startswith("warning:")]
+    assert len(warnings) == 1 and "position.v = 3.0" in warnings[0] and "no effect" in warnings[0], r.stderr
