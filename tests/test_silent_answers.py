@@ -329,3 +329,22 @@ def test_an_ssp_binding_of_a_connected_input_is_a_warning(tmp_path, third_party_
     assert r.returncode == 0, r.stderr
     warnings = [line for line in r.stderr.splitlines() if line.startswith("warning:")]
     assert len(warnings) == 1 and "position.v = 3.0" in warnings[0] and "no effect" in warnings[0], r.stderr
+
+
+def test_sweep_varies_a_structural_parameter_as_cosim_run_does(tmp_path, typed_fmus):
+    """arrays3r: z has n elements (a structural parameter). The worker's reusing adapter was made before a
+    run's values were set, so it kept n = 4 and refused n = 6 and n = 2 with 'the binary reports n = 6 ...
+    re-export the FMU', though `cosim run --set a.n=6` runs it."""
+    shutil.copy(typed_fmus["arrays3r"], tmp_path / "arrays3r.fmu")
+    system = tmp_path / "system.toml"
+    system.write_text('[experiment]\nstop = 0.01\nstep = 0.001\n\n[components.a]\nfmu = "arrays3r.fmu"\n')
+    (tmp_path / "study.toml").write_text('[study]\nmetrics = ["final"]\n\n[[vary]]\nname = "a.n"\nvalues = [4, 6, 2]\n')
+    r = cosim_cli("sweep", str(system), str(tmp_path / "study.toml"), "--workers", "1", "--out", str(tmp_path / "sw"),
+                  "--quiet", timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    table = pd.read_csv(tmp_path / "sw" / "results.csv")
+    assert (table["status"] == "ok").all(), table["error"].tolist()
+    for n, s in zip(table["a.n"], table["final.a.s"], strict=True):
+        r = cosim_cli("run", str(system), "--set", f"a.n={n}", "--out", str(tmp_path / f"r{n}"), "--quiet")
+        assert r.returncode == 0, r.stderr
+        assert s == pd.read_csv(tmp_path / f"r{n}" / "result.csv")["a.s"].iloc[-1]

@@ -11,7 +11,8 @@ A worker process keeps, for the whole sweep and across sweeps:
 Per run it creates a fresh adapter and instance (``fmi2Instantiate`` / ``fmi3InstantiateCoSimulation``),
 so nothing of one run's FMU state reaches the next one, except what an FMU keeps in global variables
 of its library (FMI forbids relying on it; ``reuse_fmus = false`` in the study extracts afresh per run).
-An FMU that declares ``canBeInstantiatedOnlyOncePerProcess`` (model data in globals), and an FMU file used by
+An FMU that declares ``canBeInstantiatedOnlyOncePerProcess`` (model data in globals), one whose arrays are
+sized by structural parameters (a run may set them), and an FMU file used by
 more than one component of the system (its instances would share the library's globals; ``cosim run`` loads
 a copy per component), are never reused.
 Isolated components (``isolate = true``) run in their own child process and are never reused.
@@ -192,14 +193,18 @@ def _reused_adapter(name: str, component: Any) -> Any:
     return adapter
 
 
-def _once_per_process(component: Any) -> bool:
-    """The FMU declares canBeInstantiatedOnlyOncePerProcess (it keeps model data in its library's globals):
-    a library kept loaded would carry one run's state into the next, so each run loads a fresh copy."""
-    from ..fmu import load_fmu_info
+def _kept_loaded_ok(component: Any) -> bool:
+    """Whether a reusing adapter runs this FMU exactly as a fresh one.
 
-    md = load_fmu_info(component.resolve_path()).model_description
-    return any(getattr(kind, "canBeInstantiatedOnlyOncePerProcess", False)
-               for kind in (md.coSimulation, md.modelExchange) if kind is not None)
+    Not when it declares canBeInstantiatedOnlyOncePerProcess (model data in its library's globals: a
+    library kept loaded would carry one run's state into the next), nor when structural parameters size
+    its arrays (the adapter is made before a run's values are set, so it would keep the default sizes)."""
+    from ..fmu import load_fmu_info, size_holders
+
+    info = load_fmu_info(component.resolve_path())
+    md = info.model_description
+    return not size_holders(info) and not any(getattr(kind, "canBeInstantiatedOnlyOncePerProcess", False)
+                                              for kind in (md.coSimulation, md.modelExchange) if kind is not None)
 
 
 def _with_reused_fmus(spec: Any) -> Any:
@@ -212,7 +217,7 @@ def _with_reused_fmus(spec: Any) -> Any:
     from ..system import validate
 
     eligible = [n for n, c in spec.components.items() if c.instance is None and not c.isolate and c.mapping is None
-                and not _once_per_process(c)]
+                and _kept_loaded_ok(c)]
     # one kept library per component: instances of one FMU file would share its globals, which separate
     # extractions (as `cosim run` does) keep apart
     paths = [str(spec.components[n].resolve_path()) for n in eligible]
