@@ -556,8 +556,8 @@ def compare_signals(t_res, y_res, t_ref, y_ref, *, name: str = "signal",
         return verdict(f"the result has {where} within the reference span t=[{_num(t0)}, {_num(t1)}] s",
                        n_samples=0, n_outside=0, fraction_outside=1.0, n_ignored=n_ignored)
 
-    n_own = int(t.size)
-    t, y = _with_gap_points(t, y, t_ref, dt)
+    messages = _coverage_messages(t_res, t, y, t0, t1, dt + slack)   # at the result's own samples
+    (t, y), n_own = _with_gap_points(t, y, t_ref, dt), int(t.size)   # n_own: the result's own samples
     lower, upper, excess, beyond_envelope = _tube_at(t, y, t_ref, y_ref, dt, w)
     finite, outside = np.isfinite(y), excess > 0
     n_outside = int(outside.sum())
@@ -565,7 +565,6 @@ def compare_signals(t_res, y_res, t_ref, y_ref, *, name: str = "signal",
         use = beyond_envelope / w if w > 0 else np.where(beyond_envelope > 0, np.inf, 0.0)
     tube_use = float(use.max())
     max_abs_error = float(np.abs(y - np.interp(t, t_ref, y_ref)).max()) if finite.all() else math.inf
-    messages = _coverage_messages(t_res, t, y, t0, t1, dt + slack)
     worst, max_excess = _worst_sample(excess, outside, use, tube_use)
     messages += _outside_messages(bool(messages), t, t_res, n_own, int((outside & finite).sum()), n_outside,
                                   max_excess, worst, dt)
