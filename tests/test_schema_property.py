@@ -66,7 +66,7 @@ def valid(tmp_path_factory, third_party_fmus) -> tuple[Path, dict]:
         shutil.copy(third_party_fmus[name], directory / f"{name}.fmu")
     (directory / "in.csv").write_text("time,u\n0,0\n1,1\n")
     data = tomllib.loads((EXAMPLE / "system.toml").read_text())
-    data["components"]["f"] = {"fmu": "faulty.fmu", "parameters": {"mode": 1}, "start": {"u": 0.5}}
+    data["components"]["f"] = {"fmu": "faulty.fmu", "parameters": {"mode": 1}, "start": {"fail_time": 100.0}}   # (f.u is driven)
     data["experiment"]["order"].append("f")
     data["inputs"] = [{"file": "in.csv", "map": {"u": "f.u"}, "interpolation": "hold"}]
     data["outputs"]["variables"].append("f.*")
