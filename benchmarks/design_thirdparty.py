@@ -1,10 +1,10 @@
 """Controller redesign against Table I on third-party plants with other cabins (full-length runs).
 
-    python benchmarks/design_thirdparty.py [--out DIR]
+    python benchmarks/design_thirdparty.py [--out DIR] [--variant geometry] [--rule active] [--extras]
 
 Builds the pythonfmu plant (examples/thirdparty), and for each variant (its FMU parameters):
-identifies the cabin (controller/identify.py), redesigns the controller (controller/design.py) and
-runs both the redesigned and the Table I controller through the 20 km/h bump, the class-A asphalt
+identifies the cabin (controller/identify.py), redesigns the controller (controller/design.py, every
+rule of ``design.RULES`` or those given with ``--rule``) and runs the redesigns and the Table I controller through the 20 km/h bump, the class-A asphalt
 and the small I/O step test (controller/objectives.py). Prints one table per variant: RCI, I/O
 leakage, levelling times, peak force and peak / mean actuator power. Takes a few minutes.
 """
@@ -20,7 +20,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from controller.design import fmu_parameters, redesign  # noqa: E402
+from controller.design import RULES, fmu_parameters, redesign  # noqa: E402
 from controller.identify import identify_cabin  # noqa: E402
 from controller.objectives import Plant, constraints, evaluate_design  # noqa: E402
 from cosim.mapping import load_mapping  # noqa: E402
@@ -47,13 +47,43 @@ def _build(dest: Path) -> Path:
     return module.build_pythonfmu(dest)
 
 
+def _candidates(ident, rules: list[str], extras: bool) -> tuple[dict[str, dict | None], list[str]]:
+    """Table I (None: the controller FMU's defaults) and the redesign by each rule, named after it."""
+    cands: dict[str, dict | None] = {"table1": None}
+    notes: list[str] = []
+    for rule in rules:
+        design, n = redesign(ident.params, rule=rule)
+        notes += [f"{rule}: {x}" for x in n]
+        cands[rule] = fmu_parameters(design, ident.carry_static_weight)
+        if extras and rule == "poles":
+            sky = design.replace(d_z=1.3 * design.d_z, d_phi=1.3 * design.d_phi, d_theta=1.3 * design.d_theta)
+            cands["poles, skyhook x1.3"] = fmu_parameters(sky, ident.carry_static_weight)
+        if extras:
+            cands[f"{rule} + damper comp."] = {**cands[rule], "compensate_damping": True}
+    return cands, notes
+
+
+def _table(res: dict[str, dict], rules: list[str]) -> list[str]:
+    names = list(res)
+    lines = [f"| {'':22s} | " + " | ".join(names) + " | " + " | ".join(f"{r} vs Table I" for r in rules) + " |",
+             "|---|" + "---:|" * (len(names) + len(rules))]
+    for k in ROWS:
+        a = res["table1"][k]
+        lines.append(f"| {k:22s} | " + " | ".join(f"{res[n][k]:.4g}" for n in names) + " | "
+                     + " | ".join(f"{(res[r][k] / a - 1) * 100:+.1f} %" for r in rules) + " |")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="out/design_thirdparty")
     ap.add_argument("--variant", action="append", help="only these variants (first word of the label)")
+    ap.add_argument("--rule", action="append", choices=RULES,
+                    help=f"redesign rules to run (repeatable; default all: {', '.join(RULES)})")
     ap.add_argument("--extras", action="store_true",
-                    help="also run the redesign with 1.3 x skyhook and with compensate_damping = true")
+                    help="also run each rule with compensate_damping = true, and rule poles with 1.3 x skyhook")
     args = ap.parse_args(argv)
+    rules = args.rule or list(RULES)
     out = Path(args.out)
     fmu = _build(out / "fmu")
     mapping = load_mapping(MAPPING, ROOT)
@@ -62,25 +92,17 @@ def main(argv: list[str] | None = None) -> int:
             continue
         t0 = time.perf_counter()
         ident = identify_cabin(fmu, mapping=mapping, parameters=params, settle=2.0)
-        design, notes = redesign(ident.params)
+        cands, notes = _candidates(ident, rules, args.extras)
         plant = Plant(fmu, str(MAPPING), params)
         key = label.split()[0]
-        cands = {"table1": None, "redesign": fmu_parameters(design, ident.carry_static_weight)}
-        if args.extras:
-            sky = design.replace(d_z=1.3 * design.d_z, d_phi=1.3 * design.d_phi, d_theta=1.3 * design.d_theta)
-            cands["skyhook x1.3"] = fmu_parameters(sky, ident.carry_static_weight)
-            cands["damper comp."] = {**cands["redesign"], "compensate_damping": True}
-        res = {name: evaluate_design(plant, ctl, out / key / name) for name, ctl in cands.items()}
+        res = {name: evaluate_design(plant, ctl, out / key / name.replace(" ", "_")) for name, ctl in cands.items()}
         print(f"\n### {label}: {params}  ({time.perf_counter() - t0:.0f} s)")
-        print("identified: " + ", ".join(f"{k} {v:.5g}" for k, v in ident.values().items()) + (f"; {notes}" if notes else ""))
-        names = list(res)
-        print(f"| {'':22s} | " + " | ".join(names) + " | redesign vs Table I |")
-        print("|---|" + "---:|" * (len(names) + 1))
-        for k in ROWS:
-            a, b = res["table1"][k], res["redesign"][k]
-            print(f"| {k:22s} | " + " | ".join(f"{res[n][k]:.4g}" for n in names) + f" | {(b / a - 1) * 100:+.1f} % |")
+        print("identified: " + ", ".join(f"{k} {v:.5g}" for k, v in ident.values().items())
+              + (f"; {notes}" if notes else ""))
+        print("\n".join(_table(res, rules)))
         for name in res:
             print(f"{name}: constraints {constraints(res[name])}")
+        sys.stdout.flush()
     return 0
 
 

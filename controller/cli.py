@@ -3,8 +3,9 @@
     cosim design --plant MyPlant.fmu [--mapping my_mapping.toml] [--set NAME=VALUE ...] -o params.toml
 
 identifies the cabin (controller/identify.py), redesigns the controller for it (controller/design.py:
-its geometry, mass and springs, gains placed for the closed-loop modal poles Table I gives on the
-nominal cabin) and writes the controller FMU's parameters as a parameter set:
+its geometry, mass and springs; gains by ``--rule``: "active", the default, keeps the active loop's
+dynamics per unit modal mass of Table I on the nominal cabin, "poles" the nominal closed-loop poles with
+the passive dampers counted) and writes the controller FMU's parameters as a parameter set:
 
     cosim scenario bump_20kmh --plant MyPlant.fmu --mapping my_mapping.toml --controller-params params.toml
 
@@ -21,8 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .design import (CabinParameters, allocation_matrix, closed_loop_poles, fmu_parameters, redesign,
-                     spring_compensation_matrix, static_actuator_forces, stroke_to_modal_matrix, target_poles)
+from .design import (RULES, CabinParameters, allocation_matrix, closed_loop_poles, counted_damper, fmu_parameters,
+                     redesign, spring_compensation_matrix, static_actuator_forces, stroke_to_modal_matrix,
+                     target_poles)
 
 #: the table of a parameter set that holds the controller FMU's parameters
 SECTION = "controller"
@@ -45,10 +47,12 @@ def _table(name: str, values: dict) -> list[str]:
     return [f"[{name}]", *[f"{k} = {_toml(v)}" for k, v in values.items()], ""]
 
 
-def parameter_set_text(design: CabinParameters, ident, notes: list[str], command: str) -> str:
+def parameter_set_text(design: CabinParameters, ident, notes: list[str], command: str, rule: str = "active") -> str:
     """The TOML text of a parameter set (deterministic)."""
-    poles = closed_loop_poles(design, include_pendulum=True)
-    target = target_poles(d_s=design.d_s)
+    d_s = counted_damper(design, rule)
+    poles = closed_loop_poles(design, d_s=d_s, include_pendulum=True)
+    target = target_poles(d_s=d_s)
+    full = closed_loop_poles(design, include_pendulum=True)
     lines = [f"# Controller parameters for {Path(ident.linearization.fmu).name}, written by `{command}`",
              "# [controller]: parameters of builtin:cabin_controller (cosim scenario ... --controller-params FILE)", ""]
     lines += _table(SECTION, fmu_parameters(design, ident.carry_static_weight))
@@ -57,11 +61,12 @@ def parameter_set_text(design: CabinParameters, ident, notes: list[str], command
                                    "linearization": ident.linearization.method,
                                    **{f"residual_{k}": v for k, v in ident.residuals.items()},
                                    **{f"levelling_{k}": v for k, v in ident.commands.items()}})
-    record: dict[str, object] = {"target": "Table I gains on the nominal cabin (chassis fixed, m g h included), "
-                        f"d_s = {design.d_s:.6g}", "notes": notes}
+    record: dict[str, object] = {"rule": rule, "target": "Table I gains on the nominal cabin (chassis fixed, m g h "
+                                 f"included), d_s = {d_s:.6g}", "notes": notes}
     for mode in poles:
         record[f"target_poles_{mode}"] = [f"{p:.6g}" for p in target[mode]]
         record[f"poles_{mode}"] = [f"{p:.6g}" for p in poles[mode]]
+        record[f"poles_with_dampers_{mode}"] = [f"{p:.6g}" for p in full[mode]]
     record["allocation_Tt_inv"] = [list(r) for r in allocation_matrix(design)]
     record["stroke_to_modal"] = [list(r) for r in stroke_to_modal_matrix(design)]
     record["spring_compensation_Gt_s"] = [list(r) for r in spring_compensation_matrix(design)]
@@ -119,16 +124,18 @@ def cmd_design(args) -> int:
     ident = identify_cabin(plant, mapping=mapping, parameters=_values(args.set), g=args.gravity,
                            settle=args.settle, method=args.method)
     print(report(ident))
-    design, notes = redesign(ident.params)
+    design, notes = redesign(ident.params, rule=args.rule)
     for note in notes:
         print(f"note: {note}")
-    for mode, poles in closed_loop_poles(design, include_pendulum=True).items():
-        print(f"poles {mode:5s}: {np.array2string(poles, precision=4)} (Table I on the nominal cabin)")
+    d_s = counted_damper(design, args.rule)
+    for mode, poles in closed_loop_poles(design, d_s=d_s, include_pendulum=True).items():
+        print(f"poles {mode:5s}: {np.array2string(poles, precision=4)} (rule {args.rule}: Table I on the nominal "
+              f"cabin, d_s = {d_s:.6g})")
     command = "cosim " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["design"] \
         else "cosim design"
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(parameter_set_text(design, ident, notes, command) + "\n")
+    out.write_text(parameter_set_text(design, ident, notes, command, args.rule) + "\n")
     print(f"parameter set written to {out}: cosim scenario NAME --plant {args.plant} "
           + (f"--mapping {args.mapping} " if args.mapping else "") + f"--controller-params {out}")
     return 0
@@ -141,7 +148,7 @@ def register(subparsers):
         description="Linearise a plant that follows the cabin plant interface at its levelled rest point, identify "
                     "the cabin (geometry, mass, inertias, CG height, corner springs and dampers, static-load "
                     "convention) and redesign the controller for it: decoupling, compensation and feed-forward from "
-                    "the identified cabin, gains for the closed-loop modal poles of Table I on the nominal cabin.")
+                    "the identified cabin, gains by --rule from Table I on the nominal cabin.")
     p.add_argument("--plant", required=True, help="plant FMU (or builtin:cabin_plant)")
     p.add_argument("--mapping", metavar="FILE", help="mapping file of the plant onto the cabin plant interface")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="plant parameter (repeatable)")
@@ -149,6 +156,10 @@ def register(subparsers):
     p.add_argument("--gravity", type=float, default=9.81, help="g [m/s2] (default 9.81)")
     p.add_argument("--settle", type=float, default=5.0, help="settle time before each linearisation [s]")
     p.add_argument("--method", default="auto", help="linearisation method (see cosim linearize --help)")
+    p.add_argument("--rule", choices=list(RULES), default="active",
+                   help="gain rule: active (default) = the active loop's dynamics per unit modal mass of Table I on "
+                        "the nominal cabin, the plant's dampers on top; poles = the nominal closed-loop poles with "
+                        "the plant's dampers counted (less skyhook where they do more)")
     p.add_argument("-o", "--out", required=True, metavar="TOML", help="parameter set to write")
     p.set_defaults(func=cmd_design)
     return p

@@ -4,8 +4,10 @@ Everything here is plain numpy on a frozen :class:`CabinParameters`. The control
 and the Python reference implementation (:mod:`controller.reference`) take their matrices from this module,
 so the design and the implementation cannot drift apart. For another cabin (identified by
 :mod:`controller.identify`), :func:`redesign` keeps every matrix a function of its parameters and places
-the eq. 18 gains for the closed-loop modal poles Table I gives on the nominal cabin (:func:`target_poles`,
-:func:`place_gains`); :func:`fmu_parameters` is the controller FMU's parameter set (``cosim design``).
+the eq. 18 gains so that the active loop has the dynamics per unit modal mass it has with Table I on the
+nominal cabin (rule "active"; rule "poles": the nominal closed-loop poles, passive damping counted;
+:func:`target_poles`, :func:`place_gains`); :func:`fmu_parameters` is the controller FMU's parameter set
+(``cosim design``).
 
 Sign convention (docs/assumptions.md §0): x forward, y left, z up; roll phi > 0 lifts the left side; pitch theta > 0
 puts the nose down. Corner order everywhere: fl, fr, rl, rr at (x, y) = (+l_f, +b_l), (+l_f, -b_r),
@@ -241,22 +243,31 @@ GAIN_FIELDS = {"heave": ("d_z", "c_z", "I_z"), "roll": ("d_phi", "c_phi", "I_phi
                "pitch": ("d_theta", "c_theta", "I_theta")}
 
 
+#: the redesign rules of :func:`redesign` (the first is the default): whether the placed poles count the
+#: plant's passive dampers
+RULES = {"active": False, "poles": True}
+
+
 def target_poles(nominal: CabinParameters | None = None, d_s: float | None = None) -> dict[str, np.ndarray]:
     """Closed-loop modal poles of the Table I gains on the nominal cabin (chassis fixed, m g h included).
 
-    ``d_s``: the corner damper of the plant to be controlled (the nominal cabin's poles with that damper).
+    ``d_s``: the corner damper counted in the poles (the plant's for rule "poles", 0 for rule "active":
+    the poles of the active loop alone, M s^3 + d_sky s^2 + (c - k_pend) s + I).
     """
     return closed_loop_poles(nominal or CabinParameters(), d_s=d_s, include_pendulum=True)
 
 
-def place_gains(p: CabinParameters, poles: dict[str, np.ndarray]) -> tuple[CabinParameters, list[str]]:
+def place_gains(p: CabinParameters, poles: dict[str, np.ndarray],
+                count_passive: bool = True) -> tuple[CabinParameters, list[str]]:
     """Gains of eq. 18 that put each mode of cabin ``p`` at ``poles``, and notes on any gain clipped at 0.
 
     Per mode M s^3 + (d_sky + d_pass) s^2 + (c - k_pend) s + I = M (s - p1)(s - p2)(s - p3): the
     skyhook gain supplies the damping the passive dampers do not, the stiffness loop the stiffness
-    the m g h pendulum takes away, the integral gain the product of the poles.
+    the m g h pendulum takes away, the integral gain the product of the poles. ``count_passive`` False
+    leaves d_pass out (the poles are those of the active loop; the plant's dampers add to them).
     """
-    M, d_pass, k_pend = modal_mass(p), passive_modal_damping(p), pendulum_stiffness(p)
+    M, k_pend = modal_mass(p), pendulum_stiffness(p)
+    d_pass = passive_modal_damping(p) if count_passive else np.zeros(3)
     changes: dict[str, float] = {}
     notes: list[str] = []
     for j, mode in enumerate(MODES):
@@ -271,10 +282,35 @@ def place_gains(p: CabinParameters, poles: dict[str, np.ndarray]) -> tuple[Cabin
     return p.replace(**changes), notes
 
 
-def redesign(plant: CabinParameters, nominal: CabinParameters | None = None) -> tuple[CabinParameters, list[str]]:
+def redesign(plant: CabinParameters, nominal: CabinParameters | None = None,
+             rule: str = "active") -> tuple[CabinParameters, list[str]]:
     """Controller parameters for an identified cabin: its geometry, mass and springs (decoupling, compensation,
-    feed-forward, static weight split follow from them) and gains placed for the nominal Table I poles."""
-    return place_gains(plant, target_poles(nominal, d_s=plant.d_s))
+    feed-forward, static weight split follow from them) and the eq. 18 gains by ``rule``.
+
+    Per mode (M modal mass, k_pend = m g h in roll and pitch, 0 in heave; index 0 the nominal cabin):
+
+    * "active" (default): the nominal cabin's *active loop* per unit modal mass. The active loop alone,
+      M s^3 + d_sky s^2 + (c - k_pend) s + I, gets the poles it has on the nominal cabin, so
+      d_sky = d_sky0 M/M0, c = (c0 - k_pend0) M/M0 + k_pend, I = I0 M/M0; the plant's dampers add
+      d_s G_jj on top, as they do to Table I on the nominal cabin (which this returns exactly). Why:
+      skyhook (absolute) and passive (relative) damping are not interchangeable for comfort. The cab's
+      acceleration per chassis acceleration is (d_pass s^2 + c s + I) / (M s^3 + (d_sky + d_pass) s^2 + c s + I)
+      (k_pend aside): d_sky is only in the denominator, d_pass in both. Divided by M, this rule keeps
+      every term the controller sets at its nominal value; only d_pass / M is the plant's. Keeping
+      Table I's damping ratio and frequency of the skyhook alone (zeta_sky = d_sky / 2 sqrt(c M),
+      omega = sqrt(c / M)) gives the same gains: d_sky = 2 zeta_sky M omega.
+    * "poles": the closed-loop poles Table I gives on the nominal cabin with the plant's d_s, passive
+      damping counted: d_sky = M sum(p) - d_s G_jj, c = M sum(p_i p_k) + k_pend, I = -M p1 p2 p3. The
+      same total damping per unit mass, so a plant whose dampers do more (larger G_jj) gets less skyhook.
+    """
+    return place_gains(plant, target_poles(nominal, d_s=counted_damper(plant, rule)), count_passive=RULES[rule])
+
+
+def counted_damper(plant: CabinParameters, rule: str) -> float:
+    """The corner damper counted in the poles ``rule`` places: the plant's ("poles") or none ("active")."""
+    if rule not in RULES:
+        raise ValueError(f"unknown redesign rule {rule!r}; one of {', '.join(RULES)}")
+    return plant.d_s if RULES[rule] else 0.0
 
 
 def fmu_parameters(p: CabinParameters, carry_static_weight: bool = True) -> dict[str, object]:
