@@ -4,9 +4,12 @@
 
 Builds the pythonfmu plant (examples/thirdparty), and for each variant (its FMU parameters):
 identifies the cabin (controller/identify.py), redesigns the controller (controller/design.py, every
-rule of ``design.RULES`` or those given with ``--rule``) and runs the redesigns and the Table I controller through the 20 km/h bump, the class-A asphalt
-and the small I/O step test (controller/objectives.py). Prints one table per variant: RCI, I/O
-leakage, levelling times, peak force and peak / mean actuator power. Takes a few minutes.
+rule of ``design.RULES`` or those given with ``--rule``) and runs the redesigns and the Table I
+controller through the 20 km/h bump, the class-A asphalt and the small I/O step test
+(controller/objectives.py). Prints one table per variant: RCI, I/O leakage, levelling times, peak
+force and peak / mean actuator power. ``--extras`` adds the studies of controller/README.md: each rule
+with ``compensate_damping``, rule poles with 1.3 x skyhook, rule active with 1.2 x heave skyhook and
+with Table I's l_f, l_r left in the controller. About 30 s per variant, 1.5 min with ``--extras``.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from controller.design import RULES, fmu_parameters, redesign  # noqa: E402
+from controller.design import RULES, CabinParameters, fmu_parameters, redesign  # noqa: E402
 from controller.identify import identify_cabin  # noqa: E402
 from controller.objectives import Plant, constraints, evaluate_design  # noqa: E402
 from cosim.mapping import load_mapping  # noqa: E402
@@ -55,11 +58,19 @@ def _candidates(ident, rules: list[str], extras: bool) -> tuple[dict[str, dict |
         design, n = redesign(ident.params, rule=rule)
         notes += [f"{rule}: {x}" for x in n]
         cands[rule] = fmu_parameters(design, ident.carry_static_weight)
+        if extras:
+            cands[f"{rule} + damper comp."] = {**cands[rule], "compensate_damping": True}
         if extras and rule == "poles":
             sky = design.replace(d_z=1.3 * design.d_z, d_phi=1.3 * design.d_phi, d_theta=1.3 * design.d_theta)
             cands["poles, skyhook x1.3"] = fmu_parameters(sky, ident.carry_static_weight)
-        if extras:
-            cands[f"{rule} + damper comp."] = {**cands[rule], "compensate_damping": True}
+        if extras and rule == "active":
+            # sensitivity: heave skyhook alone; attribution: Table I's l_f, l_r in the controller (its
+            # heave-pitch decoupling error) with the rule's gains
+            cands["active, heave skyhook x1.2"] = fmu_parameters(design.replace(d_z=1.2 * design.d_z),
+                                                                 ident.carry_static_weight)
+            nominal = CabinParameters()
+            cands["active, Table I l_f l_r"] = fmu_parameters(design.replace(l_f=nominal.l_f, l_r=nominal.l_r),
+                                                              ident.carry_static_weight)
     return cands, notes
 
 
@@ -81,7 +92,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rule", action="append", choices=RULES,
                     help=f"redesign rules to run (repeatable; default all: {', '.join(RULES)})")
     ap.add_argument("--extras", action="store_true",
-                    help="also run each rule with compensate_damping = true, and rule poles with 1.3 x skyhook")
+                    help="also the studies: compensate_damping, 1.3 x skyhook (poles), 1.2 x heave skyhook and "
+                         "Table I's l_f, l_r (active)")
     args = ap.parse_args(argv)
     rules = args.rule or list(RULES)
     out = Path(args.out)

@@ -3,9 +3,9 @@
     cosim design --plant MyPlant.fmu [--mapping my_mapping.toml] [--set NAME=VALUE ...] -o params.toml
 
 identifies the cabin (controller/identify.py), redesigns the controller for it (controller/design.py:
-its geometry, mass and springs; gains by ``--rule``: "active", the default, keeps the active loop's
-dynamics per unit modal mass of Table I on the nominal cabin, "poles" the nominal closed-loop poles with
-the passive dampers counted) and writes the controller FMU's parameters as a parameter set:
+its geometry, mass and springs; gains by ``--rule``: "poles", the default, for the closed-loop modal
+poles Table I gives on the nominal cabin with the passive dampers counted, "active" for the active
+loop's dynamics per unit modal mass of Table I on the nominal cabin) and writes the controller FMU's parameters as a parameter set:
 
     cosim scenario bump_20kmh --plant MyPlant.fmu --mapping my_mapping.toml --controller-params params.toml
 
@@ -47,7 +47,7 @@ def _table(name: str, values: dict) -> list[str]:
     return [f"[{name}]", *[f"{k} = {_toml(v)}" for k, v in values.items()], ""]
 
 
-def parameter_set_text(design: CabinParameters, ident, notes: list[str], command: str, rule: str = "active") -> str:
+def parameter_set_text(design: CabinParameters, ident, notes: list[str], command: str, rule: str = "poles") -> str:
     """The TOML text of a parameter set (deterministic)."""
     d_s = counted_damper(design, rule)
     poles = closed_loop_poles(design, d_s=d_s, include_pendulum=True)
@@ -156,10 +156,10 @@ def register(subparsers):
     p.add_argument("--gravity", type=float, default=9.81, help="g [m/s2] (default 9.81)")
     p.add_argument("--settle", type=float, default=5.0, help="settle time before each linearisation [s]")
     p.add_argument("--method", default="auto", help="linearisation method (see cosim linearize --help)")
-    p.add_argument("--rule", choices=list(RULES), default="active",
-                   help="gain rule: active (default) = the active loop's dynamics per unit modal mass of Table I on "
-                        "the nominal cabin, the plant's dampers on top; poles = the nominal closed-loop poles with "
-                        "the plant's dampers counted (less skyhook where they do more)")
+    p.add_argument("--rule", choices=list(RULES), default="poles",
+                   help="gain rule: poles (default) = the closed-loop poles of Table I on the nominal cabin, the "
+                        "plant's dampers counted (less skyhook where they do more); active = the active loop's "
+                        "dynamics per unit modal mass of Table I on the nominal cabin, the plant's dampers on top")
     p.add_argument("-o", "--out", required=True, metavar="TOML", help="parameter set to write")
     p.set_defaults(func=cmd_design)
     return p

@@ -4,9 +4,9 @@ Everything here is plain numpy on a frozen :class:`CabinParameters`. The control
 and the Python reference implementation (:mod:`controller.reference`) take their matrices from this module,
 so the design and the implementation cannot drift apart. For another cabin (identified by
 :mod:`controller.identify`), :func:`redesign` keeps every matrix a function of its parameters and places
-the eq. 18 gains so that the active loop has the dynamics per unit modal mass it has with Table I on the
-nominal cabin (rule "active"; rule "poles": the nominal closed-loop poles, passive damping counted;
-:func:`target_poles`, :func:`place_gains`); :func:`fmu_parameters` is the controller FMU's parameter set
+the eq. 18 gains for the closed-loop modal poles Table I gives on the nominal cabin (rule "poles") or
+so that the active loop has the dynamics per unit modal mass it has with Table I on the nominal cabin
+(rule "active"; :func:`target_poles`, :func:`place_gains`); :func:`fmu_parameters` is the controller FMU's parameter set
 (``cosim design``).
 
 Sign convention (docs/assumptions.md §0): x forward, y left, z up; roll phi > 0 lifts the left side; pitch theta > 0
@@ -245,7 +245,7 @@ GAIN_FIELDS = {"heave": ("d_z", "c_z", "I_z"), "roll": ("d_phi", "c_phi", "I_phi
 
 #: the redesign rules of :func:`redesign` (the first is the default): whether the placed poles count the
 #: plant's passive dampers
-RULES = {"active": False, "poles": True}
+RULES = {"poles": True, "active": False}
 
 
 def target_poles(nominal: CabinParameters | None = None, d_s: float | None = None) -> dict[str, np.ndarray]:
@@ -283,13 +283,16 @@ def place_gains(p: CabinParameters, poles: dict[str, np.ndarray],
 
 
 def redesign(plant: CabinParameters, nominal: CabinParameters | None = None,
-             rule: str = "active") -> tuple[CabinParameters, list[str]]:
+             rule: str = "poles") -> tuple[CabinParameters, list[str]]:
     """Controller parameters for an identified cabin: its geometry, mass and springs (decoupling, compensation,
     feed-forward, static weight split follow from them) and the eq. 18 gains by ``rule``.
 
     Per mode (M modal mass, k_pend = m g h in roll and pitch, 0 in heave; index 0 the nominal cabin):
 
-    * "active" (default): the nominal cabin's *active loop* per unit modal mass. The active loop alone,
+    * "poles" (default): the closed-loop poles Table I gives on the nominal cabin with the plant's d_s,
+      passive damping counted: d_sky = M sum(p) - d_s G_jj, c = M sum(p_i p_k) + k_pend, I = -M p1 p2 p3.
+      The same total damping per unit mass: a plant whose dampers do more (larger G_jj) gets less skyhook.
+    * "active": the nominal cabin's *active loop* per unit modal mass. The active loop alone,
       M s^3 + d_sky s^2 + (c - k_pend) s + I, gets the poles it has on the nominal cabin, so
       d_sky = d_sky0 M/M0, c = (c0 - k_pend0) M/M0 + k_pend, I = I0 M/M0; the plant's dampers add
       d_s G_jj on top, as they do to Table I on the nominal cabin (which this returns exactly). Why:
@@ -299,15 +302,19 @@ def redesign(plant: CabinParameters, nominal: CabinParameters | None = None,
       every term the controller sets at its nominal value; only d_pass / M is the plant's. Keeping
       Table I's damping ratio and frequency of the skyhook alone (zeta_sky = d_sky / 2 sqrt(c M),
       omega = sqrt(c / M)) gives the same gains: d_sky = 2 zeta_sky M omega.
-    * "poles": the closed-loop poles Table I gives on the nominal cabin with the plant's d_s, passive
-      damping counted: d_sky = M sum(p) - d_s G_jj, c = M sum(p_i p_k) + k_pend, I = -M p1 p2 p3. The
-      same total damping per unit mass, so a plant whose dampers do more (larger G_jj) gets less skyhook.
+
+    Neither beats Table I's RCI on the third-party geometry variant (controller/README.md): with Table
+    I's mass, springs and dampers both give Table I's heave gains, heave dominates the bump RCI, and
+    Table I's advantage there is its own heave-pitch decoupling error (design_thirdparty.py --extras).
     """
     return place_gains(plant, target_poles(nominal, d_s=counted_damper(plant, rule)), count_passive=RULES[rule])
 
 
 def counted_damper(plant: CabinParameters, rule: str) -> float:
-    """The corner damper counted in the poles ``rule`` places: the plant's ("poles") or none ("active")."""
+    """The corner damper counted in the poles ``rule`` places: the plant's ("poles") or none ("active").
+
+    A ValueError names the rules for an unknown one.
+    """
     if rule not in RULES:
         raise ValueError(f"unknown redesign rule {rule!r}; one of {', '.join(RULES)}")
     return plant.d_s if RULES[rule] else 0.0
