@@ -20,10 +20,14 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from controller.design import RULES, CabinParameters, fmu_parameters, redesign  # noqa: E402
+from controller.design import (RULES, CabinParameters, active_stiffness, allocation_matrix, corner_matrix,  # noqa: E402
+                               fmu_parameters, integral_gains, modal_mass, modal_matrix, redesign, skyhook_gains,
+                               spring_compensation_matrix, spring_coupling_matrix, stroke_to_modal_matrix)
 from controller.identify import identify_cabin  # noqa: E402
 from controller.objectives import Plant, constraints, evaluate_design  # noqa: E402
 from cosim.mapping import load_mapping  # noqa: E402
@@ -48,6 +52,30 @@ def _build(dest: Path) -> Path:
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module.build_pythonfmu(dest)
+
+
+def driver_pitch_transmission(ctl: CabinParameters, cab: CabinParameters, x_drv: float = 0.3,   # pythonfmu x_drv
+                              band: tuple[float, float] = (1.5, 6.0)) -> float:
+    """Mean |driver vertical acceleration / chassis pitch| in ``band`` Hz [(m/s2)/rad], linear model.
+
+    Cabin ``cab`` (chassis motion imposed, strokes R (q - q_v)) under the modal controller designed for
+    ``ctl``: force map A = T(cab) T~(ctl)^-1, stroke map S = pinv(R(ctl)) R(cab); the skyhook uses the
+    cabin's own rates. (M s^2 + D s + K_rel) q = K_rel q_v with K_rel = c_s G_s + d_s G_s s - A (c_s G~_s
+    - K_act) S + A I S / s; the driver (x_drv ahead of the CG) feels z'' - x_drv theta''. The m g h terms
+    are left out.
+    """
+    A = modal_matrix(cab) @ allocation_matrix(ctl)[:, :3]
+    S = stroke_to_modal_matrix(ctl) @ corner_matrix(cab)
+    k_ctl = A @ (ctl.c_s * spring_compensation_matrix(ctl) - np.diag(active_stiffness(ctl))) @ S
+    k_int, d_sky = A @ np.diag(integral_gains(ctl)) @ S, A @ np.diag(skyhook_gains(ctl))
+    G, M = spring_coupling_matrix(cab), np.diag(modal_mass(cab))
+    out = []
+    for f in np.linspace(*band, 200):
+        s = 2j * np.pi * f
+        k_rel = cab.c_s * G + cab.d_s * G * s - k_ctl + k_int / s
+        acc = s ** 2 * np.linalg.solve(M * s ** 2 + d_sky * s + k_rel, k_rel[:, 2])
+        out.append(abs(acc[0] - x_drv * acc[2]))
+    return float(np.mean(out))
 
 
 def _candidates(ident, rules: list[str], extras: bool) -> tuple[dict[str, dict | None], list[str]]:
@@ -114,6 +142,11 @@ def main(argv: list[str] | None = None) -> int:
         print("\n".join(_table(res, rules)))
         for name in res:
             print(f"{name}: constraints {constraints(res[name])}")
+        cab = ident.params
+        print("driver vertical acceleration per chassis pitch, 1.5-6 Hz (linear model, driver 0.3 m ahead of the "
+              "CG): " + ", ".join(f"{name} {driver_pitch_transmission(design, cab):.1f}"
+                                  for name, design in [("table1", CabinParameters())]
+                                  + [(r, redesign(cab, rule=r)[0]) for r in rules]) + " (m/s2)/rad")
         sys.stdout.flush()
     return 0
 
