@@ -4,8 +4,9 @@
 
 identifies the cabin (controller/identify.py), redesigns the controller for it (controller/design.py:
 its geometry, mass and springs; gains by ``--rule``: "poles", the default, for the closed-loop modal
-poles Table I gives on the nominal cabin with the passive dampers counted, "active" for the active
-loop's dynamics per unit modal mass of Table I on the nominal cabin) and writes the controller FMU's parameters as a parameter set:
+poles Table I gives on the nominal cabin with the plant's dampers counted, "nominal" with the nominal
+cabin's dampers, "active" for the active loop's dynamics per unit modal mass of Table I on the nominal
+cabin) and writes the controller FMU's parameters as a parameter set:
 
     cosim scenario bump_20kmh --plant MyPlant.fmu --mapping my_mapping.toml --controller-params params.toml
 
@@ -22,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .design import (RULES, CabinParameters, allocation_matrix, closed_loop_poles, counted_damper, fmu_parameters,
+from .design import (RULES, CabinParameters, achieved_poles, allocation_matrix, closed_loop_poles, fmu_parameters,
                      redesign, spring_compensation_matrix, static_actuator_forces, stroke_to_modal_matrix,
-                     target_poles)
+                     target_damper, target_poles)
 
 #: the table of a parameter set that holds the controller FMU's parameters
 SECTION = "controller"
@@ -49,8 +50,8 @@ def _table(name: str, values: dict) -> list[str]:
 
 def parameter_set_text(design: CabinParameters, ident, notes: list[str], command: str, rule: str = "poles") -> str:
     """The TOML text of a parameter set (deterministic)."""
-    d_s = counted_damper(design, rule)
-    poles = closed_loop_poles(design, d_s=d_s, include_pendulum=True)
+    d_s = target_damper(design, rule)
+    poles = achieved_poles(design, rule)
     target = target_poles(d_s=d_s)
     full = closed_loop_poles(design, include_pendulum=True)
     lines = [f"# Controller parameters for {Path(ident.linearization.fmu).name}, written by `{command}`",
@@ -127,8 +128,8 @@ def cmd_design(args) -> int:
     design, notes = redesign(ident.params, rule=args.rule)
     for note in notes:
         print(f"note: {note}")
-    d_s = counted_damper(design, args.rule)
-    for mode, poles in closed_loop_poles(design, d_s=d_s, include_pendulum=True).items():
+    d_s = target_damper(design, args.rule)
+    for mode, poles in achieved_poles(design, args.rule).items():
         print(f"poles {mode:5s}: {np.array2string(poles, precision=4)} (rule {args.rule}: Table I on the nominal "
               f"cabin, d_s = {d_s:.6g})")
     command = "cosim " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["design"] \
@@ -158,7 +159,8 @@ def register(subparsers):
     p.add_argument("--method", default="auto", help="linearisation method (see cosim linearize --help)")
     p.add_argument("--rule", choices=list(RULES), default="poles",
                    help="gain rule: poles (default) = the closed-loop poles of Table I on the nominal cabin, the "
-                        "plant's dampers counted (less skyhook where they do more); active = the active loop's "
+                        "plant's dampers counted (less skyhook where they do more); nominal = the same with the nominal "
+                        "cabin's dampers (d_s 4000 N s/m) in the target; active = the active loop's "
                         "dynamics per unit modal mass of Table I on the nominal cabin, the plant's dampers on top")
     p.add_argument("-o", "--out", required=True, metavar="TOML", help="parameter set to write")
     p.set_defaults(func=cmd_design)

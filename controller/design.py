@@ -243,16 +243,15 @@ GAIN_FIELDS = {"heave": ("d_z", "c_z", "I_z"), "roll": ("d_phi", "c_phi", "I_phi
                "pitch": ("d_theta", "c_theta", "I_theta")}
 
 
-#: the redesign rules of :func:`redesign` (the first is the default): whether the placed poles count the
-#: plant's passive dampers
-RULES = {"poles": True, "active": False}
+#: the redesign rules of :func:`redesign` (the first is the default)
+RULES = ("poles", "nominal", "active")
 
 
 def target_poles(nominal: CabinParameters | None = None, d_s: float | None = None) -> dict[str, np.ndarray]:
     """Closed-loop modal poles of the Table I gains on the nominal cabin (chassis fixed, m g h included).
 
-    ``d_s``: the corner damper counted in the poles (the plant's for rule "poles", 0 for rule "active":
-    the poles of the active loop alone, M s^3 + d_sky s^2 + (c - k_pend) s + I).
+    ``d_s``: the corner damper counted in the poles (:func:`target_damper`; 0 gives the poles of the
+    active loop alone, M s^3 + d_sky s^2 + (c - k_pend) s + I).
     """
     return closed_loop_poles(nominal or CabinParameters(), d_s=d_s, include_pendulum=True)
 
@@ -292,6 +291,9 @@ def redesign(plant: CabinParameters, nominal: CabinParameters | None = None,
     * "poles" (default): the closed-loop poles Table I gives on the nominal cabin with the plant's d_s,
       passive damping counted: d_sky = M sum(p) - d_s G_jj, c = M sum(p_i p_k) + k_pend, I = -M p1 p2 p3.
       The same total damping per unit mass: a plant whose dampers do more (larger G_jj) gets less skyhook.
+    * "nominal": the closed-loop poles of Table I on the nominal cabin with *its* dampers (d_s0 G0_jj):
+      the same formulas, target total damping per unit mass (d_sky0 + d_s0 G0_jj) / M0, so a plant whose
+      dampers do less per unit mass gets more skyhook. Same as "poles" when d_s = d_s0.
     * "active": the nominal cabin's *active loop* per unit modal mass. The active loop alone,
       M s^3 + d_sky s^2 + (c - k_pend) s + I, gets the poles it has on the nominal cabin, so
       d_sky = d_sky0 M/M0, c = (c0 - k_pend0) M/M0 + k_pend, I = I0 M/M0; the plant's dampers add
@@ -303,21 +305,26 @@ def redesign(plant: CabinParameters, nominal: CabinParameters | None = None,
       Table I's damping ratio and frequency of the skyhook alone (zeta_sky = d_sky / 2 sqrt(c M),
       omega = sqrt(c / M)) gives the same gains: d_sky = 2 zeta_sky M omega.
 
-    Neither beats Table I's RCI on the third-party geometry variant (controller/README.md): with Table
-    I's mass, springs and dampers both give Table I's heave gains, heave dominates the bump RCI, and
-    Table I's advantage there is its own heave-pitch decoupling error (design_thirdparty.py --extras).
+    None beats Table I's RCI on the third-party plants (controller/README.md): decoupled about the CG,
+    the cab pitches about the CG when the chassis pitches, and the driver ahead of it feels that; Table
+    I's own decoupling error on those plants (its l_f, l_r) happens to shield the driver
+    (benchmarks/design_thirdparty.py --extras).
     """
-    return place_gains(plant, target_poles(nominal, d_s=counted_damper(plant, rule)), count_passive=RULES[rule])
+    target = target_poles(nominal, d_s=target_damper(plant, rule, nominal))
+    return place_gains(plant, target, count_passive=rule != "active")
 
 
-def counted_damper(plant: CabinParameters, rule: str) -> float:
-    """The corner damper counted in the poles ``rule`` places: the plant's ("poles") or none ("active").
-
-    A ValueError names the rules for an unknown one.
-    """
+def target_damper(plant: CabinParameters, rule: str, nominal: CabinParameters | None = None) -> float:
+    """The corner damper of the nominal cabin in the poles ``rule`` places (ValueError for an unknown rule)."""
     if rule not in RULES:
         raise ValueError(f"unknown redesign rule {rule!r}; one of {', '.join(RULES)}")
-    return plant.d_s if RULES[rule] else 0.0
+    return {"poles": plant.d_s, "nominal": (nominal or CabinParameters()).d_s, "active": 0.0}[rule]
+
+
+def achieved_poles(design: CabinParameters, rule: str) -> dict[str, np.ndarray]:
+    """The poles of ``design`` that ``rule`` places: the closed loop with the plant's dampers, or for rule
+    "active" the active loop alone (chassis fixed, m g h included)."""
+    return closed_loop_poles(design, d_s=0.0 if rule == "active" else None, include_pendulum=True)
 
 
 def fmu_parameters(p: CabinParameters, carry_static_weight: bool = True) -> dict[str, object]:

@@ -1,11 +1,12 @@
 """Redesign of the controller for another cabin (controller/design.py, ``cosim design``, ``--controller-params``).
 
 The redesign takes geometry, mass and springs from the identified plant and places the gains by a rule:
-"poles" (default) keeps the closed-loop modal poles Table I gives on the nominal cabin, "active" the
-active loop's dynamics per unit modal mass. On our plant both must give Table I back; on a third-party
-plant with another geometry both must decouple better than Table I (I/O test leakage); the bump and
+"poles" (default) keeps the closed-loop modal poles Table I gives on the nominal cabin (with the plant's
+dampers), "nominal" those with the nominal cabin's dampers, "active" the active loop's dynamics per unit
+modal mass. On our plant each must give Table I back; on a third-party
+plant with another geometry each must decouple better than Table I (I/O test leakage); the bump and
 asphalt RCI are printed and compared (short runs here; full runs in
-``python benchmarks/design_thirdparty.py``; neither rule lowers them, controller/README.md says why).
+``python benchmarks/design_thirdparty.py``; no rule lowers them, controller/README.md says why).
 """
 
 from __future__ import annotations
@@ -45,6 +46,12 @@ def test_gains_place_the_nominal_poles_on_another_cabin():
     got = closed_loop_poles(d, include_pendulum=True)
     for mode in target:
         np.testing.assert_allclose(np.sort_complex(got[mode]), np.sort_complex(target[mode]), rtol=1e-9)
+    # rule "nominal": the nominal cabin's poles with its own dampers (d_s 4000), reached with the plant's (3000)
+    d_nom, _ = redesign(other, rule="nominal")
+    got, target = closed_loop_poles(d_nom, include_pendulum=True), target_poles(d_s=CabinParameters().d_s)
+    for mode in target:
+        np.testing.assert_allclose(np.sort_complex(got[mode]), np.sort_complex(target[mode]), rtol=1e-9)
+    assert np.all(skyhook_gains(d_nom) > skyhook_gains(d))     # the plant's dampers do less: more skyhook
     # Table I's gains on that cabin put the poles elsewhere (what the redesign corrects)
     table1 = closed_loop_poles(other.replace(**{g: getattr(CabinParameters(), g) for g in GAINS}),
                                include_pendulum=True)
@@ -79,7 +86,7 @@ def test_active_rule_keeps_the_active_loop_per_unit_modal_mass():
 
 
 def test_unknown_rule_is_refused():
-    with pytest.raises(ValueError, match="unknown redesign rule 'nope'; one of poles, active"):
+    with pytest.raises(ValueError, match="unknown redesign rule 'nope'; one of poles, nominal, active"):
         redesign(CabinParameters(), rule="nope")
 
 
