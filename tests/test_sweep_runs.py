@@ -187,6 +187,20 @@ def test_an_fmu_that_crashes_its_worker_is_a_row(tmp_path, third_party_fmus, cra
     assert "worker process died" in df["error"][0] and "isolate = true" in df["error"][0]
 
 
+def test_a_crash_inside_a_batch_fails_that_run_only(tmp_path, third_party_fmus, crashy_fmu, monkeypatch):
+    """Runs travel in batches; a batch whose worker dies is re-run one run per task, so the runs around
+    the crashing one keep their results."""
+    from cosim.sweep import driver
+    monkeypatch.setattr(driver, "TASKS_PER_WORKER", 1)   # 6 runs on 1 worker: one batch of 6
+    assert driver.batch_size(6, 1) == 6
+    d = _failing_dir(tmp_path, third_party_fmus, crashy_fmu, isolate=False)
+    fine, crash = (1e9, 0, 1e9, 0, 1.0), (1e9, 0, 0.5, 0, 1.0)
+    df = cosim.sweep(d / "system.toml", _toml(_list_study([fine, fine, crash, fine, fine, fine])), workers=1)
+    assert list(df["status"]) == ["ok", "ok", "failed", "ok", "ok", "ok"], df[["status", "error"]]
+    assert "worker process died" in df["error"][2]
+    assert (df.loc[df["status"] == "ok", "final.bad.y"] == 1.0).all()
+
+
 def _toml(text: str) -> dict:
     import tomllib
     return tomllib.loads(text)

@@ -273,28 +273,39 @@ class Session:
         return self.engine
 
     def run(self, jobs: list[tuple[int, Mapping[str, Any]]], *, progress: Any = None) -> Iterable[dict]:
-        """Rows of ``(index, point)`` jobs as they finish (a worker that died gives failed rows).
+        """Rows of ``(index, point)`` jobs as they finish (a run whose worker died gives a failed row).
 
         Runs travel in batches (``batch_size``): one Dask task costs a few milliseconds of
-        scheduling, a few percent of a typical run, so a batch of runs pays it once.
+        scheduling, a few percent of a typical run, so a batch of runs pays it once. A batch that
+        is lost (its worker died: an FMU crashed the process) is run again one run per task, so
+        only the run that crashes is a failed row.
         """
         engine = self._started()
         keys = self.keys(p for _, p in jobs)
         items = [(i, k, dict(p)) for (i, p), k in zip(jobs, keys, strict=True)]
         size = batch_size(len(items), engine.n_workers())
-        batches = [items[j:j + size] for j in range(0, len(items), size)]
+        t0, done = time.perf_counter(), 0
+        for row in self._batches(engine, [items[j:j + size] for j in range(0, len(items), size)]):
+            done += 1
+            if progress is not None:
+                progress(done, len(items), time.perf_counter() - t0)
+            yield row
+
+    def _batches(self, engine: Engine, batches: list[list[tuple]]) -> Iterable[dict]:
         calls = [(self.bundle.key, batch, self.keep_results) for batch in batches]
         names = [f"cosim-runs-{b[0][1][:16]}-{b[0][0]}-{len(b)}" for b in batches]
-        t0, done = time.perf_counter(), 0
+        lost: list[tuple] = []
         for j, value in engine.map(run_points, calls, names=names):
-            if isinstance(value, BaseException):
-                value = [{"run": i, **point, "status": "failed", "error": _lost(value), "wall_time_s": math.nan,
-                          "key": key} for i, key, point in batches[j]]
-            for row in value:
-                done += 1
-                if progress is not None:
-                    progress(done, len(items), time.perf_counter() - t0)
-                yield row
+            if not isinstance(value, BaseException):
+                yield from value
+            elif len(batches[j]) > 1:
+                lost += batches[j]
+            else:
+                i, key, point = batches[j][0]
+                yield {"run": i, **point, "status": "failed", "error": _lost(value), "wall_time_s": math.nan,
+                       "key": key}
+        if lost:
+            yield from self._batches(engine, [[item] for item in lost])
 
     def evaluate(self, points: Iterable[Mapping[str, Any]], *, progress: Any = None) -> pd.DataFrame:
         """One row per point, in order: the tuning loop's call (issue 16)."""
