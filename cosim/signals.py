@@ -234,9 +234,10 @@ def _watchdog(reader: socket.socket, state: _State) -> None:
     finished = _finish_running(f"{message}, so the process was ended")
     message += ", so the process was ended" + ("" if finished else "; rows after the last block written are lost")
     where = ""
-    if state.sidecar is not None:
-        meta = mark_sidecar(state.sidecar, interrupted, message, state.sidecar_before)
-        where = _kept(meta, state.sidecar.with_suffix(".csv"))
+    sidecar, before = state.sidecar, state.sidecar_before   # once: the main thread clears it when its run ends
+    if sidecar is not None:
+        meta = mark_sidecar(sidecar, interrupted, message, before)
+        where = _kept(meta, sidecar.with_suffix(".csv"))
     os.write(2, f"error: {message}{where}\n".encode())
     os._exit(interrupted.exit_code)
 
