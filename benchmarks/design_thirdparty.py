@@ -1,12 +1,15 @@
 """Controller redesign against Table I on third-party plants with other cabins (full-length runs).
 
-    python benchmarks/design_thirdparty.py [--out DIR]
+    python benchmarks/design_thirdparty.py [--out DIR] [--variant geometry] [--rule active] [--extras]
 
 Builds the pythonfmu plant (examples/thirdparty), and for each variant (its FMU parameters):
-identifies the cabin (controller/identify.py), redesigns the controller (controller/design.py) and
-runs both the redesigned and the Table I controller through the 20 km/h bump, the class-A asphalt
-and the small I/O step test (controller/objectives.py). Prints one table per variant: RCI, I/O
-leakage, levelling times, peak force and peak / mean actuator power. Takes a few minutes.
+identifies the cabin (controller/identify.py), redesigns the controller (controller/design.py, every
+rule of ``design.RULES`` or those given with ``--rule``) and runs the redesigns and the Table I
+controller through the 20 km/h bump, the class-A asphalt and the small I/O step test
+(controller/objectives.py). Prints one table per variant: RCI, I/O leakage, levelling times, peak
+force and peak / mean actuator power. ``--extras`` adds the studies of controller/README.md: each rule
+with ``compensate_damping``, rule poles with 1.3 x skyhook, rule active with 1.2 x heave skyhook and
+with Table I's l_f, l_r left in the controller. About 30 s per variant, 1.5 min with ``--extras``.
 """
 
 from __future__ import annotations
@@ -17,10 +20,14 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from controller.design import fmu_parameters, redesign  # noqa: E402
+from controller.design import (RULES, CabinParameters, active_stiffness, allocation_matrix, corner_matrix,  # noqa: E402
+                               fmu_parameters, integral_gains, modal_mass, modal_matrix, redesign, skyhook_gains,
+                               spring_compensation_matrix, spring_coupling_matrix, stroke_to_modal_matrix)
 from controller.identify import identify_cabin  # noqa: E402
 from controller.objectives import Plant, constraints, evaluate_design  # noqa: E402
 from cosim.mapping import load_mapping  # noqa: E402
@@ -47,13 +54,76 @@ def _build(dest: Path) -> Path:
     return module.build_pythonfmu(dest)
 
 
+def driver_pitch_transmission(ctl: CabinParameters, cab: CabinParameters, x_drv: float = 0.3,   # pythonfmu x_drv
+                              band: tuple[float, float] = (1.5, 6.0)) -> float:
+    """Mean |driver vertical acceleration / chassis pitch| in ``band`` Hz [(m/s2)/rad], linear model.
+
+    Cabin ``cab`` (chassis motion imposed, strokes R (q - q_v)) under the modal controller designed for
+    ``ctl``: force map A = T(cab) T~(ctl)^-1, stroke map S = pinv(R(ctl)) R(cab); the skyhook uses the
+    cabin's own rates. (M s^2 + D s + K_rel) q = K_rel q_v with K_rel = c_s G_s + d_s G_s s - A (c_s G~_s
+    - K_act) S + A I S / s; the driver (x_drv ahead of the CG) feels z'' - x_drv theta''. The m g h terms
+    are left out.
+    """
+    A = modal_matrix(cab) @ allocation_matrix(ctl)[:, :3]
+    S = stroke_to_modal_matrix(ctl) @ corner_matrix(cab)
+    k_ctl = A @ (ctl.c_s * spring_compensation_matrix(ctl) - np.diag(active_stiffness(ctl))) @ S
+    k_int, d_sky = A @ np.diag(integral_gains(ctl)) @ S, A @ np.diag(skyhook_gains(ctl))
+    G, M = spring_coupling_matrix(cab), np.diag(modal_mass(cab))
+    out = []
+    for f in np.linspace(*band, 200):
+        s = 2j * np.pi * f
+        k_rel = cab.c_s * G + cab.d_s * G * s - k_ctl + k_int / s
+        acc = s ** 2 * np.linalg.solve(M * s ** 2 + d_sky * s + k_rel, k_rel[:, 2])
+        out.append(abs(acc[0] - x_drv * acc[2]))
+    return float(np.mean(out))
+
+
+def _candidates(ident, rules: list[str], extras: bool) -> tuple[dict[str, dict | None], list[str]]:
+    """Table I (None: the controller FMU's defaults) and the redesign by each rule, named after it."""
+    cands: dict[str, dict | None] = {"table1": None}
+    notes: list[str] = []
+    for rule in rules:
+        design, n = redesign(ident.params, rule=rule)
+        notes += [f"{rule}: {x}" for x in n]
+        cands[rule] = fmu_parameters(design, ident.carry_static_weight)
+        if extras:
+            cands[f"{rule} + damper comp."] = {**cands[rule], "compensate_damping": True}
+        if extras and rule == "poles":
+            sky = design.replace(d_z=1.3 * design.d_z, d_phi=1.3 * design.d_phi, d_theta=1.3 * design.d_theta)
+            cands["poles, skyhook x1.3"] = fmu_parameters(sky, ident.carry_static_weight)
+        if extras and rule == "active":
+            # sensitivity: heave skyhook alone; attribution: Table I's l_f, l_r in the controller (its
+            # heave-pitch decoupling error) with the rule's gains
+            cands["active, heave skyhook x1.2"] = fmu_parameters(design.replace(d_z=1.2 * design.d_z),
+                                                                 ident.carry_static_weight)
+            nominal = CabinParameters()
+            cands["active, Table I l_f l_r"] = fmu_parameters(design.replace(l_f=nominal.l_f, l_r=nominal.l_r),
+                                                              ident.carry_static_weight)
+    return cands, notes
+
+
+def _table(res: dict[str, dict], rules: list[str]) -> list[str]:
+    names = list(res)
+    lines = [f"| {'':22s} | " + " | ".join(names) + " | " + " | ".join(f"{r} vs Table I" for r in rules) + " |",
+             "|---|" + "---:|" * (len(names) + len(rules))]
+    for k in ROWS:
+        a = res["table1"][k]
+        lines.append(f"| {k:22s} | " + " | ".join(f"{res[n][k]:.4g}" for n in names) + " | "
+                     + " | ".join(f"{(res[r][k] / a - 1) * 100:+.1f} %" for r in rules) + " |")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="out/design_thirdparty")
     ap.add_argument("--variant", action="append", help="only these variants (first word of the label)")
+    ap.add_argument("--rule", action="append", choices=RULES,
+                    help=f"redesign rules to run (repeatable; default all: {', '.join(RULES)})")
     ap.add_argument("--extras", action="store_true",
-                    help="also run the redesign with 1.3 x skyhook and with compensate_damping = true")
+                    help="also the studies: compensate_damping, 1.3 x skyhook (poles), 1.2 x heave skyhook and "
+                         "Table I's l_f, l_r (active)")
     args = ap.parse_args(argv)
+    rules = args.rule or list(RULES)
     out = Path(args.out)
     fmu = _build(out / "fmu")
     mapping = load_mapping(MAPPING, ROOT)
@@ -62,25 +132,22 @@ def main(argv: list[str] | None = None) -> int:
             continue
         t0 = time.perf_counter()
         ident = identify_cabin(fmu, mapping=mapping, parameters=params, settle=2.0)
-        design, notes = redesign(ident.params)
+        cands, notes = _candidates(ident, rules, args.extras)
         plant = Plant(fmu, str(MAPPING), params)
         key = label.split()[0]
-        cands = {"table1": None, "redesign": fmu_parameters(design, ident.carry_static_weight)}
-        if args.extras:
-            sky = design.replace(d_z=1.3 * design.d_z, d_phi=1.3 * design.d_phi, d_theta=1.3 * design.d_theta)
-            cands["skyhook x1.3"] = fmu_parameters(sky, ident.carry_static_weight)
-            cands["damper comp."] = {**cands["redesign"], "compensate_damping": True}
-        res = {name: evaluate_design(plant, ctl, out / key / name) for name, ctl in cands.items()}
+        res = {name: evaluate_design(plant, ctl, out / key / name.replace(" ", "_")) for name, ctl in cands.items()}
         print(f"\n### {label}: {params}  ({time.perf_counter() - t0:.0f} s)")
-        print("identified: " + ", ".join(f"{k} {v:.5g}" for k, v in ident.values().items()) + (f"; {notes}" if notes else ""))
-        names = list(res)
-        print(f"| {'':22s} | " + " | ".join(names) + " | redesign vs Table I |")
-        print("|---|" + "---:|" * (len(names) + 1))
-        for k in ROWS:
-            a, b = res["table1"][k], res["redesign"][k]
-            print(f"| {k:22s} | " + " | ".join(f"{res[n][k]:.4g}" for n in names) + f" | {(b / a - 1) * 100:+.1f} % |")
+        print("identified: " + ", ".join(f"{k} {v:.5g}" for k, v in ident.values().items())
+              + (f"; {notes}" if notes else ""))
+        print("\n".join(_table(res, rules)))
         for name in res:
             print(f"{name}: constraints {constraints(res[name])}")
+        cab = ident.params
+        print("driver vertical acceleration per chassis pitch, 1.5-6 Hz (linear model, driver 0.3 m ahead of the "
+              "CG): " + ", ".join(f"{name} {driver_pitch_transmission(design, cab):.1f}"
+                                  for name, design in [("table1", CabinParameters())]
+                                  + [(r, redesign(cab, rule=r)[0]) for r in rules]) + " (m/s2)/rad")
+        sys.stdout.flush()
     return 0
 
 
