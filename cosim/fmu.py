@@ -292,11 +292,12 @@ def _load_cached(path_str: str, mtime_ns: int, size: int) -> FmuInfo:
     variables: dict[str, Variable] = {}
     for v in md.modelVariables:
         variables[v.name] = _to_variable(v, fmi3=version.startswith("3"))
-    for name, relative in _relative_quantities(path).items():   # (fmpy does not read the variable's own)
+    root = _model_description_root(path)
+    for name, relative in _relative_quantities(root).items():   # (fmpy does not read the variable's own)
         if name in variables and variables[name].kind == "real":
             variables[name] = replace(variables[name], relative=relative)
     if version.startswith("3"):
-        for name, starts in _text_array_starts(path).items():
+        for name, starts in _text_array_starts(root).items():
             if name in variables:   # (fmpy keeps only the first <Start> of a String / Binary array)
                 var = variables[name]
                 variables[name] = replace(var, start=tuple(_parse_start(x, var.kind) for x in starts))
@@ -309,11 +310,11 @@ def _model_description_root(path: Path) -> ElementTree.Element:
     return ElementTree.fromstring(data)
 
 
-def _relative_quantities(path: Path) -> dict[str, bool]:
+def _relative_quantities(root: ElementTree.Element) -> dict[str, bool]:
     """Variables that set ``relativeQuantity`` themselves (FMI 2 on ``<Real>``, FMI 3 on ``<Float64>`` /
     ``<Float32>``): a difference, so unit offsets (degC -> K) do not apply. It overrides the declared type's."""
     out: dict[str, bool] = {}
-    for element in _model_description_root(path).iterfind("ModelVariables/*"):
+    for element in root.iterfind("ModelVariables/*"):
         typed = element.find("Real") if element.tag == "ScalarVariable" else element
         flag = typed.get("relativeQuantity") if typed is not None else None
         if flag is not None:
@@ -321,10 +322,10 @@ def _relative_quantities(path: Path) -> dict[str, bool]:
     return out
 
 
-def _text_array_starts(path: Path) -> dict[str, list[str]]:
+def _text_array_starts(root: ElementTree.Element) -> dict[str, list[str]]:
     """The start values of FMI 3 String and Binary arrays: one ``<Start value=...>`` per element."""
     out: dict[str, list[str]] = {}
-    for element in _model_description_root(path).iterfind("ModelVariables/*"):
+    for element in root.iterfind("ModelVariables/*"):
         if element.tag in ("String", "Binary") and element.find("Dimension") is not None:
             starts = [s.get("value", "") for s in element.iterfind("Start")]
             if starts:

@@ -421,20 +421,26 @@ def check_held_columns(table: InputTable, types: Mapping[str, str], items: Mappi
     return problems
 
 
+def _checked_table(table: InputTable, types: Mapping[str, str] | None,
+                   numeric: Iterable[str]) -> tuple[CsvTable, np.ndarray]:
+    """The table (raising its first problem) and its time column, for a source to sample."""
+    problems = check_csv_table(table, types, numeric=numeric)
+    if problems:
+        raise CosimError(problems[0])
+    assert table.file is not None
+    csv_table = read_table(table.file, table.label)
+    tcol = _time_column(csv_table.names, table.time_column)
+    assert tcol is not None
+    return csv_table, csv_table.floats(tcol)
+
+
 class HeldSource:
     """CSV columns driving inputs of discrete types: exact values, held (last row with time <= t).
 
     The values are those the bus carries (integers, 0/1, ids of Strings and Binaries in ``texts``)."""
 
     def __init__(self, table: InputTable, columns: list[str], types: list[str], texts: TextTable) -> None:
-        problems = check_csv_table(table, dict(zip(columns, types, strict=True)), numeric=())
-        if problems:
-            raise CosimError(problems[0])
-        assert table.file is not None
-        csv_table = read_table(table.file, table.label)
-        tcol = _time_column(csv_table.names, table.time_column)
-        assert tcol is not None
-        self.time = csv_table.floats(tcol)
+        csv_table, self.time = _checked_table(table, dict(zip(columns, types, strict=True)), numeric=())
         kind = kind_of(types[0]) if types else "int"
         cols = []
         for col, type_name in zip(columns, types, strict=True):
@@ -452,14 +458,7 @@ class CsvSource:
     """One CSV table feeding some bus entries; sampled per chunk of steps."""
 
     def __init__(self, table: InputTable, columns: list[str]) -> None:
-        problems = check_csv_table(table, numeric=columns)
-        if problems:
-            raise CosimError(problems[0])
-        assert table.file is not None
-        csv_table = read_table(table.file, table.label)
-        tcol = _time_column(csv_table.names, table.time_column)
-        assert tcol is not None
-        self.time = csv_table.floats(tcol)
+        csv_table, self.time = _checked_table(table, None, numeric=columns)
         self.values = (np.column_stack([csv_table.floats(c) for c in columns]) if columns
                        else np.zeros((len(self.time), 0)))
         self.hold = table.interpolation == "hold"

@@ -428,10 +428,9 @@ class _Validation:
         self.check_order()
         self.check_outputs(grid_ok)
         self.collapse_missing()
-        if self.problems:
-            prefix = f"{spec.path}: " if spec.path else ""
-            raise ValidationError([prefix + p for p in self.problems])
         prefix = f"{spec.path}: " if spec.path else ""
+        if self.problems:
+            raise ValidationError([prefix + p for p in self.problems])
         for text in self.warnings:
             warnings.warn(prefix + text, CosimWarning, stacklevel=3)
         return ResolvedSystem(warnings=tuple(prefix + w for w in self.warnings),

@@ -104,6 +104,7 @@ _UNZIPPED: dict[str, tuple[Path, list, list]] = {}  # FMU hash -> (extracted dir
 _SPECS: dict[str, Any] = {}                  # bundle key -> spec with local paths
 _BUNDLES: dict[str, Bundle] = {}             # bundle key -> bundle (installed by BundlePlugin)
 _REUSABLE: dict[tuple, bool] = {}            # system structure -> adapters may be reused
+_ELIGIBLE: dict[tuple, tuple[str, ...]] = {}  # system structure -> components a kept library may serve
 STATS = {"extractions": 0, "reused_opens": 0}
 
 
@@ -207,6 +208,16 @@ def _kept_loaded_ok(component: Any) -> bool:
                                               for kind in (md.coSimulation, md.modelExchange) if kind is not None)
 
 
+def _reusable_components(spec: Any) -> tuple[str, ...]:
+    """The components a kept library may serve: in-process FMUs without a mapping that run from a kept
+    library exactly as from a fresh one, each the only user of its FMU file (instances of one file would
+    share its globals, which separate extractions, as `cosim run` makes them, keep apart)."""
+    eligible = [n for n, c in spec.components.items() if c.instance is None and not c.isolate and c.mapping is None
+                and _kept_loaded_ok(c)]
+    paths = [str(spec.components[n].resolve_path()) for n in eligible]
+    return tuple(n for n, path in zip(eligible, paths, strict=True) if paths.count(path) == 1)
+
+
 def _with_reused_fmus(spec: Any) -> Any:
     """The spec with a reusing adapter for each in-process FMU, if that resolves exactly as the plain spec.
 
@@ -216,15 +227,13 @@ def _with_reused_fmus(spec: Any) -> Any:
     """
     from ..system import validate
 
-    eligible = [n for n, c in spec.components.items() if c.instance is None and not c.isolate and c.mapping is None
-                and _kept_loaded_ok(c)]
-    # one kept library per component: instances of one FMU file would share its globals, which separate
-    # extractions (as `cosim run` does) keep apart
-    paths = [str(spec.components[n].resolve_path()) for n in eligible]
-    eligible = [n for n, path in zip(eligible, paths, strict=True) if paths.count(path) == 1]
+    structure = (tuple((n, str(c.fmu), c.isolate, c.mapping is None, c.instance is None)
+                       for n, c in spec.components.items()), tuple(spec.connections))
+    if structure not in _ELIGIBLE:
+        _ELIGIBLE[structure] = _reusable_components(spec)
+    eligible = _ELIGIBLE[structure]
     if not eligible:
         return spec
-    structure = (tuple((n, str(c.fmu)) for n, c in spec.components.items()), tuple(spec.connections))
     reused = spec
     for name in eligible:
         reused = reused.with_component(name, instance=_reused_adapter(name, spec.components[name]))
