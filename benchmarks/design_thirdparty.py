@@ -1,6 +1,7 @@
 """Controller redesign against Table I on third-party plants with other cabins (full-length runs).
 
     python benchmarks/design_thirdparty.py [--out DIR] [--variant geometry] [--rule active] [--extras]
+    python benchmarks/design_thirdparty.py --variant geometry --refpoint-scan [--refpoints -0.5,...,0.5]
 
 Builds the pythonfmu plant (examples/thirdparty), and for each variant (its FMU parameters):
 identifies the cabin (controller/identify.py), redesigns the controller (controller/design.py, every
@@ -10,6 +11,9 @@ controller through the 20 km/h bump, the class-A asphalt and the small I/O step 
 force and peak / mean actuator power. ``--extras`` adds the studies of controller/README.md: each rule
 with ``compensate_damping``, rule poles with 1.3 x skyhook, rule active with 1.2 x heave skyhook and
 with Table I's l_f, l_r left in the controller. About 30 s per variant, 1.5 min with ``--extras``.
+``--refpoint-scan`` instead runs rule poles with the controller's modal origin moved ``x_ref`` ahead of
+the identified CG (``design.redesign(..., x_ref=X)``, one run per offset, Table I first) and prints RCI,
+leakage and the linear driver / chassis-pitch transmission per offset.
 """
 
 from __future__ import annotations
@@ -113,6 +117,35 @@ def _table(res: dict[str, dict], rules: list[str]) -> list[str]:
     return lines
 
 
+#: the offsets of --refpoint-scan [m, + ahead of the CG]
+REFPOINTS = tuple(round(x, 2) for x in np.linspace(-0.5, 0.5, 11))
+SCAN_ROWS = ("bump_rci", "asphalt_rci", "io_leak_heave_pitch", "io_leak_pitch_heave", "io_level_time_roll",
+             "bump_power_peak")
+
+
+def _refpoint_scan(ident, plant: Plant, out: Path, offsets: list[float]) -> list[str]:
+    """Rule poles about the modal origin x_ref (each offset), against Table I: one table row per design."""
+    cab = ident.params
+    cands: dict[str, tuple[CabinParameters, dict | None]] = {"Table I": (CabinParameters(), None)}
+    for x in offsets:
+        design, _ = redesign(cab, rule="poles", x_ref=x)
+        cands[f"{x:+.2f}"] = (design, fmu_parameters(design, ident.carry_static_weight))
+    lines = ["| x_ref [m] | controller l_f / l_r | " + " | ".join(SCAN_ROWS) + " | driver / chassis pitch |",
+             "|---:|---|" + "---:|" * (len(SCAN_ROWS) + 1)]
+    print("\n".join(lines))
+    ref: dict[str, float] = {}
+    for name, (design, ctl) in cands.items():
+        res = evaluate_design(plant, ctl, out / f"refpoint_{name}")
+        ref = ref or res
+        cells = [f"{res[k]:.4g}" + ("" if name == "Table I" or not k.startswith(("bump_rci", "asphalt", "io_leak"))
+                                    else f" ({(res[k] / ref[k] - 1) * 100:+.1f} %)") for k in SCAN_ROWS]
+        lines.append(f"| {name} | {design.l_f:.3f} / {design.l_r:.3f} | " + " | ".join(cells)
+                     + f" | {driver_pitch_transmission(design, cab):.1f} |")
+        print(lines[-1])
+        sys.stdout.flush()
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="out/design_thirdparty")
@@ -122,6 +155,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--extras", action="store_true",
                     help="also the studies: compensate_damping, 1.3 x skyhook (poles), 1.2 x heave skyhook and "
                          "Table I's l_f, l_r (active)")
+    ap.add_argument("--refpoint-scan", action="store_true",
+                    help="instead: rule poles with the modal origin moved x_ref ahead of the identified CG, per offset")
+    ap.add_argument("--refpoints", type=lambda v: [float(x) for x in v.split(",")], default=list(REFPOINTS),
+                    metavar="X,X,...", help="offsets of --refpoint-scan [m] (default -0.5 .. 0.5 by 0.1)")
     args = ap.parse_args(argv)
     rules = args.rule or list(RULES)
     out = Path(args.out)
@@ -132,6 +169,11 @@ def main(argv: list[str] | None = None) -> int:
             continue
         t0 = time.perf_counter()
         ident = identify_cabin(fmu, mapping=mapping, parameters=params, settle=2.0)
+        if args.refpoint_scan:
+            print(f"\n### {label}: {params}, rule poles about x_ref (in brackets: against Table I)")
+            lines = _refpoint_scan(ident, Plant(fmu, str(MAPPING), params), out / label.split()[0], args.refpoints)
+            print(f"({len(lines) - 2} runs, {time.perf_counter() - t0:.0f} s)")
+            continue
         cands, notes = _candidates(ident, rules, args.extras)
         plant = Plant(fmu, str(MAPPING), params)
         key = label.split()[0]

@@ -281,8 +281,29 @@ def place_gains(p: CabinParameters, poles: dict[str, np.ndarray],
     return p.replace(**changes), notes
 
 
+def shift_reference(p: CabinParameters, x_ref: float) -> CabinParameters:
+    """Cabin ``p`` described about a modal origin ``x_ref`` ahead of its CG (along x, on the mount plane).
+
+    The controller's modal coordinates are then heave *at that point*, roll and pitch: the corners sit at
+    x = l_f - x_ref and -(l_r + x_ref) from it (so R, pinv R, T~^-1, G_s, G~_s and the static split all
+    follow from the shifted l_f, l_r, which is all the controller FMU takes), and the pitch inertia about
+    it is J_y + m x_ref^2 (the diagonal of the mass matrix in those coordinates; the heave-pitch mass
+    coupling m x_ref is left uncompensated, as the damper coupling is). h, the pendulum m g h and the
+    feed-forward moments are the same about any point of the mount plane. Not carried over: the static
+    weight, which the FMU applies at the origin (T~^-1 [m g, 0, 0, 0]), so the pitch integrator holds the
+    moment m g x_ref at rest; and the skyhook, which acts on the plant's CG heave velocity. ``x_ref`` 0
+    returns ``p`` itself (the design about the CG).
+    """
+    if x_ref == 0.0:
+        return p
+    if not (p.l_f - x_ref > 0.0 and p.l_r + x_ref > 0.0):
+        raise ValueError(f"reference point x_ref = {x_ref:g} m is not between the front and rear mounts "
+                         f"(-{p.l_r:g} .. {p.l_f:g} m from the CG)")
+    return p.replace(l_f=p.l_f - x_ref, l_r=p.l_r + x_ref, J_y=p.J_y + p.m * x_ref ** 2)
+
+
 def redesign(plant: CabinParameters, nominal: CabinParameters | None = None,
-             rule: str = "poles") -> tuple[CabinParameters, list[str]]:
+             rule: str = "poles", x_ref: float = 0.0) -> tuple[CabinParameters, list[str]]:
     """Controller parameters for an identified cabin: its geometry, mass and springs (decoupling, compensation,
     feed-forward, static weight split follow from them) and the eq. 18 gains by ``rule``.
 
@@ -309,7 +330,11 @@ def redesign(plant: CabinParameters, nominal: CabinParameters | None = None,
     the cab pitches about the CG when the chassis pitches, and the driver ahead of it feels that; Table
     I's own decoupling error on those plants (its l_f, l_r) happens to shield the driver
     (benchmarks/design_thirdparty.py --extras).
+
+    ``x_ref`` moves the controller's modal origin ``x_ref`` ahead of the identified CG
+    (:func:`shift_reference`; 0, the default, designs about the CG).
     """
+    plant = shift_reference(plant, x_ref)
     target = target_poles(nominal, d_s=target_damper(plant, rule, nominal))
     return place_gains(plant, target, count_passive=rule != "active")
 
