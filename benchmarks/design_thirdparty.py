@@ -2,6 +2,7 @@
 
     python benchmarks/design_thirdparty.py [--out DIR] [--variant geometry] [--rule active] [--extras]
     python benchmarks/design_thirdparty.py --variant geometry --refpoint-scan [--refpoints -0.5,...,0.5]
+    python benchmarks/design_thirdparty.py --variant geometry --refpoint-2d [--refpoints ...] [--actuation ...]
 
 Builds the pythonfmu plant (examples/thirdparty), and for each variant (its FMU parameters):
 identifies the cabin (controller/identify.py), redesigns the controller (controller/design.py, every
@@ -13,7 +14,10 @@ with ``compensate_damping``, rule poles with 1.3 x skyhook, rule active with 1.2
 with Table I's l_f, l_r left in the controller. About 30 s per variant, 1.5 min with ``--extras``.
 ``--refpoint-scan`` instead runs rule poles with the controller's modal origin moved ``x_ref`` ahead of
 the identified CG (``design.redesign(..., x_ref=X)``, one run per offset, Table I first) and prints RCI,
-leakage and the linear driver / chassis-pitch transmission per offset.
+leakage and the linear driver / chassis-pitch transmission per offset. ``--refpoint-2d`` moves the
+actuation origin x_ref (``--actuation``) and the sensing origin x_sense (``--refpoints``) separately
+(``redesign(..., x_ref=A, x_sense=S)``, the controller FMU's ``x_sense``). Every variant also runs rule
+poles with ``--reference mounts`` (``design.reference_points``: heave sensed at the centre of the mounts).
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from controller.design import (RULES, CabinParameters, active_stiffness, allocation_matrix, corner_matrix,  # noqa: E402
+from controller.design import (RULES, CabinParameters, active_stiffness, reference_points, allocation_matrix, corner_matrix,  # noqa: E402
                                fmu_parameters, integral_gains, modal_mass, modal_matrix, redesign, skyhook_gains,
                                spring_compensation_matrix, spring_coupling_matrix, stroke_to_modal_matrix)
 from controller.identify import identify_cabin  # noqa: E402
@@ -90,6 +94,9 @@ def _candidates(ident, rules: list[str], extras: bool) -> tuple[dict[str, dict |
         design, n = redesign(ident.params, rule=rule)
         notes += [f"{rule}: {x}" for x in n]
         cands[rule] = fmu_parameters(design, ident.carry_static_weight)
+        if rule == "poles":
+            mounts, _ = redesign(ident.params, rule=rule, x_ref=0.0, x_sense=reference_points(ident.params, "mounts")[1])
+            cands[MOUNTS] = fmu_parameters(mounts, ident.carry_static_weight)
         if extras:
             cands[f"{rule} + damper comp."] = {**cands[rule], "compensate_damping": True}
         if extras and rule == "poles":
@@ -104,6 +111,10 @@ def _candidates(ident, rules: list[str], extras: bool) -> tuple[dict[str, dict |
             cands["active, Table I l_f l_r"] = fmu_parameters(design.replace(l_f=nominal.l_f, l_r=nominal.l_r),
                                                               ident.carry_static_weight)
     return cands, notes
+
+
+#: the candidate of rule poles with --reference mounts
+MOUNTS = "poles, mounts"
 
 
 def _table(res: dict[str, dict], rules: list[str]) -> list[str]:
@@ -123,19 +134,23 @@ SCAN_ROWS = ("bump_rci", "asphalt_rci", "io_leak_heave_pitch", "io_leak_pitch_he
              "bump_power_peak")
 
 
-def _refpoint_scan(ident, plant: Plant, out: Path, offsets: list[float]) -> list[str]:
-    """Rule poles about the modal origin x_ref (each offset), against Table I: one table row per design."""
+def _refpoint_scan(ident, plant: Plant, out: Path, offsets: list[float],
+                   actuation: list[float] | None = None) -> list[str]:
+    """Rule poles about the modal origin x_ref (each offset; with ``actuation``, each x_ref and each sensing
+    origin x_sense of ``offsets``), against Table I: one table row per design."""
     cab = ident.params
     cands: dict[str, tuple[CabinParameters, dict | None]] = {"Table I": (CabinParameters(), None)}
-    for x in offsets:
-        design, _ = redesign(cab, rule="poles", x_ref=x)
-        cands[f"{x:+.2f}"] = (design, fmu_parameters(design, ident.carry_static_weight))
-    lines = ["| x_ref [m] | controller l_f / l_r | " + " | ".join(SCAN_ROWS) + " | driver / chassis pitch |",
+    for xa in actuation or [None]:
+        for x in offsets:
+            design, _ = redesign(cab, rule="poles", x_ref=x if xa is None else xa, x_sense=None if xa is None else x)
+            name = f"{x:+.2f}" if xa is None else f"{xa:+.2f} / {x:+.2f}"
+            cands[name] = (design, fmu_parameters(design, ident.carry_static_weight))
+    lines = ["| x_ref / x_sense [m] | controller l_f / l_r | " + " | ".join(SCAN_ROWS) + " | driver / chassis pitch |",
              "|---:|---|" + "---:|" * (len(SCAN_ROWS) + 1)]
     print("\n".join(lines))
     ref: dict[str, float] = {}
     for name, (design, ctl) in cands.items():
-        res = evaluate_design(plant, ctl, out / f"refpoint_{name}")
+        res = evaluate_design(plant, ctl, out / f"refpoint_{name.replace(' / ', '_')}")
         ref = ref or res
         cells = [f"{res[k]:.4g}" + ("" if name == "Table I" or not k.startswith(("bump_rci", "asphalt", "io_leak"))
                                     else f" ({(res[k] / ref[k] - 1) * 100:+.1f} %)") for k in SCAN_ROWS]
@@ -144,6 +159,10 @@ def _refpoint_scan(ident, plant: Plant, out: Path, offsets: list[float]) -> list
         print(lines[-1])
         sys.stdout.flush()
     return lines
+
+
+def _floats(text: str) -> list[float]:
+    return [float(x) for x in text.split(",")]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -157,8 +176,14 @@ def main(argv: list[str] | None = None) -> int:
                          "Table I's l_f, l_r (active)")
     ap.add_argument("--refpoint-scan", action="store_true",
                     help="instead: rule poles with the modal origin moved x_ref ahead of the identified CG, per offset")
-    ap.add_argument("--refpoints", type=lambda v: [float(x) for x in v.split(",")], default=list(REFPOINTS),
-                    metavar="X,X,...", help="offsets of --refpoint-scan [m] (default -0.5 .. 0.5 by 0.1)")
+    ap.add_argument("--refpoint-2d", action="store_true",
+                    help="instead: rule poles with the actuation origin (--actuation) and the sensing origin "
+                         "(--refpoints) moved separately")
+    ap.add_argument("--refpoints", type=_floats, default=list(REFPOINTS),
+                    metavar="X,X,...", help="offsets of --refpoint-scan, sensing offsets of --refpoint-2d [m] "
+                                            "(default -0.5 .. 0.5 by 0.1)")
+    ap.add_argument("--actuation", type=_floats, default=[-0.2, -0.1, 0.0, 0.1], metavar="X,X,...",
+                    help="actuation offsets of --refpoint-2d [m] (default -0.2,-0.1,0,0.1)")
     args = ap.parse_args(argv)
     rules = args.rule or list(RULES)
     out = Path(args.out)
@@ -169,9 +194,11 @@ def main(argv: list[str] | None = None) -> int:
             continue
         t0 = time.perf_counter()
         ident = identify_cabin(fmu, mapping=mapping, parameters=params, settle=2.0)
-        if args.refpoint_scan:
-            print(f"\n### {label}: {params}, rule poles about x_ref (in brackets: against Table I)")
-            lines = _refpoint_scan(ident, Plant(fmu, str(MAPPING), params), out / label.split()[0], args.refpoints)
+        if args.refpoint_scan or args.refpoint_2d:
+            print(f"\n### {label}: {params}, rule poles about x_ref" + (" / heave sensed at x_sense" if
+                  args.refpoint_2d else "") + " (in brackets: against Table I)")
+            lines = _refpoint_scan(ident, Plant(fmu, str(MAPPING), params), out / label.split()[0], args.refpoints,
+                                   args.actuation if args.refpoint_2d else None)
             print(f"({len(lines) - 2} runs, {time.perf_counter() - t0:.0f} s)")
             continue
         cands, notes = _candidates(ident, rules, args.extras)
@@ -181,14 +208,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\n### {label}: {params}  ({time.perf_counter() - t0:.0f} s)")
         print("identified: " + ", ".join(f"{k} {v:.5g}" for k, v in ident.values().items())
               + (f"; {notes}" if notes else ""))
-        print("\n".join(_table(res, rules)))
+        print("\n".join(_table(res, rules + ([MOUNTS] if MOUNTS in res else []))))
         for name in res:
             print(f"{name}: constraints {constraints(res[name])}")
         cab = ident.params
         print("driver vertical acceleration per chassis pitch, 1.5-6 Hz (linear model, driver 0.3 m ahead of the "
               "CG): " + ", ".join(f"{name} {driver_pitch_transmission(design, cab):.1f}"
                                   for name, design in [("table1", CabinParameters())]
-                                  + [(r, redesign(cab, rule=r)[0]) for r in rules]) + " (m/s2)/rad")
+                                  + [(r, redesign(cab, rule=r)[0]) for r in rules]
+                                  + [(MOUNTS, redesign(cab, x_sense=reference_points(cab, "mounts")[1])[0])])
+              + " (m/s2)/rad")
         sys.stdout.flush()
     return 0
 

@@ -6,7 +6,8 @@ identifies the cabin (controller/identify.py), redesigns the controller for it (
 its geometry, mass and springs; gains by ``--rule``: "poles", the default, for the closed-loop modal
 poles Table I gives on the nominal cabin with the plant's dampers counted, "nominal" with the nominal
 cabin's dampers, "active" for the active loop's dynamics per unit modal mass of Table I on the nominal
-cabin) and writes the controller FMU's parameters as a parameter set:
+cabin; ``--reference mounts`` senses the strokes' heave at the centre of the mounts instead of the CG)
+and writes the controller FMU's parameters as a parameter set:
 
     cosim scenario bump_20kmh --plant MyPlant.fmu --mapping my_mapping.toml --controller-params params.toml
 
@@ -23,8 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .design import (RULES, CabinParameters, achieved_poles, allocation_matrix, closed_loop_poles, fmu_parameters,
-                     redesign, spring_compensation_matrix, static_actuator_forces, stroke_to_modal_matrix,
+from .design import (REFERENCES, RULES, CabinParameters, achieved_poles, allocation_matrix, closed_loop_poles, fmu_parameters,
+                     redesign, reference_points, spring_compensation_matrix, static_actuator_forces, stroke_to_modal_matrix,
                      target_damper, target_poles)
 
 #: the table of a parameter set that holds the controller FMU's parameters
@@ -48,7 +49,8 @@ def _table(name: str, values: dict) -> list[str]:
     return [f"[{name}]", *[f"{k} = {_toml(v)}" for k, v in values.items()], ""]
 
 
-def parameter_set_text(design: CabinParameters, ident, notes: list[str], command: str, rule: str = "poles") -> str:
+def parameter_set_text(design: CabinParameters, ident, notes: list[str], command: str, rule: str = "poles",
+                       reference: str = "cg") -> str:
     """The TOML text of a parameter set (deterministic)."""
     d_s = target_damper(design, rule)
     poles = achieved_poles(design, rule)
@@ -62,7 +64,8 @@ def parameter_set_text(design: CabinParameters, ident, notes: list[str], command
                                    "linearization": ident.linearization.method,
                                    **{f"residual_{k}": v for k, v in ident.residuals.items()},
                                    **{f"levelling_{k}": v for k, v in ident.commands.items()}})
-    record: dict[str, object] = {"rule": rule, "target": "Table I gains on the nominal cabin (chassis fixed, m g h "
+    record: dict[str, object] = {"rule": rule, "reference": reference,
+                                 "target": "Table I gains on the nominal cabin (chassis fixed, m g h "
                                  f"included), d_s = {d_s:.6g}", "notes": notes}
     for mode in poles:
         record[f"target_poles_{mode}"] = [f"{p:.6g}" for p in target[mode]]
@@ -125,7 +128,11 @@ def cmd_design(args) -> int:
     ident = identify_cabin(plant, mapping=mapping, parameters=_values(args.set), g=args.gravity,
                            settle=args.settle, method=args.method)
     print(report(ident))
-    design, notes = redesign(ident.params, rule=args.rule)
+    x_ref, x_sense = reference_points(ident.params, args.reference)
+    design, notes = redesign(ident.params, rule=args.rule, x_ref=x_ref, x_sense=x_sense)
+    if design.x_sense:
+        print(f"reference {args.reference}: forces about the CG, heave sensed {design.x_sense:+.4g} m from it "
+              "(controller parameter x_sense)")
     for note in notes:
         print(f"note: {note}")
     d_s = target_damper(design, args.rule)
@@ -136,7 +143,7 @@ def cmd_design(args) -> int:
         else "cosim design"
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(parameter_set_text(design, ident, notes, command, args.rule) + "\n")
+    out.write_text(parameter_set_text(design, ident, notes, command, args.rule, args.reference) + "\n")
     print(f"parameter set written to {out}: cosim scenario NAME --plant {args.plant} "
           + (f"--mapping {args.mapping} " if args.mapping else "") + f"--controller-params {out}")
     return 0
@@ -162,6 +169,10 @@ def register(subparsers):
                         "plant's dampers counted (less skyhook where they do more); nominal = the same with the nominal "
                         "cabin's dampers (d_s 4000 N s/m) in the target; active = the active loop's "
                         "dynamics per unit modal mass of Table I on the nominal cabin, the plant's dampers on top")
+    p.add_argument("--reference", choices=list(REFERENCES), default="cg",
+                   help="where the controller's heave is sensed: cg (default) = at the identified CG; mounts = at the "
+                        "centre of the mounts (the mean stroke; forces still about the CG, pitch gains for the "
+                        "inertia about that point; controller/README.md)")
     p.add_argument("-o", "--out", required=True, metavar="TOML", help="parameter set to write")
     p.set_defaults(func=cmd_design)
     return p

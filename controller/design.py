@@ -68,6 +68,8 @@ class CabinParameters:
     # implementation choices [assumption]
     lowpass_cutoff_hz: float = 10.0   # feed-forward acceleration filter [paper: 10 Hz first order]
     force_limit: float = 10_000.0     # actuator force limit per corner, N (<= 0 disables the limit)
+    # extension: the strokes' heave is sensed x_sense ahead of S (0: at S, the paper; redesign(x_sense=...))
+    x_sense: float = 0.0
 
     def replace(self, **changes) -> "CabinParameters":
         """A copy with some fields changed (the dataclass is frozen)."""
@@ -86,6 +88,26 @@ def corner_matrix(p: CabinParameters) -> np.ndarray:
     """
     xy = corner_positions(p)
     return np.column_stack([np.ones(4), xy[:, 1], -xy[:, 0]])
+
+
+def sensing_corner_matrix(p: CabinParameters) -> np.ndarray:
+    """R about the sensing origin ``x_sense`` ahead of S: the rows the controller's stroke feedback uses.
+
+    Heave is then sensed at that point (q_z(x_sense) = q_z - x_sense q_theta); roll and pitch are the same.
+    Equal to :func:`corner_matrix` for x_sense = 0 (the paper).
+    """
+    if not p.x_sense:
+        return corner_matrix(p)
+    return corner_matrix(p.replace(l_f=p.l_f - p.x_sense, l_r=p.l_r + p.x_sense))
+
+
+def sensed_spring_matrix(p: CabinParameters) -> np.ndarray:
+    """R^T R_s: the spring load about S per sensed modal displacement (G_s of eq. 7 for x_sense = 0).
+
+    Strokes are R_s q_s, so the springs load the cab with -c_s R^T R_s q_s: its off-diagonal part is what
+    the compensation cancels and its diagonal what the springs already give each loop.
+    """
+    return corner_matrix(p).T @ sensing_corner_matrix(p)
 
 
 def modal_matrix(p: CabinParameters, phi_s: float = 0.0, theta_s: float = 0.0) -> np.ndarray:
@@ -108,9 +130,9 @@ def spring_coupling_matrix(p: CabinParameters) -> np.ndarray:
 def spring_compensation_matrix(p: CabinParameters) -> np.ndarray:
     """G~_s of eq. 14: G_s with a zero diagonal (only the off-diagonal spring terms are cancelled).
 
-    Typo fix eq. 14 (1,3): same as eq. 7, 2(l_r - l_f).
+    Typo fix eq. 14 (1,3): same as eq. 7, 2(l_r - l_f). With a sensing origin (x_sense), of R^T R_s.
     """
-    G = spring_coupling_matrix(p)
+    G = sensed_spring_matrix(p)
     return G - np.diag(np.diag(G))
 
 
@@ -128,8 +150,12 @@ def allocation_matrix(p: CabinParameters) -> np.ndarray:
 def stroke_to_modal_matrix(p: CabinParameters) -> np.ndarray:
     """(3, 4) least-squares map from the four corner strokes to q: pinv(R) = G_s^-1 T.
 
-    The four strokes over-determine q; the residual is the warp of the chassis/cabin (ignored).
+    The four strokes over-determine q; the residual is the warp of the chassis/cabin (ignored). With a
+    sensing origin (x_sense), pinv(R_s): heave at that point.
     """
+    if p.x_sense:
+        Rs = sensing_corner_matrix(p)
+        return np.linalg.solve(Rs.T @ Rs, Rs.T)
     return np.linalg.solve(spring_coupling_matrix(p), modal_matrix(p))
 
 
@@ -139,14 +165,14 @@ def modal_mass(p: CabinParameters) -> np.ndarray:
 
 
 def passive_modal_stiffness(p: CabinParameters) -> np.ndarray:
-    """diag(c_s G_s): the part of each modal stiffness the springs already provide."""
-    return p.c_s * np.diag(spring_coupling_matrix(p))
+    """diag(c_s G_s): the part of each modal stiffness the springs already provide (R^T R_s: x_sense)."""
+    return p.c_s * np.diag(sensed_spring_matrix(p))
 
 
 def passive_modal_damping(p: CabinParameters, d_s: float | None = None) -> np.ndarray:
-    """diag(d_s G_s): passive damping per mode (the off-diagonal part is left uncompensated)."""
+    """diag(d_s G_s): passive damping per mode (the off-diagonal part is left uncompensated; R^T R_s: x_sense)."""
     d = p.d_s if d_s is None else d_s
-    return d * np.diag(spring_coupling_matrix(p))
+    return d * np.diag(sensed_spring_matrix(p))
 
 
 def total_modal_stiffness(p: CabinParameters) -> np.ndarray:
@@ -302,8 +328,8 @@ def shift_reference(p: CabinParameters, x_ref: float) -> CabinParameters:
     return p.replace(l_f=p.l_f - x_ref, l_r=p.l_r + x_ref, J_y=p.J_y + p.m * x_ref ** 2)
 
 
-def redesign(plant: CabinParameters, nominal: CabinParameters | None = None,
-             rule: str = "poles", x_ref: float = 0.0) -> tuple[CabinParameters, list[str]]:
+def redesign(plant: CabinParameters, nominal: CabinParameters | None = None, rule: str = "poles",
+             x_ref: float = 0.0, x_sense: float | None = None) -> tuple[CabinParameters, list[str]]:
     """Controller parameters for an identified cabin: its geometry, mass and springs (decoupling, compensation,
     feed-forward, static weight split follow from them) and the eq. 18 gains by ``rule``.
 
@@ -332,11 +358,37 @@ def redesign(plant: CabinParameters, nominal: CabinParameters | None = None,
     (benchmarks/design_thirdparty.py --extras).
 
     ``x_ref`` moves the controller's modal origin ``x_ref`` ahead of the identified CG
-    (:func:`shift_reference`; 0, the default, designs about the CG).
+    (:func:`shift_reference`; 0, the default, designs about the CG). ``x_sense`` (from the CG; None: at
+    x_ref) senses the heave elsewhere: the forces still act about x_ref (T~^-1, the static split), the
+    stroke feedback's heave is taken at x_sense (pinv R_s, the FMU's ``x_sense``), and the gains are
+    placed for the modes in those coordinates, pitch inertia J_y + m x_sense^2 (:func:`reference_points`).
     """
-    plant = shift_reference(plant, x_ref)
+    if x_sense is not None and x_sense != x_ref:
+        shift_reference(plant, x_sense)   # the same range check
+        plant = shift_reference(plant, x_ref).replace(x_sense=x_sense - x_ref, J_y=plant.J_y + plant.m * x_sense ** 2)
+    else:
+        plant = shift_reference(plant, x_ref)
     target = target_poles(nominal, d_s=target_damper(plant, rule, nominal))
     return place_gains(plant, target, count_passive=rule != "active")
+
+
+#: where the controller's modal coordinates sit (cosim design --reference; the first is the default)
+REFERENCES = ("cg", "mounts")
+
+
+def reference_points(plant: CabinParameters, reference: str = "cg") -> tuple[float, float | None]:
+    """(x_ref, x_sense) of :func:`redesign` for an identified cabin, from the CG (ValueError for an unknown one).
+
+    * "cg" (default): everything about the identified CG, (0, None).
+    * "mounts": forces about the CG, the strokes' heave sensed at the centre of the mounts,
+      x_sense = (l_f - l_r) / 2 (the mean of the four strokes; where the corner springs couple no heave
+      into pitch). The heave loop then holds the cab's height over that point of the chassis instead of
+      over the CG; measured on the third-party plant whose mounts sit 0.35 m behind its CG, it lowers
+      both RCIs below Table I's and keeps the decoupling of rule "cg" (controller/README.md).
+    """
+    if reference not in REFERENCES:
+        raise ValueError(f"unknown reference point {reference!r}; one of {', '.join(REFERENCES)}")
+    return (0.0, None) if reference == "cg" else (0.0, (plant.l_f - plant.l_r) / 2.0)
 
 
 def target_damper(plant: CabinParameters, rule: str, nominal: CabinParameters | None = None) -> float:
@@ -357,6 +409,8 @@ def fmu_parameters(p: CabinParameters, carry_static_weight: bool = True) -> dict
     out: dict[str, object] = {name: float(getattr(p, name)) for name in FMU_FIELDS}
     out.update(lowpass_cutoff=float(p.lowpass_cutoff_hz), force_limit=float(p.force_limit),
                carry_static_weight=bool(carry_static_weight))
+    if p.x_sense:       # only when used: the paper's parameter sets stay as they were
+        out["x_sense"] = float(p.x_sense)
     return out
 
 

@@ -58,7 +58,10 @@ int ctl_setup(const CtlParams *p, CtlMatrices *mx, char *err, size_t err_len)
     /* corner rows r_i = [1, y_i, -x_i], order fl, fr, rl, rr (x forward, y left) */
     const double R[4][3] = {
         {1.0, p->b_l, -p->l_f}, {1.0, -p->b_r, -p->l_f}, {1.0, p->b_l, p->l_r}, {1.0, -p->b_r, p->l_r}};
-    double G[9], Ginv[9], Tt[16], Ttinv[16];
+    /* the same rows about the sensing origin x_sense ahead of S (equal to R for x_sense = 0) */
+    const double xf = p->l_f - p->x_sense, xr = p->l_r + p->x_sense;
+    const double Rs[4][3] = {{1.0, p->b_l, -xf}, {1.0, -p->b_r, -xf}, {1.0, p->b_l, xr}, {1.0, -p->b_r, xr}};
+    double G[9], Ginv[9], Gs[9], Gsinv[9], Tt[16], Ttinv[16];
     int i, j, k;
 
     if (!(p->l_f > 0 && p->l_r > 0 && p->b_l > 0 && p->b_r > 0)) {
@@ -86,11 +89,26 @@ int ctl_setup(const CtlParams *p, CtlMatrices *mx, char *err, size_t err_len)
         snprintf(err, err_len, "corner geometry is singular (G_s not invertible)");
         return -1;
     }
-    /* P = G_s^-1 T with T = R^T: least-squares strokes -> q */
+    /* sensing: Rs^T Rs, and the spring load about S per sensed q, R^T Rs (both G_s for x_sense = 0) */
+    for (i = 0; i < 3; i++)
+        for (j = 0; j < 3; j++) {
+            double s = 0.0, sm = 0.0;
+            for (k = 0; k < 4; k++) {
+                s += Rs[k][i] * Rs[k][j];
+                sm += R[k][i] * Rs[k][j];
+            }
+            Gs[i * 3 + j] = s;
+            G[i * 3 + j] = sm;
+        }
+    if (invert(3, Gs, Gsinv) != 0) {
+        snprintf(err, err_len, "sensing geometry is singular (parameter 'x_sense')");
+        return -1;
+    }
+    /* P = pinv(Rs) = (Rs^T Rs)^-1 Rs^T: least-squares strokes -> q (heave at the sensing origin) */
     for (i = 0; i < 3; i++)
         for (k = 0; k < 4; k++) {
             double s = 0.0;
-            for (j = 0; j < 3; j++) s += Ginv[i * 3 + j] * R[k][j];
+            for (j = 0; j < 3; j++) s += Gsinv[i * 3 + j] * Rs[k][j];
             mx->P[i][k] = s;
         }
     /* G~_s: off-diagonal part only (eq. 14) */

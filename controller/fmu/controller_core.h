@@ -34,6 +34,7 @@ enum {
 
 typedef struct {
     double l_f, l_r, b_l, b_r, h, m, g;
+    double x_sense;     /* sensing origin ahead of S (extension; 0 = the paper) */
     double c_s, d_s;
     double I_z, I_phi, I_theta, c_z, c_phi, c_theta, d_z, d_phi, d_theta;
     double lowpass_cutoff_hz, force_limit, sample_time;

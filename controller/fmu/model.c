@@ -32,6 +32,7 @@ static CtlParams params_of(const ModelContext *ctx) {
     p.b_l = v->b_l;
     p.b_r = v->b_r;
     p.h = v->h;
+    p.x_sense = v->x_sense;
     p.m = v->m;
     p.g = v->g;
     p.c_s = v->c_s;

@@ -29,6 +29,8 @@ VARIABLES = [
     _p("l_r", 1.14, "m", "S to the rear mounts/actuators (x = -l_r)", min=1e-3),
     _p("b_l", 0.56, "m", "S to the left mounts (y = +b_l)", min=1e-3),
     _p("b_r", 0.56, "m", "S to the right mounts (y = -b_r)", min=1e-3),
+    _p("x_sense", 0.0, "m", "extension: the strokes' heave is sensed x_sense ahead of S (0: at S, the paper)",
+       source="assumption: controller/README.md, reference point (cosim design --reference)"),
     _p("h", 0.97, "m", "cabin CG height above S (mount plane), used by the feed-forward"),
     _p("m", 1300.0, "kg", "cabin mass", min=0.0),
     _p("g", 9.81, "m/s2", "gravitational acceleration", source="assumption: standard value"),
