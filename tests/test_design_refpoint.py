@@ -139,7 +139,9 @@ def test_reference_mounts_beats_table_I_on_another_geometry(cli, tmp_path):
     for k in ("bump_rci", "asphalt_rci", "io_leak_heave_pitch", "io_leak_pitch_heave", "bump_power_peak"):
         print(f"{k:22s} " + "   ".join(f"{label} {v[k]:10.4f}" for label, v in res.items()))
     t1, m = res["table1"], res["mounts"]
-    # full runs: leak heave -> pitch 0.191 -> 0.088, pitch -> heave 0.104 -> 0.099; bump RCI -3.7 %
+    # full runs: leak heave -> pitch 0.191 -> 0.088, pitch -> heave 0.104 -> 0.099; bump RCI -3.8 %
+    # (these short runs: -3.7 %)
     assert m["io_leak_heave_pitch"] < 0.6 * t1["io_leak_heave_pitch"]
     assert m["io_leak_pitch_heave"] < t1["io_leak_pitch_heave"]
     assert m["bump_rci"] < 0.99 * t1["bump_rci"]
+    assert m["asphalt_rci"] < t1["asphalt_rci"]     # short run: -4 % (full: -4.6 %)
