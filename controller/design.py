@@ -7,7 +7,9 @@ so the design and the implementation cannot drift apart. For another cabin (iden
 the eq. 18 gains for the closed-loop modal poles Table I gives on the nominal cabin (rule "poles") or
 so that the active loop has the dynamics per unit modal mass it has with Table I on the nominal cabin
 (rule "active"; :func:`target_poles`, :func:`place_gains`); :func:`fmu_parameters` is the controller FMU's parameter set
-(``cosim design``).
+(``cosim design``). The modal coordinates may sit elsewhere than the CG: ``x_ref`` moves the whole origin,
+``x_sense`` only the point where the strokes' heave is sensed (:func:`shift_reference`,
+:func:`reference_points`, ``cosim design --reference``).
 
 Sign convention (docs/assumptions.md §0): x forward, y left, z up; roll phi > 0 lifts the left side; pitch theta > 0
 puts the nose down. Corner order everywhere: fl, fr, rl, rr at (x, y) = (+l_f, +b_l), (+l_f, -b_r),
@@ -352,10 +354,11 @@ def redesign(plant: CabinParameters, nominal: CabinParameters | None = None, rul
       Table I's damping ratio and frequency of the skyhook alone (zeta_sky = d_sky / 2 sqrt(c M),
       omega = sqrt(c / M)) gives the same gains: d_sky = 2 zeta_sky M omega.
 
-    None beats Table I's RCI on the third-party plants (controller/README.md): decoupled about the CG,
-    the cab pitches about the CG when the chassis pitches, and the driver ahead of it feels that; Table
-    I's own decoupling error on those plants (its l_f, l_r) happens to shield the driver
-    (benchmarks/design_thirdparty.py --extras).
+    None beats Table I's RCI on the third-party plants about the CG (controller/README.md); Table I's
+    own decoupling error there (its l_f, l_r: an origin 0.24 m behind the CG) senses the heave behind
+    the CG, which is what lowers the RCI, and applies the forces there, which is what makes the I/O
+    test leak. Sensing behind the CG with the forces about it (``x_sense``, rule "mounts" of
+    :func:`reference_points`) beats Table I on both (benchmarks/design_thirdparty.py --refpoint-2d).
 
     ``x_ref`` moves the controller's modal origin ``x_ref`` ahead of the identified CG
     (:func:`shift_reference`; 0, the default, designs about the CG). ``x_sense`` (from the CG; None: at
