@@ -16,12 +16,12 @@ from typing import Any, Iterable, Sequence
 
 from .components import Component
 from .errors import CosimError, SimulationError
-from .master import Execution, ProgressCallback
+from .master import Execution, PlanStore, ProgressCallback
 from .observers import CallbackProgress, Observer
 from .results import FORMATS, MemoryWriter, Result, file_writer
 from .results.writers import StreamingWriter
 from .system import (ComponentSpec, Connection, Experiment, InputTable, Outputs, ResolvedSystem, SystemSpec,
-                     load_system_spec, validate)
+                     can_revalidate, load_system_spec, revalidate_values, validate)
 
 
 class System:
@@ -85,7 +85,7 @@ class System:
     def run(self, *, stop_time: float | None = None, step: float | None = None, algorithm: str | None = None,
             out: Path | str | None = None, progress: ProgressCallback | Observer | None = None,
             result_name: str = "result", format: str | None = None,
-            observers: Sequence[Observer] = ()) -> Result:
+            observers: Sequence[Observer] = (), cache: RunCache | None = None) -> Result:
         """Validate and run.
 
         ``out``: a directory for ``result.csv`` (or ``.parquet``, by ``format`` or the system's
@@ -94,9 +94,12 @@ class System:
         ``SimulationError`` with the rows so far in its ``result``. ``observers``
         (cosim.observers) watch the run besides the result writer, e.g.
         ``cosim.observers.RealTimePacer(1.0)``; ``progress`` is an observer or a plain
-        ``callback(steps_done, n_steps, elapsed_s)``.
+        ``callback(steps_done, n_steps, elapsed_s)``. ``cache``: a ``RunCache`` shared by runs of this
+        system that differ only in values (a parameter study): they check their values and reuse the
+        first run's validation and step plan.
         """
-        resolved = validate(self._spec_for_run(stop_time, step, algorithm))
+        spec = self._spec_for_run(stop_time, step, algorithm)
+        resolved = cache.resolve(spec) if cache is not None else validate(spec)
         fmt = format or resolved.spec.outputs.format
         if fmt not in FORMATS:
             raise CosimError(f"format {fmt!r}: use one of {', '.join(FORMATS)}")
@@ -113,11 +116,53 @@ class System:
         elif progress is not None:
             extra.append(CallbackProgress(progress))
         try:
-            Execution(resolved, [writer, *extra], overrides=dict(self.overrides)).run()
+            Execution(resolved, [writer, *extra], overrides=dict(self.overrides), plans=cache).run()
         except SimulationError as exc:
             exc.result = writer.result()   # type: ignore[attr-defined]
             raise
         return writer.result()
+
+
+class RunCache(PlanStore):
+    """What runs of one system that differ only in parameter and start values share: validation and plan.
+
+    The first run validates and plans; a later one whose spec ``differs_only_in_values`` (and whose
+    FMU, table and mapping files are unchanged on disk) checks only its values
+    (``cosim.system.revalidate``, the same checks and messages) and steps with the same plan. Any
+    other difference validates and plans afresh. A sweep worker keeps one per system.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.resolved: ResolvedSystem | None = None
+        self._stamps: tuple = ()
+        self.revalidated = 0
+
+    def resolve(self, spec: SystemSpec) -> ResolvedSystem:
+        known = self.resolved
+        if known is not None and can_revalidate(known, spec) and _file_stamps(known) == self._stamps:
+            self.revalidated += 1
+            return revalidate_values(known, spec)
+        self.plan = None
+        resolved = self.resolved = validate(spec)
+        self._stamps = _file_stamps(resolved)
+        return resolved
+
+
+def _file_stamps(resolved: ResolvedSystem) -> tuple:
+    """(path, size, mtime) of every file the validation read: FMUs, input tables, mapping files."""
+    spec = resolved.spec
+    paths = [info.path for info in resolved.infos.values()]
+    paths += [t.file for t in spec.inputs if t.file is not None]
+    paths += [Path(c.base_dir) / c.mapping for c in spec.components.values() if isinstance(c.mapping, str)]
+    stamps = []
+    for path in paths:
+        try:
+            st = Path(path).stat()
+            stamps.append((str(path), st.st_size, st.st_mtime_ns))
+        except OSError:
+            stamps.append((str(path), -1, -1))
+    return tuple(stamps)
 
 
 #: how messages name an experiment value that came from an override (the CLI options of the same name)

@@ -45,6 +45,7 @@ from __future__ import annotations
 import logging
 import math
 import time as _time
+from dataclasses import dataclass
 from typing import Any, Callable, Sequence, cast
 
 import numpy as np
@@ -282,14 +283,23 @@ class PythonLoop:
             ex.terminated = req
 
 
+@dataclass
+class PlanStore:
+    """Keeps the step plan of one system between runs that differ only in values (``cosim.api.RunCache``
+    decides when that holds and clears it otherwise)."""
+
+    plan: StepPlan | None = None
+
+
 class Execution:
     """One run of a resolved system, reported to ``observers`` (cosim.observers); ``run()`` -> RunOutcome."""
 
     INIT_MAX_PASSES = 100
 
     def __init__(self, resolved: ResolvedSystem, observers: Sequence[Observer] = (), *,
-                 overrides: dict[str, object] | None = None) -> None:
+                 overrides: dict[str, object] | None = None, plans: PlanStore | None = None) -> None:
         self.resolved = resolved
+        self.plans = plans
         self.spec = resolved.spec
         self.observers = ObserverGroup(observers)
         self.overrides = overrides or {}
@@ -333,7 +343,7 @@ class Execution:
                 create_component(name, self.resolved.infos[name], c)
         for name in self.spec.components:
             self.components[name].instantiate(exp.start, exp.start + exp.n_steps * exp.step)
-        self._plan = plan = build_plan(self.resolved, self.components)
+        self._plan = plan = self._plan_of_run()
         self.bus = {k: np.zeros(plan.bus_size[k], BUS_DTYPE[k]) for k in KINDS}
         for cp in plan.components:   # outputs are views on the bus, inputs per-component buffers
             comp = self.components[cp.name]
@@ -348,6 +358,14 @@ class Execution:
                                      start_time=plan.start, step=plan.step, n_steps=plan.n_steps,
                                      record_every=plan.record_every, metadata=self._metadata(),
                                      column_formats=plan.column_formats, texts=self.texts))
+
+    def _plan_of_run(self) -> StepPlan:
+        """The plan: built, or the one of an earlier run of the same system (``plans``: its keeper)."""
+        store = self.plans
+        plan = store.plan if store is not None and store.plan is not None else build_plan(self.resolved, self.components)
+        if store is not None and not plan.start_dependent:
+            store.plan = plan
+        return plan
 
     def _external_inputs(self, plan: StepPlan) -> ExternalInputs:
         """CSV tables (real columns interpolated, other kinds held) and constants, on the bus."""

@@ -202,6 +202,9 @@ class StepPlan:
     record: tuple[RecordSource, ...]             # one per column after "time"
     bounds: OutputBounds
     column_formats: tuple[str, ...] = ()         # per column (time first): cosim.fmitypes column formats
+    #: the plan holds start values (undriven elements of arrays driven element by element): it is not
+    #: the plan of a run of the same system with other start values (``cosim.api.RunCache``)
+    start_dependent: bool = False
 
     @property
     def jacobi(self) -> bool:
@@ -240,7 +243,7 @@ def build_plan(resolved: ResolvedSystem, components: Mapping[str, Component]) ->
         for src, dst in _element_pairs(resolved, c.source, c.target):
             routes[dst] = (*slots[src], c.scale, c.offset)
             origins[dst] = src
-    external = _external_schedule(resolved, routes, origins, bus_size, components)
+    external, start_dependent = _external_schedule(resolved, routes, origins, bus_size, components)
     plans = tuple(_component_plan(name, resolved, components[name], outputs[name], starts[name], routes, origins)
                   for name in names)
     columns, formats = _record_columns(resolved, slots)
@@ -257,7 +260,8 @@ def build_plan(resolved: ResolvedSystem, components: Mapping[str, Component]) ->
         components=plans, order=tuple(names.index(n) for n in resolved.order),
         bus_size=_frozen(bus_size), n_real_outputs=n_real, real_output_names=tuple(real_names),
         external=external, columns=columns, integer_columns=integer_columns, record_every=record_every,
-        record=record, bounds=_output_bounds(resolved, plans, slots, n_real), column_formats=formats)
+        record=record, bounds=_output_bounds(resolved, plans, slots, n_real), column_formats=formats,
+        start_dependent=start_dependent)
 
 
 def _output_layout(names: list[str], components: Mapping[str, Component]):
@@ -308,11 +312,11 @@ def _element_pairs(resolved: ResolvedSystem, source: str, target: str) -> list[t
 
 
 def _external_schedule(resolved: ResolvedSystem, routes: dict[str, Route], origins: dict[str, str],
-                       bus_size: dict[str, int], components: Mapping[str, Component]) -> ExternalSchedule:
+                       bus_size: dict[str, int], components: Mapping[str, Component]) -> tuple[ExternalSchedule, bool]:
     """CSV columns and constants get bus entries after the component outputs; route them to their inputs.
 
     Then the undriven elements of array inputs that are driven element by element hold their start
-    values (constants): the adapter sets whole arrays."""
+    values (constants): the adapter sets whole arrays. Also returns whether there are such constants."""
     targets = resolved.input_targets   # mapped (interface) input -> (real input, scale, offset)
 
     def route(target: str, kind: str, origin: str) -> int:
@@ -339,8 +343,8 @@ def _external_schedule(resolved: ResolvedSystem, routes: dict[str, Route], origi
             var = _target_variable(resolved, table.target)
             value = float(table.constant or 0.0) if var.kind == "real" else table.constant
             constants.append(ConstantFeed(value, var.kind, route(table.target, var.kind, f"{table.label} constant")))
-    constants += _partial_arrays(resolved, routes, bus_size, components)
-    return ExternalSchedule(tuple(csv), tuple(constants))
+    partial = _partial_arrays(resolved, routes, bus_size, components)
+    return ExternalSchedule(tuple(csv), tuple(constants + partial)), bool(partial)
 
 
 def _target_variable(resolved: ResolvedSystem, target: str) -> Variable:

@@ -24,7 +24,7 @@ from typing import Any, Mapping, Sequence, cast
 from .components import Component
 from .errors import CosimError, CosimWarning, ValidationError
 from .fmitypes import KINDS, TYPES, convert_problem, kind_of, value_problem
-from .fmu import FmuInfo, Variable, check_binary, load_fmu_info, parse_element, sized
+from .fmu import FmuInfo, Variable, check_binary, load_fmu_info, parse_element, size_holders, sized
 from .schema import (ALGORITHMS, COMPONENT, CONNECTION, EXPERIMENT, INPUT, INTERPOLATIONS, MAX_STEPS, OUTPUT,
                      SYSTEM_FILE, Bad, FrozenDict, Section, check_file, freeze)
 
@@ -282,10 +282,12 @@ class ResolvedSystem:
     output_bounds: Mapping[str, tuple[float, float, str]] = field(default_factory=FrozenDict)
     unguarded: frozenset[str] = frozenset()
     warnings: Sequence[str] = ()    # allowed, but often a wrong answer (cosim.errors.CosimWarning), a tuple
+    #: driven inputs ("comp.name", interface names too) -> what drives them (a connection's source, a table)
+    driven: Mapping[str, str] = field(default_factory=FrozenDict)
 
     def __post_init__(self) -> None:
         _freeze(self, "variables", "infos", "order", "connections", "aliases", "start_values", "input_targets",
-                "output_bounds", "warnings")
+                "output_bounds", "warnings", "driven")
 
     def real_name(self, full: str) -> tuple[str, float, float]:
         """(component.real_variable, scale, offset) with interface value = scale * real + offset."""
@@ -347,6 +349,77 @@ def validate(spec: SystemSpec) -> ResolvedSystem:
     The spec is not changed (it is frozen); the result holds it with everything resolved.
     """
     return _Validation(spec).run()
+
+
+def revalidate(resolved: ResolvedSystem, spec: SystemSpec) -> ResolvedSystem:
+    """``validate(spec)`` for a spec that ``differs_only_in_values`` from ``resolved.spec``: the checks
+    of its parameter and start values only (the variable takes a value, type, range, shape, not a
+    driven input), with the same messages; the rest is ``resolved``'s.
+
+    A parameter study runs one system with thousands of value sets; validating and planning it
+    anew each time cost a tenth of a 12 s run's stepping. Full validation instead where a value can
+    change more than itself: a structural parameter that sizes arrays, an SSP file (whose driven
+    start values are warnings).
+    """
+    return revalidate_values(resolved, spec) if can_revalidate(resolved, spec) else validate(spec)
+
+
+def revalidate_values(resolved: ResolvedSystem, spec: SystemSpec) -> ResolvedSystem:
+    """``revalidate`` for a spec the caller has found ``can_revalidate``."""
+    check = _Validation(spec)
+    check.variables = cast(dict, resolved.variables)   # read only: lookups, no new names
+    check.infos, check.aliases, check.driven = dict(resolved.infos), cast(dict, resolved.aliases), dict(resolved.driven)
+    for name, c in spec.components.items():
+        if name in check.variables:
+            check.check_values(name, c)
+    check.check_driven_starts()
+    check.collapse_missing()
+    if check.problems:
+        prefix = f"{spec.path}: " if spec.path else ""
+        raise ValidationError([prefix + p for p in check.problems])
+    return replace(resolved, spec=spec, start_values=check.start_values())
+
+
+def can_revalidate(resolved: ResolvedSystem, spec: SystemSpec) -> bool:
+    """Whether ``revalidate`` may stand for ``validate``: only values differ, none of them sizes an array."""
+    if str(spec.path or "").lower().endswith((".ssp", ".ssd")) or not differs_only_in_values(resolved.spec, spec):
+        return False
+    for name, c in spec.components.items():
+        info = resolved.infos.get(name)
+        if info is not None and any(k in c.start or k in c.parameters for k in size_holders(info)):
+            return False
+    return True
+
+
+#: ComponentSpec fields that may differ between runs ``revalidate`` checks (ready instances: compared apart)
+VALUE_FIELDS = ("parameters", "start", "instance")
+
+
+def differs_only_in_values(a: SystemSpec, b: SystemSpec) -> bool:
+    """Whether ``b`` is ``a`` with other parameter and start values of the same names (ready instances:
+    the same object, or instances of the same parsed FMU)."""
+    if a is b:
+        return True
+    if any(getattr(a, f.name) != getattr(b, f.name) for f in fields(SystemSpec) if f.name != "components"):
+        return False
+    if a.components.keys() != b.components.keys():
+        return False
+    for name, ca in a.components.items():
+        cb = b.components[name]
+        if ca.start.keys() != cb.start.keys() or ca.parameters.keys() != cb.parameters.keys():
+            return False
+        if not _same_instance(ca.instance, cb.instance):
+            return False
+        if any(getattr(ca, f.name) != getattr(cb, f.name) for f in fields(ComponentSpec) if f.name not in VALUE_FIELDS):
+            return False
+    return True
+
+
+def _same_instance(x: Any, y: Any) -> bool:
+    if x is y:
+        return True
+    info_x, info_y = getattr(x, "info", None), getattr(y, "info", None)
+    return info_x is not None and info_x is info_y and type(x) is type(y)
 
 
 def check_experiment(spec: SystemSpec, problems: list[str]) -> bool:
@@ -437,7 +510,8 @@ class _Validation:
                               spec=spec, variables=self.variables, infos=self.infos, order=derive_order(spec),
                               connections=connections, aliases=self.aliases, start_values=self.start_values(),
                               input_targets=self.input_targets(), output_bounds=self.output_bounds,
-                              unguarded=frozenset(n for n, c in spec.components.items() if not c.guards))
+                              unguarded=frozenset(n for n, c in spec.components.items() if not c.guards),
+                              driven=self.driven)
 
     # -- the FMUs and their mappings ----------------------------------------------------------------
     def load_fmus(self) -> None:

@@ -16,7 +16,7 @@ import scipy.signal as sg
 
 from . import comfort
 from .definitions import IO_STEP_TIMES, Configuration, Scenario
-from .metrics import actuator_power_metrics, compute_metrics, uniform_resample
+from .metrics import Columns, actuator_power_metrics, columns_of, compute_metrics, uniform_resample
 
 __all__ = ["P", "evaluate", "io_leakage", "settling_time", "roll_accel_psd", "psd_peak", "psd_prominence",
            "dynamic_power", "KEY_SIGNALS"]
@@ -51,15 +51,16 @@ KEY_SIGNALS = [
 ]
 
 
-def _time(frame: pd.DataFrame) -> np.ndarray:
-    if "time" in frame.columns:
-        return frame["time"].to_numpy(dtype=float)
-    return np.asarray(frame.index, dtype=float)
+#: a result table, or its columns taken out once (``Columns``: what ``evaluate`` hands its parts)
+Table = pd.DataFrame | Columns
 
 
-def _col(frame: pd.DataFrame, name: str) -> np.ndarray | None:
-    key = P + name
-    return frame[key].to_numpy(dtype=float) if key in frame.columns else None
+def _time(frame: Table) -> np.ndarray:
+    return columns_of(frame).time
+
+
+def _col(frame: Table, name: str) -> np.ndarray | None:
+    return columns_of(frame).get(P + name)
 
 
 def settling_time(t: np.ndarray, y: np.ndarray, t0: float, t1: float, fraction: float = LEVEL_FRACTION) -> float:
@@ -82,7 +83,7 @@ def settling_time(t: np.ndarray, y: np.ndarray, t0: float, t1: float, fraction: 
     return float(tt[last + 1] - t0)
 
 
-def io_leakage(frame: pd.DataFrame) -> dict[str, float]:
+def io_leakage(frame: Table) -> dict[str, float]:
     """Peak modal acceleration responses to each test step and the leakage ratios.
 
     ``io_peak_<input>_<response>`` is the largest |change| of the response acceleration within
@@ -127,7 +128,7 @@ def io_leakage(frame: pd.DataFrame) -> dict[str, float]:
     return out
 
 
-def roll_accel_psd(frame: pd.DataFrame, window: tuple[float, float]) -> tuple[np.ndarray, np.ndarray] | None:
+def roll_accel_psd(frame: Table, window: tuple[float, float]) -> tuple[np.ndarray, np.ndarray] | None:
     """Welch PSD of the cabin roll acceleration in the window ((rad/s^2)^2/Hz), 4 s segments."""
     t = _time(frame)
     y = _col(frame, "cabin_roll_accel")
@@ -160,7 +161,7 @@ def psd_peak(f: np.ndarray, psd: np.ndarray, band: tuple[float, float],
     return freq if prom >= prominence else math.nan
 
 
-def dynamic_power(frame: pd.DataFrame, window: tuple[float, float]) -> dict[str, float]:
+def dynamic_power(frame: Table, window: tuple[float, float]) -> dict[str, float]:
     """Actuator power without the static weight, and the sum of the four |powers|.
 
     ``power_dyn_*``: sum of (F_i - F_static,i) * stroke rate_i, the power the actuators would deliver if
@@ -184,7 +185,7 @@ def dynamic_power(frame: pd.DataFrame, window: tuple[float, float]) -> dict[str,
     return out
 
 
-def _braking(frame: pd.DataFrame, scenario: Scenario) -> dict[str, float]:
+def _braking(frame: Table, scenario: Scenario) -> dict[str, float]:
     t = _time(frame)
     th, thv = _col(frame, "cabin_pitch"), _col(frame, "chassis_pitch")
     out: dict[str, float] = {}
@@ -213,7 +214,7 @@ def _braking(frame: pd.DataFrame, scenario: Scenario) -> dict[str, float]:
     return out
 
 
-def _lane_change(frame: pd.DataFrame, scenario: Scenario) -> dict[str, float]:
+def _lane_change(frame: Table, scenario: Scenario) -> dict[str, float]:
     t = _time(frame)
     phi, phiv = _col(frame, "cabin_roll"), _col(frame, "chassis_roll")
     out: dict[str, float] = {}
@@ -236,7 +237,7 @@ def _lane_change(frame: pd.DataFrame, scenario: Scenario) -> dict[str, float]:
     return out
 
 
-def _asphalt(frame: pd.DataFrame, scenario: Scenario) -> dict[str, float]:
+def _asphalt(frame: Table, scenario: Scenario) -> dict[str, float]:
     out: dict[str, float] = {}
     psd = roll_accel_psd(frame, scenario.window)
     if psd is None:
@@ -251,13 +252,14 @@ def _asphalt(frame: pd.DataFrame, scenario: Scenario) -> dict[str, float]:
     return out
 
 
-def evaluate(scenario: Scenario, config: Configuration, frame: pd.DataFrame) -> dict[str, float]:
+def evaluate(scenario: Scenario, config: Configuration, frame: Table) -> dict[str, float]:
     """All metrics of one run (a result DataFrame with ``plant.*`` columns).
 
     A run cut short (``--stop-time``) is evaluated on the part of the window it covers, or on the
     whole run if it ends before the window starts; ``window_clipped = 1`` then says so.
     """
-    t = _time(frame)
+    frame = columns_of(frame)   # every part reads its columns from here (one pandas lookup each at most)
+    t = frame.time
     w0, w1 = scenario.window
     clipped = w1 > t[-1] + 1e-9
     if clipped:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import difflib
-from typing import Mapping
+from typing import Callable, Mapping, cast
 
 import numpy as np
 import pandas as pd
@@ -26,7 +26,42 @@ __all__ = [
     "actuator_power_metrics",
     "uniform_resample",
     "compute_metrics",
+    "Columns",
 ]
+
+
+class Columns:
+    """A result table's time and columns as float arrays, each taken from pandas at most once.
+
+    An evaluation reads some thirty columns and a pandas column lookup costs 20-40 us, so a sweep of
+    thousands of runs spent more on lookups than on the filters. A table of float64 columns only (an
+    in-memory result, a CSV read back) is one 2-D block: every column is then a view of it. Time is
+    the ``time`` column, else the index.
+    """
+
+    def __init__(self, frame: pd.DataFrame) -> None:
+        self.frame = frame
+        names = [str(c) for c in frame.columns.tolist()]
+        self.names = frozenset(names)
+        self._arrays: dict[str, np.ndarray] = {}
+        if len(self.names) == len(names) and set(frame.dtypes.tolist()) <= {np.dtype(np.float64)}:
+            self._arrays = dict(zip(names, frame.to_numpy(dtype=float, copy=False).T, strict=True))
+        self.time = self.get("time") if "time" in self.names else np.asarray(frame.index, dtype=float)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.names
+
+    def get(self, name: str) -> np.ndarray | None:
+        """The column as a float array, None if the table has none of that name."""
+        if name not in self.names:
+            return None
+        if name not in self._arrays:
+            self._arrays[name] = self.frame[name].to_numpy(dtype=float)
+        return self._arrays[name]
+
+
+def columns_of(table: "pd.DataFrame | Columns") -> Columns:
+    return table if isinstance(table, Columns) else Columns(table)
 
 CORNERS: tuple[str, str, str, str] = ("fl", "fr", "rl", "rr")
 
@@ -71,11 +106,18 @@ def bump_stop_contacts(
         raise ValueError("time and force must be 1-D arrays of the same length")
     if t.size == 0:
         return 0, 0.0
-    contact = np.abs(f) > threshold
-    rising = np.flatnonzero(contact & ~np.r_[False, contact[:-1]])
+    return _contacts(_held_times(t), f, threshold)
+
+
+def _held_times(t: np.ndarray) -> np.ndarray:
+    """The time each sample stands for: to the next sample, the last one the median step."""
     step = np.diff(t)
-    last_step = float(np.median(step)) if step.size else 0.0
-    held = np.r_[step, last_step]
+    return np.r_[step, float(np.median(step)) if step.size else 0.0]
+
+
+def _contacts(held: np.ndarray, force: np.ndarray, threshold: float) -> tuple[int, float]:
+    contact = np.abs(force) > threshold
+    rising = np.flatnonzero(contact & ~np.r_[False, contact[:-1]])
     return int(rising.size), float(np.sum(held[contact]))
 
 
@@ -156,12 +198,6 @@ def uniform_resample(t: np.ndarray, y: np.ndarray, fs: float) -> tuple[np.ndarra
     return tu, np.interp(tu, t, np.asarray(y, dtype=float))
 
 
-def _time_and_frame(result: pd.DataFrame) -> tuple[np.ndarray, pd.DataFrame]:
-    if "time" in result.columns:
-        return result["time"].to_numpy(dtype=float), result
-    return np.asarray(result.index, dtype=float), result
-
-
 def _is_uniform(t: np.ndarray) -> bool:
     if t.size < 3:
         return True
@@ -169,8 +205,33 @@ def _is_uniform(t: np.ndarray) -> bool:
     return bool(np.max(np.abs(step - step.mean())) <= 1e-6 * step.mean())
 
 
+#: the ISO 2631-1 weighting of each comfort channel (driver seat: x, y, z; cab rotations)
+WEIGHTINGS = {"driver_accel_x": "Wd", "driver_accel_y": "Wd", "driver_accel_z": "Wk",
+              "cabin_roll_accel": "We", "cabin_pitch_accel": "We"}
+
+
+def _weighted_channels(channels: Mapping[str, np.ndarray], t: np.ndarray, rate: float, direct: bool,
+                       method: str, window: tuple[float, float]) -> dict[str, np.ndarray]:
+    """Each channel weighted over the whole record (filter transients stay out of the window), then cut
+    to the window. Channels of one weighting are filtered in one call (rows of one array)."""
+    out: dict[str, np.ndarray] = {}
+    for weighting in dict.fromkeys(WEIGHTINGS.values()):
+        names = [n for n in channels if WEIGHTINGS[n] == weighting]
+        if not names:
+            continue
+        if direct:
+            tt, rows = t, np.stack([channels[n] for n in names])
+        else:
+            tt = uniform_resample(t, channels[names[0]], rate)[0]
+            rows = np.stack([uniform_resample(t, channels[n], rate)[1] for n in names])
+        aw = comfort.apply_weighting(weighting, rows, rate, method=method)  # type: ignore[arg-type]
+        sel = (tt >= window[0] - 1e-12) & (tt <= window[1] + 1e-12)
+        out.update(zip(names, aw[:, sel], strict=True))
+    return out
+
+
 def compute_metrics(
-    result: pd.DataFrame,
+    result: "pd.DataFrame | Columns",
     prefix: str = "plant.",
     *,
     window: tuple[float, float] | None = None,
@@ -191,7 +252,35 @@ def compute_metrics(
     interpolation onto ``fs`` (default 1 kHz; docs/assumptions.md §2.3). Strokes, bump stops and power use the
     same window. Bump-stop totals are summed over the corners.
     """
-    t, frame = _time_and_frame(result)
+    data = columns_of(result)
+    t = data.time
+    t0, t1, in_window = _evaluation_window(t, window, discard)
+
+    def col(name: str) -> np.ndarray | None:
+        return data.get(prefix + name)
+
+    wanted = [*WEIGHTINGS, "actuator_power", *(f"stroke_{c}" for c in CORNERS), *(f"bumpstop_force_{c}" for c in CORNERS)]
+    if not any(prefix + w in data for w in wanted):
+        hints = difflib.get_close_matches(prefix + "driver_accel_z", sorted(data.names), n=3)
+        raise KeyError(
+            f"no plant variables with prefix {prefix!r} in the result (expected e.g. "
+            f"{prefix}driver_accel_z); close matches: {hints or 'none'}"
+        )
+    out: dict[str, float] = {"window_start": float(t0), "window_end": float(t1)}
+    out.update(_comfort_metrics(col, t, (t0, t1), in_window, fs, comfort_method))
+    strokes = {c: s[in_window] for c in CORNERS if (s := col(f"stroke_{c}")) is not None}
+    if strokes:
+        out.update(peak_strokes(strokes))
+    out.update(_bump_stop_metrics(col, t[in_window], in_window, bump_stop_threshold))
+    p = col("actuator_power")
+    if p is not None:
+        out.update(actuator_power_metrics(t[in_window], p[in_window]))
+    return out
+
+
+def _evaluation_window(t: np.ndarray, window: tuple[float, float] | None,
+                       discard: float) -> tuple[float, float, np.ndarray]:
+    """(t0, t1, samples inside) of the evaluation window, checked against the record."""
     if t.size < 2:
         raise ValueError("result needs at least two time samples")
     if np.any(np.diff(t) <= 0):
@@ -205,89 +294,58 @@ def compute_metrics(
         raise ValueError(
             f"evaluation window ({t0}, {t1}) s lies outside the result ({t_first}, {t[-1]}) s"
         )
+    return t0, t1, in_window
 
-    def col(name: str) -> np.ndarray | None:
-        key = prefix + name
-        return frame[key].to_numpy(dtype=float) if key in frame.columns else None
 
-    wanted = (
-        [f"driver_accel_{a}" for a in "xyz"]
-        + ["cabin_roll_accel", "cabin_pitch_accel", "actuator_power"]
-        + [f"stroke_{c}" for c in CORNERS]
-        + [f"bumpstop_force_{c}" for c in CORNERS]
-    )
-    if not any(prefix + w in frame.columns for w in wanted):
-        hints = difflib.get_close_matches(prefix + "driver_accel_z", list(map(str, frame.columns)), n=3)
-        raise KeyError(
-            f"no plant variables with prefix {prefix!r} in the result (expected e.g. "
-            f"{prefix}driver_accel_z); close matches: {hints or 'none'}"
-        )
-
-    out: dict[str, float] = {"window_start": float(t0), "window_end": float(t1)}
-
-    # --- comfort (ISO 2631-1) -------------------------------------------------------------------
+def _comfort_metrics(col: Callable[[str], np.ndarray | None], t: np.ndarray, window: tuple[float, float],
+                     in_window: np.ndarray, fs: float | None, method: str) -> dict[str, float]:
+    """ISO 2631-1 comfort: per driver axis r.m.s., VDV, MTVV, crest factor; the RCI; cab rotations."""
     own_rate = (t.size - 1) / (t[-1] - t[0])
     # Weight on the record's own grid when it is uniform and fast enough for the IIR weightings
     # (>= 500 Hz, docs/assumptions.md §2.3); otherwise interpolate onto a uniform grid at fs (1 kHz default).
     # Upsampling a decimated record cannot restore what was lost above its Nyquist frequency.
-    direct = _is_uniform(t) and (own_rate >= 500.0 or comfort_method == "fft")
+    direct = _is_uniform(t) and (own_rate >= 500.0 or method == "fft")
     rate = own_rate if direct else float(fs or 1000.0)
-    out["comfort_fs"] = rate
-
-    def weighted(series: np.ndarray, weighting: str) -> np.ndarray:
-        tt, yy = (t, series) if direct else uniform_resample(t, series, rate)
-        aw = comfort.apply_weighting(weighting, yy, rate, method=comfort_method)  # type: ignore[arg-type]
-        sel = (tt >= t0 - 1e-12) & (tt <= t1 + 1e-12)
-        return aw[sel]
-
-    axis_weights = {"x": "Wd", "y": "Wd", "z": "Wk"}
+    out: dict[str, float] = {"comfort_fs": rate}
+    weighted = _weighted_channels({name: a for name in WEIGHTINGS if (a := col(name)) is not None},
+                                  t, rate, direct, method, window)
     mean_square = 0.0
-    have_translational = False
-    for axis, weighting in axis_weights.items():
-        a = col(f"driver_accel_{axis}")
-        if a is None:
-            continue
-        aw = weighted(a, weighting)
-        have_translational = True
+    axes = [axis for axis in "xyz" if f"driver_accel_{axis}" in weighted]
+    for axis in axes:
+        aw = weighted[f"driver_accel_{axis}"]
         mean_square += float(np.mean(aw * aw))
         out[f"a_w{axis}_rms"] = float(comfort.rms(aw))
         out[f"a_w{axis}_vdv"] = float(comfort.vdv(aw, rate))
         out[f"a_w{axis}_mtvv"] = comfort.mtvv(aw, rate)
         out[f"a_w{axis}_crest"] = float(comfort.crest_factor(aw))
-    if have_translational:
+    if axes:
         # RCI = paper eq. 17 corrected = ISO 2631-1 vibration total value with k = 1 (docs/assumptions.md §2.5)
         out["rci"] = math.sqrt(mean_square)
     for name in ("cabin_roll_accel", "cabin_pitch_accel"):
-        a = col(name)
-        if a is None:
-            continue
-        aw = weighted(a, "We")
-        sel = in_window
-        out[f"{name}_rms"] = float(comfort.rms(a[sel]))
-        out[f"{name}_we_rms"] = float(comfort.rms(aw))
+        if name in weighted:
+            out[f"{name}_rms"] = float(comfort.rms(cast(np.ndarray, col(name))[in_window]))
+            out[f"{name}_we_rms"] = float(comfort.rms(weighted[name]))
+    return out
 
-    # --- strokes and bump stops -------------------------------------------------------------------
-    strokes = {c: s[in_window] for c in CORNERS if (s := col(f"stroke_{c}")) is not None}
-    if strokes:
-        out.update(peak_strokes(strokes))
+
+def _bump_stop_metrics(col: Callable[[str], np.ndarray | None], t: np.ndarray, in_window: np.ndarray,
+                       threshold: float) -> dict[str, float]:
+    """Contacts, their duration and the peak force per corner, and the contact events of the cab."""
+    out: dict[str, float] = {}
+    held = _held_times(t)
     forces = []
     for c in CORNERS:
         f = col(f"bumpstop_force_{c}")
         if f is None:
             continue
         forces.append(np.abs(f[in_window]))
-        count, duration = bump_stop_contacts(t[in_window], f[in_window], bump_stop_threshold)
+        count, duration = _contacts(held, f[in_window], threshold)
         out[f"bumpstop_contacts_{c}"] = float(count)
         out[f"bumpstop_duration_{c}"] = duration
-        out[f"bumpstop_force_peak_{c}"] = float(np.max(np.abs(f[in_window])))
+        out[f"bumpstop_force_peak_{c}"] = float(np.max(forces[-1]))
     if forces:
         # contact events of the cab: any corner on its stop (both front corners hitting at once is one event)
-        count, duration = bump_stop_contacts(t[in_window], np.max(forces, axis=0), bump_stop_threshold)
+        count, duration = _contacts(held, np.max(forces, axis=0), threshold)
         out["bumpstop_contacts"] = float(count)
         out["bumpstop_duration"] = duration
-
-    # --- actuator power ---------------------------------------------------------------------------
-    p = col("actuator_power")
-    if p is not None:
-        out.update(actuator_power_metrics(t[in_window], p[in_window]))
     return out

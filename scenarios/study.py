@@ -36,7 +36,7 @@ from .definitions import (ASPHALT_DURATION, ASPHALT_SEED, CAB_MODELS, CONFIGURAT
                           ScenarioInputs, _bump_events, _bump_inputs, _bump_window, case_name, get_configuration,
                           get_scenario)
 from .evaluation import P, evaluate
-from .metrics import compute_metrics
+from .metrics import Columns, compute_metrics
 from .systems import system_path, system_toml, write_inputs
 
 __all__ = ["CabinScenarios", "cabin_scenarios", "scenario_of", "cabin", "rci", "strokes", "bumpstops", "attitude",
@@ -140,7 +140,7 @@ def cabin(result: pd.DataFrame, run: Any) -> dict[str, float]:
     """Every metric of the run: ``evaluate`` for a paper case (its window), else ``compute_metrics``."""
     if _LAST["result"] is result and _LAST["run"] is run:
         return dict(_LAST["metrics"])
-    frame = result if "time" in result.columns else result.reset_index()
+    frame = Columns(result)   # the time index as it is: no copy of the table
     options = dict(getattr(run, "options", {}) or {})
     case = _case(run)
     if case is not None:

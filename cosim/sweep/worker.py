@@ -80,6 +80,8 @@ class BundlePlugin:
 
     def teardown(self, worker: Any = None) -> None:
         _BUNDLES.pop(self.bundle.key, None)
+        for key in [k for k in _RUN_CACHES if k[0] == self.bundle.key]:
+            _RUN_CACHES.pop(key, None)
 
 
 def install(bundle: Bundle) -> None:
@@ -105,6 +107,7 @@ _SPECS: dict[str, Any] = {}                  # bundle key -> spec with local pat
 _BUNDLES: dict[str, Bundle] = {}             # bundle key -> bundle (installed by BundlePlugin)
 _REUSABLE: dict[tuple, bool] = {}            # system structure -> adapters may be reused
 _ELIGIBLE: dict[tuple, tuple[str, ...]] = {}  # system structure -> components a kept library may serve
+_RUN_CACHES: dict[tuple, Any] = {}           # (bundle key, experiment overrides) -> cosim.api.RunCache
 STATS = {"extractions": 0, "reused_opens": 0}
 
 
@@ -331,10 +334,28 @@ class SteppingPhase:
         return self.t1 - self.t0 if self.t0 is not None and self.t1 is not None else math.nan
 
 
-def _execute(system: Any, run_kwargs: dict, out: Path | None, phase: SteppingPhase) -> tuple[Any, Any]:
+def _execute(system: Any, run_kwargs: dict, out: Path | None, phase: SteppingPhase,
+             cache: Any = None) -> tuple[Any, Any]:
     """Run; (DataFrame, sidecar data). The result stays in memory unless ``out`` is given."""
-    result = system.run(out=out, progress=phase, **run_kwargs)
+    result = system.run(out=out, progress=phase, cache=cache, **run_kwargs)
     return result.df, dict(result.meta)
+
+
+def _run_cache(bundle: Bundle, run_kwargs: Mapping[str, Any]) -> Any:
+    """The worker's ``RunCache`` of a study's system (None for generated systems: a new one per run).
+
+    Its runs differ in values only, so each is validated by its values and steps with the plan of the
+    first (``cosim.api.RunCache`` validates afresh whenever anything else differs)."""
+    from ..api import RunCache
+
+    if bundle.generator:
+        return None
+    key = (bundle.key, tuple(sorted(run_kwargs.items())))
+    with _LOCK:
+        cache = _RUN_CACHES.get(key)
+        if cache is None:
+            cache = _RUN_CACHES[key] = RunCache()
+    return cache
 
 
 def _error_text(exc: BaseException) -> str:
@@ -381,7 +402,7 @@ def run_point(bundle_key: str, index: int, key: str, values: Mapping[str, Any],
             system.set(name, value)
         out = Path(keep_dir) / f"run{index:05d}-{key[:12]}" if keep_dir else None
         phase = SteppingPhase()
-        df, meta = _execute(system, run_kwargs, out, phase)
+        df, meta = _execute(system, run_kwargs, out, phase, _run_cache(bundle, run_kwargs))
         row["stepping_time_s"] = phase.seconds
         if meta.get("terminated"):   # complete, but shorter than the study asked: its metrics cover less
             row.update(status="terminated", error=_terminated_text(meta["terminated"], meta.get("stop_time")))
