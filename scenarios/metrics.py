@@ -313,11 +313,12 @@ def _comfort_metrics(col: Callable[[str], np.ndarray | None], t: np.ndarray, win
     axes = [axis for axis in "xyz" if f"driver_accel_{axis}" in weighted]
     for axis in axes:
         aw = weighted[f"driver_accel_{axis}"]
-        mean_square += float(np.mean(aw * aw))
-        out[f"a_w{axis}_rms"] = float(comfort.rms(aw))
+        ms = float(np.mean(aw * aw))
+        mean_square += ms
+        out[f"a_w{axis}_rms"] = rms = math.sqrt(ms)   # comfort.rms and crest_factor, their mean square once
         out[f"a_w{axis}_vdv"] = float(comfort.vdv(aw, rate))
         out[f"a_w{axis}_mtvv"] = comfort.mtvv(aw, rate)
-        out[f"a_w{axis}_crest"] = float(comfort.crest_factor(aw))
+        out[f"a_w{axis}_crest"] = float(np.max(np.abs(aw))) / rms if rms > 0 else math.nan
     if axes:
         # RCI = paper eq. 17 corrected = ISO 2631-1 vibration total value with k = 1 (docs/assumptions.md §2.5)
         out["rci"] = math.sqrt(mean_square)

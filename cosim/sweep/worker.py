@@ -29,7 +29,7 @@ import tempfile
 import threading
 import time
 import types
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -107,6 +107,7 @@ _SPECS: dict[str, Any] = {}                  # bundle key -> spec with local pat
 _BUNDLES: dict[str, Bundle] = {}             # bundle key -> bundle (installed by BundlePlugin)
 _REUSABLE: dict[tuple, bool] = {}            # system structure -> adapters may be reused
 _ELIGIBLE: dict[tuple, tuple[str, ...]] = {}  # system structure -> components a kept library may serve
+_DECIDED: dict[int, tuple[Any, dict]] = {}   # id(spec) -> (spec, components to reuse and their FMUs)
 _RUN_CACHES: dict[tuple, Any] = {}           # (bundle key, experiment overrides) -> cosim.api.RunCache
 STATS = {"extractions": 0, "reused_opens": 0}
 
@@ -187,11 +188,12 @@ def _kept_terminate(self: Any) -> None:
     type(self).terminate(self)
 
 
-def _reused_adapter(name: str, component: Any) -> Any:
+def _reused_adapter(name: str, component: Any, info: Any = None) -> Any:
     from ..fmu import load_fmu_info
     from ..me import AdapterOptions, fmu_adapter
 
-    adapter = fmu_adapter(name, load_fmu_info(component.resolve_path()), AdapterOptions.of(component))
+    info = info or load_fmu_info(component.resolve_path())
+    adapter = fmu_adapter(name, info, AdapterOptions.of(component))
     adapter._load = types.MethodType(_cached_load, adapter)  # type: ignore[method-assign]
     adapter.terminate = types.MethodType(_kept_terminate, adapter)  # type: ignore[method-assign]
     return adapter
@@ -227,27 +229,45 @@ def _with_reused_fmus(spec: Any) -> Any:
     Ready adapters skip the FMU file in validation, so the first time a system's structure is seen
     both are validated and their connections (units, scales) and start values compared; any
     difference (a mapping, a unit only the FMU defines) keeps the plain spec for that system.
+    What that decides is kept per spec object too (a study's spec is one object for all its runs).
     """
+    known = _DECIDED.get(id(spec))
+    if known is None or known[0] is not spec:
+        known = _DECIDED[id(spec)] = (spec, _reuse_decision(spec))
+    infos = known[1]
+    if not infos:
+        return spec
+    components = dict(spec.components)
+    for name, info in infos.items():
+        components[name] = replace(spec.components[name], instance=_reused_adapter(name, spec.components[name], info))
+    return spec.replace(components=components)
+
+
+def _reuse_decision(spec: Any) -> dict[str, Any]:
+    """The components to give a reusing adapter (with their parsed FMUs); empty: run the plain spec."""
+    from ..fmu import load_fmu_info
     from ..system import validate
 
+    if len(_DECIDED) > 64:   # generated systems: a new spec per run
+        _DECIDED.clear()
     structure = (tuple((n, str(c.fmu), c.isolate, c.mapping is None, c.instance is None)
                        for n, c in spec.components.items()), tuple(spec.connections))
     if structure not in _ELIGIBLE:
         _ELIGIBLE[structure] = _reusable_components(spec)
     eligible = _ELIGIBLE[structure]
     if not eligible:
-        return spec
-    reused = spec
-    for name in eligible:
-        reused = reused.with_component(name, instance=_reused_adapter(name, spec.components[name]))
+        return {}
+    infos = {name: load_fmu_info(spec.components[name].resolve_path()) for name in eligible}
     if structure not in _REUSABLE:
+        reused = spec.replace(components={**spec.components, **{
+            n: replace(spec.components[n], instance=_reused_adapter(n, spec.components[n], infos[n])) for n in eligible}})
         try:
             plain, fast = validate(spec), validate(reused)
             _REUSABLE[structure] = (plain.connections == fast.connections
                                     and dict(plain.start_values) == dict(fast.start_values))
         except CosimError:
             _REUSABLE[structure] = False
-    return reused if _REUSABLE[structure] else spec
+    return infos if _REUSABLE[structure] else {}
 
 
 # ---------------------------------------------------------------------------------------------
