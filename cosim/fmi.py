@@ -291,6 +291,7 @@ class FmiLibrary:
         self._prototypes = PROTOTYPES[major]
         self._cache: dict[str, Any] = {}
         self._trace = log.isEnabledFor(logging.DEBUG)
+        self._keeper: FmiLibrary | None = None   # another_user: the library that keeps the binary loaded
         try:
             self._dll: ctypes.CDLL | None = ctypes.CDLL(str(binary))
         except OSError as exc:
@@ -301,6 +302,18 @@ class FmiLibrary:
                              f"{', '.join(platforms) or 'none'}") from None
         if any(hasattr(self._dll, name) for name in EXPORTER_RELEASE):
             _RELEASE_AT_EXIT.add(str(binary))
+
+    def another_user(self, owner: str) -> "FmiLibrary":
+        """This loaded binary for another user, with this one's prototyped functions (a sweep's run does
+        not look up and prototype some fifty functions again). Its ``close`` leaves the binary loaded:
+        this one keeps it."""
+        other = object.__new__(FmiLibrary)
+        other.__dict__.update(self.__dict__)
+        for name in self._prototypes:
+            self.raw(name)
+        other.owner, other._cache, other._trace = owner, dict(self._cache), log.isEnabledFor(logging.DEBUG)
+        other._keeper = self
+        return other
 
     def require(self, interface: str) -> None:
         """Raise if the binary lacks a function this interface needs (before anything is called)."""
@@ -342,7 +355,7 @@ class FmiLibrary:
         global _LIBC
         dll, self._dll = self._dll, None
         self._cache.clear()
-        if dll is not None:
+        if dll is not None and self._keeper is None:
             _release_exporter_state(dll)
             try:
                 _LIBC = _LIBC or _libc()

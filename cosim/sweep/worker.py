@@ -108,7 +108,8 @@ _BUNDLES: dict[str, Bundle] = {}             # bundle key -> bundle (installed b
 _REUSABLE: dict[tuple, bool] = {}            # system structure -> adapters may be reused
 _ELIGIBLE: dict[tuple, tuple[str, ...]] = {}  # system structure -> components a kept library may serve
 _DECIDED: dict[int, tuple[Any, dict]] = {}   # id(spec) -> (spec, components to reuse and their FMUs)
-_RUN_CACHES: dict[tuple, Any] = {}           # (bundle key, experiment overrides) -> cosim.api.RunCache
+_RUN_CACHES: dict[tuple, Any] = {}
+_LIBRARIES: dict[tuple, Any] = {}            # (binary, FMI major, FMU name) -> cosim.fmi.FmiLibrary kept loaded           # (bundle key, experiment overrides) -> cosim.api.RunCache
 STATS = {"extractions": 0, "reused_opens": 0}
 
 
@@ -177,8 +178,13 @@ def _cached_load(self: Any) -> None:
     cached, platforms = _unzipped(self.info)
     self._unzip_dir = cached
     entry = binary_entry(self.info, self.identifier)
-    self._lib = FmiLibrary(cached / entry, self.fmi_major, fmu_name=self.info.path.name, entry=entry,
-                           platforms=platforms, owner=self.name)
+    key = (str(cached / entry), self.fmi_major, self.info.path.name)
+    with _LOCK:
+        loaded = _LIBRARIES.get(key)
+        if loaded is None:   # kept for the worker's life, never closed: each run takes another_user of it
+            loaded = _LIBRARIES[key] = FmiLibrary(cached / entry, self.fmi_major, fmu_name=self.info.path.name,
+                                                  entry=entry, platforms=platforms)
+    self._lib = loaded.another_user(self.name)
     self.lib.require(self.interface)
 
 
