@@ -8,9 +8,12 @@ evaluator. All signals are uniformly sampled numpy arrays; time runs along the l
 
 from __future__ import annotations
 
+import ctypes
 import functools
+import logging
 import math
-from typing import Literal, NamedTuple
+from pathlib import Path
+from typing import Literal, NamedTuple, Sequence
 
 import numpy as np
 import scipy.fft
@@ -206,6 +209,44 @@ def apply_weighting(
     raise ValueError(f"method must be 'iir' or 'fft', got {method!r}")
 
 
+WEIGHTING_SOURCE = Path(__file__).with_name("weighting.c")
+#: no fused multiply-add: the compiled filter gives scipy.signal.sosfilt's floats
+WEIGHTING_CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror"]
+
+
+@functools.lru_cache(maxsize=1)
+def _weighting_library() -> ctypes.CDLL | None:
+    """weighting.c, compiled once per machine; None (the same results through scipy) without a compiler."""
+    try:
+        from cosim.native import compile_shared
+        lib = ctypes.CDLL(str(compile_shared(WEIGHTING_SOURCE, "weighting", WEIGHTING_CFLAGS, subdir="weighting")))
+    except Exception as exc:   # noqa: BLE001 - no gcc, no writable cache: scipy filters the same floats, slower
+        logging.getLogger("scenarios").warning("compiled comfort weighting unavailable (%s); using scipy", exc)
+        return None
+    lib.weight_signals.restype = None
+    lib.weight_signals.argtypes = [ctypes.c_size_t, ctypes.c_size_t, ctypes.c_void_p, ctypes.c_void_p,
+                                   ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+    return lib
+
+
+def apply_weightings(signals: Sequence[tuple[str, np.ndarray]], fs: float) -> list[np.ndarray]:
+    """``apply_weighting(name, x, fs)`` (IIR) of several 1-D signals of one length and rate, in one compiled
+    pass over them (weighting.c): the same floats, a fraction of the time a parameter study spent on it."""
+    xs = [np.ascontiguousarray(x, dtype=float) for _, x in signals]
+    lib = _weighting_library()
+    if lib is None or not xs or any(x.ndim != 1 or x.size != xs[0].size for x in xs):
+        return [apply_weighting(name, x, fs) for (name, _), x in zip(signals, xs, strict=True)]
+    sos = [_weighting_sos(name, float(fs)) for name, _ in signals]
+    flat = np.ascontiguousarray(np.concatenate([s.ravel() for s in sos]))
+    counts = np.array([len(s) for s in sos], dtype=np.uintp)
+    ys = [np.empty_like(x) for x in xs]
+    state = np.zeros(2 * int(counts.sum()))
+    pointers = ctypes.c_void_p * len(xs)
+    lib.weight_signals(len(xs), xs[0].size, flat.ctypes.data, counts.ctypes.data,
+                       pointers(*[x.ctypes.data for x in xs]), pointers(*[y.ctypes.data for y in ys]), state.ctypes.data)
+    return ys
+
+
 class WeightingFilter:
     """Stateful IIR weighting for data that arrives in chunks (a live-metrics observer, an evaluator
     component): feeding the chunks one after another gives exactly ``apply_weighting(..., "iir")``."""
@@ -273,8 +314,14 @@ def mtvv(
     With ``full_window_only`` (linear kind) the first ``tau`` seconds, where the window is still
     filling, are left out so a single early sample cannot dominate.
     """
-    r = running_rms(weighted, fs, tau, kind=kind)
     m = max(1, int(round(tau * fs)))
+    x = np.asarray(weighted, dtype=float)
+    if kind == "linear" and full_window_only and x.ndim == 1 and x.size >= m:
+        # the full windows only: running_rms(...)[m - 1:] without the filling part, and the square root of
+        # the largest mean square (sqrt is monotone and correctly rounded: the same float)
+        csum = np.concatenate(([0.0], np.cumsum(x * x)))
+        return float(np.sqrt(np.max((csum[m:] - csum[:-m]) / m)))
+    r = running_rms(x, fs, tau, kind=kind)
     if kind == "linear" and full_window_only and r.size >= m:
         r = r[m - 1 :]
     return float(np.max(r))

@@ -274,7 +274,7 @@ def evaluate(scenario: Scenario, config: Configuration, frame: Table) -> dict[st
     if z_cg is not None:
         fs = 1000.0
         tu, zu = uniform_resample(t, z_cg, fs)   # identity on the 1 kHz records of the scenarios
-        aw = comfort.apply_weighting("Wk", zu, fs)
+        aw = comfort.apply_weightings([("Wk", zu)], fs)[0]
         sel = (tu >= scenario.window[0] - 1e-12) & (tu <= scenario.window[1] + 1e-12)
         out["a_wz_cg_rms"] = float(comfort.rms(aw[sel]))
     out.update(dynamic_power(frame, scenario.window))

@@ -213,21 +213,22 @@ WEIGHTINGS = {"driver_accel_x": "Wd", "driver_accel_y": "Wd", "driver_accel_z": 
 def _weighted_channels(channels: Mapping[str, np.ndarray], t: np.ndarray, rate: float, direct: bool,
                        method: str, window: tuple[float, float]) -> dict[str, np.ndarray]:
     """Each channel weighted over the whole record (filter transients stay out of the window), then cut
-    to the window. Channels of one weighting are filtered in one call (rows of one array)."""
-    out: dict[str, np.ndarray] = {}
-    for weighting in dict.fromkeys(WEIGHTINGS.values()):
-        names = [n for n in channels if WEIGHTINGS[n] == weighting]
-        if not names:
-            continue
-        if direct:
-            tt, rows = t, np.stack([channels[n] for n in names])
-        else:
-            tt = uniform_resample(t, channels[names[0]], rate)[0]
-            rows = np.stack([uniform_resample(t, channels[n], rate)[1] for n in names])
-        aw = comfort.apply_weighting(weighting, rows, rate, method=method)  # type: ignore[arg-type]
-        sel = (tt >= window[0] - 1e-12) & (tt <= window[1] + 1e-12)
-        out.update(zip(names, aw[:, sel], strict=True))
-    return out
+    to the window; the IIR weightings of all channels in one compiled pass (``comfort.apply_weightings``)."""
+    if not channels:
+        return {}
+    names = list(channels)
+    if direct:
+        tt, rows = t, [channels[n] for n in names]
+    else:
+        tt = uniform_resample(t, channels[names[0]], rate)[0]
+        rows = [uniform_resample(t, channels[n], rate)[1] for n in names]
+    if method == "iir":
+        weighted = comfort.apply_weightings([(WEIGHTINGS[n], y) for n, y in zip(names, rows, strict=True)], rate)
+    else:
+        weighted = [comfort.apply_weighting(WEIGHTINGS[n], y, rate, method=method)  # type: ignore[arg-type]
+                    for n, y in zip(names, rows, strict=True)]
+    sel = (tt >= window[0] - 1e-12) & (tt <= window[1] + 1e-12)
+    return {n: aw[sel] for n, aw in zip(names, weighted, strict=True)}
 
 
 def compute_metrics(

@@ -185,3 +185,38 @@ def test_streaming_weighting_filter_matches_batch():
     np.testing.assert_allclose(pieces, whole, rtol=0, atol=1e-13)
     filt.reset()
     np.testing.assert_allclose(filt(x[:100]), whole[:100], atol=1e-13)
+
+
+# --- the compiled weighting and the full-window MTVV give the same floats as the plain forms ------------
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(1, 3000), names=st.lists(st.sampled_from(["Wk", "Wd", "We", "Wc", "Wf"]), min_size=1, max_size=6),
+       fs=st.sampled_from([500.0, 999.9, 1000.0, 2048.0]), seed=st.integers(0, 2**32 - 1),
+       scale=st.floats(1e-6, 1e3))
+def test_compiled_weighting_is_scipys_sosfilt_bit_for_bit(n, names, fs, seed, scale):
+    """weighting.c filters several channels in one pass; each must be exactly what scipy.signal.sosfilt
+    gives for it alone (the metrics, tables and references were made with sosfilt)."""
+    assert comfort._weighting_library() is not None, "the compiled weighting should build on this machine"
+    rng = np.random.default_rng(seed)
+    signals = [(name, rng.standard_normal(n) * scale) for name in names]
+    compiled = comfort.apply_weightings(signals, fs)
+    for (name, x), y in zip(signals, compiled, strict=True):
+        assert np.array_equal(y, sg.sosfilt(comfort.weighting_sos(name, fs), x))
+
+
+def test_compiled_weighting_keeps_non_finite_values_as_sosfilt_does():
+    x = np.r_[np.zeros(10), np.nan, np.ones(10)]
+    y = comfort.apply_weightings([("Wk", x)], 1000.0)[0]
+    assert np.array_equal(y, sg.sosfilt(comfort.weighting_sos("Wk", 1000.0), x), equal_nan=True)
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(1, 4000), fs=st.sampled_from([100.0, 999.9, 1000.0]), seed=st.integers(0, 2**32 - 1))
+def test_mtvv_full_window_shortcut_equals_the_running_rms_peak(n, fs, seed):
+    x = np.random.default_rng(seed).standard_normal(n) * 3.0
+    r = comfort.running_rms(x, fs)
+    m = max(1, int(round(fs)))
+    assert comfort.mtvv(x, fs) == float(np.max(r[m - 1:] if r.size >= m else r))
