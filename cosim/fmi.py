@@ -309,8 +309,9 @@ class FmiLibrary:
         this one keeps it."""
         other = object.__new__(FmiLibrary)
         other.__dict__.update(self.__dict__)
-        for name in self._prototypes:
-            self.raw(name)
+        if len(self._cache) < len(self._prototypes):   # every function looked up once, for all users
+            for name in self._prototypes:
+                self.raw(name)
         other.owner, other._cache, other._trace = owner, dict(self._cache), log.isEnabledFor(logging.DEBUG)
         other._keeper = self
         return other
