@@ -135,33 +135,51 @@ class RunCache(PlanStore):
     def __init__(self) -> None:
         super().__init__()
         self.resolved: ResolvedSystem | None = None
+        self._files: tuple[Path, ...] = ()
         self._stamps: tuple = ()
         self.revalidated = 0
 
     def resolve(self, spec: SystemSpec) -> ResolvedSystem:
         known = self.resolved
-        if known is not None and can_revalidate(known, spec) and _file_stamps(known) == self._stamps:
+        if known is not None and can_revalidate(known, spec) and _stamps(self._files) == self._stamps:
             self.revalidated += 1
             return revalidate_values(known, spec)
-        self.plan = None
-        resolved = self.resolved = validate(spec)
-        self._stamps = _file_stamps(resolved)
+        resolved = validate(spec)
+        files = _files_read(resolved)
+        self.resolved, self._files, self._stamps = resolved, files, _stamps(files)   # (a plan keeps its own system)
         return resolved
 
 
-def _file_stamps(resolved: ResolvedSystem) -> tuple:
-    """(path, size, mtime) of every file the validation read: FMUs, input tables, mapping files."""
+def _files_read(resolved: ResolvedSystem) -> tuple[Path, ...]:
+    """Every file the validation read: FMUs, input tables, mapping files and the interfaces they name."""
+    from .mapping import _interface_path, load_mapping
+
     spec = resolved.spec
-    paths = [info.path for info in resolved.infos.values()]
-    paths += [t.file for t in spec.inputs if t.file is not None]
-    paths += [Path(c.base_dir) / c.mapping for c in spec.components.values() if isinstance(c.mapping, str)]
+    paths = [Path(info.path) for info in resolved.infos.values()]
+    paths += [Path(t.file) for t in spec.inputs if t.file is not None]
+    for c in spec.components.values():
+        if c.mapping is None:
+            continue
+        try:
+            mapping = load_mapping(c.mapping, c.base_dir)   # type: ignore[arg-type]
+            if mapping.path is not None:
+                paths.append(Path(mapping.path))
+            if mapping.interface:
+                paths.append(_interface_path(mapping.interface, mapping.path.parent if mapping.path else c.base_dir))
+        except (CosimError, OSError):
+            pass   # validated a moment ago; if it fails now, its stamp below differs anyway
+    return tuple(paths)
+
+
+def _stamps(paths: tuple[Path, ...]) -> tuple:
+    """(size, mtime) of each file, (-1, -1) for one that is gone."""
     stamps = []
     for path in paths:
         try:
-            st = Path(path).stat()
-            stamps.append((str(path), st.st_size, st.st_mtime_ns))
+            st = path.stat()
+            stamps.append((st.st_size, st.st_mtime_ns))
         except OSError:
-            stamps.append((str(path), -1, -1))
+            stamps.append((-1, -1))
     return tuple(stamps)
 
 

@@ -57,7 +57,7 @@ from .inputs import CsvSource, ExternalInputs, HeldSource
 from .kernel import CHUNK as KERNEL_CHUNK, FAIL_BOUNDS, FAIL_ME, FAIL_NONFINITE, FAIL_TERMINATE, KernelLoop
 from .observers import Observer, ObserverGroup, RunInfo, RunOutcome
 from .plan import ComponentPlan, StepPlan, build_plan
-from .system import ResolvedSystem
+from .system import ResolvedSystem, can_revalidate
 
 ProgressCallback = Callable[[int, int, float], None]
 SMALL_GATHER = 8          # up to this many inputs of a kind: element copies beat one np.take call
@@ -285,10 +285,21 @@ class PythonLoop:
 
 @dataclass
 class PlanStore:
-    """Keeps the step plan of one system between runs that differ only in values (``cosim.api.RunCache``
-    decides when that holds and clears it otherwise)."""
+    """Keeps the step plan of a run with the resolved system it was built for; a later run uses it only
+    if its system has the same parsed FMUs and ``can_revalidate`` from that one (differs only in values,
+    none sizing arrays), so runs that share a store, also from several threads, never step with another
+    system's plan."""
 
-    plan: StepPlan | None = None
+    kept: tuple[ResolvedSystem, StepPlan] | None = None
+
+    def plan_for(self, resolved: ResolvedSystem) -> StepPlan | None:
+        kept = self.kept
+        if kept is None:
+            return None
+        base = kept[0]
+        same_fmus = base.infos.keys() == resolved.infos.keys() and all(
+            base.infos[n] is resolved.infos[n] for n in base.infos)   # a re-read FMU file is another FMU
+        return kept[1] if base is resolved or (same_fmus and can_revalidate(base, resolved.spec)) else None
 
 
 class Execution:
@@ -362,9 +373,11 @@ class Execution:
     def _plan_of_run(self) -> StepPlan:
         """The plan: built, or the one of an earlier run of the same system (``plans``: its keeper)."""
         store = self.plans
-        plan = store.plan if store is not None and store.plan is not None else build_plan(self.resolved, self.components)
-        if store is not None and not plan.start_dependent:
-            store.plan = plan
+        plan = store.plan_for(self.resolved) if store is not None else None
+        if plan is None:
+            plan = build_plan(self.resolved, self.components)
+            if store is not None and not plan.start_dependent:
+                store.kept = (self.resolved, plan)   # one assignment: a reader sees a whole pair
         return plan
 
     def _external_inputs(self, plan: StepPlan) -> ExternalInputs:

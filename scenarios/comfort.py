@@ -234,7 +234,7 @@ def apply_weightings(signals: Sequence[tuple[str, np.ndarray]], fs: float) -> li
     pass over them (weighting.c): the same floats, a fraction of the time a parameter study spent on it."""
     xs = [np.ascontiguousarray(x, dtype=float) for _, x in signals]
     lib = _weighting_library()
-    if lib is None or not xs or any(x.ndim != 1 or x.size != xs[0].size for x in xs):
+    if lib is None or not xs or not xs[0].size or any(x.ndim != 1 or x.size != xs[0].size for x in xs):
         return [apply_weighting(name, x, fs) for (name, _), x in zip(signals, xs, strict=True)]
     sos = [_weighting_sos(name, float(fs)) for name, _ in signals]
     flat = np.ascontiguousarray(np.concatenate([s.ravel() for s in sos]))

@@ -122,3 +122,26 @@ def test_differs_only_in_values(system_file):
     assert not differs_only_in_values(spec, spec.replace(inputs=()))
     assert not differs_only_in_values(spec, spec.with_component("b", step_multiple=2))
     assert not differs_only_in_values(spec, spec.with_experiment(stop=0.25))
+
+
+def test_runs_of_two_systems_sharing_a_cache_keep_their_own_plans(system_file):
+    """The plan is kept with the system it was built for: a run of another system (here: other recorded
+    columns), even one resolved in between as threads would interleave, builds its own."""
+    from cosim.master import Execution
+    from cosim.results import MemoryWriter
+
+    cache = RunCache()
+    full = load_system_spec(system_file)
+    narrow = full.with_outputs(variables=["b.x"])
+    resolved_full, resolved_narrow = cache.resolve(full), cache.resolve(narrow)
+    writers = [MemoryWriter(), MemoryWriter()]
+    Execution(resolved_full, [writers[0]], plans=cache).run()
+    Execution(resolved_narrow, [writers[1]], plans=cache).run()
+    assert writers[1].result().columns == ["time", "b.x"]
+    assert len(writers[0].result().columns) > 2
+
+
+def test_result_frames_share_column_labels_but_not_their_name(system_file):
+    first, second = _run(system_file, VALUE_SETS[0]).df, _run(system_file, VALUE_SETS[1]).df
+    first.columns.name = "run 1"
+    assert second.columns.name is None and list(second.columns) == list(first.columns)

@@ -203,7 +203,7 @@ def frame(columns: list[str], data: np.ndarray, integer_columns: Iterable[int] =
     values = np.asarray(data[:, 1:], dtype=np.float64)
     if not column_major(values):
         values = np.asfortranarray(values)
-    df = pd.DataFrame(values, columns=_column_index(tuple(names)), index=index, copy=False)
+    df = pd.DataFrame(values, columns=_column_index(tuple(names)).view(), index=index, copy=False)
     for i in sorted(integer_columns):
         col = data[:, i]
         if 0 < i < data.shape[1] and np.all(np.abs(col) < INT_LIMIT):
@@ -213,8 +213,8 @@ def frame(columns: list[str], data: np.ndarray, integer_columns: Iterable[int] =
 
 @functools.lru_cache(maxsize=64)
 def _column_index(names: tuple[str, ...]) -> "pd.Index":
-    """The columns as a pandas Index, made once per set of names: an Index is immutable, so the results of
-    a sweep's runs share it, and building one (an Arrow string array) cost ~0.5 ms of each run's end."""
+    """The columns as a pandas Index, made once per set of names: building one (an Arrow string array) cost
+    ~0.5 ms of each run's end. Each frame gets a view of it (its own ``name``; the labels are immutable)."""
     import pandas as pd
 
     return pd.Index(list(names))

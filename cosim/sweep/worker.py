@@ -108,8 +108,8 @@ _BUNDLES: dict[str, Bundle] = {}             # bundle key -> bundle (installed b
 _REUSABLE: dict[tuple, bool] = {}            # system structure -> adapters may be reused
 _ELIGIBLE: dict[tuple, tuple[str, ...]] = {}  # system structure -> components a kept library may serve
 _DECIDED: dict[int, tuple[Any, dict]] = {}   # id(spec) -> (spec, components to reuse and their FMUs)
-_RUN_CACHES: dict[tuple, Any] = {}
-_LIBRARIES: dict[tuple, Any] = {}            # (binary, FMI major, FMU name) -> cosim.fmi.FmiLibrary kept loaded           # (bundle key, experiment overrides) -> cosim.api.RunCache
+_RUN_CACHES: dict[tuple, Any] = {}           # (bundle key, experiment overrides) -> cosim.api.RunCache
+_LIBRARIES: dict[tuple, Any] = {}            # (binary, FMI major, FMU name) -> cosim.fmi.FmiLibrary kept loaded
 STATS = {"extractions": 0, "reused_opens": 0}
 
 
