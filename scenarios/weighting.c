@@ -7,7 +7,8 @@
  *     z0'   = (b1 x - a1 y) + z1
  *     z1'   = b2 x - a2 y
  * which is the order scipy.signal.sosfilt evaluates it in, so both give the same floats
- * (tests/test_comfort.py checks it bit for bit).
+ * (tests/test_comfort.py checks it bit for bit; on x86-64, where scipy's wheels use no fused
+ * multiply-add either; a scipy built with FMA contraction would differ in the last bits).
  *
  * Why not sosfilt: it keeps the section states in memory, so every sample waits for the previous
  * sample's stores. Here a cascade of up to MAX_UNROLLED sections is unrolled with its states in
