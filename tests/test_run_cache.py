@@ -145,3 +145,23 @@ def test_result_frames_share_column_labels_but_not_their_name(system_file):
     first, second = _run(system_file, VALUE_SETS[0]).df, _run(system_file, VALUE_SETS[1]).df
     first.columns.name = "run 1"
     assert second.columns.name is None and list(second.columns) == list(first.columns)
+
+
+def test_an_interface_file_a_mapping_names_is_watched_too(system_file, tmp_path):
+    """A mapping's interface sets the aliases' units and ranges: changed on disk, the system is validated afresh."""
+    (tmp_path / "mini.toml").write_text('name = "mini"\n[[variables]]\nname = "position"\ncausality = "output"\n'
+                                        'unit = "m"\n')
+    (tmp_path / "map.toml").write_text('interface = "mini.toml"\n[variables]\nposition = "x"\n')
+    text = system_file.read_text().replace('[components.b]\nfmu = "osc.fmu"\n',
+                                           '[components.b]\nfmu = "osc.fmu"\nmapping = "map.toml"\n')
+    system_file.write_text(text)
+    cache = RunCache()
+    _run(system_file, VALUE_SETS[0], cache)
+    _run(system_file, VALUE_SETS[1], cache)
+    assert cache.revalidated == 1
+    iface = tmp_path / "mini.toml"
+    os.utime(iface, ns=(iface.stat().st_atime_ns, iface.stat().st_mtime_ns + 10**9))
+    _run(system_file, VALUE_SETS[2], cache)
+    assert cache.revalidated == 1
+    _run(system_file, VALUE_SETS[0], cache)
+    assert cache.revalidated == 2
