@@ -71,14 +71,19 @@ def loop(request, monkeypatch) -> str:
     return request.param
 
 
-def load_test_module(name: str):
-    """A helper module of tests/fmus (not a package) by file name."""
+def load_module(name: str, path: Path):
+    """A Python file that is not in a package (a build script, a helper of tests/fmus) as module ``name``."""
     import importlib.util
-    spec = importlib.util.spec_from_file_location(name, TEST_FMUS / f"{name}.py")
+    spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module   # (its dataclasses look their module up)
     spec.loader.exec_module(module)
     return module
+
+
+def load_test_module(name: str):
+    """A helper module of tests/fmus (not a package) by file name."""
+    return load_module(name, TEST_FMUS / f"{name}.py")
 
 
 @pytest.fixture(scope="session")

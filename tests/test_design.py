@@ -11,8 +11,6 @@ asphalt RCI are printed and compared (short runs here; full runs in
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 import tomllib
 from pathlib import Path
 
@@ -22,6 +20,7 @@ import pytest
 from controller.design import (RULES, CabinParameters, FMU_FIELDS, closed_loop_poles, fmu_parameters, integral_gains,
                                modal_mass, pendulum_stiffness, place_gains, redesign, skyhook_gains, target_poles,
                                total_modal_stiffness)
+from tests.conftest import load_module as _load
 
 ROOT = Path(__file__).resolve().parents[1]
 TP = ROOT / "examples" / "thirdparty"
@@ -125,13 +124,6 @@ def test_cosim_design_on_our_plant_and_the_scenario_option(cli, tmp_path):
     bad = cli("scenario", "bump_20kmh", "--controller-params", str(tmp_path / "nope.toml"), "--quiet")
     assert bad.returncode == 2 and bad.stderr.startswith("error: parameter set not found")
 
-
-def _load(name: str, path: Path):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_redesign_decouples_better_on_another_geometry(tmp_path):

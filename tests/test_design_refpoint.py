@@ -10,8 +10,6 @@ must beat Table I on the decoupling and on the bump RCI (full runs in
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 import tomllib
 from pathlib import Path
 
@@ -20,6 +18,7 @@ import pytest
 
 from controller import design
 from controller.design import CabinParameters, redesign, reference_points
+from tests.conftest import load_module as _load
 
 ROOT = Path(__file__).resolve().parents[1]
 TP = ROOT / "examples" / "thirdparty"
@@ -106,13 +105,6 @@ def test_fmu_senses_where_the_reference_does():
     a, b = plain.step(u), ReferenceController(d).step(u)
     assert not np.allclose([a[n] for n in OUTPUTS[:4]], [b[n] for n in OUTPUTS[:4]])
 
-
-def _load(name: str, path: Path):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_reference_mounts_beats_table_I_on_another_geometry(cli, tmp_path):

@@ -11,8 +11,6 @@ result as the default).
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +20,7 @@ from controller.design import CabinParameters
 from controller.identify import OUTPUTS, cabin_from_model, identify_cabin, report
 from cosim.errors import CosimError
 from cosim.mapping import load_mapping
+from tests.conftest import load_module as _load
 
 ROOT = Path(__file__).resolve().parents[1]
 TP = ROOT / "examples" / "thirdparty"
@@ -35,13 +34,6 @@ PY_NAMES = dict(l_f="l_front", l_r="l_rear", b_l="b_left", b_r="b_right", h="h_c
                 J_y="Jy_cab", c_s="k_corner", d_s="c_corner")
 PY_SCALE = dict(c_s=1e-3, d_s=1e-3)
 
-
-def _load(name: str, path: Path):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 def pythonfmu_parameters(values: dict[str, float]) -> dict[str, float]:

@@ -9,9 +9,7 @@ mechanism). ``guards = false`` on a component turns every bound of it off.
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
 from pathlib import Path
 
 import pytest
@@ -20,18 +18,12 @@ import cosim
 from cosim import PythonComponent, System, ValidationError
 from cosim.mapping import load_interface
 from cosim.system import Connection
+from tests.conftest import load_module as _load
 
 ROOT = Path(__file__).resolve().parents[1]
 TP = ROOT / "examples" / "thirdparty"
 IFACE = Path(__file__).parent / "data" / "interfaces" / "mini_plant.toml"
 
-
-def _load(name: str, path: Path):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.fixture(scope="module")

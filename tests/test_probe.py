@@ -9,10 +9,8 @@ issue 13 or one the issue lists.
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -21,19 +19,13 @@ import pytest
 from conftest import cosim_cli
 from cosim.mapping import load_interface
 from cosim.probe import Plant, dominant_mode, probe
+from tests.conftest import load_module as _load
 
 ROOT = Path(__file__).resolve().parents[1]
 TP = ROOT / "examples" / "thirdparty"
 MAPPING = TP / "pythonfmu_plant_mapping.toml"
 GENERIC_MAPPING = TP / "generic_plant_mapping.toml"
 
-
-def _load(name: str, path: Path):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 tp_build = _load("thirdparty_build_probe", TP / "build.py")

@@ -7,29 +7,20 @@ result file), and that metrics it cannot give say why instead of staying empty.
 
 from __future__ import annotations
 
-import importlib.util
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import cosim_cli
+from conftest import cosim_cli, load_module as _load
 from scenarios.metrics import stroke_contacts, unavailable_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
 TP = ROOT / "examples" / "thirdparty"
 MAPPING = TP / "pythonfmu_plant_mapping.toml"
 
-
-def _load(name: str, path: Path):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.fixture(scope="module")

@@ -5,10 +5,8 @@ interface names, and the standard part of the SSD alone is right for other maste
 
 from __future__ import annotations
 
-import importlib.util
 import re
 import shutil
-import sys
 import zipfile
 from pathlib import Path
 
@@ -16,20 +14,13 @@ import numpy as np
 import pytest
 
 import cosim
-from conftest import cosim_cli
+from conftest import cosim_cli, load_module as _load
 from cosim.ssp import import_ssp
 
 ROOT = Path(__file__).resolve().parents[1]
 TP = ROOT / "examples" / "thirdparty"
 STOP = 5.6   # the front axle climbs the bump at 5 s: strokes of ~3 cm, every conversion exercised
 
-
-def _load(name: str, path: Path):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.fixture(scope="module")

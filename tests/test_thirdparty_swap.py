@@ -12,8 +12,6 @@ in examples/thirdparty/README.md.
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 import tomllib
 from pathlib import Path
 
@@ -24,20 +22,12 @@ import pytest
 from conftest import cosim_cli
 import cosim
 from cosim.compare import assert_results_match, compare_results
+from tests.conftest import load_module as _load   # a unique module name: no clash with PyPI's build
 
 ROOT = Path(__file__).resolve().parents[1]
 TP = ROOT / "examples" / "thirdparty"
 SCENARIO = ROOT / "scenarios" / "systems" / "bump_20kmh_active_ds4000.toml"
 MAPPING = TP / "pythonfmu_plant_mapping.toml"
-
-
-def _load(name: str, path: Path):
-    """Import an example script under a unique module name (no clash with e.g. PyPI's ``build``)."""
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
 
 
 tp_build = _load("thirdparty_build", TP / "build.py")
