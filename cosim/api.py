@@ -21,7 +21,7 @@ from .observers import CallbackProgress, Observer
 from .results import FORMATS, MemoryWriter, Result, file_writer
 from .results.writers import StreamingWriter
 from .system import (ComponentSpec, Connection, Experiment, InputTable, Outputs, ResolvedSystem, SystemSpec,
-                     can_revalidate, load_system_spec, revalidate_values, validate)
+                     can_revalidate, load_system_spec, revalidate, validate)
 
 
 class System:
@@ -127,7 +127,7 @@ class RunCache(PlanStore):
     """What runs of one system that differ only in parameter and start values share: validation and plan.
 
     The first run validates and plans; a later one whose spec ``differs_only_in_values`` (and whose
-    FMU, table and mapping files are unchanged on disk) checks only its values
+    FMU, table, mapping and interface files are unchanged on disk) checks only its values
     (``cosim.system.revalidate``, the same checks and messages) and steps with the same plan. Any
     other difference validates and plans afresh. A sweep worker keeps one per system.
     """
@@ -143,7 +143,7 @@ class RunCache(PlanStore):
         known = self.resolved
         if known is not None and can_revalidate(known, spec) and _stamps(self._files) == self._stamps:
             self.revalidated += 1
-            return revalidate_values(known, spec)
+            return revalidate(known, spec)
         resolved = validate(spec)
         files = _files_read(resolved)
         self.resolved, self._files, self._stamps = resolved, files, _stamps(files)   # (a plan keeps its own system)

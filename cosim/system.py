@@ -352,20 +352,13 @@ def validate(spec: SystemSpec) -> ResolvedSystem:
 
 
 def revalidate(resolved: ResolvedSystem, spec: SystemSpec) -> ResolvedSystem:
-    """``validate(spec)`` for a spec that ``differs_only_in_values`` from ``resolved.spec``: the checks
-    of its parameter and start values only (the variable takes a value, type, range, shape, not a
-    driven input), with the same messages; the rest is ``resolved``'s.
+    """``validate(spec)`` for a spec that ``can_revalidate`` from ``resolved`` (the caller checks; ``cosim.api.
+    RunCache`` does): the checks of its parameter and start values only (the variable takes a value, type,
+    range, shape, not a driven input), with the same messages; the rest is ``resolved``'s.
 
     A parameter study runs one system with thousands of value sets; validating and planning it
-    anew each time cost a tenth of a 12 s run's stepping. Full validation instead where a value can
-    change more than itself: a structural parameter that sizes arrays, an SSP file (whose driven
-    start values are warnings).
+    anew each time cost a tenth of a 12 s run's stepping.
     """
-    return revalidate_values(resolved, spec) if can_revalidate(resolved, spec) else validate(spec)
-
-
-def revalidate_values(resolved: ResolvedSystem, spec: SystemSpec) -> ResolvedSystem:
-    """``revalidate`` for a spec the caller has found ``can_revalidate``."""
     check = _Validation(spec)
     check.variables = cast(dict, resolved.variables)   # read only: lookups, no new names
     check.infos, check.aliases, check.driven = dict(resolved.infos), cast(dict, resolved.aliases), dict(resolved.driven)
@@ -375,13 +368,13 @@ def revalidate_values(resolved: ResolvedSystem, spec: SystemSpec) -> ResolvedSys
     check.check_driven_starts()
     check.collapse_missing()
     if check.problems:
-        prefix = f"{spec.path}: " if spec.path else ""
-        raise ValidationError([prefix + p for p in check.problems])
+        raise ValidationError([check.prefix + p for p in check.problems])
     return replace(resolved, spec=spec, start_values=check.start_values())
 
 
 def can_revalidate(resolved: ResolvedSystem, spec: SystemSpec) -> bool:
-    """Whether ``revalidate`` may stand for ``validate``: only values differ, none of them sizes an array."""
+    """Whether ``revalidate`` may stand for ``validate``: only values differ, none of them sizes an array, not an
+    SSP file (whose driven start values are warnings, not problems)."""
     if str(spec.path or "").lower().endswith((".ssp", ".ssd")) or not differs_only_in_values(resolved.spec, spec):
         return False
     for name, c in spec.components.items():
@@ -482,6 +475,11 @@ class _Validation:
         self.missing: dict[str, list[tuple[int, str]]] = {}   # component -> (index in problems, unknown name)
         self.warnings: list[str] = []                          # allowed, but often a wrong answer (CosimWarning)
 
+    @property
+    def prefix(self) -> str:
+        """How messages name the system file."""
+        return f"{self.spec.path}: " if self.spec.path else ""
+
     def run(self) -> ResolvedSystem:
         spec = self.spec
         grid_ok = check_experiment(spec, self.problems)
@@ -501,7 +499,7 @@ class _Validation:
         self.check_order()
         self.check_outputs(grid_ok)
         self.collapse_missing()
-        prefix = f"{spec.path}: " if spec.path else ""
+        prefix = self.prefix
         if self.problems:
             raise ValidationError([prefix + p for p in self.problems])
         for text in self.warnings:

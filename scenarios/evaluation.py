@@ -91,6 +91,7 @@ def io_leakage(frame: Table) -> dict[str, float]:
     ``io_leak_<input>_<response>`` divides it by the response mode's reaction to its own step, so
     1 = as large as the intended response; the paper's "decoupling very accurate" means small.
     """
+    frame = columns_of(frame)   # its columns taken out once
     t = _time(frame)
     out: dict[str, float] = {}
     for inp, t_step in zip(IO_INPUTS, IO_STEP_TIMES, strict=True):
@@ -130,6 +131,7 @@ def io_leakage(frame: Table) -> dict[str, float]:
 
 def roll_accel_psd(frame: Table, window: tuple[float, float]) -> tuple[np.ndarray, np.ndarray] | None:
     """Welch PSD of the cabin roll acceleration in the window ((rad/s^2)^2/Hz), 4 s segments."""
+    frame = columns_of(frame)   # its columns taken out once
     t = _time(frame)
     y = _col(frame, "cabin_roll_accel")
     if y is None:
@@ -170,6 +172,7 @@ def dynamic_power(frame: Table, window: tuple[float, float]) -> dict[str, float]
     rate_i| (no cancellation between corners), another way a "peak power" can be counted. Empty when
     the record lacks the per-corner forces, stroke rates or static loads.
     """
+    frame = columns_of(frame)   # its columns taken out once
     t = _time(frame)
     corners = ("fl", "fr", "rl", "rr")
     forces = [_col(frame, f"actuator_force_{c}") for c in corners]

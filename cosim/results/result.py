@@ -8,9 +8,8 @@ method needs them.
 
 from __future__ import annotations
 
-import functools
-
 import fnmatch
+import functools
 import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterable, Sequence

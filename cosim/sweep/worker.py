@@ -194,11 +194,9 @@ def _kept_terminate(self: Any) -> None:
     type(self).terminate(self)
 
 
-def _reused_adapter(name: str, component: Any, info: Any = None) -> Any:
-    from ..fmu import load_fmu_info
+def _reused_adapter(name: str, component: Any, info: Any) -> Any:
     from ..me import AdapterOptions, fmu_adapter
 
-    info = info or load_fmu_info(component.resolve_path())
     adapter = fmu_adapter(name, info, AdapterOptions.of(component))
     adapter._load = types.MethodType(_cached_load, adapter)  # type: ignore[method-assign]
     adapter.terminate = types.MethodType(_kept_terminate, adapter)  # type: ignore[method-assign]
