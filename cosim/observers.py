@@ -136,11 +136,17 @@ class ObserverGroup:
         return r
 
     def extend(self, rows: np.ndarray) -> None:
-        """Append whole rows (from the compiled loop)."""
+        """Append whole rows (from the compiled loop); whole blocks of them go out as they are, without
+        a copy into the pending block (an observer may not keep the array: it is reused either way)."""
         i = 0
         while i < len(rows):
             if self.fill == BLOCK_ROWS:
                 self.flush()
+            whole = (len(rows) - i) // BLOCK_ROWS * BLOCK_ROWS
+            if self.fill == 0 and whole:
+                self._deliver(rows[i:i + whole])
+                i += whole
+                continue
             take = min(BLOCK_ROWS - self.fill, len(rows) - i)
             self.block[self.fill:self.fill + take] = rows[i:i + take]
             self.fill += take
@@ -148,11 +154,15 @@ class ObserverGroup:
 
     def flush(self) -> None:
         """Deliver the pending rows to every observer."""
-        self.deadline = self.clock() + FLUSH_S
         if not self.fill:
+            self.deadline = self.clock() + FLUSH_S
             return
         block = self.block[: self.fill]
         self.fill = 0
+        self._deliver(block)
+
+    def _deliver(self, block: np.ndarray) -> None:
+        self.deadline = self.clock() + FLUSH_S
         for obs in self.observers:
             obs.rows(block)
 

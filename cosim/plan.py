@@ -241,7 +241,8 @@ def build_plan(resolved: ResolvedSystem, components: Mapping[str, Component]) ->
     origins: dict[str, str] = {}
     for c in resolved.connections:
         for src, dst in _element_pairs(resolved, c.source, c.target):
-            routes[dst] = (*slots[src], c.scale, c.offset)
+            kind, index = slots[src]
+            routes[dst] = (kind, index, c.scale, c.offset)
             origins[dst] = src
     external, start_dependent = _external_schedule(resolved, routes, origins, bus_size, components)
     plans = tuple(_component_plan(name, resolved, components[name], outputs[name], starts[name], routes, origins)
@@ -264,7 +265,8 @@ def build_plan(resolved: ResolvedSystem, components: Mapping[str, Component]) ->
         start_dependent=start_dependent)
 
 
-def _output_layout(names: list[str], components: Mapping[str, Component]):
+def _output_layout(names: list[str], components: Mapping[str, Component]) -> tuple[
+        dict[str, dict[str, list[Variable]]], dict[str, dict[str, int]], dict[str, tuple[str, int]], dict[str, int]]:
     """Component outputs on the bus: outputs and first bus index per component and kind, full name of
     every value (scalars and array elements) -> (kind, index), bus sizes."""
     bus_size = {k: 0 for k in KINDS}

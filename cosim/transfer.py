@@ -21,6 +21,7 @@ error) instead of anything cosim owns; reads past the end see the canary.
 from __future__ import annotations
 
 import ctypes
+import functools
 import mmap
 from ctypes import POINTER, c_char_p, c_size_t, c_uint, c_uint8, c_void_p
 from typing import Any, Callable, Mapping, Sequence
@@ -94,10 +95,11 @@ def _layout(variables: Sequence[Any]) -> list[int]:
 
 def _selection(variables: Sequence[Any], offsets: Sequence[int]) -> slice | np.ndarray:
     """The elements of ``variables`` (at ``offsets``) in their kind's buffer: a slice when contiguous."""
-    idx = np.concatenate([np.arange(o, o + v.size) for v, o in zip(variables, offsets, strict=True)]) \
+    sizes = [v.size for v in variables]
+    if offsets and all(offsets[i + 1] == offsets[i] + sizes[i] for i in range(len(offsets) - 1)):
+        return slice(offsets[0], offsets[-1] + sizes[-1])   # consecutive (the usual case): no index array
+    idx = np.concatenate([np.arange(o, o + n) for n, o in zip(sizes, offsets, strict=True)]) \
         if variables else np.zeros(0, np.intp)
-    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
-        return slice(int(idx[0]), int(idx[0]) + idx.size)
     return idx.astype(np.intp)
 
 
@@ -129,7 +131,11 @@ class Group:
         self.sel = _selection(variables, offsets)
         self.buffer = buffer
         self.detail = f" ({', '.join(v.name for v in variables)})"
-        self.elements = [e for v in variables for e in v.element_names()]
+
+    @functools.cached_property
+    def elements(self) -> list[str]:
+        """Element names in buffer order, for messages (made when one is needed, not per run)."""
+        return [e for v in self.variables for e in v.element_names()]
 
     def bus_view(self) -> np.ndarray | None:
         """The kind buffer's elements of this group as a view (None: they are not contiguous)."""

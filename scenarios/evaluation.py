@@ -16,7 +16,7 @@ import scipy.signal as sg
 
 from . import comfort
 from .definitions import IO_STEP_TIMES, Configuration, Scenario
-from .metrics import Columns, actuator_power_metrics, columns_of, compute_metrics, uniform_resample
+from .metrics import Columns, actuator_power_metrics, columns_of, compute_metrics, uniform_resample, window_slice
 
 __all__ = ["P", "evaluate", "io_leakage", "settling_time", "roll_accel_psd", "psd_peak", "psd_prominence",
            "dynamic_power", "KEY_SIGNALS"]
@@ -136,7 +136,7 @@ def roll_accel_psd(frame: Table, window: tuple[float, float]) -> tuple[np.ndarra
     y = _col(frame, "cabin_roll_accel")
     if y is None:
         return None
-    sel = (t >= window[0] - 1e-12) & (t <= window[1] + 1e-12)
+    sel = window_slice(t, *window)
     tt = t[sel]
     if tt.size < 16:
         return None
@@ -180,11 +180,12 @@ def dynamic_power(frame: Table, window: tuple[float, float]) -> dict[str, float]
     static = [_col(frame, "static_load_front")] * 2 + [_col(frame, "static_load_rear")] * 2
     if any(x is None for x in forces + rates + static):
         return {}
-    sel = (t >= window[0] - 1e-12) & (t <= window[1] + 1e-12)
+    sel = window_slice(t, *window)   # the window first: the products only where they are evaluated
+    forces, static, rates = ([x[sel] for x in xs] for xs in (forces, static, rates))  # type: ignore[index]
     p_dyn = sum((f - f0) * v for f, f0, v in zip(forces, static, rates, strict=True))
     p_abs = sum(np.abs(f * v) for f, v in zip(forces, rates, strict=True))
-    out = {f"power_dyn_{k[6:]}": v for k, v in actuator_power_metrics(t[sel], p_dyn[sel]).items()}
-    out["power_abs_sum_peak"] = float(np.max(p_abs[sel]))
+    out = {f"power_dyn_{k[6:]}": v for k, v in actuator_power_metrics(t[sel], p_dyn).items()}
+    out["power_abs_sum_peak"] = float(np.max(p_abs))
     return out
 
 
@@ -278,7 +279,7 @@ def evaluate(scenario: Scenario, config: Configuration, frame: Table) -> dict[st
         fs = 1000.0
         tu, zu = uniform_resample(t, z_cg, fs)   # identity on the 1 kHz records of the scenarios
         aw = comfort.apply_weightings([("Wk", zu)], fs)[0]
-        sel = (tu >= scenario.window[0] - 1e-12) & (tu <= scenario.window[1] + 1e-12)
+        sel = window_slice(tu, *scenario.window)
         out["a_wz_cg_rms"] = float(comfort.rms(aw[sel]))
     out.update(dynamic_power(frame, scenario.window))
     if clipped:

@@ -227,7 +227,7 @@ def _weighted_channels(channels: Mapping[str, np.ndarray], t: np.ndarray, rate: 
     else:
         weighted = [comfort.apply_weighting(WEIGHTINGS[n], y, rate, method=method)  # type: ignore[arg-type]
                     for n, y in zip(names, rows, strict=True)]
-    sel = (tt >= window[0] - 1e-12) & (tt <= window[1] + 1e-12)
+    sel = window_slice(tt, *window)
     return {n: aw[sel] for n, aw in zip(names, weighted, strict=True)}
 
 
@@ -279,8 +279,14 @@ def compute_metrics(
     return out
 
 
+def window_slice(t: np.ndarray, t0: float, t1: float) -> slice:
+    """The samples of an increasing time ``t`` with t0 <= t <= t1 (1e-12 s tolerance), as a slice: the
+    columns cut with it are views, where a boolean mask copied each of them."""
+    return slice(int(np.searchsorted(t, t0 - 1e-12, "left")), int(np.searchsorted(t, t1 + 1e-12, "right")))
+
+
 def _evaluation_window(t: np.ndarray, window: tuple[float, float] | None,
-                       discard: float) -> tuple[float, float, np.ndarray]:
+                       discard: float) -> tuple[float, float, slice]:
     """(t0, t1, samples inside) of the evaluation window, checked against the record."""
     if t.size < 2:
         raise ValueError("result needs at least two time samples")
@@ -290,8 +296,8 @@ def _evaluation_window(t: np.ndarray, window: tuple[float, float] | None,
     t0, t1 = (t_first + discard, float(t[-1])) if window is None else window
     if t1 <= t0:
         raise ValueError(f"evaluation window ({t0}, {t1}) is empty")
-    in_window = (t >= t0 - 1e-12) & (t <= t1 + 1e-12)
-    if not np.any(in_window):
+    in_window = window_slice(t, t0, t1)
+    if in_window.stop <= in_window.start:
         raise ValueError(
             f"evaluation window ({t0}, {t1}) s lies outside the result ({t_first}, {t[-1]}) s"
         )
@@ -299,7 +305,7 @@ def _evaluation_window(t: np.ndarray, window: tuple[float, float] | None,
 
 
 def _comfort_metrics(col: Callable[[str], np.ndarray | None], t: np.ndarray, window: tuple[float, float],
-                     in_window: np.ndarray, fs: float | None, method: str) -> dict[str, float]:
+                     in_window: slice, fs: float | None, method: str) -> dict[str, float]:
     """ISO 2631-1 comfort: per driver axis r.m.s., VDV, MTVV, crest factor; the RCI; cab rotations."""
     own_rate = (t.size - 1) / (t[-1] - t[0])
     # Weight on the record's own grid when it is uniform and fast enough for the IIR weightings
@@ -330,7 +336,7 @@ def _comfort_metrics(col: Callable[[str], np.ndarray | None], t: np.ndarray, win
     return out
 
 
-def _bump_stop_metrics(col: Callable[[str], np.ndarray | None], t: np.ndarray, in_window: np.ndarray,
+def _bump_stop_metrics(col: Callable[[str], np.ndarray | None], t: np.ndarray, in_window: slice,
                        threshold: float) -> dict[str, float]:
     """Contacts, their duration and the peak force per corner, and the contact events of the cab."""
     out: dict[str, float] = {}
