@@ -85,7 +85,7 @@ class System:
     def run(self, *, stop_time: float | None = None, step: float | None = None, algorithm: str | None = None,
             out: Path | str | None = None, progress: ProgressCallback | Observer | None = None,
             result_name: str = "result", format: str | None = None,
-            observers: Sequence[Observer] = (), cache: RunCache | None = None) -> Result:
+            observers: Sequence[Observer] = (), cache: RunCache | None = None, keep: bool = False) -> Result:
         """Validate and run.
 
         ``out``: a directory for ``result.csv`` (or ``.parquet``, by ``format`` or the system's
@@ -96,7 +96,8 @@ class System:
         ``cosim.observers.RealTimePacer(1.0)``; ``progress`` is an observer or a plain
         ``callback(steps_done, n_steps, elapsed_s)``. ``cache``: a ``RunCache`` shared by runs of this
         system that differ only in values (a parameter study): they check their values and reuse the
-        first run's validation and step plan.
+        first run's validation and step plan. ``keep`` (with ``out``): the rows also stay in memory, so
+        ``result.df`` is not read back from the file (an equal frame); the file is written as without it.
         """
         spec = self._spec_for_run(stop_time, step, algorithm)
         resolved = cache.resolve(spec) if cache is not None else validate(spec)
@@ -111,6 +112,9 @@ class System:
                 (Path(out) / f"{result_name}{suffix}").unlink(missing_ok=True)
             writer = file_writer(fmt, out, result_name)
         extra: list[Observer] = list(observers)
+        memory = MemoryWriter() if keep and out is not None else None
+        if memory is not None:
+            extra.append(memory)
         if isinstance(progress, Observer):
             extra.append(progress)
         elif progress is not None:
@@ -118,9 +122,15 @@ class System:
         try:
             Execution(resolved, [writer, *extra], overrides=dict(self.overrides), plans=cache).run()
         except SimulationError as exc:
-            exc.result = writer.result()   # type: ignore[attr-defined]
+            exc.result = _result(writer, memory)   # type: ignore[attr-defined]
             raise
-        return writer.result()
+        return _result(writer, memory)
+
+
+def _result(writer: MemoryWriter | StreamingWriter, memory: MemoryWriter | None) -> Result:
+    """The writer's Result; with the rows ``memory`` kept of the same run, if any (``System.run(keep=True)``)."""
+    result = writer.result()
+    return result if memory is None else memory.result(path=result.path, meta=result.meta)
 
 
 class RunCache(PlanStore):

@@ -271,7 +271,9 @@ def run_case(scenario: Scenario, config: Configuration, out: Path, *, stop_time:
     """Run one system file and return the cosim ``Result`` (CSV in ``out/runs/<case>/``).
 
     ``outputs`` replaces the file's ``[outputs] variables``; names of components the system does not
-    have (the controller in a passive run) are dropped.
+    have (the controller in a passive run) are dropped. The rows also stay in memory, so ``result.df``
+    is the frame the CSV reads back as without reading it (a failed run's ``SimulationError.result``
+    likewise).
     """
     import cosim
 
@@ -280,7 +282,7 @@ def run_case(scenario: Scenario, config: Configuration, out: Path, *, stop_time:
         system.spec = system.spec.with_outputs(variables=[o for o in outputs
                                                           if o.split(".")[0] in system.spec.components])
     return system.run(out=Path(out) / "runs" / case_name(scenario.name, config.name), stop_time=stop_time,
-                      progress=progress)
+                      progress=progress, keep=True)
 
 
 def _keep(df: pd.DataFrame) -> pd.DataFrame:

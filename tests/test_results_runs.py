@@ -66,6 +66,31 @@ def test_a_failed_run_in_memory_carries_the_rows_so_far(tmp_path, monkeypatch):
     assert not list(tmp_path.iterdir())
 
 
+def test_keep_writes_the_same_files_and_gives_their_frame_from_memory(tmp_path, monkeypatch):
+    plain = cosim.load_system(BUMP).run(stop_time=0.5, out=tmp_path / "plain")
+    kept = cosim.load_system(BUMP).run(stop_time=0.5, out=tmp_path / "kept", keep=True)
+    assert kept.path == tmp_path / "kept" / "result.csv" and not kept.in_memory and kept.complete
+    assert kept.path.read_bytes() == plain.path.read_bytes()
+    volatile = ("created", "wall_time_s")
+    same = lambda meta: {k: v for k, v in json.loads(json.dumps(meta, default=str)).items()  # noqa: E731
+                         if k not in volatile}
+    assert same(json.loads(kept.sidecar_path.read_text())) == same(plain.meta) == same(kept.meta)
+    monkeypatch.setattr("cosim.results.result.read_result_csv", lambda *a, **k: pytest.fail("read back"))
+    df = kept.df   # from memory: bit for bit the frame the CSV reads back as (checked below, after the patch)
+    monkeypatch.undo()
+    back = plain.df
+    pd.testing.assert_frame_equal(df, back, check_exact=True)
+    assert np.array_equal(df.to_numpy().view(np.int64), back.to_numpy().view(np.int64))
+
+    with pytest.raises(SimulationError, match="deliberate failure") as info:   # nothing lost on a failure
+        _counter_system(fail_at=0.5).run(out=tmp_path / "failed", keep=True)
+    partial = info.value.result
+    meta = json.loads((tmp_path / "failed" / "result.json").read_text())
+    assert partial.path == tmp_path / "failed" / "result.csv" and meta["complete"] is False and not partial.complete
+    assert meta["rows"] == len(partial.df) == 51 and partial.df["c.n"].dtype == np.int64
+    pd.testing.assert_frame_equal(partial.df, cosim.results.read_result_csv(partial.path))
+
+
 def test_parquet_run_gives_the_csv_runs_frame(tmp_path):
     system = cosim.load_system(BUMP)
     csv = system.run(stop_time=0.5, out=tmp_path / "csv")

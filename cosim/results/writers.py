@@ -353,14 +353,15 @@ class MemoryWriter(ObserverBase):
             self.blocks = [np.concatenate(self.blocks)]
         return self.blocks[0]
 
-    def result(self):
+    def result(self, path: Path | str | None = None, meta: dict | None = None):
+        """The rows as a Result; ``path`` and ``meta``: of a file written alongside by another writer."""
         from .result import Result
         info = self.info
         columns = list(info.columns) if info is not None else []
         ints = info.integer_columns if info is not None else frozenset()
         formats = [info.format_of(i) for i in range(len(columns))] if info is not None else []
-        return Result(None, self.meta, columns=columns, data=self.data(), integer_columns=ints, formats=formats,
-                      texts=info.texts if info is not None else None)
+        return Result(path, self.meta if meta is None else meta, columns=columns, data=self.data(),
+                      integer_columns=ints, formats=formats, texts=info.texts if info is not None else None)
 
 
 WRITERS: dict[str, type[StreamingWriter]] = {w.format: w for w in (CsvWriter, ParquetWriter)}
