@@ -23,6 +23,7 @@ import csv
 import difflib
 import io
 import math
+import os
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -454,13 +455,43 @@ class HeldSource:
         return self.values[np.clip(idx, 0, len(self.time) - 1)]
 
 
+#: (file stamp, table, columns) -> (time, values) of checked tables: the runs of a study read one table
+_SOURCES: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _file_stamp(path: Path | None) -> tuple | None:
+    """What identifies a file's present content (device, inode, size, mtime); None if it cannot be read."""
+    try:
+        st = os.stat(path) if path is not None else None
+    except OSError:
+        return None
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns) if st is not None else None
+
+
+def _source_arrays(table: InputTable, columns: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Time and value columns of a checked table, read and checked again only when the file changed."""
+    stamp = _file_stamp(table.file)
+    key = (stamp, table, tuple(columns))
+    hit = _SOURCES.get(key) if stamp is not None else None
+    if hit is None:
+        csv_table, time = _checked_table(table, None, numeric=columns)
+        values = (np.column_stack([csv_table.floats(c) for c in columns]) if columns
+                  else np.zeros((len(time), 0)))
+        hit = (time, values)
+        for array in hit:   # shared by the runs: a write would be a bug, so it raises
+            array.setflags(write=False)
+        if stamp is not None:
+            if len(_SOURCES) >= 16:
+                _SOURCES.clear()
+            _SOURCES[key] = hit
+    return hit
+
+
 class CsvSource:
     """One CSV table feeding some bus entries; sampled per chunk of steps."""
 
     def __init__(self, table: InputTable, columns: list[str]) -> None:
-        csv_table, self.time = _checked_table(table, None, numeric=columns)
-        self.values = (np.column_stack([csv_table.floats(c) for c in columns]) if columns
-                       else np.zeros((len(self.time), 0)))
+        self.time, self.values = _source_arrays(table, columns)
         self.hold = table.interpolation == "hold"
         self.columns = columns
 

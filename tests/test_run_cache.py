@@ -165,3 +165,23 @@ def test_an_interface_file_a_mapping_names_is_watched_too(system_file, tmp_path)
     assert cache.revalidated == 1
     _run(system_file, VALUE_SETS[0], cache)
     assert cache.revalidated == 2
+
+
+def test_an_input_table_edited_between_cached_runs_is_read_again(system_file):
+    """The runs of a study share the checked input table only while its file is unchanged."""
+    cache = RunCache()
+    first = _run(system_file, VALUE_SETS[0], cache).df
+    csv = system_file.parent / "force.csv"
+    stamp = csv.stat()
+    csv.write_text("time,f\n0,0\n0.1,7\n0.5,-2\n")   # same size, other values
+    os.utime(csv, ns=(stamp.st_atime_ns, stamp.st_mtime_ns + 1_000_000))   # a later mtime even on coarse clocks
+    second = _run(system_file, VALUE_SETS[0], cache).df
+    assert np.array_equal(second.to_numpy(), _run(system_file, VALUE_SETS[0]).df.to_numpy())
+    assert not np.array_equal(first["b.x"].to_numpy(), second["b.x"].to_numpy())
+    csv.write_text("time,f\n0,0\n0.1,x\n0.5,-2\n")   # broken: the cached run reports it as a fresh one does
+    os.utime(csv, ns=(stamp.st_atime_ns, stamp.st_mtime_ns + 2_000_000))
+    with pytest.raises(Exception, match="force.csv") as via_cache:
+        _run(system_file, VALUE_SETS[0], cache)
+    with pytest.raises(Exception, match="force.csv") as fresh:
+        _run(system_file, VALUE_SETS[0])
+    assert str(via_cache.value) == str(fresh.value)

@@ -315,7 +315,7 @@ class Session:
 
 
 #: runs per Dask task at most, and tasks per worker at least (for an even load and a fine progress bar)
-MAX_BATCH, TASKS_PER_WORKER = 8, 4
+MAX_BATCH, TASKS_PER_WORKER = 32, 4
 
 
 def batch_size(runs: int, workers: int) -> int:
