@@ -97,6 +97,22 @@ def test_run_keys_follow_content_not_paths(oscillator_dir, tmp_path):
         assert not set(c.keys(study.points)) & set(a.keys(study.points))
 
 
+def test_a_sessions_scratch_folder_is_marked_for_the_stale_cleanup(oscillator_dir):
+    """A killed sweep leaves its folder behind; the owner marker lets a later cosim process remove it."""
+    import json
+    import tomllib
+
+    from cosim.fmu import OWNER_MARKER
+    from cosim.sweep.driver import Session
+    from cosim.sweep.study import study_from_data
+
+    with Session(oscillator_dir / "system.toml", study_from_data(tomllib.loads(STUDY))) as session:
+        folder = session._tmp
+        assert folder.name.startswith("cosim-sweep-base-")
+        assert json.loads((folder / OWNER_MARKER).read_text())["pid"] == os.getpid()
+    assert not folder.exists()
+
+
 # ---------------------------------------------------------------------------------------------
 # failing runs are rows
 # ---------------------------------------------------------------------------------------------

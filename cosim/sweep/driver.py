@@ -14,7 +14,6 @@ import json
 import math
 import shutil
 import sys
-import tempfile
 import time
 from dataclasses import replace
 from importlib.metadata import entry_points
@@ -25,6 +24,7 @@ import pandas as pd
 
 from .. import __version__
 from ..errors import CosimError, ValidationError
+from ..fmu import owned_temp_dir
 from .engine import Engine, sigterm_interrupts
 from .plugins import load_generator, load_metric
 from .study import EXPERIMENT_KEYS, EXPERIMENT_PREFIX, SCENARIO_PREFIX, Study
@@ -193,7 +193,7 @@ class Session:
         self.keep_results = str(Path(keep_results).resolve()) if keep_results else None
         self._own_engine = engine is None
         self.engine = engine or Engine(workers=workers, scheduler=scheduler, quiet=quiet)
-        self._tmp = Path(tempfile.mkdtemp(prefix="cosim-sweep-base-"))
+        self._tmp = owned_temp_dir("sweep-base")   # marked: a killed sweep's folder is cleaned later
         try:
             self.bundle = self._prepare(system)
         except BaseException:

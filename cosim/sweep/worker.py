@@ -35,6 +35,7 @@ from typing import Any, Mapping
 
 from .. import __version__
 from ..errors import CosimError, SimulationError
+from ..fmu import owned_temp_dir
 from .plugins import RunInfo, load_generator, load_metric
 from .study import EXPERIMENT_KEYS, EXPERIMENT_PREFIX, SCENARIO_PREFIX
 
@@ -413,7 +414,7 @@ def run_point(bundle_key: str, index: int, key: str, values: Mapping[str, Any],
         run_kwargs, gen_values, sets = split_values(all_values)
         gen_inputs = {**bundle.generator_inputs, **gen_values}
         if bundle.generator:
-            scratch = Path(tempfile.mkdtemp(prefix="cosim-sweep-gen-"))
+            scratch = owned_temp_dir("sweep-gen")
             from ..system import load_system_spec
             spec = _localize(load_system_spec(load_generator(bundle.generator).generate(gen_inputs, scratch)),
                              bundle, {}, bundle.refs)
