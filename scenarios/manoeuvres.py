@@ -72,7 +72,7 @@ def piecewise_linear_motion(
     """
     t = np.asarray(t, dtype=float)
     starts = [k[0] for k in knots]
-    if any(b <= a for a, b in zip(starts, starts[1:])):
+    if any(b <= a for a, b in zip(starts, starts[1:], strict=False)):
         raise ValueError("segment start times must be strictly increasing")
     a = np.zeros_like(t)
     v = np.full_like(t, float(v0))
