@@ -75,5 +75,5 @@ def test_ci_runs_the_readme_test_command_with_both_gates_before_pytest():
     quiet = [re.sub(r" -q+\b| >/dev/null", "", line).replace("python -m pip", "pip") for line in ci]
     assert quiet == readme, (ci, readme)
     steps = [part.split()[:4] for part in readme]
-    assert steps.index(["python", "-m", "ruff", "check"]) < steps.index(["python", "-m", "mypy", "cosim"]) \
-        < steps.index(["python", "-m", "pytest"])
+    pytest_step = next(i for i, step in enumerate(steps) if step[:3] == ["python", "-m", "pytest"])
+    assert steps.index(["python", "-m", "ruff", "check"]) < steps.index(["python", "-m", "mypy", "cosim"]) < pytest_step
