@@ -8,8 +8,9 @@ skipped. Line styles follow the paper: passive air dashed, active d_s = 4000 sol
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping
+from typing import Any, Callable, Mapping
 
 import matplotlib
 
@@ -21,10 +22,11 @@ import pandas as pd  # noqa: E402
 from .definitions import CONFIGURATIONS, SCENARIOS  # noqa: E402
 from .evaluation import P, roll_accel_psd  # noqa: E402
 
-__all__ = ["all_figures", "fig_io", "fig_bump", "fig_asphalt_overview", "fig_roll_psd", "fig_braking",
-           "fig_lane_change"]
+__all__ = ["all_figures", "FIGURES", "Figure", "render", "fig_io", "fig_bump", "fig_asphalt_overview",
+           "fig_roll_psd", "fig_braking", "fig_lane_change"]
 
 Runs = Mapping[tuple[str, str], pd.DataFrame]
+Metrics = Mapping[tuple[str, str], Mapping[str, float]]
 DPI = 110
 
 
@@ -108,7 +110,7 @@ def fig_bump(runs: Runs, out: Path, scenario: str = "bump_20kmh") -> list[Path]:
                 if c in ("steel", "active_ds0"):
                     style.update(linewidth=0.8, alpha=0.7)
                 ax.plot(t[sel], scale * df[P + name].to_numpy()[sel], **style)
-            for ev, te in s.events.items():
+            for te in s.events.values():
                 ax.axvline(te, color="0.85", lw=0.8, zorder=0)
             ax.set_ylabel(label)
             ax.grid(alpha=0.3)
@@ -119,7 +121,7 @@ def fig_bump(runs: Runs, out: Path, scenario: str = "bump_20kmh") -> list[Path]:
     return paths
 
 
-def fig_asphalt_overview(metrics: Mapping[tuple[str, str], Mapping[str, float]], out: Path,
+def fig_asphalt_overview(metrics: Metrics, out: Path,
                          scenario: str = "asphalt_85kmh") -> list[Path]:
     """Fig. 5: RCI per configuration on asphalt, relative to the passive air cab."""
     configs = [c for c in ("steel", "air", "active_ds0", "active_ds4000") if (scenario, c) in metrics
@@ -131,7 +133,7 @@ def fig_asphalt_overview(metrics: Mapping[tuple[str, str], Mapping[str, float]],
     fig, ax = plt.subplots(figsize=(6.5, 3.6))
     bars = ax.bar([CONFIGURATIONS[c].label.replace(", ", "\n") for c in configs], rci,
                   color=[CONFIGURATIONS[c].color for c in configs])
-    for b, v in zip(bars, rci):
+    for b, v in zip(bars, rci, strict=True):
         text = f"{v:.3f}" + (f"\n{100 * v / air:.0f} % of air" if air else "")
         ax.annotate(text, (b.get_x() + b.get_width() / 2, v), ha="center", va="bottom", fontsize=8)
     ax.set_ylabel("RCI [m/s$^2$]")
@@ -226,14 +228,77 @@ def fig_lane_change(runs: Runs, out: Path) -> list[Path]:
             + _attitude(runs, out, "dlc_iso3888_32kmh", "roll", "fig8b"))
 
 
-def all_figures(runs: Runs, metrics: Mapping[tuple[str, str], Mapping[str, float]], out: Path) -> list[Path]:
-    """Every figure the runs allow, into ``out``."""
+Key = tuple[str, str]
+#: the configurations a figure of one scenario compares, in the order it draws them
+_ALL = ("air", "active_ds4000", "steel", "active_ds0")
+
+
+@dataclass(frozen=True)
+class Figure:
+    """One figure of the report as data, so it can be drawn here or on another process with only its inputs.
+
+    ``draw(data, out, **kwargs)`` gets the runs (or, with ``uses_metrics``, the metrics) of ``cases`` that
+    exist, nothing else; ``files`` are the PNG names it writes when its data is there.
+    """
+
+    draw: Callable[..., list[Path]]
+    cases: tuple[Key, ...]
+    files: tuple[str, ...]
+    kwargs: tuple[tuple[str, str], ...] = ()
+    uses_metrics: bool = False
+
+    def inputs(self, runs: Runs, metrics: Metrics) -> dict:
+        """The part of ``runs`` (or ``metrics``) this figure reads: the only data sent with it."""
+        source: Mapping = metrics if self.uses_metrics else runs
+        return {k: source[k] for k in self.cases if k in source}
+
+    def render(self, data: Mapping, out: Path) -> list[Path]:
+        return self.draw(data, Path(out), **dict(self.kwargs))
+
+
+def _cases(scenario: str, configs: tuple[str, ...] = _ALL) -> tuple[Key, ...]:
+    return tuple((scenario, c) for c in configs)
+
+
+def _bump(s: str) -> Figure:
+    return Figure(fig_bump, _cases(s), (f"fig3_{s}_heave.png", f"fig4_{s}_pitch.png", f"fig3b_{s}_stops.png"),
+                  (("scenario", s),))
+
+
+def _roll(s: str, number: str) -> Figure:
+    return Figure(_attitude, _cases(s), (f"{number}_{s}_roll.png",),
+                  (("scenario", s), ("angle", "roll"), ("number", number)))
+
+
+#: Every figure of the report, in the order report.md lists them.
+FIGURES: tuple[Figure, ...] = (
+    Figure(fig_io, _cases("io_small", ("active_ds4000",)) + _cases("io_large", ("active_ds4000",)),
+           ("fig2_io_test.png",)),
+    _bump("bump_20kmh"),
+    _bump("bump_30kmh"),
+    Figure(fig_asphalt_overview, _cases("asphalt_85kmh"), ("fig5_asphalt_85kmh_rci.png",), uses_metrics=True),
+    Figure(fig_roll_psd, _cases("asphalt_85kmh"), ("fig6_asphalt_85kmh_roll_psd.png",)),
+    Figure(fig_braking, _cases("braking_85kmh"), ("fig7_braking_85kmh_pitch.png",)),
+    _roll("dlc_sine_85kmh", "fig8"),
+    _roll("dlc_iso3888_32kmh", "fig8b"),
+)
+
+
+def render(figure: Figure, data: Mapping, out: Path) -> list[Path]:
+    """One row of ``FIGURES`` (a module-level function, so an engine task names it by reference)."""
+    return figure.render(data, out)
+
+
+def all_figures(runs: Runs, metrics: Metrics, out: Path, engine: Any = None) -> list[Path]:
+    """Every figure the runs allow, into ``out``: here, or with ``engine`` (a ``cosim.sweep.engine.Engine``)
+    one task per figure, each sent only the runs it draws. A figure whose runs are missing is skipped; one
+    that fails to draw raises, as it would here (after the others are drawn)."""
     out = Path(out)
-    paths = fig_io(runs, out)
-    for s in ("bump_20kmh", "bump_30kmh"):
-        paths += fig_bump(runs, out, s)
-    paths += fig_asphalt_overview(metrics, out)
-    paths += fig_roll_psd(runs, out)
-    paths += fig_braking(runs, out)
-    paths += fig_lane_change(runs, out)
-    return paths
+    if engine is None:
+        return [p for f in FIGURES for p in f.render(f.inputs(runs, metrics), out)]
+    calls = [(f, f.inputs(runs, metrics), out) for f in FIGURES]
+    drawn: dict[int, Any] = dict(engine.map(render, calls, names=[f"figure-{f.files[0]}" for f in FIGURES]))
+    for i in range(len(FIGURES)):
+        if isinstance(drawn[i], BaseException):
+            raise drawn[i]
+    return [p for i in range(len(FIGURES)) for p in drawn[i]]

@@ -19,13 +19,14 @@ bit; every metric and figure can be recomputed from the folder alone.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import sys
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Any, Callable, Iterable
 
 import pandas as pd
 
@@ -324,32 +325,38 @@ def _record(report: Report, key: tuple[str, str], outcome: object) -> None:
         report.runs[key] = kept
 
 
-def _run_parallel(selected: list[tuple[Scenario, Configuration]], out: Path, report: Report, jobs: int, *,
-                  stop_time: float | None, quiet: bool, systems_dir: Path | None, outputs: list[str] | None) -> None:
-    """The cases on a local Dask cluster of ``jobs`` workers (cosim.sweep's engine), recorded in case order,
-    so report.md, metrics.csv and every result CSV are the same as from a sequential run."""
-    from cosim.cli import Progress
+def _engine(jobs: int, n_cases: int, quiet: bool) -> Any:
+    """The local Dask cluster of ``jobs`` workers (cosim.sweep's engine) for ``n_cases`` cases, not started."""
     from cosim.sweep.engine import Engine
+
+    return Engine(workers=min(jobs, n_cases), quiet=quiet, log=_log)
+
+
+def _run_parallel(selected: list[tuple[Scenario, Configuration]], out: Path, report: Report, engine: Any, *,
+                  stop_time: float | None, quiet: bool, systems_dir: Path | None, outputs: list[str] | None) -> None:
+    """The cases as tasks of the started ``engine``, recorded in case order, so report.md, metrics.csv and every
+    result CSV are the same as from a sequential run."""
+    from cosim.cli import Progress
 
     outcomes: dict[int, object] = {}
     calls = [(s, c, out, stop_time, None, systems_dir, outputs) for s, c in selected]
     shown = 0
-    with Engine(workers=min(jobs, len(selected)), quiet=quiet, log=_log) as engine:
-        for i, outcome in engine.map(_run_and_evaluate, calls, progress=None if quiet else Progress(delay=0.0)):
-            outcomes[i] = outcome
-            while not quiet and shown in outcomes:   # one line per case, in case order as they are known
-                _log(_case_line(shown + 1, len(selected), selected[shown], outcomes[shown]))
-                shown += 1
+    for i, outcome in engine.map(_run_and_evaluate, calls, progress=None if quiet else Progress(delay=0.0)):
+        outcomes[i] = outcome
+        while not quiet and shown in outcomes:   # one line per case, in case order as they are known
+            _log(_case_line(shown + 1, len(selected), selected[shown], outcomes[shown]))
+            shown += 1
     for i, (s, c) in enumerate(selected):
         _record(report, (s.name, c.name), outcomes[i])
 
 
 def run_cases(selected: Iterable[tuple[Scenario, Configuration]], out: Path, *, stop_time: float | None = None,
               quiet: bool = False, systems_dir: Path | None = None, report: Report | None = None,
-              outputs: list[str] | None = REPORT_OUTPUTS, jobs: int = 1) -> Report:
+              outputs: list[str] | None = REPORT_OUTPUTS, jobs: int = 1, engine: Any = None) -> Report:
     """Run the cases (progress on stderr), evaluate each; failures are kept, not hidden.
 
-    ``jobs`` > 1 runs them in parallel worker processes (identical results). Road realisations
+    ``jobs`` > 1 runs them in parallel worker processes (identical results), on ``engine`` if given (a
+    started ``cosim.sweep.engine.Engine``, left open), else on a cluster of its own. Road realisations
     (``<scenario>_seed<N>``) are evaluated but their time series are not kept in memory (figures
     use the main realisation).
     """
@@ -361,8 +368,9 @@ def run_cases(selected: Iterable[tuple[Scenario, Configuration]], out: Path, *, 
     if jobs > 1 and len(selected) > 1:
         if not quiet:
             _log(f"{len(selected)} runs on {min(jobs, len(selected))} worker processes ...")
-        _run_parallel(selected, out, report, jobs, stop_time=stop_time, quiet=quiet, systems_dir=systems_dir,
-                      outputs=outputs)
+        with contextlib.nullcontext(engine) if engine else _engine(jobs, len(selected), quiet) as started:
+            _run_parallel(selected, out, report, started, stop_time=stop_time, quiet=quiet, systems_dir=systems_dir,
+                          outputs=outputs)
         report.wall_time += time.perf_counter() - t_all
         return report
     for i, (s, c) in enumerate(selected, start=1):
@@ -591,13 +599,14 @@ def write_tables(report: Report) -> list[Path]:
     return paths
 
 
-def finish(report: Report) -> Report:
-    """Claims, figures, tables and report.md for whatever has run."""
+def finish(report: Report, engine: Any = None) -> Report:
+    """Claims, figures, tables and report.md for whatever has run; the figures as tasks of ``engine`` if given
+    (the one the cases ran on: no second cluster start, and they are drawn in parallel)."""
     from .figures import all_figures
 
     report.out.mkdir(parents=True, exist_ok=True)
     report.claims = check_claims(report.metrics)
-    report.figures = all_figures(report.runs, report.metrics, report.out)
+    report.figures = all_figures(report.runs, report.metrics, report.out, engine=engine)
     write_tables(report)
     write_markdown(report)
     return report
@@ -629,9 +638,14 @@ def run_report(out: Path | str, scenarios: list[str] | None = None, configuratio
         raise ValueError("a cab model other than the default needs the report's own system files (no systems_dir)")
     else:
         outputs = report_outputs(cab_model)
-    run_cases(selected, out, stop_time=stop_time, quiet=quiet, systems_dir=systems_dir, report=report,
-              outputs=outputs, jobs=jobs)
-    return finish(report)
+    if jobs == 1 or len(selected) < 2:
+        run_cases(selected, out, stop_time=stop_time, quiet=quiet, systems_dir=systems_dir, report=report,
+                  outputs=outputs)
+        return finish(report)
+    with _engine(jobs, len(selected), quiet) as engine:   # one cluster for the cases and the figures
+        run_cases(selected, out, stop_time=stop_time, quiet=quiet, systems_dir=systems_dir, report=report,
+                  outputs=outputs, jobs=jobs, engine=engine)
+        return finish(report, engine)
 
 
 # ---------------------------------------------------------------------------------------------------
