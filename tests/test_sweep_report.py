@@ -33,3 +33,68 @@ def test_parallel_cases_write_byte_identical_results(tmp_path):
 def test_jobs_must_be_positive(tmp_path):
     proc = cosim_cli("scenario", "bump_20kmh", "--jobs", "0", "--out", str(tmp_path / "x"))
     assert proc.returncode == 2 and proc.stderr.strip().splitlines()[-1].startswith("error: --jobs 0"), proc.stderr
+
+
+def _report_files(root):
+    """Every file of a report folder by relative path, report.md without its Generated line (time, command);
+    a run's JSON sidecar only by name (it records its folder, the time and the wall time)."""
+    files = {p.relative_to(root): p.read_bytes() if p.name != "result.json" else b""
+             for p in sorted(root.rglob("*")) if p.is_file()}
+    md = files.pop(next(p for p in files if str(p) == "report.md")).decode().splitlines()
+    return files, [line for line in md if not line.startswith("Generated ")]
+
+
+def test_parallel_report_writes_the_same_folder_figures_included(tmp_path):
+    """--jobs 2 draws the figures as engine tasks on the cluster the cases ran on: same PNGs byte for byte,
+    same report.md, metrics.csv, claims.json and result CSVs as --jobs 1."""
+    from scenarios.figures import FIGURES
+
+    folders = {}
+    for jobs in ("1", "2"):
+        out = tmp_path / f"jobs{jobs}"
+        proc = cosim_cli("report", "--scenario", "bump_20kmh,io_small", "--config", "air,active_ds4000",
+                         "--stop-time", "6", "--jobs", jobs, "--quiet", "--out", str(out), timeout=600)
+        assert proc.returncode == 0, proc.stderr
+        folders[jobs] = _report_files(out)
+    (files1, md1), (files2, md2) = folders["1"], folders["2"]
+    pngs = {str(p) for p in files1 if p.suffix == ".png"}
+    assert pngs == {"fig2_io_test.png", *next(f.files for f in FIGURES if ("bump_20kmh", "air") in f.cases)}
+    assert {"metrics.csv", "claims.json", "runs/io_small_active_ds4000/result.csv"} <= {str(p) for p in files1}
+    assert files1.keys() == files2.keys()
+    for name in files1:
+        assert files1[name] == files2[name], name
+    assert md1 == md2 and any("fig3_bump_20kmh_heave.png" in line for line in md1)
+
+
+class _InProcessEngine:
+    """What all_figures needs of an Engine: map yielding (index, value or exception), out of order."""
+
+    def map(self, fn, calls, names=None):
+        calls = list(calls)
+        for i in reversed(range(len(calls))):
+            try:
+                yield i, fn(*calls[i])
+            except Exception as exc:  # noqa: BLE001 - as the engine does
+                yield i, exc
+
+
+def test_figures_as_tasks_keep_the_table_order_and_raise_a_failed_one(tmp_path):
+    import numpy as np
+    import pandas as pd
+    import pytest
+
+    from scenarios.figures import FIGURES, all_figures
+
+    t = np.arange(0.0, 12.0, 0.01)
+    frame = pd.DataFrame({f"plant.{n}": np.sin(t) for n in ("cabin_accel_z", "cabin_roll_accel",
+                                                             "cabin_pitch_accel", "cabin_pitch", "chassis_pitch")},
+                         index=pd.Index(t, name="time"))
+    runs = {("braking_85kmh", "air"): frame, ("io_small", "active_ds4000"): frame}
+    here = all_figures(runs, {}, tmp_path / "here")
+    there = all_figures(runs, {}, tmp_path / "there", engine=_InProcessEngine())
+    assert [p.name for p in here] == [p.name for p in there] == ["fig2_io_test.png", "fig7_braking_85kmh_pitch.png"]
+    assert all(a.read_bytes() == b.read_bytes() for a, b in zip(here, there, strict=True))
+    assert all(p.name in {n for f in FIGURES for n in f.files} for p in here)
+    runs[("braking_85kmh", "air")] = frame.assign(**{"plant.cabin_pitch": "not a number"})
+    with pytest.raises(TypeError):
+        all_figures(runs, {}, tmp_path / "broken", engine=_InProcessEngine())
