@@ -69,7 +69,7 @@ def test_parallel_report_writes_the_same_folder_figures_included(tmp_path):
 class _InProcessEngine:
     """What all_figures needs of an Engine: map yielding (index, value or exception), out of order."""
 
-    def map(self, fn, calls, names=None):
+    def map(self, fn, calls, names=None, scatter=False):
         calls = list(calls)
         for i in reversed(range(len(calls))):
             try:

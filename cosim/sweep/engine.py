@@ -133,14 +133,20 @@ class Engine:
 
     # -- calls ------------------------------------------------------------------------------------
     def map(self, fn: Callable[..., Any], calls: Iterable[tuple], *, names: Iterable[str] | None = None,
-            progress: Callable[[int, int, float], None] | None = None) -> Iterator[tuple[int, Any]]:
-        """``fn(*args)`` for every ``args`` of ``calls``; yields ``(i, value or exception)`` as they finish."""
+            progress: Callable[[int, int, float], None] | None = None,
+            scatter: bool = False) -> Iterator[tuple[int, Any]]:
+        """``fn(*args)`` for every ``args`` of ``calls``; yields ``(i, value or exception)`` as they finish.
+
+        ``scatter`` sends each call's arguments straight to a worker, call by call (the first calls start
+        while the later ones' data is still on its way): for large data (frames), which would otherwise
+        travel inside the task graph through the scheduler.
+        """
         from distributed import as_completed
 
         calls = list(calls)
         keys = list(names) if names is not None else [None] * len(calls)
         # in the given order (higher priority first), so an interrupted study has done its first runs
-        futures = [self.client.submit(fn, *args, key=k, pure=False, priority=len(calls) - i)
+        futures = [self._submit(fn, args, key=k, priority=len(calls) - i, scatter=scatter)
                    for i, (args, k) in enumerate(zip(calls, keys, strict=True))]
         index = {f.key: i for i, f in enumerate(futures)}
         t0 = time.perf_counter()
@@ -160,6 +166,17 @@ class Engine:
             if pending:
                 with contextlib.suppress(Exception):
                     self.client.cancel(pending)
+
+    def _submit(self, fn: Callable[..., Any], args: tuple, *, key: str | None, priority: int, scatter: bool) -> Any:
+        """One call as a future; its arguments scattered first (one piece, to one worker) if asked."""
+        if scatter:
+            fn, args = _apply, (fn, self.client.scatter([args], hash=False)[0])
+        return self.client.submit(fn, *args, key=key, pure=False, priority=priority)
+
+
+def _apply(fn: Callable[..., Any], args: tuple) -> Any:
+    """``fn(*args)`` with ``args`` scattered as one piece (``Engine.map(scatter=True)``)."""
+    return fn(*args)
 
 
 class _IgnoreSigint:
