@@ -625,27 +625,49 @@ def run_report(out: Path | str, scenarios: list[str] | None = None, configuratio
     """
     if cab_model not in CAB_MODELS:
         raise ValueError(f"unknown cab model {cab_model!r} (known: {', '.join(CAB_MODELS)})")
+    if systems_dir is not None and CAB_MODELS[cab_model]:
+        raise ValueError("a cab model other than the default needs the report's own system files (no systems_dir)")
     out = Path(out)
     report = Report(out=out, command=command or "scenarios.report.run_report", cab_model=cab_model)
     selected = cases(scenarios, configurations)
     if stop_time is None:
         selected = _with_realisations(selected, max(1, asphalt_seeds))
-    outputs: list[str] | None = None
-    if systems_dir is None:
-        systems_dir = out / "systems"
-        prepare_systems(selected, systems_dir, cab_model)
-    elif CAB_MODELS[cab_model]:
-        raise ValueError("a cab model other than the default needs the report's own system files (no systems_dir)")
-    else:
-        outputs = report_outputs(cab_model)
+    # the report's own system files (outputs in them), or existing ones run with the report's outputs
+    outputs = None if systems_dir is None else report_outputs(cab_model)
+    systems = out / "systems" if systems_dir is None else systems_dir
+
+    def prepare() -> None:
+        if systems_dir is None:
+            prepare_systems(selected, systems, cab_model)
+
     if jobs == 1 or len(selected) < 2:
-        run_cases(selected, out, stop_time=stop_time, quiet=quiet, systems_dir=systems_dir, report=report,
+        prepare()
+        run_cases(selected, out, stop_time=stop_time, quiet=quiet, systems_dir=systems, report=report,
                   outputs=outputs)
         return finish(report)
-    with _engine(jobs, len(selected), quiet) as engine:   # one cluster for the cases and the figures
-        run_cases(selected, out, stop_time=stop_time, quiet=quiet, systems_dir=systems_dir, report=report,
+    engine = _engine(jobs, len(selected), quiet)   # one cluster for the cases and the figures
+    try:
+        _start_during(engine, prepare)
+        run_cases(selected, out, stop_time=stop_time, quiet=quiet, systems_dir=systems, report=report,
                   outputs=outputs, jobs=jobs, engine=engine)
         return finish(report, engine)
+    finally:
+        engine.close()
+
+
+def _start_during(engine: Any, work: Callable[[], None]) -> None:
+    """Start ``engine`` in a thread while ``work`` runs here: the cluster's start (worker processes that
+    import Dask) takes a second or more, writing the system files a good part of that."""
+    from concurrent.futures import ThreadPoolExecutor, wait
+
+    with ThreadPoolExecutor(1, thread_name_prefix="cosim-engine-start") as pool:
+        starting = pool.submit(engine.start)
+        try:
+            work()
+        except BaseException:
+            wait([starting])   # then closed by the caller, started or not
+            raise
+        starting.result()
 
 
 # ---------------------------------------------------------------------------------------------------

@@ -98,3 +98,14 @@ def test_figures_as_tasks_keep_the_table_order_and_raise_a_failed_one(tmp_path):
     runs[("braking_85kmh", "air")] = frame.assign(**{"plant.cabin_pitch": "not a number"})
     with pytest.raises(TypeError):
         all_figures(runs, {}, tmp_path / "broken", engine=_InProcessEngine())
+
+
+def test_parallel_report_lists_failed_runs(tmp_path):
+    """On the shared engine too, a run that fails is listed in report.md (here: no system files at all)."""
+    from scenarios.report import run_report
+
+    report = run_report(tmp_path / "out", ["bump_20kmh"], ["air", "steel"], quiet=True,
+                        systems_dir=tmp_path / "nowhere", jobs=2)
+    assert set(report.failed) == {("bump_20kmh", "air"), ("bump_20kmh", "steel")} and not report.figures
+    text = (tmp_path / "out" / "report.md").read_text()
+    assert "### Runs that failed" in text and "`bump_20kmh` / `steel`: " in text and "system file not found" in text
