@@ -329,7 +329,8 @@ def _engine(jobs: int, n_cases: int, quiet: bool) -> Any:
     """The local Dask cluster of ``jobs`` workers (cosim.sweep's engine) for ``n_cases`` cases, not started."""
     from cosim.sweep.engine import Engine
 
-    return Engine(workers=min(jobs, n_cases), quiet=quiet, log=_log)
+    # the workers import what the cases and figures need while they start, not at their first task
+    return Engine(workers=min(jobs, n_cases), quiet=quiet, log=_log, preload=("scenarios.report", "scenarios.figures"))
 
 
 def _run_parallel(selected: list[tuple[Scenario, Configuration]], out: Path, report: Report, engine: Any, *,

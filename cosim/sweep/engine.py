@@ -17,7 +17,7 @@ import signal
 import sys
 import threading
 import time
-from typing import Any, Callable, Iterable, Iterator
+from typing import Any, Callable, Iterable, Iterator, Sequence
 
 from ..errors import CosimError
 
@@ -48,7 +48,10 @@ class Engine:
     """A Dask client on a local or a remote cluster, open for as many ``map`` calls as needed."""
 
     def __init__(self, workers: int | None = None, scheduler: str | None = None, *, quiet: bool = False,
-                 connect_timeout: float = CONNECT_TIMEOUT, log: Callable[[str], None] | None = None) -> None:
+                 connect_timeout: float = CONNECT_TIMEOUT, log: Callable[[str], None] | None = None,
+                 preload: Sequence[str] = ()) -> None:
+        """``preload``: modules each local worker imports as it starts (within ``start``, not at its first
+        call: a caller that starts the engine in the background gets that done meanwhile)."""
         if workers is not None and workers < 1:
             raise CosimError(f"--workers {workers}: give at least 1 worker")
         self.address = scheduler_address(scheduler)
@@ -56,6 +59,7 @@ class Engine:
         self.quiet = quiet
         self.connect_timeout = connect_timeout
         self.log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
+        self.preload = list(preload)
         self.client: Any = None
         self.cluster: Any = None
 
@@ -90,7 +94,8 @@ class Engine:
             with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
                                   "distributed.scheduler.worker-saturation": 1.0}):
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+                                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+                                            **({"preload": self.preload} if self.preload else {}))
                 self.client = Client(self.cluster)
             # Ctrl-C in a terminal reaches the whole process group: the local workers leave it to this
             # process, which cancels the calls and closes the cluster (no tracebacks from each worker)
