@@ -3,6 +3,8 @@
 Every function takes the runs as ``{(scenario, configuration): DataFrame}`` (time index, ``plant.*``
 columns), draws what is available and returns the paths written; a figure whose runs are missing is
 skipped. Line styles follow the paper: passive air dashed, active d_s = 4000 solid, chassis dotted.
+``FIGURES`` lists the report's figures as data (drawing function, the runs it reads, its files), so
+``all_figures`` can draw them here or as tasks of a ``cosim.sweep.engine.Engine``, each sent only its runs.
 """
 
 from __future__ import annotations
@@ -253,6 +255,7 @@ class Figure:
         return {k: source[k] for k in self.cases if k in source}
 
     def render(self, data: Mapping, out: Path) -> list[Path]:
+        """Draw it from ``data`` (what ``inputs`` gave) into ``out``; the paths written."""
         return self.draw(data, Path(out), **dict(self.kwargs))
 
 

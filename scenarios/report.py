@@ -330,7 +330,8 @@ def _engine(jobs: int, n_cases: int, quiet: bool) -> Any:
     from cosim.sweep.engine import Engine
 
     # the workers import what the cases and figures need while they start, not at their first task
-    return Engine(workers=min(jobs, n_cases), quiet=quiet, log=_log, preload=("scenarios.report", "scenarios.figures"))
+    return Engine(workers=min(jobs, n_cases), quiet=quiet, log=_log,
+                  preload=("scenarios.report", "scenarios.figures"))
 
 
 def _run_parallel(selected: list[tuple[Scenario, Configuration]], out: Path, report: Report, engine: Any, *,
@@ -641,7 +642,7 @@ def run_report(out: Path | str, scenarios: list[str] | None = None, configuratio
         if systems_dir is None:
             prepare_systems(selected, systems, cab_model)
 
-    if jobs == 1 or len(selected) < 2:
+    if jobs <= 1 or len(selected) < 2:
         prepare()
         run_cases(selected, out, stop_time=stop_time, quiet=quiet, systems_dir=systems, report=report,
                   outputs=outputs)
