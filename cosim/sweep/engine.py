@@ -92,7 +92,7 @@ class Engine:
             n = self.workers or default_workers()
             # one call per worker thread at a time: a worker that dies then takes only its own call with it
             with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
-                                  "distributed.scheduler.worker-saturation": 1.0}):
+                                  "distributed.scheduler.worker-saturation": 1.0, **_start_method()}):
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                             dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
                                             **({"preload": self.preload} if self.preload else {}))
@@ -177,6 +177,19 @@ class Engine:
         if scatter:
             fn, args = _apply, (fn, self.client.scatter([args], hash=False)[0])
         return self.client.submit(fn, *args, key=key, pure=False, priority=priority)
+
+
+def _start_method() -> dict[str, str]:
+    """Local workers forked from a fork server where there is one (POSIX): it imports Dask, numpy and pandas
+    once, each worker starts from that copy (not a fresh interpreter importing them again, as with spawn)
+    and exits without an interpreter shutdown. Safe, unlike a plain fork: the server has no threads.
+    ``DASK_DISTRIBUTED__WORKER__MULTIPROCESSING_METHOD`` still decides if set."""
+    import multiprocessing
+
+    if os.environ.get("DASK_DISTRIBUTED__WORKER__MULTIPROCESSING_METHOD") or \
+            "forkserver" not in multiprocessing.get_all_start_methods():
+        return {}
+    return {"distributed.worker.multiprocessing-method": "forkserver"}
 
 
 def _apply(fn: Callable[..., Any], args: tuple) -> Any:
