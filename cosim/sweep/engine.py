@@ -17,7 +17,7 @@ import signal
 import sys
 import threading
 import time
-from typing import Any, Callable, Iterable, Iterator
+from typing import Any, Callable, Iterable, Iterator, Sequence
 
 from ..errors import CosimError
 
@@ -48,7 +48,10 @@ class Engine:
     """A Dask client on a local or a remote cluster, open for as many ``map`` calls as needed."""
 
     def __init__(self, workers: int | None = None, scheduler: str | None = None, *, quiet: bool = False,
-                 connect_timeout: float = CONNECT_TIMEOUT, log: Callable[[str], None] | None = None) -> None:
+                 connect_timeout: float = CONNECT_TIMEOUT, log: Callable[[str], None] | None = None,
+                 preload: Sequence[str] = ()) -> None:
+        """``preload``: modules each local worker imports as it starts (within ``start``, not at its first
+        call: a caller that starts the engine in the background gets that done meanwhile)."""
         if workers is not None and workers < 1:
             raise CosimError(f"--workers {workers}: give at least 1 worker")
         self.address = scheduler_address(scheduler)
@@ -56,6 +59,7 @@ class Engine:
         self.quiet = quiet
         self.connect_timeout = connect_timeout
         self.log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
+        self.preload = list(preload)
         self.client: Any = None
         self.cluster: Any = None
 
@@ -88,9 +92,10 @@ class Engine:
             n = self.workers or default_workers()
             # one call per worker thread at a time: a worker that dies then takes only its own call with it
             with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
-                                  "distributed.scheduler.worker-saturation": 1.0}):
+                                  "distributed.scheduler.worker-saturation": 1.0, **_start_method()}):
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+                                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+                                            **({"preload": self.preload} if self.preload else {}))
                 self.client = Client(self.cluster)
             # Ctrl-C in a terminal reaches the whole process group: the local workers leave it to this
             # process, which cancels the calls and closes the cluster (no tracebacks from each worker)
@@ -133,14 +138,20 @@ class Engine:
 
     # -- calls ------------------------------------------------------------------------------------
     def map(self, fn: Callable[..., Any], calls: Iterable[tuple], *, names: Iterable[str] | None = None,
-            progress: Callable[[int, int, float], None] | None = None) -> Iterator[tuple[int, Any]]:
-        """``fn(*args)`` for every ``args`` of ``calls``; yields ``(i, value or exception)`` as they finish."""
+            progress: Callable[[int, int, float], None] | None = None,
+            scatter: bool = False) -> Iterator[tuple[int, Any]]:
+        """``fn(*args)`` for every ``args`` of ``calls``; yields ``(i, value or exception)`` as they finish.
+
+        ``scatter`` sends each call's arguments straight to a worker, call by call (the first calls start
+        while the later ones' data is still on its way): for large data (frames), which would otherwise
+        travel inside the task graph through the scheduler.
+        """
         from distributed import as_completed
 
         calls = list(calls)
         keys = list(names) if names is not None else [None] * len(calls)
         # in the given order (higher priority first), so an interrupted study has done its first runs
-        futures = [self.client.submit(fn, *args, key=k, pure=False, priority=len(calls) - i)
+        futures = [self._submit(fn, args, key=k, priority=len(calls) - i, scatter=scatter)
                    for i, (args, k) in enumerate(zip(calls, keys, strict=True))]
         index = {f.key: i for i, f in enumerate(futures)}
         t0 = time.perf_counter()
@@ -160,6 +171,30 @@ class Engine:
             if pending:
                 with contextlib.suppress(Exception):
                     self.client.cancel(pending)
+
+    def _submit(self, fn: Callable[..., Any], args: tuple, *, key: str | None, priority: int, scatter: bool) -> Any:
+        """One call as a future; its arguments scattered first (one piece, to one worker) if asked."""
+        if scatter:
+            fn, args = _apply, (fn, self.client.scatter([args], hash=False)[0])
+        return self.client.submit(fn, *args, key=key, pure=False, priority=priority)
+
+
+def _start_method() -> dict[str, str]:
+    """Local workers forked from a fork server where there is one (POSIX): it imports Dask, numpy and pandas
+    once, each worker starts from that copy (not a fresh interpreter importing them again, as with spawn)
+    and exits without an interpreter shutdown. Safe, unlike a plain fork: the server has no threads.
+    ``DASK_DISTRIBUTED__WORKER__MULTIPROCESSING_METHOD`` still decides if set."""
+    import multiprocessing
+
+    if os.environ.get("DASK_DISTRIBUTED__WORKER__MULTIPROCESSING_METHOD") or \
+            "forkserver" not in multiprocessing.get_all_start_methods():
+        return {}
+    return {"distributed.worker.multiprocessing-method": "forkserver"}
+
+
+def _apply(fn: Callable[..., Any], args: tuple) -> Any:
+    """``fn(*args)`` with ``args`` scattered as one piece (``Engine.map(scatter=True)``)."""
+    return fn(*args)
 
 
 class _IgnoreSigint:
