@@ -314,6 +314,21 @@ def test_worker_keeps_one_extraction_per_fmu(tmp_path):
     assert stats["extractions"] == 2 and stats["reused_opens"] == 2 * 4 - 2, stats   # plant + controller
 
 
+def test_the_extractions_of_gone_workers_are_removed_and_only_those(tmp_path):
+    """Each worker process extracts into ``<hash>-<pid>``; the next worker removes those of dead processes."""
+    from cosim.sweep import worker
+
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    folder = tmp_path / "unzipped"
+    gone, alive, mine, other = (folder / f"abc-{dead.pid}", folder / f"abc-{os.getppid()}",
+                                folder / f"abc-{os.getpid()}", folder / "notes")
+    for d in (gone, alive, mine, other):
+        d.mkdir(parents=True)
+    worker._remove_dead_extractions(folder)
+    assert not gone.exists() and alive.exists() and mine.exists() and other.exists()
+
+
 def test_generator_study_runs_the_paper_case_at_its_nominal_inputs(tmp_path):
     from scenarios.study import cabin_scenarios
 

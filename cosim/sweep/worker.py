@@ -141,6 +141,28 @@ def local_file(bundle: Bundle, digest: str) -> Path:
         return _FILES[digest]
 
 
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:   # another user's process: alive
+        return True
+    return True
+
+
+def _remove_dead_extractions(folder: Path) -> None:
+    """Extractions of worker processes that are gone (``<hash>-<pid>``): each worker leaves its own behind."""
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return
+    for entry in entries:
+        pid = entry.name.rpartition("-")[2]
+        if entry.is_dir() and pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
+            shutil.rmtree(entry.path, ignore_errors=True)
+
+
 def _unzipped(info: Any) -> tuple[Path, list[str]]:
     """The FMU's archive extracted once per worker (by content hash), its libraries held loaded; its platforms."""
     from ..fmu import extract_fmu, platforms_in
@@ -150,6 +172,8 @@ def _unzipped(info: Any) -> tuple[Path, list[str]]:
         if digest in _UNZIPPED:
             STATS["reused_opens"] += 1
             return _UNZIPPED[digest][0], _UNZIPPED[digest][2]
+        if not _UNZIPPED:   # this process's first: clean up after the workers that are gone
+            _remove_dead_extractions(cache_root() / "unzipped")
         target = cache_root() / "unzipped" / f"{digest}-{os.getpid()}"
         shutil.rmtree(target, ignore_errors=True)
         target.mkdir(parents=True)
