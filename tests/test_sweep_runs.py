@@ -381,3 +381,15 @@ def test_a_generated_study_resumes_from_its_journal(tmp_path):
     assert (first["status"] == "ok").all(), first["error"]
     assert len((tmp_path / "journal.jsonl").read_text().splitlines()) == 2
     pd.testing.assert_frame_equal(first, again)
+
+
+def test_local_workers_keep_the_default_malloc_trimming():
+    """Dask sets MALLOC_TRIM_THRESHOLD_=65536 for its workers: every freed result block then goes back to the
+    system and the next run faults its pages in again (~1 ms of system time per run of the bump scenario).
+    The local cluster of cosim leaves glibc's own thresholds, in the workers and in this process."""
+    from cosim.sweep.engine import Engine
+
+    before = os.environ.get("MALLOC_TRIM_THRESHOLD_")
+    with Engine(workers=1, quiet=True) as engine:
+        seen = set(engine.client.run(lambda: os.environ.get("MALLOC_TRIM_THRESHOLD_")).values())
+    assert seen == {before} and os.environ.get("MALLOC_TRIM_THRESHOLD_") == before, seen

@@ -92,7 +92,10 @@ class Engine:
             n = self.workers or default_workers()
             # one call per worker thread at a time: a worker that dies then takes only its own call with it
             with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
-                                  "distributed.scheduler.worker-saturation": 1.0, **_start_method()}):
+                                  "distributed.scheduler.worker-saturation": 1.0, **_start_method(),
+                                  # Dask's default of 65536 returns every freed block to the system, so each
+                                  # run's arrays fault their pages in again: ~1 ms of system time per run
+                                  "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
                 self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                             dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
                                             **({"preload": self.preload} if self.preload else {}))
