@@ -198,13 +198,13 @@ class _controller_parameters:
         CONFIGURATIONS.update(self.saved)
 
 
-def _jobs(jobs: int | None) -> int:
+def _jobs(jobs: int | None) -> int | None:
+    """--jobs as given (checked); None: the report's default for its number of cases (report.default_jobs)."""
     from cosim.errors import CosimError
-    from cosim.sweep.engine import default_workers
 
     if jobs is not None and jobs < 1:
         raise CosimError(f"--jobs {jobs}: give at least 1 (1 runs the cases one after another)")
-    return jobs or default_workers()
+    return jobs
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -213,7 +213,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--stop-time", type=float, help="cut every run at this time [s] (quick look; bands need full runs)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--jobs", type=int, metavar="N", help="run the cases in N worker processes (default: one per "
-                   "core; results are identical to --jobs 1, which runs them one after another)")
+                   "core, at most one per 8 cases: fewer run in this process, where a cluster's start would cost "
+                   "more than it saves; results are identical to --jobs 1, which runs them one after another)")
     p.add_argument("--cab", choices=[*CAB_MODELS, "both"], default="rigid",
                    help="cab model: rigid (the paper's Assumption 1, default), warp (a cab that twists), or both "
                         "(two reports and the claims side by side)")

@@ -614,15 +614,27 @@ def finish(report: Report, engine: Any = None) -> Report:
     return report
 
 
+#: cases each worker must get before the default (no --jobs) starts a cluster: below that its start costs more
+#: than the workers save (`cosim scenario bump_20kmh`, 4 cases: 3.1-3.7 s in-process, 7-8.4 s on 2 workers)
+CASES_PER_WORKER = 8
+
+
+def default_jobs(n_cases: int) -> int:
+    """Workers for ``n_cases`` when none are asked for: one per core, as many as get CASES_PER_WORKER cases each."""
+    from cosim.sweep.engine import default_workers
+
+    return max(1, min(default_workers(), n_cases // CASES_PER_WORKER))
+
+
 def run_report(out: Path | str, scenarios: list[str] | None = None, configurations: list[str] | None = None, *,
                stop_time: float | None = None, quiet: bool = False, command: str = "",
                systems_dir: Path | None = None, asphalt_seeds: int = MIN_REALISATIONS,
-               cab_model: str = "rigid", jobs: int = 1) -> Report:
+               cab_model: str = "rigid", jobs: int | None = 1) -> Report:
     """Run the selected scenarios (default: all) and write the report into ``out``.
 
     The system files and inputs are written into ``out/systems/`` first (with ``cab_model``'s plant
     parameters) and run from there; ``systems_dir`` runs existing system files instead (then the
-    cab model must be the default); ``jobs`` > 1 runs the cases in parallel. A stochastic scenario (the asphalt) runs with ``asphalt_seeds``
+    cab model must be the default); ``jobs`` > 1 runs the cases in parallel, None as ``default_jobs`` says. A stochastic scenario (the asphalt) runs with ``asphalt_seeds``
     road realisations in all (full-length runs only; at least ``MIN_REALISATIONS`` grade its claims).
     """
     if cab_model not in CAB_MODELS:
@@ -634,6 +646,7 @@ def run_report(out: Path | str, scenarios: list[str] | None = None, configuratio
     selected = cases(scenarios, configurations)
     if stop_time is None:
         selected = _with_realisations(selected, max(1, asphalt_seeds))
+    jobs = default_jobs(len(selected)) if jobs is None else jobs
     # the report's own system files (outputs in them), or existing ones run with the report's outputs
     outputs = None if systems_dir is None else report_outputs(cab_model)
     systems = out / "systems" if systems_dir is None else systems_dir

@@ -35,6 +35,18 @@ def test_jobs_must_be_positive(tmp_path):
     assert proc.returncode == 2 and proc.stderr.strip().splitlines()[-1].startswith("error: --jobs 0"), proc.stderr
 
 
+def test_the_default_starts_workers_only_for_enough_cases(tmp_path, monkeypatch):
+    """Without --jobs: one worker per core, but none for a handful of cases (a cluster's start would cost more
+    than the workers save); the full report's 44 cases get every core of this machine."""
+    from cosim.sweep import engine
+    from scenarios import report
+
+    monkeypatch.setattr(engine, "default_workers", lambda: 4)
+    assert [report.default_jobs(n) for n in (1, 4, 15, 16, 24, 44, 200)] == [1, 1, 1, 2, 3, 4, 4]
+    proc = cosim_cli("scenario", "bump_20kmh", "--stop-time", "2", "--out", str(tmp_path / "x"))
+    assert proc.returncode == 0 and "worker processes" not in proc.stderr, proc.stderr   # 4 cases: in-process
+
+
 def _report_files(root):
     """Every file of a report folder by relative path, report.md without its Generated line (time, command);
     a run's JSON sidecar only by name (it records its folder, the time and the wall time)."""
