@@ -43,6 +43,8 @@ from .errors import SimulationError
 HANDLED = ("SIGINT", "SIGTERM", "SIGHUP")
 GRACE_ENV = "COSIM_SIGNAL_GRACE"
 DEFAULT_GRACE_S = 5.0
+#: how long the command waits for the watchdog that claimed the report to end the process, before going on
+WATCHDOG_REPORT_S = 30.0
 #: code not to interrupt half-way, as (module, qualified function name or None for all of the module):
 #: filling a row, handing a block of rows to the observers, the writers' hand-over and sidecar.
 #: A signal arriving there is raised when the outermost such frame returns.
@@ -73,6 +75,7 @@ class _State:
         self.sidecar: Path | None = None     # the running command's sidecar, for the watchdog
         self.sidecar_before: tuple | None = None   # its identity before the run (a stale one is not ours)
         self.done = threading.Event()        # the command has finished (the watchdog stands down)
+        self.report = threading.Lock()       # who reports the interruption: the command, or the watchdog
 
 
 _state: _State | None = None
@@ -226,8 +229,8 @@ def _watchdog(reader: socket.socket, state: _State) -> None:
         hits = [number for number in data if number in ours]
         if hits:
             break
-    if state.done.wait(state.grace):
-        return
+    if state.done.wait(state.grace) or not state.report.acquire(blocking=False):
+        return   # the command finished (and reports the interruption itself): one error line, not two
     signum = state.received or hits[0]
     interrupted = Interrupted(signum)
     message = f"{interrupted}: a component call did not return within {state.grace:g} s of the signal"
@@ -267,6 +270,8 @@ def handling() -> Iterator[None]:
         thread.start()
         yield
     finally:
+        if not state.report.acquire(blocking=False):   # the watchdog's grace ran out just now: it reports and
+            threading.Event().wait(WATCHDOG_REPORT_S)   # ends the process (os._exit); this thread stays silent
         state.done.set()
         for number, old in previous.items():
             signal.signal(number, old)

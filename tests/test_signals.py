@@ -249,3 +249,20 @@ def test_a_killed_runs_temporary_folders_are_removed_by_the_next_run(tmp_path, f
                            cwd=tmp_path, capture_output=True, text=True, timeout=120, env={**os.environ, **env})
     assert short.returncode == 0, short.stderr
     assert sorted(tmp.iterdir()) == [someone_elses]
+
+
+def test_one_report_when_the_grace_runs_out_as_the_command_ends(monkeypatch):
+    """The watchdog's grace may run out just as the command finishes its clean-up after a signal (a loaded
+    machine): whichever claims the report first gives the one error line. Here the watchdog has claimed it, so
+    the command does not go on to print its own but waits for the watchdog to end the process."""
+    from cosim import signals
+
+    monkeypatch.setattr(signals, "WATCHDOG_REPORT_S", 0.3)
+    t0 = time.monotonic()
+    with signals.handling():
+        assert signals._state is not None and signals._state.report.acquire(blocking=False)   # the watchdog's claim
+    assert time.monotonic() - t0 >= 0.3
+    t0 = time.monotonic()
+    with signals.handling():   # nobody else claimed it: the command ends at once
+        pass
+    assert time.monotonic() - t0 < 0.3
