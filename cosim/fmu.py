@@ -505,16 +505,23 @@ def _process_start(pid: int) -> int | None:
         return None
 
 
-def _owner_alive(owner: dict) -> bool:
-    pid = owner.get("pid")
-    if not isinstance(pid, int) or pid <= 0:
-        return True   # not ours to judge
+def process_alive(pid: int) -> bool:
+    """Whether a process of that pid exists on this host (another user's counts)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
         return True
+    return True
+
+
+def _owner_alive(owner: dict) -> bool:
+    pid = owner.get("pid")
+    if not isinstance(pid, int) or pid <= 0:
+        return True   # not ours to judge
+    if not process_alive(pid):
+        return False
     start = owner.get("start")
     return start is None or _process_start(pid) in (None, start)
 

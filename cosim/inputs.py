@@ -184,16 +184,22 @@ def _text_rows(text: str) -> tuple[list[str], Sequence[int], str | None]:
 _cache: dict[tuple, CsvTable] = {}   # the last table read: validation, then the run, read it once
 
 
+def _file_stamp(path: Path | None) -> tuple | None:
+    """What identifies a file's present content (device, inode, size, mtime); None if it cannot be read."""
+    try:
+        st = os.stat(path) if path is not None else None
+    except OSError:
+        return None
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns) if st is not None else None
+
+
 def read_table(path: Path, where: str) -> CsvTable:
     """The header and rows of a CSV table; a :class:`CosimError` on the first shape problem."""
     path = Path(path)
     if not path.exists():
         raise CosimError(f"{where}: CSV file not found: {path} (paths are relative to the system file)")
-    try:
-        st = path.stat()
-        key: tuple | None = (str(path.resolve()), st.st_ino, st.st_size, st.st_mtime_ns)
-    except OSError:
-        key = None
+    stamp = _file_stamp(path)
+    key = (str(path.resolve()), *stamp) if stamp is not None else None
     if key in _cache:
         return _cache[key]
     table = _read_table(path, where)
@@ -457,15 +463,6 @@ class HeldSource:
 
 #: (file stamp, table, columns) -> (time, values) of checked tables: the runs of a study read one table
 _SOURCES: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
-
-
-def _file_stamp(path: Path | None) -> tuple | None:
-    """What identifies a file's present content (device, inode, size, mtime); None if it cannot be read."""
-    try:
-        st = os.stat(path) if path is not None else None
-    except OSError:
-        return None
-    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns) if st is not None else None
 
 
 def _source_arrays(table: InputTable, columns: list[str]) -> tuple[np.ndarray, np.ndarray]:

@@ -25,7 +25,7 @@ from .definitions import CONFIGURATIONS, SCENARIOS  # noqa: E402
 from .evaluation import P, roll_accel_psd  # noqa: E402
 
 __all__ = ["all_figures", "FIGURES", "Figure", "render", "fig_io", "fig_bump", "fig_asphalt_overview",
-           "fig_roll_psd", "fig_braking", "fig_lane_change"]
+           "fig_roll_psd", "fig_braking"]
 
 Runs = Mapping[tuple[str, str], pd.DataFrame]
 Metrics = Mapping[tuple[str, str], Mapping[str, float]]
@@ -222,12 +222,6 @@ def _attitude(runs: Runs, out: Path, scenario: str, angle: str, number: str) -> 
 def fig_braking(runs: Runs, out: Path, scenario: str = "braking_85kmh") -> list[Path]:
     """Fig. 7: absolute pitch of the cabin (air dashed, active solid) and of the chassis (dotted)."""
     return _attitude(runs, out, scenario, "pitch", "fig7")
-
-
-def fig_lane_change(runs: Runs, out: Path) -> list[Path]:
-    """Fig. 8: absolute roll of the cabin and chassis, both lane-change variants."""
-    return (_attitude(runs, out, "dlc_sine_85kmh", "roll", "fig8")
-            + _attitude(runs, out, "dlc_iso3888_32kmh", "roll", "fig8b"))
 
 
 Key = tuple[str, str]

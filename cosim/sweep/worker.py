@@ -35,7 +35,7 @@ from typing import Any, Mapping
 
 from .. import __version__
 from ..errors import CosimError, SimulationError
-from ..fmu import owned_temp_dir
+from ..fmu import owned_temp_dir, process_alive
 from .plugins import RunInfo, load_generator, load_metric
 from .study import EXPERIMENT_KEYS, EXPERIMENT_PREFIX, SCENARIO_PREFIX
 
@@ -141,16 +141,6 @@ def local_file(bundle: Bundle, digest: str) -> Path:
         return _FILES[digest]
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except OSError:   # another user's process: alive
-        return True
-    return True
-
-
 def _remove_dead_extractions(folder: Path) -> None:
     """Extractions of worker processes that are gone (``<hash>-<pid>``): each worker leaves its own behind."""
     try:
@@ -159,7 +149,7 @@ def _remove_dead_extractions(folder: Path) -> None:
         return
     for entry in entries:
         pid = entry.name.rpartition("-")[2]
-        if entry.is_dir() and pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
+        if entry.is_dir() and pid.isdigit() and int(pid) != os.getpid() and not process_alive(int(pid)):
             shutil.rmtree(entry.path, ignore_errors=True)
 
 
