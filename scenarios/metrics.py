@@ -7,8 +7,9 @@ report's metrics table. The building blocks take plain numpy arrays so they can 
 
 from __future__ import annotations
 
-import math
 import difflib
+import functools
+import math
 from typing import Callable, Mapping, cast
 
 import numpy as np
@@ -44,9 +45,22 @@ class Columns:
         names = [str(c) for c in frame.columns.tolist()]
         self.names = frozenset(names)
         self._arrays: dict[str, np.ndarray] = {}
-        if len(self.names) == len(names) and set(frame.dtypes.tolist()) <= {np.dtype(np.float64)}:
-            self._arrays = dict(zip(names, frame.to_numpy(dtype=float, copy=False).T, strict=True))
+        if len(self.names) == len(names):
+            # a frame of one float64 block gives it as it is (no copy); one of float and integer columns
+            # a float copy, once, with the values a column lookup converts to; any other kind of column:
+            # not a float block, the columns are then taken one by one
+            block = frame.to_numpy(copy=False)
+            if block.dtype == np.float64 and block.ndim == 2:
+                self._arrays = dict(zip(names, block.T, strict=True))
         self.time = self.get("time") if "time" in self.names else np.asarray(frame.index, dtype=float)
+        self._steps: np.ndarray | None = None
+
+    @property
+    def steps(self) -> np.ndarray:
+        """``np.diff(time)``, taken once: the window check, the grid check and the bump stops all need it."""
+        if self._steps is None:
+            self._steps = np.diff(self.time)
+        return self._steps
 
     def __contains__(self, name: object) -> bool:
         return name in self.names
@@ -106,19 +120,23 @@ def bump_stop_contacts(
         raise ValueError("time and force must be 1-D arrays of the same length")
     if t.size == 0:
         return 0, 0.0
-    return _contacts(_held_times(t), f, threshold)
+    contact = np.abs(f) > threshold
+    return _contacts(_held_times(np.diff(t), bool(contact[-1])), contact)
 
 
-def _held_times(t: np.ndarray) -> np.ndarray:
-    """The time each sample stands for: to the next sample, the last one the median step."""
-    step = np.diff(t)
-    return np.r_[step, float(np.median(step)) if step.size else 0.0]
+def _held_times(step: np.ndarray, last_needed: bool = True) -> np.ndarray:
+    """The time each sample stands for: to the next sample (``step``: the time differences), the last one
+    the median step; that median (a sort of the steps) only when ``last_needed`` (the last sample counts)."""
+    held = np.empty(step.size + 1)
+    held[:-1] = step
+    held[-1] = (float(np.median(step)) if step.size else 0.0) if last_needed else math.nan
+    return held
 
 
-def _contacts(held: np.ndarray, force: np.ndarray, threshold: float) -> tuple[int, float]:
-    contact = np.abs(force) > threshold
-    rising = np.flatnonzero(contact & ~np.r_[False, contact[:-1]])
-    return int(rising.size), float(np.sum(held[contact]))
+def _contacts(held: np.ndarray, contact: np.ndarray) -> tuple[int, float]:
+    """(number of contacts, their duration) of the samples in ``contact`` (a boolean array)."""
+    starts = int(np.count_nonzero(contact[1:] > contact[:-1])) + int(contact[0])
+    return starts, float(np.sum(held[contact]))
 
 
 def stroke_contacts(time: np.ndarray, strokes: Mapping[str, np.ndarray], free_travel: float) -> tuple[int, float]:
@@ -198,10 +216,10 @@ def uniform_resample(t: np.ndarray, y: np.ndarray, fs: float) -> tuple[np.ndarra
     return tu, np.interp(tu, t, np.asarray(y, dtype=float))
 
 
-def _is_uniform(t: np.ndarray) -> bool:
-    if t.size < 3:
+def _is_uniform(step: np.ndarray) -> bool:
+    """Whether time steps ``step`` (``np.diff`` of the time) are all the same (to 1e-6 of their mean)."""
+    if step.size < 2:
         return True
-    step = np.diff(t)
     return bool(np.max(np.abs(step - step.mean())) <= 1e-6 * step.mean())
 
 
@@ -255,7 +273,7 @@ def compute_metrics(
     """
     data = columns_of(result)
     t = data.time
-    t0, t1, in_window = _evaluation_window(t, window, discard)
+    t0, t1, in_window = _evaluation_window(t, data.steps, window, discard)
 
     def col(name: str) -> np.ndarray | None:
         return data.get(prefix + name)
@@ -268,11 +286,12 @@ def compute_metrics(
             f"{prefix}driver_accel_z); close matches: {hints or 'none'}"
         )
     out: dict[str, float] = {"window_start": float(t0), "window_end": float(t1)}
-    out.update(_comfort_metrics(col, t, (t0, t1), in_window, fs, comfort_method))
+    out.update(_comfort_metrics(col, t, data.steps, (t0, t1), in_window, fs, comfort_method))
     strokes = {c: s[in_window] for c in CORNERS if (s := col(f"stroke_{c}")) is not None}
     if strokes:
         out.update(peak_strokes(strokes))
-    out.update(_bump_stop_metrics(col, t[in_window], in_window, bump_stop_threshold))
+    out.update(_bump_stop_metrics(col, data.steps[in_window.start:in_window.stop - 1], in_window,
+                                  bump_stop_threshold))
     p = col("actuator_power")
     if p is not None:
         out.update(actuator_power_metrics(t[in_window], p[in_window]))
@@ -285,12 +304,13 @@ def window_slice(t: np.ndarray, t0: float, t1: float) -> slice:
     return slice(int(np.searchsorted(t, t0 - 1e-12, "left")), int(np.searchsorted(t, t1 + 1e-12, "right")))
 
 
-def _evaluation_window(t: np.ndarray, window: tuple[float, float] | None,
+def _evaluation_window(t: np.ndarray, steps: np.ndarray, window: tuple[float, float] | None,
                        discard: float) -> tuple[float, float, slice]:
-    """(t0, t1, samples inside) of the evaluation window, checked against the record."""
+    """(t0, t1, samples inside) of the evaluation window, checked against the record (``steps``: its
+    time differences)."""
     if t.size < 2:
         raise ValueError("result needs at least two time samples")
-    if np.any(np.diff(t) <= 0):
+    if np.any(steps <= 0):
         raise ValueError("result time must be strictly increasing")
     t_first = float(t[0])
     t0, t1 = (t_first + discard, float(t[-1])) if window is None else window
@@ -304,14 +324,15 @@ def _evaluation_window(t: np.ndarray, window: tuple[float, float] | None,
     return t0, t1, in_window
 
 
-def _comfort_metrics(col: Callable[[str], np.ndarray | None], t: np.ndarray, window: tuple[float, float],
-                     in_window: slice, fs: float | None, method: str) -> dict[str, float]:
+def _comfort_metrics(col: Callable[[str], np.ndarray | None], t: np.ndarray, steps: np.ndarray,
+                     window: tuple[float, float], in_window: slice, fs: float | None,
+                     method: str) -> dict[str, float]:
     """ISO 2631-1 comfort: per driver axis r.m.s., VDV, MTVV, crest factor; the RCI; cab rotations."""
     own_rate = (t.size - 1) / (t[-1] - t[0])
     # Weight on the record's own grid when it is uniform and fast enough for the IIR weightings
     # (>= 500 Hz, docs/assumptions.md §2.3); otherwise interpolate onto a uniform grid at fs (1 kHz default).
     # Upsampling a decimated record cannot restore what was lost above its Nyquist frequency.
-    direct = _is_uniform(t) and (own_rate >= 500.0 or method == "fft")
+    direct = _is_uniform(steps) and (own_rate >= 500.0 or method == "fft")
     rate = own_rate if direct else float(fs or 1000.0)
     out: dict[str, float] = {"comfort_fs": rate}
     weighted = _weighted_channels({name: a for name in WEIGHTINGS if (a := col(name)) is not None},
@@ -336,24 +357,23 @@ def _comfort_metrics(col: Callable[[str], np.ndarray | None], t: np.ndarray, win
     return out
 
 
-def _bump_stop_metrics(col: Callable[[str], np.ndarray | None], t: np.ndarray, in_window: slice,
+def _bump_stop_metrics(col: Callable[[str], np.ndarray | None], steps: np.ndarray, in_window: slice,
                        threshold: float) -> dict[str, float]:
-    """Contacts, their duration and the peak force per corner, and the contact events of the cab."""
+    """Contacts, their duration and the peak force per corner, and the contact events of the cab
+    (``steps``: the time differences inside the window)."""
     out: dict[str, float] = {}
-    held = _held_times(t)
-    forces = []
-    for c in CORNERS:
-        f = col(f"bumpstop_force_{c}")
-        if f is None:
-            continue
-        forces.append(np.abs(f[in_window]))
-        count, duration = _contacts(held, f[in_window], threshold)
+    magnitudes = {c: np.abs(f[in_window]) for c in CORNERS if (f := col(f"bumpstop_force_{c}")) is not None}
+    if not magnitudes:
+        return out
+    # contact events of the cab: any corner on its stop (both front corners hitting at once is one event)
+    cab = functools.reduce(np.maximum, magnitudes.values())
+    held = _held_times(steps, bool(cab[-1] > threshold))
+    for c, magnitude in magnitudes.items():
+        count, duration = _contacts(held, magnitude > threshold)
         out[f"bumpstop_contacts_{c}"] = float(count)
         out[f"bumpstop_duration_{c}"] = duration
-        out[f"bumpstop_force_peak_{c}"] = float(np.max(forces[-1]))
-    if forces:
-        # contact events of the cab: any corner on its stop (both front corners hitting at once is one event)
-        count, duration = _contacts(held, np.max(forces, axis=0), threshold)
-        out["bumpstop_contacts"] = float(count)
-        out["bumpstop_duration"] = duration
+        out[f"bumpstop_force_peak_{c}"] = float(np.max(magnitude))
+    count, duration = _contacts(held, cab > threshold)
+    out["bumpstop_contacts"] = float(count)
+    out["bumpstop_duration"] = duration
     return out

@@ -207,6 +207,20 @@ def test_compiled_weighting_is_scipys_sosfilt_bit_for_bit(n, names, fs, seed, sc
         assert np.array_equal(y, sg.sosfilt(comfort.weighting_sos(name, fs), x))
 
 
+@pytest.mark.parametrize("n", [1, 2, 7, 5001])
+def test_two_signals_of_one_weighting_filtered_together_are_each_sosfilts(n):
+    """Neighbouring signals with the same weighting share the vector lanes of one pass (weighting.c); each
+    lane must still be exactly sosfilt's, also next to a lane that turns NaN."""
+    rng = np.random.default_rng(n)
+    x = rng.standard_normal(n)
+    x_nan = x[::-1].copy()
+    x_nan[n // 2] = np.nan
+    signals = [("Wd", x), ("Wd", x_nan), ("We", x * 3), ("We", x), ("Wk", x), ("Wk", -x), ("Wf", x)]
+    compiled = comfort.apply_weightings(signals, 1000.0)
+    for (name, xs), y in zip(signals, compiled, strict=True):
+        assert np.array_equal(y, sg.sosfilt(comfort.weighting_sos(name, 1000.0), xs), equal_nan=True)
+
+
 def test_compiled_weighting_keeps_non_finite_values_as_sosfilt_does():
     x = np.r_[np.zeros(10), np.nan, np.ones(10)]
     y = comfort.apply_weightings([("Wk", x)], 1000.0)[0]
