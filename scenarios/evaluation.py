@@ -16,6 +16,8 @@ import scipy.signal as sg
 
 from . import comfort
 from .definitions import IO_STEP_TIMES, Configuration, Scenario
+from cosim.results.result import ResultArrays
+
 from .metrics import Columns, actuator_power_metrics, columns_of, compute_metrics, uniform_resample, window_slice
 
 __all__ = ["P", "evaluate", "io_leakage", "settling_time", "roll_accel_psd", "psd_peak", "psd_prominence",
@@ -52,7 +54,7 @@ KEY_SIGNALS = [
 
 
 #: a result table, or its columns taken out once (``Columns``: what ``evaluate`` hands its parts)
-Table = pd.DataFrame | Columns
+Table = pd.DataFrame | ResultArrays | Columns
 
 
 def _time(frame: Table) -> np.ndarray:

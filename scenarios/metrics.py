@@ -15,6 +15,8 @@ from typing import Callable, Mapping, cast
 import numpy as np
 import pandas as pd
 
+from cosim.results.result import ResultArrays
+
 from . import comfort
 
 __all__ = [
@@ -37,14 +39,22 @@ class Columns:
     An evaluation reads some thirty columns and a pandas column lookup costs 20-40 us, so a sweep of
     thousands of runs spent more on lookups than on the filters. A table of float64 columns only (an
     in-memory result, a CSV read back) is one 2-D block: every column is then a view of it. Time is
-    the ``time`` column, else the index.
+    the ``time`` column, else the index. A ``cosim.results.ResultArrays`` (what a sweep gives metric
+    functions that ask for arrays) is used as it is: no pandas at all.
     """
 
-    def __init__(self, frame: pd.DataFrame) -> None:
+    def __init__(self, frame: "pd.DataFrame | ResultArrays") -> None:
+        self._steps: np.ndarray | None = None
+        if isinstance(frame, ResultArrays):
+            self.frame = None
+            self.names = frozenset(frame.names)
+            self._arrays: dict[str, np.ndarray] = frame.columns()
+            self.time: np.ndarray = frame.time
+            return
         self.frame = frame
         names = [str(c) for c in frame.columns.tolist()]
         self.names = frozenset(names)
-        self._arrays: dict[str, np.ndarray] = {}
+        self._arrays = {}
         if len(self.names) == len(names):
             # a frame of one float64 block gives it as it is (no copy); one of float and integer columns
             # a float copy, once, with the values a column lookup converts to; any other kind of column:
@@ -52,8 +62,8 @@ class Columns:
             block = frame.to_numpy(copy=False)
             if block.dtype == np.float64 and block.ndim == 2:
                 self._arrays = dict(zip(names, block.T, strict=True))
-        self.time = self.get("time") if "time" in self.names else np.asarray(frame.index, dtype=float)
-        self._steps: np.ndarray | None = None
+        self.time = cast(np.ndarray, self.get("time")) if "time" in self.names \
+            else np.asarray(frame.index, dtype=float)
 
     @property
     def steps(self) -> np.ndarray:
@@ -70,11 +80,12 @@ class Columns:
         if name not in self.names:
             return None
         if name not in self._arrays:
+            assert self.frame is not None   # (arrays hold every column)
             self._arrays[name] = self.frame[name].to_numpy(dtype=float)
         return self._arrays[name]
 
 
-def columns_of(table: "pd.DataFrame | Columns") -> Columns:
+def columns_of(table: "pd.DataFrame | ResultArrays | Columns") -> Columns:
     return table if isinstance(table, Columns) else Columns(table)
 
 CORNERS: tuple[str, str, str, str] = ("fl", "fr", "rl", "rr")

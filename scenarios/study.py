@@ -31,6 +31,8 @@ from typing import Any, Mapping
 
 import pandas as pd
 
+from cosim.results.result import ResultArrays
+
 from . import road
 from .definitions import (ASPHALT_DURATION, ASPHALT_SEED, CAB_MODELS, CONFIGURATIONS, SCENARIOS, STEP, Configuration, Scenario,
                           ScenarioInputs, _bump_events, _bump_inputs, _bump_window, case_name, get_configuration,
@@ -136,11 +138,11 @@ def _case(run: Any) -> tuple[Scenario, Configuration] | None:
     return (get_scenario(hit[0]), get_configuration(hit[1])) if hit else None
 
 
-def cabin(result: pd.DataFrame, run: Any) -> dict[str, float]:
+def cabin(result: "pd.DataFrame | ResultArrays", run: Any) -> dict[str, float]:
     """Every metric of the run: ``evaluate`` for a paper case (its window), else ``compute_metrics``."""
     if _LAST["result"] is result and _LAST["run"] is run:
         return dict(_LAST["metrics"])
-    frame = Columns(result)   # the time index as it is: no copy of the table
+    frame = Columns(result)   # the arrays, or the frame's block and time index as they are: no copy
     options = dict(getattr(run, "options", {}) or {})
     case = _case(run)
     if case is not None:
@@ -157,6 +159,7 @@ def cabin(result: pd.DataFrame, run: Any) -> dict[str, float]:
 
 def _part(result: pd.DataFrame, run: Any, prefixes: tuple[str, ...]) -> dict[str, float]:
     return {k: v for k, v in cabin(result, run).items() if k.startswith(prefixes)}
+
 
 
 def rci(result: pd.DataFrame, run: Any) -> dict[str, float]:
@@ -182,3 +185,8 @@ def attitude(result: pd.DataFrame, run: Any) -> dict[str, float]:
 def power(result: pd.DataFrame, run: Any) -> dict[str, float]:
     """Actuator power: peak, mean signed and positive, and the dynamic part (without the static load)."""
     return _part(result, run, ("power_",))
+
+
+#: each reads the run's result as arrays (cosim.sweep.plugins.takes_arrays): no DataFrame per run
+for _function in (cabin, rci, strokes, bumpstops, attitude, power):
+    _function.takes_arrays = True   # type: ignore[attr-defined]

@@ -56,6 +56,24 @@ def test_run_without_out_writes_nothing_and_keeps_the_arrays(tmp_path, monkeypat
     pd.testing.assert_frame_equal(on_disk.df, df)
 
 
+def test_the_arrays_of_an_in_memory_result_are_its_frame_without_pandas(tmp_path):
+    """``Result.arrays()``: time, names and values as the DataFrame would hold them (integer columns as
+    floats), views of the kept rows; None once the DataFrame has taken them, and for a result on disk."""
+    result = _counter_system().run()
+    arrays = result.arrays()
+    assert arrays is not None and arrays.names == ["c.y", "c.n"] and len(arrays) == 101
+    assert "c.n" in arrays and "c.x" not in arrays
+    with pytest.raises(KeyError):
+        arrays.column("c.x")
+    df = result.df
+    assert np.array_equal(arrays.time, df.index.to_numpy()) and arrays.values.dtype == np.float64
+    for name in df.columns:
+        assert np.array_equal(arrays.column(name), df[name].to_numpy(dtype=float))
+    assert np.shares_memory(arrays.values, df["c.y"].to_numpy())   # no copy of the rows
+    assert result.arrays() is None   # the frame holds the rows now
+    assert _counter_system().run(out=tmp_path / "run").arrays() is None
+
+
 def test_a_failed_run_in_memory_carries_the_rows_so_far(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     with pytest.raises(SimulationError, match="deliberate failure") as info:

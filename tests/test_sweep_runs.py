@@ -294,6 +294,31 @@ def test_reused_fmus_give_the_same_table_as_fresh_ones(tmp_path):
     assert reused["bumpstop_contacts"][0] >= 1 and reused["bumpstop_contacts"][1] == 0
 
 
+def test_metric_functions_that_ask_for_arrays_get_them_and_the_same_numbers(tmp_path):
+    """The cabin metrics read a run as ``ResultArrays`` in a sweep (no DataFrame made); from the run's
+    DataFrame they give the very same numbers. A metric function that does not ask gets the DataFrame."""
+    from cosim.results.result import ResultArrays
+    from cosim.sweep.plugins import RunInfo, takes_arrays
+    from cosim.sweep.worker import _Tables
+    import scenarios.study as study
+
+    assert all(takes_arrays(f) for f in (study.cabin, study.rci, study.strokes, study.bumpstops, study.attitude,
+                                         study.power))
+    system = cosim.load_system(BUMP)
+    system.set("plant.active_damper_rate", 1500.0)
+    result = system.run(stop_time=7.0)
+    tables = _Tables(result)
+    assert isinstance(tables.for_metric(study.cabin), ResultArrays)
+    info = RunInfo(values={}, system_name=BUMP.stem)
+    from_arrays = study.cabin(tables.for_metric(study.cabin), info)
+    df = tables.for_metric(cosim.sweep.plugins.summary)
+    assert isinstance(df, pd.DataFrame)
+    from_frame = study.cabin(df, info)
+    assert from_arrays == from_frame and from_arrays["rci"] > 0 and "bumpstop_contacts" in from_arrays
+    # a result whose rows the DataFrame took, or one on disk: the DataFrame, for every metric function
+    assert isinstance(_Tables(result).for_metric(study.cabin), pd.DataFrame)
+
+
 def test_worker_keeps_one_extraction_per_fmu(tmp_path):
     """Run several points in one worker process and count extractions (the cache, not a claim)."""
     import tomllib

@@ -11,7 +11,7 @@ from typing import Any
 FORMATS = ("csv", "parquet")
 
 _LAZY = {
-    "Result": "result", "read_result_csv": "result", "read_result_parquet": "result", "frame": "result",
+    "Result": "result", "ResultArrays": "result", "read_result_csv": "result", "read_result_parquet": "result", "frame": "result",
     "CsvWriter": "writers", "ParquetWriter": "writers", "MemoryWriter": "writers", "StreamingWriter": "writers",
     "file_writer": "writers", "write_json_atomic": "writers", "RowFormatter": "csvformat",
 }

@@ -82,6 +82,15 @@ class Result:
     def to_pandas(self) -> "pd.DataFrame":
         return self.df
 
+    def arrays(self) -> "ResultArrays | None":
+        """The time and the columns as float arrays, views of the in-memory rows (no DataFrame made): what a
+        metric function that asks for arrays gets in a sweep. None when the rows are not there as floats
+        (a result on disk, one whose DataFrame was made from them, Int64/UInt64 or String/Binary columns)."""
+        data, columns = self._data, self._columns
+        if data is None or columns is None or typed(self._formats) or data.ndim != 2 or data.shape[1] != len(columns):
+            return None
+        return ResultArrays(data[:, 0], columns[1:], data[:, 1:])
+
     def __getitem__(self, name: str) -> "pd.Series":
         return self.df[name]
 
@@ -174,6 +183,44 @@ class Result:
         state = "complete" if self.complete else "INCOMPLETE"
         where = "in memory" if self.path is None else str(self.path)
         return f"<Result {where} {state}, {self.meta.get('rows', '?')} rows>"
+
+
+class ResultArrays:
+    """A result as numpy arrays: ``time``, the column ``names`` (``component.variable``) and ``values``
+    (rows x columns, float64; integer and boolean columns hold their values as floats).
+
+    What ``Result.df`` would hold, without pandas: a parameter study's metric function reads some
+    thirty columns of each run, and making the run's DataFrame cost more than reading them.
+    """
+
+    __slots__ = ("time", "names", "values", "_index")
+
+    def __init__(self, time: np.ndarray, names: Sequence[str], values: np.ndarray) -> None:
+        self.time = time
+        self.names = list(names)
+        self.values = values
+        self._index: dict[str, int] | None = None
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.index
+
+    def __len__(self) -> int:
+        return len(self.time)
+
+    @property
+    def index(self) -> dict[str, int]:
+        """Column name -> position in ``values``."""
+        if self._index is None:
+            self._index = {n: i for i, n in enumerate(self.names)}
+        return self._index
+
+    def column(self, name: str) -> np.ndarray:
+        """One column (a view); KeyError naming the column if there is none of that name."""
+        return self.values[:, self.index[name]]
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """Every column by name (views)."""
+        return dict(zip(self.names, self.values.T, strict=True))
 
 
 def column_major(data: np.ndarray) -> bool:

@@ -39,7 +39,14 @@ class RunInfo:
     meta: Mapping[str, Any] = field(default_factory=dict)               # the run's sidecar data
 
 
-MetricFunction = Callable[[pd.DataFrame, RunInfo], Mapping[str, float]]
+MetricFunction = Callable[[Any, RunInfo], Mapping[str, float]]   # (DataFrame or ResultArrays, run) -> metrics
+
+
+def takes_arrays(function: Any) -> bool:
+    """Whether a metric function asks for the run as ``cosim.results.ResultArrays`` (its attribute
+    ``takes_arrays = True``): it then gets the arrays whenever the rows are in memory as floats, and the
+    DataFrame otherwise, so it must read both. The arrays spare each run the making of its DataFrame."""
+    return getattr(function, "takes_arrays", False) is True
 
 
 class Generator(Protocol):

@@ -36,7 +36,7 @@ from typing import Any, Mapping
 from .. import __version__
 from ..errors import CosimError, SimulationError
 from ..fmu import owned_temp_dir, process_alive
-from .plugins import RunInfo, load_generator, load_metric
+from .plugins import RunInfo, load_generator, load_metric, takes_arrays
 from .study import EXPERIMENT_KEYS, EXPERIMENT_PREFIX, SCENARIO_PREFIX
 
 
@@ -375,9 +375,23 @@ class SteppingPhase:
 
 def _execute(system: Any, run_kwargs: dict, out: Path | None, phase: SteppingPhase,
              cache: Any = None) -> tuple[Any, Any]:
-    """Run; (DataFrame, sidecar data). The result stays in memory unless ``out`` is given."""
+    """Run; (Result, sidecar data). The result stays in memory unless ``out`` is given."""
     result = system.run(out=out, progress=phase, cache=cache, **run_kwargs)
-    return result.df, dict(result.meta)
+    return result, dict(result.meta)
+
+
+class _Tables:
+    """The run's result as each metric function takes it: ``ResultArrays`` for one that asks for arrays
+    (``takes_arrays``), when the rows are in memory as floats, else the DataFrame (made once, if asked)."""
+
+    def __init__(self, result: Any) -> None:
+        self.result = result
+        self.arrays = result.arrays()   # before the DataFrame: it takes over the rows
+
+    def for_metric(self, function: Any) -> Any:
+        if self.arrays is not None and takes_arrays(function):
+            return self.arrays
+        return self.result.df
 
 
 def _run_cache(bundle: Bundle, run_kwargs: Mapping[str, Any]) -> Any:
@@ -441,7 +455,8 @@ def run_point(bundle_key: str, index: int, key: str, values: Mapping[str, Any],
             system.set(name, value)
         out = Path(keep_dir) / f"run{index:05d}-{key[:12]}" if keep_dir else None
         phase = SteppingPhase()
-        df, meta = _execute(system, run_kwargs, out, phase, _run_cache(bundle, run_kwargs))
+        result, meta = _execute(system, run_kwargs, out, phase, _run_cache(bundle, run_kwargs))
+        tables = _Tables(result)
         row["stepping_time_s"] = phase.seconds
         if meta.get("terminated"):   # complete, but shorter than the study asked: its metrics cover less
             row.update(status="terminated", error=_terminated_text(meta["terminated"], meta.get("stop_time")))
@@ -450,7 +465,8 @@ def run_point(bundle_key: str, index: int, key: str, values: Mapping[str, Any],
         t_metrics = time.perf_counter()
         for name in bundle.metrics:
             try:
-                row.update({k: float(v) for k, v in load_metric(name)(df, info).items()})
+                function = load_metric(name)
+                row.update({k: float(v) for k, v in function(tables.for_metric(function), info).items()})
             except Exception as exc:  # noqa: BLE001 - a metric that fails is this run's error
                 raise CosimError(f"metric {name!r}: {_error_text(exc)}") from exc
         row["metrics_time_s"] = time.perf_counter() - t_metrics
