@@ -425,8 +425,23 @@ def binary_entry(info: FmuInfo, identifier: str | None = None) -> str:
     return f"binaries/{_platform_dir(info.fmi_version)}/{identifier or info.model_identifier}{fmpy.sharedLibraryExtension}"
 
 
+#: (id of an FmuInfo, model identifier) -> that FmuInfo, whose archive has the binary: a sweep makes an
+#: adapter per run, and the check's stat of the file was a third of making one
+_BINARY_FOUND: dict[tuple[int, str], FmuInfo] = {}
+
+
 def check_binary(info: FmuInfo, identifier: str | None = None) -> None:
-    """Raise if the FMU has no binary for this machine's platform."""
+    """Raise if the FMU has no binary for this machine's platform (checked once per parsed FMU)."""
+    key = (id(info), identifier or "")
+    if _BINARY_FOUND.get(key) is info:
+        return
+    _check_binary(info, identifier)
+    if len(_BINARY_FOUND) >= 256:
+        _BINARY_FOUND.clear()
+    _BINARY_FOUND[key] = info
+
+
+def _check_binary(info: FmuInfo, identifier: str | None) -> None:
     platform = _platform_dir(info.fmi_version)
     expected = binary_entry(info, identifier)
     if expected not in archive_names(info.path):

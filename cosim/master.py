@@ -402,7 +402,7 @@ class Execution:
                 self.components[name].set_start_values(values)
         for name in self.spec.components:
             self.components[name].enter_initialization()
-        self.external.apply(0, self.bus["real"])
+        self.external.apply_once(0, self.bus["real"])
         self.external.apply_constants(self.bus["real"])
         for comp in order:
             comp.read_outputs()
@@ -431,18 +431,18 @@ class Execution:
         depend on how many components the system happens to have.
         """
         order = self.loop.order
-        previous = {k: v.copy() for k, v in self.bus.items()}
+        previous = {k: v.copy() for k, v in self.bus.items() if v.size}   # (most kinds have no values)
         for n_pass in range(1, self.INIT_MAX_PASSES + 1):
             for p in order:
                 p.gather()
                 p.component.write_inputs()
                 p.component.read_outputs()
-            if n_pass >= len(order) and all(np.array_equal(self.bus[k], previous[k], equal_nan=True)
-                                            for k in self.bus):
+            if n_pass >= len(order) and all(np.array_equal(self.bus[k], before, equal_nan=True)
+                                            for k, before in previous.items()):
                 self.init_passes = n_pass
                 return
-            for k in self.bus:
-                previous[k][:] = self.bus[k]
+            for k, before in previous.items():
+                before[:] = self.bus[k]
         self.init_passes = self.INIT_MAX_PASSES
         log.warning("initial values did not settle after %d passes (an algebraic loop that does not converge?); "
                     "starting from the last pass", self.INIT_MAX_PASSES)
