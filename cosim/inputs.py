@@ -543,10 +543,10 @@ class ExternalInputs:
         """``apply`` for one step outside the stepping (initialization): only t_n is sampled, not its chunk
         (the compiled loop samples its own chunks; the Python loop samples this one when it gets there)."""
         times = self.t0 + self.h * np.arange(n, n + 1, dtype=float)   # the chunk's arithmetic for t_n
-        for src, idx in self.sources:
-            bus[idx] = src.sample(times)[0]
-        for src, target, idx in self.held:
-            target[idx] = src.sample(times)[0]
+        for source, idx in self.sources:
+            bus[idx] = source.sample(times)[0]
+        for held, target, idx in self.held:
+            target[idx] = held.sample(times)[0]
 
     def apply_constants(self, bus: np.ndarray) -> None:
         for value, i in self.constants:

@@ -294,7 +294,8 @@ def all_figures(runs: Runs, metrics: Metrics, out: Path, engine: Any = None) -> 
     if engine is None:
         return [p for f in FIGURES for p in f.render(f.inputs(runs, metrics), out)]
     calls = [(f, f.inputs(runs, metrics), out) for f in FIGURES]
-    drawn: dict[int, Any] = dict(engine.map(render, calls, scatter=True))   # frames: straight to a worker
+    # frames straight to a worker; this process draws figures too
+    drawn: dict[int, Any] = dict(engine.map(render, calls, scatter=True, local=True))
     for i in range(len(FIGURES)):
         if isinstance(drawn[i], BaseException):
             raise drawn[i]

@@ -19,7 +19,6 @@ bit; every metric and figure can be recomputed from the folder alone.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import sys
@@ -326,11 +325,13 @@ def _record(report: Report, key: tuple[str, str], outcome: object) -> None:
 
 
 def _engine(jobs: int, n_cases: int, quiet: bool) -> Any:
-    """The local Dask cluster of ``jobs`` workers (cosim.sweep's engine) for ``n_cases`` cases, not started."""
+    """The local Dask cluster (cosim.sweep's engine) for ``jobs`` parallel jobs over ``n_cases`` cases, not
+    started: ``jobs - 1`` worker processes, this process being the other job (``Engine.map(local=True)``:
+    it runs cases from the first moment, while the workers start, and one worker start fewer is paid)."""
     from cosim.sweep.engine import Engine
 
     # the workers import what the cases and figures need while they start, not at their first task
-    return Engine(workers=min(jobs, n_cases), quiet=quiet, log=_log,
+    return Engine(workers=max(1, min(jobs, n_cases) - 1), quiet=quiet, log=_log,
                   preload=("scenarios.report", "scenarios.figures"))
 
 
@@ -343,7 +344,8 @@ def _run_parallel(selected: list[tuple[Scenario, Configuration]], out: Path, rep
     outcomes: dict[int, object] = {}
     calls = [(s, c, out, stop_time, None, systems_dir, outputs) for s, c in selected]
     shown = 0
-    for i, outcome in engine.map(_run_and_evaluate, calls, progress=None if quiet else Progress(delay=0.0)):
+    for i, outcome in engine.map(_run_and_evaluate, calls, progress=None if quiet else Progress(delay=0.0),
+                                 local=True):
         outcomes[i] = outcome
         while not quiet and shown in outcomes:   # one line per case, in case order as they are known
             _log(_case_line(shown + 1, len(selected), selected[shown], outcomes[shown]))
@@ -368,11 +370,21 @@ def run_cases(selected: Iterable[tuple[Scenario, Configuration]], out: Path, *, 
     selected = list(selected)
     t_all = time.perf_counter()
     if jobs > 1 and len(selected) > 1:
+        own = engine is None
+        engine = engine or _engine(jobs, len(selected), quiet)
         if not quiet:
-            _log(f"{len(selected)} runs on {min(jobs, len(selected))} worker processes ...")
-        with contextlib.nullcontext(engine) if engine else _engine(jobs, len(selected), quiet) as started:
-            _run_parallel(selected, out, report, started, stop_time=stop_time, quiet=quiet, systems_dir=systems_dir,
+            _log(f"{len(selected)} runs in this process and {engine.workers} worker process"
+                 f"{'es' if engine.workers > 1 else ''} ...")
+        try:
+            if own:
+                engine.start_in_background()
+            _run_parallel(selected, out, report, engine, stop_time=stop_time, quiet=quiet, systems_dir=systems_dir,
                           outputs=outputs)
+        finally:
+            if own:
+                engine.close()
+        if engine.start_error is not None and not quiet:
+            _log(f"note: the worker processes did not start ({_failure(engine.start_error)}): every case ran here")
         report.wall_time += time.perf_counter() - t_all
         return report
     for i, (s, c) in enumerate(selected, start=1):
@@ -662,27 +674,13 @@ def run_report(out: Path | str, scenarios: list[str] | None = None, configuratio
         return finish(report)
     engine = _engine(jobs, len(selected), quiet)   # one cluster for the cases and the figures
     try:
-        _start_during(engine, prepare)
+        engine.start_in_background()   # the workers start while the system files are written and the first cases run
+        prepare()
         run_cases(selected, out, stop_time=stop_time, quiet=quiet, systems_dir=systems, report=report,
                   outputs=outputs, jobs=jobs, engine=engine)
         return finish(report, engine)
     finally:
         engine.close()
-
-
-def _start_during(engine: Any, work: Callable[[], None]) -> None:
-    """Start ``engine`` in a thread while ``work`` runs here: the cluster's start (worker processes that
-    import Dask) takes a second or more, writing the system files a good part of that."""
-    from concurrent.futures import ThreadPoolExecutor, wait
-
-    with ThreadPoolExecutor(1, thread_name_prefix="cosim-engine-start") as pool:
-        starting = pool.submit(engine.start)
-        try:
-            work()
-        except BaseException:
-            wait([starting])   # then closed by the caller, started or not
-            raise
-        starting.result()
 
 
 # ---------------------------------------------------------------------------------------------------

@@ -18,8 +18,8 @@ def test_parallel_cases_write_byte_identical_results(tmp_path):
         assert proc.returncode == 0, proc.stderr
         runs[jobs] = (proc, _csvs(out))
     sequential, parallel = runs["1"][1], runs["2"][1]
-    assert "4 runs on 2 worker processes" in runs["2"][0].stderr and "dashboard" in runs["2"][0].stderr
-    assert "worker processes" not in runs["1"][0].stderr
+    assert "4 runs in this process and 1 worker process" in runs["2"][0].stderr and "dashboard" in runs["2"][0].stderr
+    assert "worker process" not in runs["1"][0].stderr
     names = {str(p) for p in sequential}
     assert {"metrics.csv", "runs/bump_20kmh_air/result.csv", "runs/bump_20kmh_active_ds4000/result.csv"} <= names
     assert sequential.keys() == parallel.keys()
@@ -44,7 +44,7 @@ def test_the_default_starts_workers_only_for_enough_cases(tmp_path, monkeypatch)
     monkeypatch.setattr(engine, "default_workers", lambda: 4)
     assert [report.default_jobs(n) for n in (1, 4, 15, 16, 24, 44, 200)] == [1, 1, 1, 2, 3, 4, 4]
     proc = cosim_cli("scenario", "bump_20kmh", "--stop-time", "2", "--out", str(tmp_path / "x"))
-    assert proc.returncode == 0 and "worker processes" not in proc.stderr, proc.stderr   # 4 cases: in-process
+    assert proc.returncode == 0 and "worker process" not in proc.stderr, proc.stderr   # 4 cases: in-process
 
 
 def _report_files(root):
@@ -81,7 +81,7 @@ def test_parallel_report_writes_the_same_folder_figures_included(tmp_path):
 class _InProcessEngine:
     """What all_figures needs of an Engine: map yielding (index, value or exception), out of order."""
 
-    def map(self, fn, calls, names=None, scatter=False):
+    def map(self, fn, calls, names=None, scatter=False, local=False):
         calls = list(calls)
         for i in reversed(range(len(calls))):
             try:

@@ -62,6 +62,10 @@ class Engine:
         self.preload = list(preload)
         self.client: Any = None
         self.cluster: Any = None
+        self._starting: threading.Thread | None = None
+        self._start_error: BaseException | None = None
+        self._on_start: list[Callable[[], None]] = []
+        self._start_lock = threading.Lock()
 
     # -- the cluster ------------------------------------------------------------------------------
     def __enter__(self) -> "Engine":
@@ -107,6 +111,45 @@ class Engine:
         if not self.quiet:
             self.log(f"dask: {where}; dashboard: {self.dashboard()}")
 
+    def start_in_background(self) -> None:
+        """``start`` in a thread: the caller goes on (``map(local=True)`` runs calls here meanwhile);
+        ``wait_started`` joins it, ``close`` too. A start that fails is kept for ``wait_started``."""
+        def start() -> None:
+            try:
+                self.start()
+            except BaseException as exc:  # noqa: BLE001 - given to whoever waits for the start
+                self._start_error = exc
+            with self._start_lock:
+                callbacks, self._on_start = self._on_start, []
+            if self._start_error is None:
+                for callback in callbacks:
+                    callback()
+
+        self._starting = threading.Thread(target=start, name="cosim-engine-start", daemon=True)
+        self._starting.start()
+
+    @property
+    def start_error(self) -> BaseException | None:
+        """Why a background start failed (None: it did not, or has not ended yet)."""
+        return self._start_error
+
+    def wait_started(self) -> None:
+        """Wait for a background start; raise what it raised."""
+        if self._starting is not None:
+            self._starting.join()
+        if self._start_error is not None:
+            raise self._start_error
+
+    def when_started(self, callback: Callable[[], None]) -> None:
+        """``callback()`` once the engine is up: now if it is, else at the end of its background start (in
+        that thread; never if the start fails)."""
+        with self._start_lock:
+            if self.client is None and self._starting is not None and self._starting.is_alive():
+                self._on_start.append(callback)
+                return
+        if self.client is not None:
+            callback()
+
     def dashboard(self) -> str:
         try:
             import bokeh  # noqa: F401 - the dashboard needs it
@@ -116,6 +159,8 @@ class Engine:
         return link or "not available"
 
     def close(self) -> None:
+        if self._starting is not None:   # a background start: let it finish, then close what it made
+            self._starting.join()
         client, cluster, self.client, self.cluster = self.client, self.cluster, None, None
         with contextlib.suppress(Exception):
             if client is not None:
@@ -142,16 +187,21 @@ class Engine:
     # -- calls ------------------------------------------------------------------------------------
     def map(self, fn: Callable[..., Any], calls: Iterable[tuple], *, names: Iterable[str] | None = None,
             progress: Callable[[int, int, float], None] | None = None,
-            scatter: bool = False) -> Iterator[tuple[int, Any]]:
+            scatter: bool = False, local: bool = False) -> Iterator[tuple[int, Any]]:
         """``fn(*args)`` for every ``args`` of ``calls``; yields ``(i, value or exception)`` as they finish.
 
         ``scatter`` sends each call's arguments straight to a worker, call by call (the first calls start
         while the later ones' data is still on its way): for large data (frames), which would otherwise
-        travel inside the task graph through the scheduler.
+        travel inside the task graph through the scheduler. ``local``: this process takes calls too, from
+        the start, while the engine may still be starting (``cosim.sweep.sharing``; ``names`` unused).
         """
         from distributed import as_completed
 
         calls = list(calls)
+        if local:
+            from .sharing import map_shared
+            yield from map_shared(self, fn, calls, scatter=scatter, progress=progress)
+            return
         keys = list(names) if names is not None else [None] * len(calls)
         # in the given order (higher priority first), so an interrupted study has done its first runs
         futures = [self._submit(fn, args, key=k, priority=len(calls) - i, scatter=scatter)
