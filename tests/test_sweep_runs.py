@@ -236,8 +236,8 @@ range = [0.1, 1.2]
 count = 12
 [[vary]]
 name = "experiment.stop"
-values = [2.0]
-"""
+values = [20.0]
+"""   # ~0.3 s a run: the signal arrives with most runs still to do (at 2 s they all ended before it)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
