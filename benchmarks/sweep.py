@@ -1,6 +1,7 @@
 """Throughput of `cosim sweep` on Dask against a shell loop of `cosim run`, side by side in one run.
 
     python benchmarks/sweep.py [--runs 64] [--loop-runs 64] [--workers 1,2] [--report] [--report-scenario S ...]
+                               [--report-repeats 3]
 
 The study: the 12 s bump scenario with the active cab (scenarios/systems/bump_20kmh_active_ds4000.toml),
 a Latin hypercube over the corner damper d_s and the heave skyhook gain (64 runs, seed 1), each run
@@ -15,7 +16,8 @@ Printed, all from this one invocation:
 * per-run overhead with one worker: the wall time per run minus the run's own stepping phase (from
   the first to the last step, recording included), i.e. scheduling, set-up, FMU instantiation,
   initialization, metrics and the table, as a share of the stepping phase;
-* with --report: `cosim report` (every scenario, or --report-scenario ones) with --jobs 1 and --jobs 2.
+* with --report: `cosim report` (every scenario, or --report-scenario ones) with --jobs 1 and --jobs 2,
+  alternately --report-repeats times (3), the medians.
 
 Not a test: the numbers depend on the machine and on what else runs on it; compare the rows of one run.
 """
@@ -25,6 +27,7 @@ from __future__ import annotations
 import argparse
 import os
 import shlex
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -104,6 +107,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", default="1,2", help="worker counts, comma separated")
     parser.add_argument("--report", action="store_true", help="also time cosim report --jobs 1 and --jobs 2")
     parser.add_argument("--report-scenario", action="append", default=[], metavar="S")
+    parser.add_argument("--report-repeats", type=int, default=3,
+                        help="--jobs 1 and --jobs 2 alternately this often; medians (default 3)")
     args = parser.parse_args(argv)
 
     from cosim.sweep.study import study_from_data
@@ -138,10 +143,15 @@ def main(argv: list[str] | None = None) -> int:
     same = all(r["rci"] == base["rci"] for r in results)
     print(f"identical RCI in every configuration: {same}")
     if args.report:
-        t1 = report_time(1, args.report_scenario)
-        t2 = report_time(2, args.report_scenario)
+        times: dict[int, list[float]] = {1: [], 2: []}
+        for _ in range(max(1, args.report_repeats)):   # alternately: a busy spell of the machine hits both
+            for jobs in (1, 2):
+                times[jobs].append(report_time(jobs, args.report_scenario))
+        t1, t2 = statistics.median(times[1]), statistics.median(times[2])
         what = " ".join(f"--scenario {s}" for s in args.report_scenario) or "(every scenario)"
-        print(f"cosim report {what}: --jobs 1 {t1:.1f} s, --jobs 2 {t2:.1f} s ({t1 / t2:.2f}x)")
+        runs = lambda ts: ", ".join(f"{t:.1f}" for t in ts)  # noqa: E731
+        print(f"cosim report {what}, median of {len(times[1])}: --jobs 1 {t1:.1f} s ({runs(times[1])}), "
+              f"--jobs 2 {t2:.1f} s ({runs(times[2])}): {t1 / t2:.2f}x")
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
     return 0
 

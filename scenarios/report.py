@@ -627,7 +627,8 @@ def finish(report: Report, engine: Any = None) -> Report:
 
 
 #: cases each worker must get before the default (no --jobs) starts a cluster: below that its start costs more
-#: than the workers save (`cosim scenario bump_20kmh`, 4 cases: 3.1-3.7 s in-process, 7-8.4 s on 2 workers)
+#: than the workers save (`cosim scenario bump_20kmh`, 4 cases: 2.8-3.8 s in-process, 3.6-5.2 s with --jobs 2,
+#: this process and one worker; 7-8.4 s when it was two workers)
 CASES_PER_WORKER = 8
 
 
