@@ -175,9 +175,9 @@ def mark_sidecar(sidecar: Path, interrupted: Interrupted, error: str | None = No
     meta.update(extra or {})
     if error is not None or not meta.get("error"):
         meta["error"] = error or str(interrupted)
-    tmp = sidecar.with_suffix(sidecar.suffix + ".tmp")
-    tmp.write_text(json.dumps(meta, indent=2, default=str) + "\n", encoding="utf-8")
-    os.replace(tmp, sidecar)
+    from .results.writers import write_json_atomic
+
+    write_json_atomic(sidecar, meta)
     return meta
 
 

@@ -205,3 +205,30 @@ def test_memory_rows_past_the_expected_count_and_reused_blocks_keep_every_row(tm
         writer.finish(_done(len(data)))
     pd.testing.assert_frame_equal(w.result().df, ref.result().df)
     assert w.result().meta["rows"] == len(data)
+
+
+def test_two_threads_writing_one_sidecar_both_succeed(tmp_path):
+    """The signal watchdog may mark a sidecar while the main thread finishes the run: with one temporary name
+    the second replace found its file gone (FileNotFoundError in the watchdog, seen under load)."""
+    import json
+    import threading
+
+    from cosim.results.writers import write_json_atomic
+
+    path = tmp_path / "result.json"
+    errors: list[BaseException] = []
+
+    def write(who: str) -> None:
+        try:
+            for i in range(300):
+                write_json_atomic(path, {"writer": who, "i": i})
+        except BaseException as exc:  # noqa: BLE001 - collected for the assertion
+            errors.append(exc)
+
+    threads = [threading.Thread(target=write, args=(w,)) for w in ("main", "watchdog")]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors, errors
+    assert json.loads(path.read_text())["i"] == 299 and [p.name for p in tmp_path.iterdir()] == ["result.json"]

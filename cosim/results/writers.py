@@ -35,7 +35,11 @@ from .csvformat import RowFormatter, header
 
 
 def write_json_atomic(path: Path, data: dict) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
+    """``path`` replaced in one step by ``data`` as JSON. The temporary file is this thread's own: the signal
+    watchdog may mark a sidecar while the main thread finishes the same run (two writers of one name: the
+    second one's replace found its file gone); whichever replaces last wins, both are whole files."""
+    path = Path(path)
+    tmp = path.with_name(f"{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
     tmp.write_text(json.dumps(data, indent=2, default=str) + "\n", encoding="utf-8")
     os.replace(tmp, path)
 
