@@ -234,15 +234,19 @@ def _watchdog(reader: socket.socket, state: _State) -> None:
     signum = state.received or hits[0]
     interrupted = Interrupted(signum)
     message = f"{interrupted}: a component call did not return within {state.grace:g} s of the signal"
-    finished = _finish_running(f"{message}, so the process was ended")
-    message += ", so the process was ended" + ("" if finished else "; rows after the last block written are lost")
-    where = ""
-    sidecar, before = state.sidecar, state.sidecar_before   # once: the main thread clears it when its run ends
-    if sidecar is not None:
-        meta = mark_sidecar(sidecar, interrupted, message, before)
-        where = _kept(meta, sidecar.with_suffix(".csv"))
-    os.write(2, f"error: {message}{where}\n".encode())
-    os._exit(interrupted.exit_code)
+    try:
+        finished = _finish_running(f"{message}, so the process was ended")
+        message += ", so the process was ended" + ("" if finished else "; rows after the last block written are lost")
+        where = ""
+        sidecar, before = state.sidecar, state.sidecar_before   # once: the main thread clears it when its run ends
+        if sidecar is not None:
+            meta = mark_sidecar(sidecar, interrupted, message, before)
+            where = _kept(meta, sidecar.with_suffix(".csv"))
+        os.write(2, f"error: {message}{where}\n".encode())
+    except BaseException as exc:  # noqa: BLE001 - whatever failed here, the process still ends (it may hang else)
+        os.write(2, f"error: {message}, so the process was ended (recording it failed: {exc!r})\n".encode())
+    finally:
+        os._exit(interrupted.exit_code)
 
 
 @contextlib.contextmanager
