@@ -212,9 +212,10 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help=f"only these configurations (repeatable or comma list; {', '.join(CONFIGURATIONS)})")
     p.add_argument("--stop-time", type=float, help="cut every run at this time [s] (quick look; bands need full runs)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
-    p.add_argument("--jobs", type=int, metavar="N", help="run the cases in N worker processes (default: one per "
-                   "core, at most one per 8 cases: fewer run in this process, where a cluster's start would cost "
-                   "more than it saves; results are identical to --jobs 1, which runs them one after another)")
+    p.add_argument("--jobs", type=int, metavar="N", help="run the cases as N parallel jobs: this process and N-1 "
+                   "worker processes (default: one per core, at most one per 8 cases: fewer run in this process "
+                   "alone, where a worker's start would cost more than it saves; results are identical to --jobs 1, "
+                   "which runs them one after another)")
     p.add_argument("--cab", choices=[*CAB_MODELS, "both"], default="rigid",
                    help="cab model: rigid (the paper's Assumption 1, default), warp (a cab that twists), or both "
                         "(two reports and the claims side by side)")

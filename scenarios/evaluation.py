@@ -14,10 +14,10 @@ import numpy as np
 import pandas as pd
 import scipy.signal as sg
 
-from . import comfort
-from .definitions import IO_STEP_TIMES, Configuration, Scenario
 from cosim.results.result import ResultArrays
 
+from . import comfort
+from .definitions import IO_STEP_TIMES, Configuration, Scenario
 from .metrics import Columns, actuator_power_metrics, columns_of, compute_metrics, uniform_resample, window_slice
 
 __all__ = ["P", "evaluate", "io_leakage", "settling_time", "roll_accel_psd", "psd_peak", "psd_prominence",

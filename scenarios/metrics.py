@@ -378,7 +378,9 @@ def _bump_stop_metrics(col: Callable[[str], np.ndarray | None], steps: np.ndarra
         return out
     # contact events of the cab: any corner on its stop (both front corners hitting at once is one event)
     cab = functools.reduce(np.maximum, magnitudes.values())
-    held = _held_times(steps, bool(cab[-1] > threshold))
+    # the median step only if some corner is on its stop at the last sample (not the cab's maximum: a NaN
+    # there would hide a corner that is)
+    held = _held_times(steps, any(bool(m[-1] > threshold) for m in magnitudes.values()))
     for c, magnitude in magnitudes.items():
         count, duration = _contacts(held, magnitude > threshold)
         out[f"bumpstop_contacts_{c}"] = float(count)

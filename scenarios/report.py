@@ -337,7 +337,8 @@ def _engine(jobs: int, n_cases: int, quiet: bool) -> Any:
 
 def _run_parallel(selected: list[tuple[Scenario, Configuration]], out: Path, report: Report, engine: Any, *,
                   stop_time: float | None, quiet: bool, systems_dir: Path | None, outputs: list[str] | None) -> None:
-    """The cases as tasks of the started ``engine``, recorded in case order, so report.md, metrics.csv and every
+    """The cases shared between this process and ``engine``'s workers (it may still be starting: they join
+    when it is up), recorded in case order, so report.md, metrics.csv and every
     result CSV are the same as from a sequential run."""
     from cosim.cli import Progress
 
@@ -359,8 +360,9 @@ def run_cases(selected: Iterable[tuple[Scenario, Configuration]], out: Path, *, 
               outputs: list[str] | None = REPORT_OUTPUTS, jobs: int = 1, engine: Any = None) -> Report:
     """Run the cases (progress on stderr), evaluate each; failures are kept, not hidden.
 
-    ``jobs`` > 1 runs them in parallel worker processes (identical results), on ``engine`` if given (a
-    started ``cosim.sweep.engine.Engine``, left open), else on a cluster of its own. Road realisations
+    ``jobs`` > 1 runs them as that many parallel jobs, this process one of them (identical results), with
+    the workers of ``engine`` if given (a ``cosim.sweep.engine.Engine``, started or starting, left open),
+    else of a cluster of its own started in the background. Road realisations
     (``<scenario>_seed<N>``) are evaluated but their time series are not kept in memory (figures
     use the main realisation).
     """
@@ -373,8 +375,8 @@ def run_cases(selected: Iterable[tuple[Scenario, Configuration]], out: Path, *, 
         own = engine is None
         engine = engine or _engine(jobs, len(selected), quiet)
         if not quiet:
-            _log(f"{len(selected)} runs in this process and {engine.workers} worker process"
-                 f"{'es' if engine.workers > 1 else ''} ...")
+            n = engine.workers or jobs - 1
+            _log(f"{len(selected)} runs in this process and {n} worker process{'es' if n > 1 else ''} ...")
         try:
             if own:
                 engine.start_in_background()
@@ -633,7 +635,7 @@ CASES_PER_WORKER = 8
 
 
 def default_jobs(n_cases: int) -> int:
-    """Workers for ``n_cases`` when none are asked for: one per core, as many as get CASES_PER_WORKER cases each."""
+    """Jobs for ``n_cases`` when none are asked for: one per core, as many as get CASES_PER_WORKER cases each."""
     from cosim.sweep.engine import default_workers
 
     return max(1, min(default_workers(), n_cases // CASES_PER_WORKER))

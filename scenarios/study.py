@@ -190,3 +190,4 @@ def power(result: pd.DataFrame, run: Any) -> dict[str, float]:
 #: each reads the run's result as arrays (cosim.sweep.plugins.takes_arrays): no DataFrame per run
 for _function in (cabin, rci, strokes, bumpstops, attitude, power):
     _function.takes_arrays = True   # type: ignore[attr-defined]
+del _function

@@ -143,3 +143,17 @@ def test_compute_metrics_upsamples_slow_record():
     assert m["comfort_fs"] == 1000.0
     assert m["a_wz_rms"] == pytest.approx(1.0544, rel=5e-3)
     assert metrics.compute_metrics(_synthetic_result())["comfort_fs"] == pytest.approx(1000.0)
+
+
+def test_a_contact_at_the_last_sample_is_credited_the_median_step_next_to_a_nan_corner():
+    """Each sample in contact stands for the time to the next one, the last the median step; a NaN force of
+    another corner at that sample must not take it away (a NaN in the cab's maximum hid the contact)."""
+    t = np.arange(0.0, 1.0001, 0.1)
+    f = {c: np.zeros_like(t) for c in metrics.CORNERS}
+    f["fl"][-1] = np.nan
+    f["fr"][-3:] = 500.0
+    df = pd.DataFrame({"time": t, **{f"plant.bumpstop_force_{c}": v for c, v in f.items()},
+                       "plant.stroke_fl": np.zeros_like(t)})
+    m = metrics.compute_metrics(df, window=(0.0, 1.0))
+    assert m["bumpstop_contacts_fr"] == 1.0 and m["bumpstop_duration_fr"] == pytest.approx(0.3)
+    assert metrics.bump_stop_contacts(t, f["fr"]) == (1, pytest.approx(0.3))

@@ -64,8 +64,7 @@ class Engine:
         self.cluster: Any = None
         self._starting: threading.Thread | None = None
         self._start_error: BaseException | None = None
-        self._on_start: list[Callable[[], None]] = []
-        self._start_lock = threading.Lock()
+        self._ready = threading.Event()   # set at the very end of a start that worked
 
     # -- the cluster ------------------------------------------------------------------------------
     def __enter__(self) -> "Engine":
@@ -110,23 +109,24 @@ class Engine:
             where = f"local cluster, {n} worker process{'es' if n > 1 else ''} x 1 thread"
         if not self.quiet:
             self.log(f"dask: {where}; dashboard: {self.dashboard()}")
+        self._ready.set()
 
     def start_in_background(self) -> None:
-        """``start`` in a thread: the caller goes on (``map(local=True)`` runs calls here meanwhile);
-        ``wait_started`` joins it, ``close`` too. A start that fails is kept for ``wait_started``."""
+        """``start`` in a thread: the caller goes on (``map(local=True)`` runs calls here meanwhile, the
+        workers join when ``ready``); ``wait_started`` joins it, ``close`` too. A start that fails is kept
+        (``start_error``) and raised by ``wait_started``."""
         def start() -> None:
             try:
                 self.start()
             except BaseException as exc:  # noqa: BLE001 - given to whoever waits for the start
                 self._start_error = exc
-            with self._start_lock:
-                callbacks, self._on_start = self._on_start, []
-            if self._start_error is None:
-                for callback in callbacks:
-                    callback()
 
         self._starting = threading.Thread(target=start, name="cosim-engine-start", daemon=True)
         self._starting.start()
+
+    def ready(self) -> bool:
+        """Whether the engine is up (its start, in the background or not, has ended well)."""
+        return self._ready.is_set()
 
     @property
     def start_error(self) -> BaseException | None:
@@ -140,16 +140,6 @@ class Engine:
         if self._start_error is not None:
             raise self._start_error
 
-    def when_started(self, callback: Callable[[], None]) -> None:
-        """``callback()`` once the engine is up: now if it is, else at the end of its background start (in
-        that thread; never if the start fails)."""
-        with self._start_lock:
-            if self.client is None and self._starting is not None and self._starting.is_alive():
-                self._on_start.append(callback)
-                return
-        if self.client is not None:
-            callback()
-
     def dashboard(self) -> str:
         try:
             import bokeh  # noqa: F401 - the dashboard needs it
@@ -161,6 +151,7 @@ class Engine:
     def close(self) -> None:
         if self._starting is not None:   # a background start: let it finish, then close what it made
             self._starting.join()
+        self._ready.clear()
         client, cluster, self.client, self.cluster = self.client, self.cluster, None, None
         with contextlib.suppress(Exception):
             if client is not None:
@@ -171,6 +162,7 @@ class Engine:
 
     def n_workers(self) -> int:
         return len(self.client.scheduler_info()["workers"]) if self.client else 0
+
 
     def install(self, plugin: Any) -> None:
         """A worker plugin on every worker, present and future (its bytes travel once per worker)."""
