@@ -641,15 +641,25 @@ def default_jobs(n_cases: int) -> int:
     return max(1, min(default_workers(), n_cases // CASES_PER_WORKER))
 
 
+def report_cases(scenarios: list[str] | None, configurations: list[str] | None, stop_time: float | None,
+                 asphalt_seeds: int = MIN_REALISATIONS) -> list[tuple[Scenario, Configuration]]:
+    """The cases a report runs: the selection, and the other road realisations of its stochastic scenarios
+    (full-length runs only)."""
+    selected = cases(scenarios, configurations)
+    return _with_realisations(selected, max(1, asphalt_seeds)) if stop_time is None else selected
+
+
 def run_report(out: Path | str, scenarios: list[str] | None = None, configurations: list[str] | None = None, *,
                stop_time: float | None = None, quiet: bool = False, command: str = "",
                systems_dir: Path | None = None, asphalt_seeds: int = MIN_REALISATIONS,
-               cab_model: str = "rigid", jobs: int | None = 1) -> Report:
+               cab_model: str = "rigid", jobs: int | None = 1, engine: Any = None) -> Report:
     """Run the selected scenarios (default: all) and write the report into ``out``.
 
     The system files and inputs are written into ``out/systems/`` first (with ``cab_model``'s plant
     parameters) and run from there; ``systems_dir`` runs existing system files instead (then the
-    cab model must be the default); ``jobs`` > 1 runs the cases in parallel, None as ``default_jobs`` says. A stochastic scenario (the asphalt) runs with ``asphalt_seeds``
+    cab model must be the default); ``jobs`` > 1 runs the cases in parallel, None as ``default_jobs`` says,
+    with the workers of ``engine`` if given (started or starting, left open: ``run_comparison`` shares one).
+    A stochastic scenario (the asphalt) runs with ``asphalt_seeds``
     road realisations in all (full-length runs only; at least ``MIN_REALISATIONS`` grade its claims).
     """
     if cab_model not in CAB_MODELS:
@@ -658,9 +668,7 @@ def run_report(out: Path | str, scenarios: list[str] | None = None, configuratio
         raise ValueError("a cab model other than the default needs the report's own system files (no systems_dir)")
     out = Path(out)
     report = Report(out=out, command=command or "scenarios.report.run_report", cab_model=cab_model)
-    selected = cases(scenarios, configurations)
-    if stop_time is None:
-        selected = _with_realisations(selected, max(1, asphalt_seeds))
+    selected = report_cases(scenarios, configurations, stop_time, asphalt_seeds)
     jobs = default_jobs(len(selected)) if jobs is None else jobs
     # the report's own system files (outputs in them), or existing ones run with the report's outputs
     outputs = None if systems_dir is None else report_outputs(cab_model)
@@ -675,15 +683,18 @@ def run_report(out: Path | str, scenarios: list[str] | None = None, configuratio
         run_cases(selected, out, stop_time=stop_time, quiet=quiet, systems_dir=systems, report=report,
                   outputs=outputs)
         return finish(report)
-    engine = _engine(jobs, len(selected), quiet)   # one cluster for the cases and the figures
-    try:
+    own = engine is None
+    if own:   # one cluster for the cases and the figures
+        engine = _engine(jobs, len(selected), quiet)
         engine.start_in_background()   # the workers start while the system files are written and the first cases run
+    try:
         prepare()
         run_cases(selected, out, stop_time=stop_time, quiet=quiet, systems_dir=systems, report=report,
                   outputs=outputs, jobs=jobs, engine=engine)
         return finish(report, engine)
     finally:
-        engine.close()
+        if own:
+            engine.close()
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -694,9 +705,21 @@ def run_report(out: Path | str, scenarios: list[str] | None = None, configuratio
 def run_comparison(out: Path | str, scenarios: list[str] | None = None, configurations: list[str] | None = None, *,
                    cab_models: tuple[str, ...] = ("rigid", "warp"), **kwargs) -> dict[str, Report]:
     """``run_report`` for each cab model into ``out/<cab model>/``, then the claims side by side in
-    ``out/report.md`` (and ``out/comparison.json``)."""
+    ``out/report.md`` (and ``out/comparison.json``); with ``jobs`` > 1 both reports share one cluster."""
     out = Path(out)
-    reports = {m: run_report(out / m, scenarios, configurations, cab_model=m, **kwargs) for m in cab_models}
+    jobs = kwargs.pop("jobs", 1)
+    n = len(report_cases(scenarios, configurations, kwargs.get("stop_time"),
+                         kwargs.get("asphalt_seeds", MIN_REALISATIONS)))
+    jobs = default_jobs(n) if jobs is None else jobs
+    engine = _engine(jobs, n, bool(kwargs.get("quiet"))) if jobs > 1 else None   # one cluster for both reports
+    if engine is not None:
+        engine.start_in_background()
+    try:
+        reports = {m: run_report(out / m, scenarios, configurations, cab_model=m, jobs=jobs, engine=engine, **kwargs)
+                   for m in cab_models}
+    finally:
+        if engine is not None:
+            engine.close()
     write_comparison(out, reports)
     return reports
 

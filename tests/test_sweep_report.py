@@ -121,3 +121,19 @@ def test_parallel_report_lists_failed_runs(tmp_path):
     assert set(report.failed) == {("bump_20kmh", "air"), ("bump_20kmh", "steel")} and not report.figures
     text = (tmp_path / "out" / "report.md").read_text()
     assert "### Runs that failed" in text and "`bump_20kmh` / `steel`: " in text and "system file not found" in text
+
+
+def test_both_cab_models_share_one_cluster_with_the_same_results(tmp_path):
+    """--cab both with --jobs 2: one cluster start for the two reports, and the files of --jobs 1."""
+    runs = {}
+    for jobs in ("1", "2"):
+        out = tmp_path / f"jobs{jobs}"
+        proc = cosim_cli("scenario", "bump_20kmh", "--config", "air,active_ds4000", "--stop-time", "2", "--cab", "both",
+                         "--jobs", jobs, "--out", str(out), timeout=900)
+        assert proc.returncode == 0, proc.stderr
+        runs[jobs] = (proc, _csvs(out))
+    assert runs["2"][0].stderr.count("dask: local cluster") == 1, runs["2"][0].stderr
+    assert "dask" not in runs["1"][0].stderr
+    first, second = runs["1"][1], runs["2"][1]
+    assert {"rigid/metrics.csv", "warp/metrics.csv", "warp/runs/bump_20kmh_air/result.csv"} <= {str(p) for p in first}
+    assert first.keys() == second.keys() and all(first[k] == second[k] for k in first)
