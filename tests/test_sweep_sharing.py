@@ -56,3 +56,19 @@ def test_an_engine_still_starting_gets_its_share_once_up():
     assert len(got) == 39
     remote = [v for v in got.values() if v[1] != os.getpid()]
     assert remote, "the worker joined in once the cluster was up (10 s of calls)"
+
+
+def test_a_call_that_raises_comes_back_as_its_exception_without_a_worker_traceback():
+    """The caller reports a failed call in one line of its own (a report's case, a figure); the worker does
+    not print Dask's "Compute Failed" with a traceback for it."""
+    import subprocess
+    import sys
+
+    code = ("from cosim.sweep.engine import Engine\n"
+            "with Engine(workers=1, quiet=True) as e:\n"
+            "    got = dict(e.map(int, [('12',), ('x',)]))\n"
+            "print(got[0], type(got[1]).__name__, got[1])\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "12 ValueError invalid literal for int() with base 10: 'x'", proc.stdout
+    assert "Traceback" not in proc.stderr and "Compute Failed" not in proc.stderr, proc.stderr

@@ -13,10 +13,12 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import pickle
 import signal
 import sys
 import threading
 import time
+import uuid
 from typing import Any, Callable, Iterable, Iterator, Sequence
 
 from ..errors import CosimError
@@ -204,7 +206,7 @@ class Engine:
         try:
             for future in as_completed(futures):
                 try:
-                    value = future.result()
+                    value = unwrap(future.result())
                 except Exception as exc:  # noqa: BLE001 - the caller decides what a failed call is
                     value = exc
                 done += 1
@@ -218,10 +220,13 @@ class Engine:
                     self.client.cancel(pending)
 
     def _submit(self, fn: Callable[..., Any], args: tuple, *, key: str | None, priority: int, scatter: bool) -> Any:
-        """One call as a future; its arguments scattered first (one piece, to one worker) if asked."""
+        """One call as a future (of ``_guarded``: its value, or what it raised as ``_Raised``); its arguments
+        scattered first (one piece, to one worker) if asked."""
+        key = key or f"{getattr(fn, '__name__', 'call')}-{uuid.uuid4().hex}"   # named after the function
         if scatter:
-            fn, args = _apply, (fn, self.client.scatter([args], hash=False)[0])
-        return self.client.submit(fn, *args, key=key, pure=False, priority=priority)
+            return self.client.submit(_apply, fn, self.client.scatter([args], hash=False)[0], key=key, pure=False,
+                                      priority=priority)
+        return self.client.submit(_guarded, fn, *args, key=key, pure=False, priority=priority)
 
 
 def _start_method() -> dict[str, str]:
@@ -237,9 +242,37 @@ def _start_method() -> dict[str, str]:
     return {"distributed.worker.multiprocessing-method": "forkserver"}
 
 
+class _Raised:
+    """What a call raised, returned as its value: the worker then logs no "Compute Failed" with a traceback
+    for a call the caller reports as failed in one line of its own (a report's case, a figure)."""
+
+    __slots__ = ("exc",)
+
+    def __init__(self, exc: BaseException) -> None:
+        self.exc = exc
+
+
+def _guarded(fn: Callable[..., Any], *args: Any) -> Any:
+    """``fn(*args)`` on a worker; an exception it raises comes back as ``_Raised`` (as its text when it
+    cannot travel: an exception that does not pickle)."""
+    try:
+        return fn(*args)
+    except Exception as exc:  # noqa: BLE001 - the caller decides what a failed call is
+        try:
+            pickle.dumps(exc)
+        except Exception:  # noqa: BLE001 - anything that stops it from travelling
+            exc = RuntimeError(f"{type(exc).__name__}: {exc}")
+        return _Raised(exc)
+
+
+def unwrap(value: Any) -> Any:
+    """A call's value as the caller sees it: what it raised, or what it returned."""
+    return value.exc if isinstance(value, _Raised) else value
+
+
 def _apply(fn: Callable[..., Any], args: tuple) -> Any:
-    """``fn(*args)`` with ``args`` scattered as one piece (``Engine.map(scatter=True)``)."""
-    return fn(*args)
+    """``_guarded(fn, *args)`` with ``args`` scattered as one piece (``Engine.map(scatter=True)``)."""
+    return _guarded(fn, *args)
 
 
 class _IgnoreSigint:

@@ -20,6 +20,8 @@ import queue
 import time
 from typing import Any, Callable, Iterator
 
+from .engine import unwrap
+
 #: calls each worker holds (running + queued at the scheduler)
 IN_FLIGHT = 2
 #: how long the calling process waits for the cluster's next value before looking again [s] (Ctrl-C works)
@@ -66,7 +68,7 @@ class SharedCalls:
 
     def _done(self, i: int, future: Any) -> None:
         try:
-            value = future.result()
+            value = unwrap(future.result())
         except BaseException as exc:  # noqa: BLE001 - a failed call is a value (KilledWorker, cancelled, ...)
             value = exc
         self.finished.put((i, value))
