@@ -311,12 +311,30 @@ def test_metric_functions_that_ask_for_arrays_get_them_and_the_same_numbers(tmp_
     assert isinstance(tables.for_metric(study.cabin), ResultArrays)
     info = RunInfo(values={}, system_name=BUMP.stem)
     from_arrays = study.cabin(tables.for_metric(study.cabin), info)
-    df = tables.for_metric(cosim.sweep.plugins.summary)
+    df = tables.for_metric(lambda result, run: {})   # a function that does not ask for arrays
     assert isinstance(df, pd.DataFrame)
     from_frame = study.cabin(df, info)
     assert from_arrays == from_frame and from_arrays["rci"] > 0 and "bumpstop_contacts" in from_arrays
     # a result whose rows the DataFrame took, or one on disk: the DataFrame, for every metric function
     assert isinstance(_Tables(result).for_metric(study.cabin), pd.DataFrame)
+
+
+def test_the_generic_metrics_give_the_same_numbers_from_arrays_and_from_the_frame():
+    """``final`` and ``summary`` read a sweep's arrays; integer columns included, the very same floats as from
+    the run's DataFrame."""
+    from cosim.sweep.plugins import RunInfo, final_values, summary, takes_arrays
+
+    assert takes_arrays(final_values) and takes_arrays(summary)
+    comp = cosim.PythonComponent("c", outputs={"y": 0.0, "n": 0},
+                                 step=lambda t, h, inputs, state: {"y": (t + h) ** 2 / 3, "n": round((t + h) / h)})
+    result = cosim.System.from_components([comp], stop=1.0, step=0.01).run()
+    arrays = result.arrays()
+    assert arrays is not None
+    info = RunInfo(values={})
+    from_arrays = (final_values(arrays, info), summary(arrays, info))
+    df = result.df
+    assert df["c.n"].dtype.kind == "i"
+    assert from_arrays == (final_values(df, info), summary(df, info)) and len(from_arrays[1]) == 4 * len(df.columns)
 
 
 def test_worker_keeps_one_extraction_per_fmu(tmp_path):

@@ -21,6 +21,8 @@ from typing import Any, Callable, Mapping, Protocol
 
 import pandas as pd
 
+from ..results.result import ResultArrays
+
 from ..errors import CosimError
 
 METRICS_GROUP = "cosim.metrics"
@@ -97,24 +99,30 @@ def installed(group: str = METRICS_GROUP) -> dict[str, str]:
 # ---------------------------------------------------------------------------------------------
 
 
-def final_values(result: pd.DataFrame, run: RunInfo) -> dict[str, float]:
+def final_values(result: "pd.DataFrame | ResultArrays", run: RunInfo) -> dict[str, float]:
     """The last recorded value of every column (``final.<column>``)."""
+    if isinstance(result, ResultArrays):
+        return {f"final.{n}": float(v) for n, v in zip(result.names, result.values[-1], strict=True)} \
+            if len(result) else {}
     if result.empty:
         return {}
     last = result.iloc[-1]
     return {f"final.{c}": float(last[c]) for c in result.columns if _numeric(result[c])}
 
 
-def summary(result: pd.DataFrame, run: RunInfo) -> dict[str, float]:
+def summary(result: "pd.DataFrame | ResultArrays", run: RunInfo) -> dict[str, float]:
     """Minimum, maximum, mean and r.m.s. of every column over the run (``<column>.min`` ...)."""
+    columns = result.columns() if isinstance(result, ResultArrays) else \
+        {c: result[c].to_numpy(dtype=float) for c in result.columns if _numeric(result[c])}
     out: dict[str, float] = {}
-    for c in result.columns:
-        if not _numeric(result[c]):
-            continue
-        y = result[c].to_numpy(dtype=float)
+    for c, y in columns.items():
         out.update({f"{c}.min": float(y.min()), f"{c}.max": float(y.max()), f"{c}.mean": float(y.mean()),
                     f"{c}.rms": float(math.sqrt((y * y).mean()))})
     return out
+
+
+#: the generic metrics read arrays when a sweep has them (``takes_arrays``): no DataFrame per run
+final_values.takes_arrays = summary.takes_arrays = True   # type: ignore[attr-defined]
 
 
 def _numeric(series: pd.Series) -> bool:
