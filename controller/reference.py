@@ -122,7 +122,7 @@ class ReferenceController:
                 xi_new = np.where(reject, self.xi, xi_new)
                 uC, uA, F = forces(xi_new)
             F = np.clip(F, -Fmax, Fmax)
-        out = dict(zip(OUTPUTS, np.r_[F, uC, uA].tolist()))
+        out = dict(zip(OUTPUTS, np.r_[F, uC, uA].tolist(), strict=True))
         return out, (xi_new, q, acc, acc_f)
 
     def preview(self, u: dict) -> dict:

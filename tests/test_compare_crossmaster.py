@@ -131,7 +131,7 @@ def runs(tmp_path_factory):
 
     # the same FMU, the same table, run by FMPy: input as a structured array, one output per step
     table = np.genfromtxt(work / "in.csv", delimiter=",", names=True)
-    signals = np.array(list(zip(table["time"], table["u"])), dtype=[("time", float), ("u", float)])
+    signals = np.array(list(zip(table["time"], table["u"], strict=True)), dtype=[("time", float), ("u", float)])
     result = fmpy.simulate_fmu(str(work / "lag.fmu"), start_time=0.0, stop_time=STOP, step_size=H,
                                output_interval=H, input=signals, output=["u", "y"])
     fmpy_csv = work / "fmpy.csv"

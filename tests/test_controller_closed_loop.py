@@ -348,7 +348,7 @@ def test_ecospy_runs_the_closed_loop_like_cosim(tmp_path, fmi_version):
     span = np.max(np.abs(ref), axis=0)
     dev = np.max(np.abs(eco - ref), axis=0) / span
     print(f"ecospy vs cosim (FMI {fmi_version}, Jacobi): max deviation / signal range = "
-          + ", ".join(f"{s} {d:.1e}" for s, d in zip(sig, dev)))
+          + ", ".join(f"{s} {d:.1e}" for s, d in zip(sig, dev, strict=True)))
     assert np.all(dev < 1e-3)
     rel = eco[:, 0] - eco[:, 1]
     assert abs(rel[-1]) < 5e-3 and np.max(np.abs(rel)) > 5e-3   # ecospy sees the same braking response

@@ -1,5 +1,6 @@
 """Road generators: bump geometry, ISO 8608 PSD and coherence, axle delays, CSV round trip."""
 
+import itertools
 import math
 
 import numpy as np
@@ -88,7 +89,7 @@ def test_time_grid_is_integer_counted():
 
 def _band_ratios(n, psd, target, edges):
     out = []
-    for lo, hi in zip(edges[:-1], edges[1:]):
+    for lo, hi in itertools.pairwise(edges):
         m = (n >= lo) & (n < hi)
         out.append(np.mean(psd[m]) / np.mean(target[m]))
     return np.array(out)
@@ -98,7 +99,7 @@ def test_iso8608_classes_and_psd():
     assert road.ISO8608_CLASSES["A"] == 16e-6
     assert road.ISO8608_CLASSES["C"] == 256e-6  # not the 1.6e-4 of some public code
     keys = list(road.ISO8608_CLASSES)
-    ratios = [road.ISO8608_CLASSES[b] / road.ISO8608_CLASSES[a] for a, b in zip(keys, keys[1:])]
+    ratios = [road.ISO8608_CLASSES[b] / road.ISO8608_CLASSES[a] for a, b in itertools.pairwise(keys)]
     np.testing.assert_allclose(ratios, 4.0)
     assert road.iso8608_psd(np.array([0.2]), 16e-6)[0] == pytest.approx(4e-6)
 

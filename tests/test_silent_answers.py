@@ -208,7 +208,7 @@ def test_sweep_does_not_reuse_an_fmu_that_may_be_instantiated_once_per_process(t
     """Four runs of one system (three of them the same point) on one worker: the FMU counts its steps in a
     library global. Kept loaded between runs (reuse_fmus, the default), run n started where run n-1 ended
     (steps 100, 200, 300, 400): the same point gave different answers, each with status ok."""
-    fmu = _declare_once_per_process(gains["kmh"], tmp_path / "once.fmu")
+    _declare_once_per_process(gains["kmh"], tmp_path / "once.fmu")
     (tmp_path / "system.toml").write_text('[experiment]\nstop = 0.1\nstep = 0.001\n\n[components.g]\nfmu = "once.fmu"\n'
                                           '\n[[inputs]]\nconstant = 1.0\nto = "g.u"\n')
     (tmp_path / "study.toml").write_text('[study]\nmetrics = ["final"]\n\n[[vary]]\nname = "g.k"\n'

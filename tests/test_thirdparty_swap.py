@@ -303,7 +303,7 @@ def test_static_load_convention_of_the_plant_is_a_controller_parameter(tp_fmus, 
     system.spec = system.spec.with_component("controller", parameters={**controller.parameters,
                                                                        "carry_static_weight": False})
     df = system.run(stop_time=STOP, out=tmp_path / "b").df
-    static = dict(zip(CORNERS, tp_reference.Params().static_loads()))
+    static = dict(zip(CORNERS, tp_reference.Params().static_loads(), strict=True))
     shifted = df.reset_index().copy()
     for c in CORNERS:
         shifted[f"controller.force_cmd_{c}"] += static[c]
