@@ -43,6 +43,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -147,9 +148,9 @@ def _geometry(H, s) -> tuple[np.ndarray, float]:
 
 def _heave(H, s) -> tuple[np.ndarray, float]:
     """m, c_s, d_s from the heave equation of the cabin."""
-    S = sum(H[n] for n in STROKES)
-    Sd = sum(H[n] for n in RATES)
-    F = sum(H[n] for n in ACTUATORS)
+    S = cast(np.ndarray, sum(H[n] for n in STROKES))
+    Sd = cast(np.ndarray, sum(H[n] for n in RATES))
+    F = cast(np.ndarray, sum(H[n] for n in ACTUATORS))
     M = np.stack([s * H["cabin_heave_velocity"], S, Sd], axis=-1)
     return _lstsq([M], [F])
 

@@ -29,7 +29,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Mapping, cast
 
 import pandas as pd
 
@@ -78,7 +78,7 @@ def table_i() -> dict[str, float]:
 
     p = CabinParameters()
     return {**{g: float(getattr(p, g)) for g in GAINS},
-            "d_s": float(CONFIGURATIONS[CONFIG].plant_parameters[PLANT_ACTIVE_DAMPING_PARAMETER])}
+            "d_s": float(cast(float, CONFIGURATIONS[CONFIG].plant_parameters[PLANT_ACTIVE_DAMPING_PARAMETER]))}
 
 
 def points(candidate: Mapping[str, float], scenarios: Iterable[str], stop_times: Mapping[str, float],
@@ -114,7 +114,8 @@ class Evaluator:
     def rows(self, pts: list[dict[str, Any]]) -> list[dict[str, Any]]:
         """One row per point, in order (the sweep engine's rows: status, error, metrics)."""
         keys = self.session.keys(pts)
-        todo = [(i, p) for i, (p, k) in enumerate(zip(pts, keys, strict=True)) if k not in self.done]
+        todo: list[tuple[int, Mapping[str, Any]]] = [(i, p) for i, (p, k) in enumerate(zip(pts, keys, strict=True))
+                                                     if k not in self.done]
         if todo:
             self.journal.parent.mkdir(parents=True, exist_ok=True)
             with open(self.journal, "a", encoding="utf-8") as fh:

@@ -282,8 +282,10 @@ def _asphalt_damping(r: Results) -> tuple[str, bool | None, str]:
 def _roll_resonances(r: Results) -> tuple[str, bool | None, str]:
     parts, ok, spreads = [], True, []
     for key, label in (("9hz", "9 Hz"), ("20hz", "20 Hz")):
-        prom = _over_seeds(r, ASPHALT, ("active_ds0",),
-                           lambda r, s, key=key: _get(r, s, "active_ds0", f"roll_psd_prominence_{key}"))
+        def prominence(r: Results, s: str, key: str = key) -> float:
+            return _get(r, s, "active_ds0", f"roll_psd_prominence_{key}")
+
+        prom = _over_seeds(r, ASPHALT, ("active_ds0",), prominence)
         freqs = [r[(s, "active_ds0")].get(f"roll_psd_freq_{key}", math.nan)
                  for s in _realisations(r, ASPHALT, ("active_ds0",))]
         fin = [f for f in freqs if math.isfinite(f)]

@@ -117,6 +117,7 @@ def analog_sections(name: str) -> tuple[list[tuple[np.ndarray, np.ndarray, float
             (np.array([0.0, num_s, w4**2]), np.array([1.0, w4 / p.q4, w4**2]), p.f4)
         )
     if p.f5 is not None:
+        assert p.q5 is not None and p.f6 is not None and p.q6 is not None   # an upward step has all four
         # upward step (s^2 + w5 s/Q5 + w5^2) / (s^2 + w6 s/Q6 + w6^2): unity gain at high frequency,
         # (f5/f6)^2 at DC. Normalising its DC gain to 1 instead is the classic Wk(1 Hz) = 0.97 bug.
         w5, w6 = w(p.f5), w(p.f6)

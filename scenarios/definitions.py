@@ -11,6 +11,7 @@ docs/assumptions.md. Nothing here is tuned to hit a result.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 from typing import Callable
@@ -397,7 +398,7 @@ def realisations(name: str, count: int | None = None) -> list[Scenario]:
     for seed in seeds[1:]:
         text = tuple(a.replace(f"seed {seeds[0]}", f"seed {seed}") for a in main.assumptions)
         out.append(replace(main, name=f"{name}{_SEED_SUFFIX}{seed}", assumptions=text,
-                           make_inputs=lambda seed=seed: _asphalt_inputs(seed)))
+                           make_inputs=functools.partial(_asphalt_inputs, seed)))
     return out
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import TypeAlias, cast
 
 import numpy as np
 import pandas as pd
@@ -54,7 +55,7 @@ KEY_SIGNALS = [
 
 
 #: a result table, or its columns taken out once (``Columns``: what ``evaluate`` hands its parts)
-Table = pd.DataFrame | ResultArrays | Columns
+Table: TypeAlias = "pd.DataFrame | ResultArrays | Columns"
 
 
 def _time(frame: Table) -> np.ndarray:
@@ -183,9 +184,9 @@ def dynamic_power(frame: Table, window: tuple[float, float]) -> dict[str, float]
     if any(x is None for x in forces + rates + static):
         return {}
     sel = window_slice(t, *window)   # the window first: the products only where they are evaluated
-    forces, static, rates = ([x[sel] for x in xs] for xs in (forces, static, rates))  # type: ignore[index]
-    p_dyn = sum((f - f0) * v for f, f0, v in zip(forces, static, rates, strict=True))
-    p_abs = sum(np.abs(f * v) for f, v in zip(forces, rates, strict=True))
+    f_w, f0_w, v_w = ([cast(np.ndarray, x)[sel] for x in xs] for xs in (forces, static, rates))
+    p_dyn = cast(np.ndarray, sum((f - f0) * v for f, f0, v in zip(f_w, f0_w, v_w, strict=True)))
+    p_abs = cast(np.ndarray, sum(np.abs(f * v) for f, v in zip(f_w, v_w, strict=True)))
     out = {f"power_dyn_{k[6:]}": v for k, v in actuator_power_metrics(t[sel], p_dyn).items()}
     out["power_abs_sum_peak"] = float(np.max(p_abs))
     return out

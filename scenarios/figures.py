@@ -201,7 +201,7 @@ def _attitude(runs: Runs, out: Path, scenario: str, angle: str, number: str) -> 
         if _has(df, "bumpstop_force_fl") and c == "air":
             f = sum(np.abs(df[P + f"bumpstop_force_{k}"].to_numpy()) for k in ("fl", "fr", "rl", "rr")
                     if P + f"bumpstop_force_{k}" in df.columns)
-            hit = f > 1.0
+            hit = np.asarray(f > 1.0)
             if np.any(hit):
                 axes[1].plot(t[hit], np.zeros(hit.sum()), "|", color="tab:blue", ms=8, label="air: bump stop")
                 axes[1].legend(fontsize=7)

@@ -25,12 +25,12 @@ import sys
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, cast
 
 import pandas as pd
 
 from .claims import ClaimOutcome, check_claims, reduction
-from .definitions import (CAB_MODELS, CONFIGURATIONS, MIN_REALISATIONS, SCENARIOS, Configuration, Scenario,
+from .definitions import (CAB_MODELS, CONFIGURATIONS, MIN_REALISATIONS, SCENARIOS, Configuration, Scenario, ScenarioInputs,
                           base_scenario, case_name, cases, realisations, seed_of)
 from .evaluation import KEY_SIGNALS, P, evaluate
 from .systems import system_path, system_toml, write_inputs
@@ -242,7 +242,7 @@ def prepare_systems(selected: list[tuple[Scenario, Configuration]], directory: P
     """Write the system files and input CSVs of ``selected`` into ``directory`` (the report's systems/)."""
     directory.mkdir(parents=True, exist_ok=True)
     outputs = report_outputs(cab_model)
-    inputs: dict[str, object] = {}
+    inputs: dict[str, ScenarioInputs] = {}
     for s, c in selected:
         if s.name not in inputs:
             inputs[s.name] = s.inputs()
@@ -317,7 +317,7 @@ def _record(report: Report, key: tuple[str, str], outcome: object) -> None:
     if isinstance(outcome, BaseException):
         report.failed[key] = _failure(outcome)
         return
-    meta, metrics, kept = outcome  # type: ignore[misc]
+    meta, metrics, kept = cast(tuple[dict, dict, "pd.DataFrame | None"], outcome)
     report.meta[key] = meta
     report.metrics[key] = metrics
     if kept is not None:

@@ -148,7 +148,8 @@ def cabin(result: "pd.DataFrame | ResultArrays", run: Any) -> dict[str, float]:
     if case is not None:
         scenario, config = case
         if "window" in options:
-            scenario = replace(scenario, window=tuple(float(x) for x in options["window"]))
+            w0, w1 = (float(x) for x in options["window"])
+            scenario = replace(scenario, window=(w0, w1))
         metrics = evaluate(scenario, config, frame)
     else:
         window = tuple(float(x) for x in options["window"]) if "window" in options else None

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pandas as pd
 
@@ -27,6 +28,9 @@ from .definitions import CONFIGURATIONS, SCENARIOS, Configuration, Scenario, cas
 from .evaluation import P
 from .metrics import CORNERS, stroke_contacts, unavailable_metrics
 from .systems import PlantSwap, write_swapped_systems
+
+if TYPE_CHECKING:
+    from .report import Report
 
 __all__ = ["plant_swap", "run_swap", "Comparison", "comparison_lines", "write_comparison", "OVERLAY"]
 
@@ -69,7 +73,7 @@ def plant_swap(fmu: str | Path, mapping: str | Path | None = None, *, solver: st
         raise CosimError(f"{fmu.name}: {len(res.problems)} mapping problem(s), the first: {res.problems[0]} (run "
                          f"`cosim check {fmu}" + (f" --mapping {mapping}" if mapping else "") + "` for all of them)")
     props = dict(m.properties) if m else {}
-    controller = {}
+    controller: dict[str, object] = {}
     if props.get("carry_static_weight") is False:
         controller["carry_static_weight"] = False
     elif "carry_static_weight" not in props and notes is not None:
@@ -78,15 +82,15 @@ def plant_swap(fmu: str | Path, mapping: str | Path | None = None, *, solver: st
                      "[properties]")
     plant = PlantSwap(fmu=fmu, mapping=Path(mapping).resolve() if mapping else None, solver=solver,
                       solver_step=solver_step, tolerance=tolerance, isolate=isolate, controller=controller,
-                      interface=interface.name, names=tuple(res.aliases))
+                      interface=interface.name if interface is not None else "", names=tuple(res.aliases))
     return plant, props
 
 
 @dataclass
 class Comparison:
     plant: PlantSwap
-    ours: object                       # scenarios.report.Report
-    theirs: object                     # scenarios.report.Report
+    ours: "Report"
+    theirs: "Report"
     properties: dict = field(default_factory=dict)
     config: dict[str, str] = field(default_factory=dict)          # scenario -> our configuration theirs plays
     missing: dict[str, dict[str, str]] = field(default_factory=dict)   # scenario -> metric start -> n/a reason
@@ -212,6 +216,8 @@ def _overlay(cmp: Comparison, scenario: str, out: Path) -> Path | None:
     import matplotlib.pyplot as plt
 
     config = cmp.config.get(scenario)
+    if config is None:
+        return None
     mine, theirs = cmp.ours.runs.get((scenario, config)), cmp.theirs.runs.get((scenario, config))
     if mine is None or theirs is None:
         return None

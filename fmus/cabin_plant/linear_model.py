@@ -162,7 +162,7 @@ def modes(p: dict | None = None, **overrides) -> list[dict]:
     M, _, _, _ = matrices(p)
     A = state_matrix(p)
     lam, vec = np.linalg.eig(A)
-    out = []
+    out: list[dict] = []
     for k in np.argsort(np.abs(lam)):
         s = lam[k]
         if s.imag <= 1e-9:
