@@ -25,6 +25,8 @@ from ..errors import CosimError
 
 #: how long joining an existing scheduler may take before it is called unreachable [s]
 CONNECT_TIMEOUT = 10.0
+#: how long closing waits for a background start to end [s] (a start that hangs must not hang the command)
+START_WAIT_S = 120.0
 #: a worker that dies during a call (an in-process FMU that crashes it) is retried this often on
 #: another worker before the call counts as failed (local clusters; a remote scheduler keeps its own)
 ALLOWED_FAILURES = 1
@@ -152,7 +154,7 @@ class Engine:
 
     def close(self) -> None:
         if self._starting is not None:   # a background start: let it finish, then close what it made
-            self._starting.join()
+            self._starting.join(START_WAIT_S)
         self._ready.clear()
         client, cluster, self.client, self.cluster = self.client, self.cluster, None, None
         with contextlib.suppress(Exception):
@@ -164,7 +166,6 @@ class Engine:
 
     def n_workers(self) -> int:
         return len(self.client.scheduler_info()["workers"]) if self.client else 0
-
 
     def install(self, plugin: Any) -> None:
         """A worker plugin on every worker, present and future (its bytes travel once per worker)."""
