@@ -32,37 +32,48 @@
         (z1) = (c)[2] * (cur) - (c)[5] * out_;                \
         (cur) = out_;                                         \
     } while (0)
-#define SECTION(c, z0, z1, cur) SECTION_OF(double, c, z0, z1, cur)
+/* the state variables of an unrolled cascade, two per section, of type T, zeroed */
+#define STATES(T, zero)                                                                       \
+    T a0 = zero, a1 = zero, b0 = zero, b1 = zero, c0 = zero, c1 = zero, d0 = zero, d1 = zero; \
+    T e0 = zero, e1 = zero, f0 = zero, f1 = zero, g0 = zero, g1 = zero, h0 = zero, h1 = zero
 
-/* the cascade of n sections (n <= MAX_UNROLLED, sections beyond n are skipped by the guards, which the
- * compiler resolves per call through the specialised loops below) */
+/* the first N sections (coefficients c, 6 each) on `cur`, in those states; the guards are resolved per N */
+#define SECTIONS(T, N, c, cur)                                \
+    do {                                                      \
+        if ((N) > 0) SECTION_OF(T, c, a0, a1, cur);           \
+        if ((N) > 1) SECTION_OF(T, (c) + 6, b0, b1, cur);     \
+        if ((N) > 2) SECTION_OF(T, (c) + 12, c0, c1, cur);    \
+        if ((N) > 3) SECTION_OF(T, (c) + 18, d0, d1, cur);    \
+        if ((N) > 4) SECTION_OF(T, (c) + 24, e0, e1, cur);    \
+        if ((N) > 5) SECTION_OF(T, (c) + 30, f0, f1, cur);    \
+        if ((N) > 6) SECTION_OF(T, (c) + 36, g0, g1, cur);    \
+        if ((N) > 7) SECTION_OF(T, (c) + 42, h0, h1, cur);    \
+    } while (0)
+
+/* LOOP(N) specialised for each cascade length n (1 .. MAX_UNROLLED) */
+#define BY_LENGTH(n, LOOP)                                    \
+    switch (n) {                                              \
+    case 1: LOOP(1) break;                                    \
+    case 2: LOOP(2) break;                                    \
+    case 3: LOOP(3) break;                                    \
+    case 4: LOOP(4) break;                                    \
+    case 5: LOOP(5) break;                                    \
+    case 6: LOOP(6) break;                                    \
+    case 7: LOOP(7) break;                                    \
+    default: LOOP(8) break;                                   \
+    }
+
+/* the cascade of n sections (n <= MAX_UNROLLED) with its states in local variables */
 static void cascade(size_t n, const double *c, const double *x, double *y, size_t n_samples)
 {
-    double a0 = 0, a1 = 0, b0 = 0, b1 = 0, c0 = 0, c1 = 0, d0 = 0, d1 = 0;
-    double e0 = 0, e1 = 0, f0 = 0, f1 = 0, g0 = 0, g1 = 0, h0 = 0, h1 = 0;
-#define LOOP(N)                                                                  \
-    for (size_t k = 0; k < n_samples; ++k) {                                     \
-        double cur = x[k];                                                       \
-        if ((N) > 0) SECTION(c, a0, a1, cur);                                    \
-        if ((N) > 1) SECTION(c + 6, b0, b1, cur);                                \
-        if ((N) > 2) SECTION(c + 12, c0, c1, cur);                               \
-        if ((N) > 3) SECTION(c + 18, d0, d1, cur);                               \
-        if ((N) > 4) SECTION(c + 24, e0, e1, cur);                               \
-        if ((N) > 5) SECTION(c + 30, f0, f1, cur);                               \
-        if ((N) > 6) SECTION(c + 36, g0, g1, cur);                               \
-        if ((N) > 7) SECTION(c + 42, h0, h1, cur);                               \
-        y[k] = cur;                                                              \
+    STATES(double, 0.0);
+#define LOOP(N)                                               \
+    for (size_t k = 0; k < n_samples; ++k) {                  \
+        double cur = x[k];                                    \
+        SECTIONS(double, N, c, cur);                          \
+        y[k] = cur;                                           \
     }
-    switch (n) {
-    case 1: LOOP(1) break;
-    case 2: LOOP(2) break;
-    case 3: LOOP(3) break;
-    case 4: LOOP(4) break;
-    case 5: LOOP(5) break;
-    case 6: LOOP(6) break;
-    case 7: LOOP(7) break;
-    default: LOOP(8) break;
-    }
+    BY_LENGTH(n, LOOP)
 #undef LOOP
 }
 
@@ -77,32 +88,15 @@ static void cascade_pair(size_t n, const double *c, const double *xa, const doub
     for (size_t i = 0; i < 6 * n; ++i)
         k[i] = (pair){c[i], c[i]};
     const pair zero = {0.0, 0.0};
-    pair a0 = zero, a1 = zero, b0 = zero, b1 = zero, c0 = zero, c1 = zero, d0 = zero, d1 = zero;
-    pair e0 = zero, e1 = zero, f0 = zero, f1 = zero, g0 = zero, g1 = zero, h0 = zero, h1 = zero;
-#define LOOP(N)                                                                  \
-    for (size_t s = 0; s < n_samples; ++s) {                                     \
-        pair cur = {xa[s], xb[s]};                                               \
-        if ((N) > 0) SECTION_OF(pair, k, a0, a1, cur);                                    \
-        if ((N) > 1) SECTION_OF(pair, k + 6, b0, b1, cur);                                \
-        if ((N) > 2) SECTION_OF(pair, k + 12, c0, c1, cur);                               \
-        if ((N) > 3) SECTION_OF(pair, k + 18, d0, d1, cur);                               \
-        if ((N) > 4) SECTION_OF(pair, k + 24, e0, e1, cur);                               \
-        if ((N) > 5) SECTION_OF(pair, k + 30, f0, f1, cur);                               \
-        if ((N) > 6) SECTION_OF(pair, k + 36, g0, g1, cur);                               \
-        if ((N) > 7) SECTION_OF(pair, k + 42, h0, h1, cur);                               \
-        ya[s] = cur[0];                                                          \
-        yb[s] = cur[1];                                                          \
+    STATES(pair, zero);
+#define LOOP(N)                                               \
+    for (size_t s = 0; s < n_samples; ++s) {                  \
+        pair cur = {xa[s], xb[s]};                            \
+        SECTIONS(pair, N, k, cur);                            \
+        ya[s] = cur[0];                                       \
+        yb[s] = cur[1];                                       \
     }
-    switch (n) {
-    case 1: LOOP(1) break;
-    case 2: LOOP(2) break;
-    case 3: LOOP(3) break;
-    case 4: LOOP(4) break;
-    case 5: LOOP(5) break;
-    case 6: LOOP(6) break;
-    case 7: LOOP(7) break;
-    default: LOOP(8) break;
-    }
+    BY_LENGTH(n, LOOP)
 #undef LOOP
 }
 
@@ -112,7 +106,7 @@ static void cascade_long(size_t n, const double *c, const double *x, double *y, 
     for (size_t k = 0; k < n_samples; ++k) {
         double cur = x[k];
         for (size_t s = 0; s < n; ++s)
-            SECTION(c + 6 * s, state[2 * s], state[2 * s + 1], cur);
+            SECTION_OF(double, c + 6 * s, state[2 * s], state[2 * s + 1], cur);
         y[k] = cur;
     }
 }
