@@ -19,13 +19,14 @@ bit; every metric and figure can be recomputed from the folder alone.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import sys
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Callable, Iterable, cast
+from typing import Any, Callable, Iterable, Iterator, cast
 
 import pandas as pd
 
@@ -335,6 +336,21 @@ def _engine(jobs: int, n_cases: int, quiet: bool) -> Any:
                   preload=("scenarios.report", "scenarios.figures"))
 
 
+@contextlib.contextmanager
+def _cluster(given: Any, jobs: int, n_cases: int, quiet: bool) -> Iterator[Any]:
+    """``given`` (an engine started or starting, left open), else ``_engine`` started in the background here
+    (its workers start while this process already runs cases) and closed at the end."""
+    if given is not None:
+        yield given
+        return
+    engine = _engine(jobs, n_cases, quiet)
+    engine.start_in_background()
+    try:
+        yield engine
+    finally:
+        engine.close()
+
+
 def _run_parallel(selected: list[tuple[Scenario, Configuration]], out: Path, report: Report, engine: Any, *,
                   stop_time: float | None, quiet: bool, systems_dir: Path | None, outputs: list[str] | None) -> None:
     """The cases shared between this process and ``engine``'s workers (it may still be starting: they join
@@ -372,19 +388,12 @@ def run_cases(selected: Iterable[tuple[Scenario, Configuration]], out: Path, *, 
     selected = list(selected)
     t_all = time.perf_counter()
     if jobs > 1 and len(selected) > 1:
-        own = engine is None
-        engine = engine or _engine(jobs, len(selected), quiet)
-        if not quiet:
-            n = engine.workers or jobs - 1
-            _log(f"{len(selected)} runs in this process and {n} worker process{'es' if n > 1 else ''} ...")
-        try:
-            if own:
-                engine.start_in_background()
+        with _cluster(engine, jobs, len(selected), quiet) as engine:
+            if not quiet:
+                n = engine.workers or jobs - 1
+                _log(f"{len(selected)} runs in this process and {n} worker process{'es' if n > 1 else ''} ...")
             _run_parallel(selected, out, report, engine, stop_time=stop_time, quiet=quiet, systems_dir=systems_dir,
                           outputs=outputs)
-        finally:
-            if own:
-                engine.close()
         if engine.start_error is not None and not quiet:
             _log(f"note: the worker processes did not start ({_failure(engine.start_error)}): every case ran here")
         report.wall_time += time.perf_counter() - t_all
@@ -683,18 +692,12 @@ def run_report(out: Path | str, scenarios: list[str] | None = None, configuratio
         run_cases(selected, out, stop_time=stop_time, quiet=quiet, systems_dir=systems, report=report,
                   outputs=outputs)
         return finish(report)
-    own = engine is None
-    if own:   # one cluster for the cases and the figures
-        engine = _engine(jobs, len(selected), quiet)
-        engine.start_in_background()   # the workers start while the system files are written and the first cases run
-    try:
+    # one cluster for the cases and the figures; its workers start while the system files are written
+    with _cluster(engine, jobs, len(selected), quiet) as engine:
         prepare()
         run_cases(selected, out, stop_time=stop_time, quiet=quiet, systems_dir=systems, report=report,
                   outputs=outputs, jobs=jobs, engine=engine)
         return finish(report, engine)
-    finally:
-        if own:
-            engine.close()
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -711,15 +714,10 @@ def run_comparison(out: Path | str, scenarios: list[str] | None = None, configur
     n = len(report_cases(scenarios, configurations, kwargs.get("stop_time"),
                          kwargs.get("asphalt_seeds", MIN_REALISATIONS)))
     jobs = default_jobs(n) if jobs is None else jobs
-    engine = _engine(jobs, n, bool(kwargs.get("quiet"))) if jobs > 1 else None   # one cluster for both reports
-    if engine is not None:
-        engine.start_in_background()
-    try:
+    both = _cluster(None, jobs, n, bool(kwargs.get("quiet"))) if jobs > 1 else contextlib.nullcontext()
+    with both as engine:   # one cluster for both reports
         reports = {m: run_report(out / m, scenarios, configurations, cab_model=m, jobs=jobs, engine=engine, **kwargs)
                    for m in cab_models}
-    finally:
-        if engine is not None:
-            engine.close()
     write_comparison(out, reports)
     return reports
 

@@ -21,9 +21,8 @@ from typing import Any, Callable, Mapping, Protocol
 
 import pandas as pd
 
-from ..results.result import ResultArrays
-
 from ..errors import CosimError
+from ..results.result import ResultArrays
 
 METRICS_GROUP = "cosim.metrics"
 SCENARIOS_GROUP = "cosim.scenarios"
